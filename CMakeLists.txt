@@ -1,0 +1,75 @@
+cmake_minimum_required(VERSION 3.20)
+project(tmesh_layout VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+list(PREPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+
+option(TMESH_BUILD_PYTHON "Build the pybind11 module for Blender's Python" ON)
+option(TMESH_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(TMESH_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+
+if(TMESH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Dependencies: Debian packages only.
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenMesh REQUIRED)  # Debian's package has no version file
+find_package(OpenSubdiv REQUIRED) # cmake/FindOpenSubdiv.cmake: Debian's own config is broken
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+add_library(tmesh_cholmod INTERFACE)
+target_include_directories(tmesh_cholmod INTERFACE "${CHOLMOD_INCLUDE_DIR}")
+target_link_libraries(tmesh_cholmod INTERFACE "${CHOLMOD_LIBRARY}")
+
+# ---- native library: one source per pipeline stage ----
+file(GLOB TMESH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/native/src/*.cpp"
+     "${CMAKE_CURRENT_SOURCE_DIR}/native/src/detail/*.cpp")
+add_library(tmesh STATIC ${TMESH_SOURCES})
+target_include_directories(tmesh PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/native/include"
+                                 PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/native/src")
+target_link_libraries(tmesh PUBLIC Eigen3::Eigen OpenMeshCore OpenMeshTools OpenSubdiv::osdCPU
+                                   nlohmann_json::nlohmann_json tmesh_cholmod)
+target_compile_definitions(tmesh PUBLIC _USE_MATH_DEFINES)
+target_compile_options(tmesh PRIVATE -Wall -Wextra -Wno-unused-parameter)
+
+# ---- command-line tool ----
+add_executable(tmesh_cli native/cli.cpp)
+set_target_properties(tmesh_cli PROPERTIES OUTPUT_NAME tmesh)
+target_link_libraries(tmesh_cli PRIVATE tmesh CLI11::CLI11)
+
+# ---- Python module for Blender (system Python 3.11, not pyenv) ----
+if(TMESH_BUILD_PYTHON)
+  if(NOT Python_EXECUTABLE)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_native native/bindings.cpp)
+  target_link_libraries(_native PRIVATE tmesh)
+  # The add-on imports the module from its own package folder.
+  set_target_properties(_native PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/addon/tmesh_layout")
+endif()
+
+# ---- tests ----
+if(TMESH_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest CONFIG REQUIRED)
+  include(GoogleTest)
+  file(GLOB TMESH_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp/*.cpp")
+  add_executable(tmesh_tests ${TMESH_TEST_SOURCES})
+  target_link_libraries(tmesh_tests PRIVATE tmesh GTest::gtest_main)
+  target_compile_definitions(tmesh_tests PRIVATE
+    TMESH_SHARED_MESHES="${CMAKE_CURRENT_SOURCE_DIR}/../shared/meshes"
+    TMESH_CLI_PATH="$<TARGET_FILE:tmesh_cli>")
+  gtest_discover_tests(tmesh_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()

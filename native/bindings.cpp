@@ -1,0 +1,170 @@
+// Python bindings: one entry point, run(vertices, triangles, options, feature_edges, progress) -> Result.
+// Converts and forwards only; all logic lives in the native library.
+
+#include "tmesh/pipeline.h"
+
+#include <pybind11/functional.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <memory>
+
+namespace py = pybind11;
+using namespace tmesh;
+
+namespace {
+
+template <typename T>
+using CArray = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
+/// Copies an (N, cols) numpy array into an owned row-major matrix, checking the shape once here.
+template <typename Matrix, typename T>
+Matrix toMatrix(const py::handle& obj, int cols, const char* name) {
+  auto arr = CArray<T>::ensure(obj);
+  if (!arr) throw InvalidInput(std::string(name) + " must be a numeric array");
+  if (arr.ndim() != 2 || arr.shape(1) != cols) {
+    std::string shape = "(";
+    for (py::ssize_t i = 0; i < arr.ndim(); ++i) shape += (i ? ", " : "") + std::to_string(arr.shape(i));
+    if (arr.ndim() == 1) shape += ",";
+    shape += ")";
+    throw InvalidInput(std::string(name) + " must have shape (N, " + std::to_string(cols) + "), got " + shape);
+  }
+  Matrix m(arr.shape(0), cols);
+  std::copy(arr.data(), arr.data() + arr.size(), m.data());
+  return m;
+}
+
+template <typename T>
+py::array_t<T> toArray(const T* data, py::ssize_t rows, py::ssize_t cols) {
+  py::array_t<T> a(cols > 0 ? std::vector<py::ssize_t>{rows, cols} : std::vector<py::ssize_t>{rows});
+  std::copy(data, data + rows * std::max<py::ssize_t>(cols, 1), a.mutable_data());
+  return a;
+}
+
+py::object jsonToPython(const nlohmann::ordered_json& j) { return py::module_::import("json").attr("loads")(j.dump()); }
+
+/// The Python-facing result: stats/report/JSON plus arrays in the caller's indexing.
+struct PyResult {
+  std::shared_ptr<LayoutResult> result;
+  int inputVertices = 0;
+  int inputTriangles = 0;
+
+  py::object stats() const { return jsonToPython(result->stats); }
+  std::vector<std::string> stages() const {
+    std::vector<std::string> out;
+    for (Stage s : result->stagesRun) out.push_back(stageName(s));
+    return out;
+  }
+  py::object featureEdges() const {
+    if (!result->features) return py::none();
+    const Mesh& m = result->mesh;
+    std::vector<int> pairs;
+    for (int e : result->features->featureEdges) {
+      auto h = m.om.halfedge_handle(m.om.edge_handle(e), 0);
+      pairs.push_back(m.vertexOrigin[m.om.from_vertex_handle(h).idx()]);
+      pairs.push_back(m.vertexOrigin[m.om.to_vertex_handle(h).idx()]);
+    }
+    return toArray<int>(pairs.data(), py::ssize_t(pairs.size() / 2), 2);
+  }
+  py::object singularVertices() const {
+    if (!result->field) return py::none();
+    std::vector<int> v;
+    for (const auto& s : result->field->singularities) v.push_back(result->mesh.vertexOrigin[s.vertex]);
+    return toArray<int>(v.data(), py::ssize_t(v.size()), 0);
+  }
+  py::object singularIndices() const {
+    if (!result->field) return py::none();
+    std::vector<double> v;
+    for (const auto& s : result->field->singularities) v.push_back(s.quarterIndex / 4.0);
+    return toArray<double>(v.data(), py::ssize_t(v.size()), 0);
+  }
+};
+
+} // namespace
+
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "Feature-aligned T-mesh patch layouts (Myles et al. 2010): native pipeline";
+
+  auto invalid = py::register_exception<InvalidInput>(m, "InvalidInputError", PyExc_ValueError);
+  py::register_exception<AlgorithmFailure>(m, "AlgorithmError", PyExc_RuntimeError);
+  py::register_exception<Cancelled>(m, "CancelledError", PyExc_Exception);
+  (void)invalid;
+
+  py::class_<MeshOptions>(m, "MeshOptions")
+      .def(py::init<>())
+      .def_property(
+          "repair", [](const MeshOptions& o) { return o.repair == RepairPolicy::Repair; },
+          [](MeshOptions& o, bool v) { o.repair = v ? RepairPolicy::Repair : RepairPolicy::Reject; },
+          "repair degenerate/duplicate/unreferenced elements on a copy (True) or reject them (False)")
+      .def_readwrite("degenerate_area_tolerance", &MeshOptions::degenerateAreaTolerance)
+      .def_readwrite("sharp_angle_degrees", &MeshOptions::sharpAngleDegrees);
+
+  py::class_<FeatureOptions>(m, "FeatureOptions")
+      .def(py::init<>())
+      .def_readwrite("sharp_angle_degrees", &FeatureOptions::sharpAngleDegrees)
+      .def_readwrite("ridge_threshold", &FeatureOptions::ridgeThreshold)
+      .def_readwrite("curvature_smoothing_rings", &FeatureOptions::curvatureSmoothingRings);
+
+  py::class_<CrossFieldOptions>(m, "CrossFieldOptions")
+      .def(py::init<>())
+      .def_readwrite("salient_weight", &CrossFieldOptions::salientWeight)
+      .def_readwrite("hard_feature_alignment", &CrossFieldOptions::hardFeatureAlignment);
+
+  py::class_<PipelineOptions>(m, "Options")
+      .def(py::init<>())
+      .def_readwrite("mesh", &PipelineOptions::mesh)
+      .def_readwrite("features", &PipelineOptions::features)
+      .def_readwrite("field", &PipelineOptions::field)
+      .def_property(
+          "until", [](const PipelineOptions& o) { return o.until ? stageName(*o.until) : std::string(); },
+          [](PipelineOptions& o, const std::string& s) {
+            if (s.empty()) o.until.reset();
+            else o.until = parseStage(s);
+          },
+          "last stage to run: '' (all implemented), 'info', 'field', 'param', 'tmesh' or 'optimize'");
+
+  py::class_<PyResult>(m, "Result")
+      .def_property_readonly("stats", &PyResult::stats, "dict of numbers under the documented keys")
+      .def_property_readonly("warnings", [](const PyResult& r) { return r.result->warnings; })
+      .def_property_readonly("report", [](const PyResult& r) { return formatReport(*r.result); })
+      .def_property_readonly("stages", &PyResult::stages)
+      .def("to_json", [](const PyResult& r) { return layoutJson(*r.result).dump(1); }, "the layout.json document")
+      .def("write", [](const PyResult& r, const std::string& dir) { writeLayoutFiles(*r.result, dir); },
+           py::arg("directory"), "writes DIR/layout.json and the files of the stages that ran")
+      .def_property_readonly("feature_edges", &PyResult::featureEdges)
+      .def_property_readonly("singular_vertices", &PyResult::singularVertices)
+      .def_property_readonly("singular_indices", &PyResult::singularIndices);
+
+  m.def(
+      "run",
+      [](py::object vertices, py::object triangles, std::optional<PipelineOptions> options, py::object featureEdges,
+         std::optional<py::function> progress) {
+        auto V = toMatrix<RowMatrixXd, double>(vertices, 3, "vertices");
+        auto F = toMatrix<RowMatrixXi, int>(triangles, 3, "triangles");
+        RowMatrixXi E(0, 2);
+        if (!featureEdges.is_none()) E = toMatrix<RowMatrixXi, int>(featureEdges, 2, "feature_edges");
+        PipelineOptions opts = options ? *options : PipelineOptions{};
+        ProgressCallback cb;
+        if (progress) {
+          py::function fn = *progress;
+          cb = [fn](std::string_view stage, double fraction) {
+            py::gil_scoped_acquire gil;
+            py::object r = fn(std::string(stage), fraction);
+            return r.is_none() ? true : r.cast<bool>();
+          };
+        }
+        PyResult out;
+        out.inputVertices = int(V.rows());
+        out.inputTriangles = int(F.rows());
+        {
+          py::gil_scoped_release release;
+          out.result = std::make_shared<LayoutResult>(runPipeline(V, F, opts, E, cb));
+        }
+        return out;
+      },
+      py::arg("vertices"), py::arg("triangles"), py::arg("options") = py::none(),
+      py::arg("feature_edges") = py::none(), py::arg("progress") = py::none(),
+      "Runs the pipeline on float64 (N, 3) vertices and int32 (M, 3) triangles. The GIL is released during native "
+      "work; progress(stage, fraction) may return False to cancel (raises CancelledError).");
+}

@@ -1,0 +1,120 @@
+// tmesh: command-line front end of the T-mesh layout pipeline.
+//   tmesh info FILE [--json]                  validation report and statistics
+//   tmesh layout FILE --out DIR [--until S]   run the pipeline and write DIR/layout.json (and stage files)
+// Exit codes: 0 success, 2 bad input or usage (message on stderr), 1 internal failure, 3 cancelled.
+
+#include "tmesh/pipeline.h"
+
+#include <CLI/CLI.hpp>
+
+#include <iostream>
+
+namespace {
+
+struct CommonArgs {
+  std::string input;
+  bool reject = false;
+  bool triangulate = false;
+  double sharpAngle = 35.0;
+  double ridgeThreshold = tmesh::FeatureOptions{}.ridgeThreshold;
+  double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
+  bool quiet = false;
+};
+
+void addCommon(CLI::App* app, CommonArgs& args) {
+  app->add_option("FILE", args.input, "input mesh (.obj, .off, .ply, .stl)")->required();
+  app->add_flag("--reject", args.reject,
+                "reject degenerate triangles, duplicate vertices/faces and unreferenced vertices instead of "
+                "repairing a copy");
+  app->add_flag("--triangulate", args.triangulate, "fan-triangulate polygons instead of rejecting them");
+  app->add_option("--sharp-angle", args.sharpAngle, "dihedral angle in degrees above which an edge is sharp")
+      ->capture_default_str();
+  app->add_option("--ridge-threshold", args.ridgeThreshold, "ridge strength threshold for salient vertices (<= 0 off)")
+      ->capture_default_str();
+  app->add_option("--salient-weight", args.salientWeight, "weight of the alignment to principal directions")
+      ->capture_default_str();
+  app->add_flag("-q,--quiet", args.quiet, "print nothing but errors");
+}
+
+tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
+  tmesh::PipelineOptions o;
+  o.mesh.repair = args.reject ? tmesh::RepairPolicy::Reject : tmesh::RepairPolicy::Repair;
+  o.mesh.sharpAngleDegrees = args.sharpAngle;
+  o.features.sharpAngleDegrees = args.sharpAngle;
+  o.features.ridgeThreshold = args.ridgeThreshold;
+  o.field.salientWeight = args.salientWeight;
+  return o;
+}
+
+tmesh::LayoutResult runOn(const CommonArgs& args, const tmesh::PipelineOptions& options) {
+  tmesh::RowMatrixXd V;
+  std::vector<std::vector<int>> polygons;
+  tmesh::readMeshFile(args.input, V, polygons);
+  tmesh::RowMatrixXi F = tmesh::trianglesFromPolygons(polygons, args.triangulate);
+  tmesh::ProgressCallback progress;
+  if (!args.quiet) {
+    progress = [last = std::string()](std::string_view stage, double fraction) mutable {
+      if (stage != last) {
+        std::cerr << "[tmesh] " << stage << "\n";
+        last = std::string(stage);
+      }
+      return true;
+    };
+  }
+  return tmesh::runPipeline(V, F, options, tmesh::RowMatrixXi(0, 2), progress);
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"tmesh: feature-aligned T-mesh patch layouts (Myles et al. 2010)"};
+  app.require_subcommand(1);
+
+  CommonArgs infoArgs;
+  bool json = false;
+  auto* info = app.add_subcommand("info", "validate a mesh and print its statistics");
+  addCommon(info, infoArgs);
+  info->add_flag("--json", json, "print the statistics as JSON");
+
+  CommonArgs layoutArgs;
+  std::string outDir, until;
+  auto* layout = app.add_subcommand("layout", "run the pipeline and write DIR/layout.json");
+  addCommon(layout, layoutArgs);
+  layout->add_option("--out", outDir, "output folder")->required();
+  layout->add_option("--until", until, "last stage: info, field, param, tmesh, optimize (default: all implemented)");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+
+  try {
+    if (*info) {
+      auto options = makeOptions(infoArgs);
+      options.until = tmesh::Stage::Info;
+      auto result = runOn(infoArgs, options);
+      if (json) std::cout << tmesh::layoutJson(result)["stats"].dump(2) << "\n";
+      else std::cout << tmesh::formatReport(result);
+      for (const auto& w : result.warnings)
+        if (json) std::cerr << "warning: " << w << "\n";
+    } else {
+      auto options = makeOptions(layoutArgs);
+      if (!until.empty()) options.until = tmesh::parseStage(until);
+      auto result = runOn(layoutArgs, options);
+      tmesh::writeLayoutFiles(result, outDir);
+      if (!layoutArgs.quiet) std::cout << tmesh::formatReport(result) << "wrote " << outDir << "/layout.json\n";
+    }
+  } catch (const tmesh::InvalidInput& e) {
+    std::cerr << "tmesh: error: " << e.what() << "\n";
+    return 2;
+  } catch (const tmesh::Cancelled& e) {
+    std::cerr << "tmesh: " << e.what() << "\n";
+    return 3;
+  } catch (const std::exception& e) {
+    std::cerr << "tmesh: internal failure: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

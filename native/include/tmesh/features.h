@@ -1,0 +1,73 @@
+#pragma once
+/// Feature detection: sharp edges, curvature (shape operator) and salient ridge/valley vertices.
+/// Paper: Myles et al. 2010, "Feature-aligned T-meshes", Section 4 ("Salient feature detection"),
+/// after Ohtake, Belyaev, Seidel 2004 ("Ridge-valley lines on meshes via implicit surface fitting").
+///
+/// Curvature: per-vertex normal-cycle tensor (Cohen-Steiner and Morvan 2003): the sum over edges of the signed
+/// dihedral angle times the edge length times the edge direction's outer product, divided by the vertex area,
+/// smoothed over rings of neighbours that are not separated by a feature edge. Feature edges are left out of the
+/// tensor (they are constrained directly), so curvature describes the smooth patches between them.
+/// Everything here is invariant under rigid motions and uniform scaling (curvatures scale as 1 / length).
+///
+/// Ridges (valleys): vertices where the maximal (minus the minimal) curvature is dominant (anisotropic), not
+/// negligible, and a local maximum across the ridge, i.e. along its own principal direction. Ridge vertices of the
+/// same kind joined by mesh edges form ridge lines; a line's strength is the integral of the dominant curvature along
+/// it (dimensionless, as in Ohtake et al.). Vertices of lines stronger than `ridgeThreshold` are salient.
+
+#include "tmesh/errors.h"
+#include "tmesh/mesh.h"
+
+#include <vector>
+
+namespace tmesh {
+
+struct FeatureOptions {
+  /// Dihedral angle in degrees, (0, 180): interior edges bending more than this are sharp feature edges.
+  double sharpAngleDegrees = 35.0;
+  /// Ridge strength threshold (dimensionless, scale-independent); vertices on ridges/valleys stronger than this are
+  /// salient. <= 0 disables salient detection.
+  double ridgeThreshold = 1.0;
+  /// Rings of neighbours used to smooth the curvature tensor (>= 0).
+  int curvatureSmoothingRings = 2;
+  /// Connected sets of sharp (dihedral-detected) edges with fewer edges than this (>= 1) are dropped as noise;
+  /// user-marked and boundary edges are always kept. 1 keeps every sharp edge.
+  int minSharpComponentEdges = 4;
+  /// Turning angle in degrees, [0, 180]: a vertex with exactly two feature edges is a feature corner when the chain
+  /// turns by more than this there.
+  double cornerAngleDegrees = 30.0;
+  /// Anisotropy (>= 1, dimensionless): a ridge vertex needs |dominant curvature| >= this * |other curvature|.
+  double salientAnisotropy = 2.0;
+  /// Minimal bending per edge (radians, >= 0): a ridge vertex needs |dominant curvature| * mean edge length >= this,
+  /// which leaves (numerically) flat regions out.
+  double salientMinBending = 1e-3;
+};
+
+/// Result of feature detection.
+struct Features {
+  std::vector<char> isFeatureEdge;   ///< #E: 1 for hard feature edges (sharp, user-marked) and boundary edges
+  std::vector<int> featureEdges;     ///< indices of the interior hard feature edges (boundary edges not listed)
+  std::vector<char> isFeatureCorner; ///< #V: chains meet at an angle, or a chain ends here
+  std::vector<int> featureDegree;    ///< #V: number of incident feature edges (boundary edges included)
+  RowMatrixXd principalMin;          ///< #V by 3: unit direction of minimal curvature (tangent)
+  RowMatrixXd principalMax;          ///< #V by 3: unit direction of maximal curvature (tangent)
+  Eigen::VectorXd curvatureMin;      ///< #V: minimal principal curvature (1 / length; > 0 convex for outward normals)
+  Eigen::VectorXd curvatureMax;      ///< #V: maximal principal curvature (1 / length)
+  RowMatrixXd vertexNormal;          ///< #V by 3: unit angle-weighted vertex normal used for the curvature frame
+  std::vector<char> isSalient;       ///< #V: principal direction here constrains the field
+  std::vector<char> ridgeType;       ///< #V: 1 ridge vertex, -1 valley vertex, 0 neither (before strength threshold)
+  Eigen::VectorXd ridgeStrength;     ///< #V: strength of the ridge/valley line through the vertex (0 if none)
+  RowMatrixXd salientDirection;      ///< #V by 3: on salient vertices, the principal direction the field follows
+                                     ///<   (across the ridge/valley); zero rows elsewhere
+  int sharpEdgeCount = 0;            ///< interior edges detected by the dihedral angle (after dropping small sets)
+  int droppedSharpEdges = 0;         ///< sharp edges dropped in sets smaller than minSharpComponentEdges
+  int userEdgeCount = 0;             ///< user-marked edges (distinct) that were not already sharp or boundary
+};
+
+/// Detects features.
+/// @param[in] userFeatureEdges  #K by 2 vertex pairs (mesh vertex indices) the user marked as hard features
+///                              (Blender's sharp edges / seams / creases); pairs that are not mesh edges are rejected.
+/// Throws InvalidInput for out-of-range options and for user pairs that are not mesh edges (naming the pair).
+Features detectFeatures(const Mesh& mesh, const FeatureOptions& options = {},
+                        const RowMatrixXi& userFeatureEdges = RowMatrixXi(0, 2), const ProgressCallback& progress = {});
+
+} // namespace tmesh

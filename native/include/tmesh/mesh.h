@@ -1,0 +1,98 @@
+#pragma once
+/// Input mesh: validation, repair and the half-edge structure every stage works on.
+///
+/// Conventions (used by all stages):
+///  - `Mesh::V` is #V by 3, `Mesh::F` is #F by 3 with counter-clockwise corners (outward normal by the right-hand rule).
+///  - OpenMesh's vertex i is row i of V and its face f is row f of F, with the same corner order up to rotation.
+///    Corner k of face f is the pair (f, F(f, k)); per-corner arrays are indexed 3 * f + k.
+///  - Edge indices are OpenMesh edge indices (`mesh.om.edge_handle(h).idx()`).
+///  - `vertexOrigin` / `faceOrigin` map back to the caller's arrays (repair may merge, drop or re-index elements).
+
+#include "tmesh/eigen.h"
+
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+
+#include <string>
+#include <vector>
+
+namespace tmesh {
+
+struct MeshTraits : public OpenMesh::DefaultTraitsDouble {
+  VertexAttributes(OpenMesh::Attributes::Status);
+  HalfedgeAttributes(OpenMesh::Attributes::PrevHalfedge | OpenMesh::Attributes::Status);
+  EdgeAttributes(OpenMesh::Attributes::Status);
+  FaceAttributes(OpenMesh::Attributes::Status);
+};
+using TriMesh = OpenMesh::TriMesh_ArrayKernelT<MeshTraits>;
+
+/// How validation treats problems that can be repaired on a copy of the input.
+enum class RepairPolicy {
+  Repair, ///< repair a copy and add a warning (default)
+  Reject  ///< throw InvalidInput naming the first offending element
+};
+
+struct MeshOptions {
+  /// Degenerate (zero-area) triangles, duplicate vertices, duplicate faces and unreferenced vertices.
+  RepairPolicy repair = RepairPolicy::Repair;
+  /// Relative area below which a triangle counts as degenerate: area < degenerateAreaTolerance * (mean edge length)^2.
+  double degenerateAreaTolerance = 1e-12;
+  /// Dihedral angle (degrees, in (0, 180)) above which an edge counts as sharp in the mesh statistics.
+  double sharpAngleDegrees = 35.0;
+};
+
+/// Numbers describing a valid mesh (after repair).
+struct MeshStats {
+  int vertices = 0;           ///< vertices after repair
+  int triangles = 0;          ///< triangles after repair
+  int edges = 0;              ///< undirected edges
+  int boundaryEdges = 0;      ///< edges with one incident triangle
+  int boundaryLoops = 0;      ///< closed boundary curves
+  int components = 0;         ///< edge-connected components of triangles
+  int eulerCharacteristic = 0; ///< V - E + F
+  int genus = 0;              ///< (2 * components - chi - boundaryLoops) / 2
+  int sharpEdges = 0;         ///< edges whose dihedral angle exceeds MeshOptions::sharpAngleDegrees
+  double diagonal = 0;        ///< bounding-box diagonal
+  double meanEdgeLength = 0;  ///< mean edge length
+  double area = 0;            ///< total surface area
+};
+
+/// A validated triangle mesh with its half-edge structure.
+struct Mesh {
+  TriMesh om;                     ///< half-edge connectivity (OpenMesh), vertices and faces indexed as V and F
+  RowMatrixXd V;                  ///< #V by 3 positions
+  RowMatrixXi F;                  ///< #F by 3 counter-clockwise vertex indices
+  std::vector<int> vertexOrigin;  ///< #V: index of each vertex in the caller's vertex array
+  std::vector<int> faceOrigin;    ///< #F: index of each triangle in the caller's triangle array
+  MeshStats stats;                ///< counts and measures of this mesh
+  std::vector<std::string> warnings; ///< what repair changed (empty if nothing)
+
+  int numVertices() const { return int(V.rows()); }
+  int numFaces() const { return int(F.rows()); }
+  int numEdges() const { return int(om.n_edges()); }
+};
+
+/// Validates a triangle soup and builds the half-edge mesh.
+/// @param[in] V  #V by 3 vertex positions
+/// @param[in] F  #F by 3 vertex indices (0-based), counter-clockwise
+/// Throws InvalidInput, naming the problem and the first offending element, for: an empty mesh, indices out of
+/// range, NaN/Inf coordinates, non-manifold edges, non-manifold (bowtie) vertices, inconsistent orientation, and
+/// (with RepairPolicy::Reject) degenerate triangles, duplicate vertices/faces and unreferenced vertices.
+Mesh buildMesh(const RowMatrixXd& V, const RowMatrixXi& F, const MeshOptions& options = {});
+
+/// Reads OBJ / OFF / PLY / STL through OpenMesh's readers, keeping polygons as they are in the file.
+/// @param[out] V  #V by 3 positions
+/// @param[out] faces  polygon vertex lists (0-based)
+/// Throws InvalidInput if the file is missing, malformed or truncated.
+void readMeshFile(const std::string& path, RowMatrixXd& V, std::vector<std::vector<int>>& faces);
+
+/// Converts polygon lists to triangles; throws InvalidInput naming the first face with other than 3 corners unless
+/// `triangulate` is set, in which case polygons are fan-triangulated (convex polygons assumed).
+RowMatrixXi trianglesFromPolygons(const std::vector<std::vector<int>>& faces, bool triangulate);
+
+/// Dihedral angle (radians, 0 = flat) across an interior edge; 0 on boundary edges.
+double dihedralAngle(const Mesh& mesh, int edge);
+
+/// Corner index k in [0, 3) of vertex v in face f (throws if v is not a corner of f).
+int cornerOf(const Mesh& mesh, int f, int v);
+
+} // namespace tmesh

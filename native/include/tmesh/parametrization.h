@@ -1,0 +1,86 @@
+#pragma once
+/// Cut graph and seamless global parametrization with modest rounding and stiffening.
+/// Paper: Myles et al. 2010, Section 4 (energy (1), transitions, rounding, stiffening); after Bommes, Zimmer,
+/// Kobbelt 2009 ("Mixed-integer quadrangulation") and Kaelberer, Nieser, Polthier 2007 ("QuadCover"); the local
+/// flip repair uses the untangling energy of Garanzha et al. 2021 ("Foldover-free maps in 50 lines of code").
+///
+/// (Interface fixed by the foundation; the parametrization stage fills in the implementation and may add options.)
+
+#include "tmesh/cross_field.h"
+#include "tmesh/features.h"
+#include "tmesh/mesh.h"
+
+#include <string>
+#include <vector>
+
+namespace tmesh {
+
+struct ParametrizationOptions {
+  /// One parametric unit (= one fine quad) in multiples of the mean edge length (> 0).
+  double unitInEdgeLengths = 1.0;
+  /// Maximal number of stiffening iterations (>= 0).
+  int maxStiffeningIterations = 20;
+  /// Growth of the per-triangle weight per stiffening iteration, per unit of distortion (>= 0, dimensionless).
+  double stiffeningRate = 1.0;
+  /// A triangle is degenerate when its parametric area is below this fraction of its target area
+  /// (h^2 * surface area); (0, 1). The default keeps triangles well above a 2^-20 quantization of (u, v).
+  double minAreaRatio = 1e-4;
+  /// Run the local injectivity repair on flips / degenerate triangles that stiffening leaves.
+  bool localRepair = true;
+  /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
+  int repairRings = 3;
+  /// Maximal number of outer (epsilon) iterations of the local repair (>= 1).
+  int maxRepairIterations = 60;
+};
+
+/// The parametrization. Transition convention: for edge e with halfedges h0 = halfedge(e, 0) in face A and
+/// h1 = halfedge(e, 1) in face B, the corner coordinates of either endpoint p satisfy
+/// uv_B(p) = R^rotation[e] * uv_A(p) + translation[e], R the counter-clockwise rotation by 90 degrees.
+/// Off the cut rotation = 0 and translation = 0. Boundary edges have rotation 0 and translation 0.
+/// Orientation: the map is orientation-preserving, i.e. a triangle with counter-clockwise corners (outward normal)
+/// has positive signed area in (u, v).
+struct Parametrization {
+  RowMatrixXd uv;                  ///< #F*3 by 2: (u, v) of corner k of face f at row 3 f + k, in parametric units
+  std::vector<char> isCutEdge;     ///< #E: 1 on the cut graph (interior edges only; the cut mesh is a disk)
+  std::vector<int> edgeRotation;   ///< #E: k in {0, 1, 2, 3}
+  RowMatrixXd edgeTranslation;     ///< #E by 2: integer-valued translations
+  std::vector<int> singularVertices; ///< mesh vertices that are cone points of the parametrization (interior
+                                     ///<   vertices with non-zero field index; all at integer (u, v)), sorted
+  double scale = 1;                ///< h: parametric units per unit of surface length
+  int stiffeningIterations = 0;    ///< iterations run
+  int flippedTriangles = 0;        ///< triangles with non-positive parametric area in the result
+  std::vector<double> iterationSeconds; ///< time of each solve (initial + each stiffening iteration)
+
+  // ---- diagnostics added by the parametrization stage ----
+  std::vector<int> faceCombing;    ///< #F: the combed u direction of face f is CrossField::faceDir rotated by
+                                   ///<   faceCombing[f] * 90 degrees counter-clockwise around the face normal
+  Eigen::VectorXi vertexQuarterIndex; ///< #V: index * 4 of the facet field at interior vertices (0 on the boundary)
+  int cutEdges = 0;                ///< number of cut edges
+  int cutSegments = 0;             ///< independent translations left after elimination (one per cut segment)
+  int flipsBeforeRepair = 0;       ///< flipped triangles after the last stiffening iteration, before the repair
+  int degenerateBeforeRepair = 0;  ///< degenerate (area ratio < minAreaRatio, positive) triangles before the repair
+  int degenerateTriangles = 0;     ///< degenerate (but not flipped) triangles in the result
+  int repairIterations = 0;        ///< outer iterations of the local repair (0 if it did not run)
+  double integerResidual = 0;      ///< max distance to the nearest integer of: translations, singular vertex
+                                   ///<   coordinates and feature / boundary iso-values
+  double featureResidual = 0;      ///< max |difference| of the constant coordinate along feature / boundary edges
+  double continuousEnergy = 0;     ///< energy (1) / (h^2 * area) of the unrounded solution (0 = perfectly aligned)
+  double finalEnergy = 0;          ///< same for the result (unit weights)
+  double totalSeconds = 0;         ///< wall time of computeParametrization
+  std::vector<std::string> warnings; ///< non-fatal problems (remaining flips, non-integral values, ...)
+};
+
+/// Computes the cut graph, combs the field and solves energy (1) with integer translations, singularities and
+/// feature iso-values, then stiffens and repairs until no triangle is flipped.
+/// @param[in] field  faceDir (#F by 3) is used; the singular vertices are recomputed from it
+Parametrization computeParametrization(const Mesh& mesh, const Features& features, const CrossField& field,
+                                       const ParametrizationOptions& options = {},
+                                       const ProgressCallback& progress = {});
+
+/// Max over interior edges of |uv_B - (R uv_A + t)| relative to the parametric extent (seamlessness residual).
+double seamResidual(const Mesh& mesh, const Parametrization& param);
+
+/// Number of triangles whose parametric signed area is <= 0.
+int countFlippedTriangles(const Mesh& mesh, const RowMatrixXd& uv);
+
+} // namespace tmesh

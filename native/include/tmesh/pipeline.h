@@ -1,0 +1,68 @@
+#pragma once
+/// The whole job: input mesh -> features -> cross-field -> parametrization -> fine quads -> T-mesh.
+/// Each stage is a free function in its own header; this runs them in order, times them, and collects the numbers
+/// that every front end (CLI, Python, Blender) reports under the same keys.
+
+#include "tmesh/cross_field.h"
+#include "tmesh/errors.h"
+#include "tmesh/features.h"
+#include "tmesh/mesh.h"
+
+#include <nlohmann/json.hpp>
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace tmesh {
+
+/// Pipeline stages in order. `Info` is validation and statistics only.
+enum class Stage { Info = 0, Field, Param, TMesh, Optimize };
+
+/// Name used on the command line and in Python ("info", "field", "param", "tmesh", "optimize").
+std::string stageName(Stage stage);
+/// Parses a stage name; throws InvalidInput listing the valid names.
+Stage parseStage(const std::string& name);
+/// The last stage this build implements.
+Stage lastImplementedStage();
+
+struct PipelineOptions {
+  MeshOptions mesh;            ///< validation and repair
+  FeatureOptions features;     ///< sharp edges, curvature, salient ridges
+  CrossFieldOptions field;     ///< cross-field
+  std::optional<Stage> until;  ///< last stage to run; unset = every implemented stage
+};
+
+/// Everything the pipeline produced. Stage outputs are present only for the stages that ran.
+struct LayoutResult {
+  std::vector<Stage> stagesRun;              ///< in order
+  Mesh mesh;                                 ///< the validated (possibly repaired) input
+  std::optional<Features> features;          ///< field stage
+  std::optional<CrossField> field;           ///< field stage
+  nlohmann::ordered_json stats;              ///< numbers under the documented keys (see README), "seconds" per stage
+  std::vector<std::string> warnings;         ///< non-fatal problems (repairs, clamped options)
+};
+
+/// Runs the pipeline.
+/// @param[in] V  #V by 3 vertex positions
+/// @param[in] F  #F by 3 triangle corner indices
+/// @param[in] userFeatureEdges  #K by 2 vertex pairs (indices into V) marked as hard features by the user
+/// Throws InvalidInput (bad mesh/options), AlgorithmFailure (a stage failed) or Cancelled.
+LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options = {},
+                         const RowMatrixXi& userFeatureEdges = RowMatrixXi(0, 2),
+                         const ProgressCallback& progress = {});
+
+/// Human-readable report: validation warnings and statistics.
+std::string formatReport(const LayoutResult& result);
+
+/// The layout.json document (see README, "Output format").
+nlohmann::ordered_json layoutJson(const LayoutResult& result);
+
+/// Writes DIR/layout.json and the other files of the stages that ran (creates DIR).
+void writeLayoutFiles(const LayoutResult& result, const std::string& directory);
+
+/// Peak resident set size of this process in MiB (0 if unknown).
+double peakRssMb();
+
+} // namespace tmesh

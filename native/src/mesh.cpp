@@ -1,0 +1,568 @@
+#include "tmesh/mesh.h"
+
+#include "detail/union_find.h"
+
+#include <OpenMesh/Core/IO/IOManager.hh>
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/IO/importer/BaseImporter.hh>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <numeric>
+#include <unordered_map>
+
+namespace tmesh {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+std::string vecString(const Vec3& p) {
+  std::ostringstream os;
+  os << "(" << p.x() << ", " << p.y() << ", " << p.z() << ")";
+  return os.str();
+}
+
+uint64_t edgeKey(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (uint64_t(uint32_t(a)) << 32) | uint32_t(b);
+}
+uint64_t directedKey(int a, int b) { return (uint64_t(uint32_t(a)) << 32) | uint32_t(b); }
+
+double triangleArea(const RowMatrixXd& V, int a, int b, int c) {
+  Vec3 pa = V.row(a), pb = V.row(b), pc = V.row(c);
+  return 0.5 * (pb - pa).cross(pc - pa).norm();
+}
+
+struct Vec3Hash {
+  size_t operator()(const std::array<double, 3>& p) const {
+    size_t h = 0;
+    for (double x : p) {
+      if (x == 0) x = 0; // -0 == +0
+      h ^= std::hash<double>()(x) + 0x9e3779b97f4a7c15ULL + (h << 6) + (h >> 2);
+    }
+    return h;
+  }
+};
+
+double meanEdgeLengthOf(const RowMatrixXd& V, const RowMatrixXi& F) {
+  double sum = 0;
+  for (int f = 0; f < F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) sum += (V.row(F(f, k)) - V.row(F(f, (k + 1) % 3))).norm();
+  return F.rows() ? sum / (3.0 * F.rows()) : 0.0;
+}
+
+/// The repair steps, each either applied (with a warning) or turned into an error.
+class Repairer {
+public:
+  Repairer(const MeshOptions& o, std::vector<std::string>& w) : options(o), warnings(w) {}
+
+  void problem(bool found, const std::string& what, const std::string& fixed) {
+    if (!found) return;
+    if (options.repair == RepairPolicy::Reject) throw InvalidInput(what);
+    warnings.push_back(fixed);
+  }
+
+private:
+  const MeshOptions& options;
+  std::vector<std::string>& warnings;
+};
+
+/// Flips the longest edge of each degenerate triangle where the flip is topologically valid and improves the
+/// smaller of the two triangles' areas. Returns the number of degenerate triangles left.
+int repairDegenerateByFlips(TriMesh& om, double areaTol, int maxRounds = 8) {
+  auto area = [&](TriMesh::FaceHandle f) {
+    auto it = om.cfv_iter(f);
+    Vec3 a(om.point(*it).data()), b(om.point(*++it).data()), c(om.point(*++it).data());
+    return 0.5 * (b - a).cross(c - a).norm();
+  };
+  int left = 0;
+  for (int round = 0; round < maxRounds; ++round) {
+    left = 0;
+    bool changed = false;
+    for (auto f : om.faces()) {
+      if (area(f) >= areaTol) continue;
+      TriMesh::HalfedgeHandle longest;
+      double best = -1;
+      for (auto h : om.fh_range(f)) {
+        double len = om.calc_edge_length(h);
+        if (len > best) best = len, longest = h;
+      }
+      auto e = om.edge_handle(longest);
+      if (om.is_boundary(e) || !om.is_flip_ok(e)) {
+        ++left;
+        continue;
+      }
+      auto other = om.face_handle(om.opposite_halfedge_handle(longest));
+      double before = std::min(area(f), area(other));
+      om.flip(e);
+      auto f0 = om.face_handle(longest), f1 = om.face_handle(om.opposite_halfedge_handle(longest));
+      if (std::min(area(f0), area(f1)) <= before) {
+        om.flip(e); // no improvement: undo
+        ++left;
+      } else {
+        changed = true;
+      }
+    }
+    if (!changed || left == 0) break;
+  }
+  return left;
+}
+
+void computeStats(Mesh& mesh, const MeshOptions& options) {
+  auto& om = mesh.om;
+  MeshStats& s = mesh.stats;
+  s.vertices = int(om.n_vertices());
+  s.triangles = int(om.n_faces());
+  s.edges = int(om.n_edges());
+  s.boundaryEdges = 0;
+  for (auto e : om.edges())
+    if (om.is_boundary(e)) ++s.boundaryEdges;
+  // boundary loops
+  std::vector<char> seen(om.n_halfedges(), 0);
+  s.boundaryLoops = 0;
+  for (auto h : om.halfedges()) {
+    if (!om.is_boundary(h) || seen[h.idx()]) continue;
+    ++s.boundaryLoops;
+    auto c = h;
+    do {
+      seen[c.idx()] = 1;
+      c = om.next_halfedge_handle(c);
+    } while (c != h && !seen[c.idx()]);
+  }
+  // components (faces connected through edges; bowties are rejected, so vertex- and edge-connectivity agree)
+  detail::UnionFind uf(om.n_faces());
+  for (auto e : om.edges()) {
+    if (om.is_boundary(e)) continue;
+    uf.unite(om.face_handle(om.halfedge_handle(e, 0)).idx(), om.face_handle(om.halfedge_handle(e, 1)).idx());
+  }
+  s.components = uf.countSets();
+  s.eulerCharacteristic = s.vertices - s.edges + s.triangles;
+  s.genus = (2 * s.components - s.eulerCharacteristic - s.boundaryLoops) / 2;
+  const double sharp = options.sharpAngleDegrees * M_PI / 180.0;
+  s.sharpEdges = 0;
+  for (int e = 0; e < s.edges; ++e)
+    if (dihedralAngle(mesh, e) > sharp) ++s.sharpEdges;
+  Vec3 lo = mesh.V.colwise().minCoeff(), hi = mesh.V.colwise().maxCoeff();
+  s.diagonal = (hi - lo).norm();
+  s.meanEdgeLength = 0;
+  for (auto e : om.edges()) s.meanEdgeLength += om.calc_edge_length(e);
+  s.meanEdgeLength /= std::max<size_t>(1, om.n_edges());
+  s.area = 0;
+  for (int f = 0; f < mesh.numFaces(); ++f) s.area += triangleArea(mesh.V, mesh.F(f, 0), mesh.F(f, 1), mesh.F(f, 2));
+}
+
+} // namespace
+
+Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions& options) {
+  TMESH_REQUIRE(options.sharpAngleDegrees > 0 && options.sharpAngleDegrees < 180,
+                "option sharpAngleDegrees must be in (0, 180), got " << options.sharpAngleDegrees);
+  TMESH_REQUIRE(options.degenerateAreaTolerance >= 0, "option degenerateAreaTolerance must be >= 0");
+  TMESH_REQUIRE(Vin.rows() > 0, "the mesh is empty: it has no vertices");
+  TMESH_REQUIRE(Vin.cols() == 3, "vertices must be a #V by 3 array, got " << Vin.rows() << " by " << Vin.cols());
+  TMESH_REQUIRE(Fin.rows() > 0, "the mesh has no triangles (" << Vin.rows() << " vertices, 0 faces)");
+  TMESH_REQUIRE(Fin.cols() == 3, "faces must be triangles (a #F by 3 array), got " << Fin.rows() << " by "
+                                                                                     << Fin.cols());
+  const int nv = int(Vin.rows());
+  for (int i = 0; i < nv; ++i)
+    TMESH_REQUIRE(Vin.row(i).allFinite(), "vertex " << i << " has a non-finite coordinate "
+                                                    << vecString(Vin.row(i).transpose()));
+  for (int f = 0; f < Fin.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      TMESH_REQUIRE(Fin(f, k) >= 0 && Fin(f, k) < nv, "triangle " << f << " references vertex " << Fin(f, k)
+                                                                  << ", but the mesh has " << nv
+                                                                  << " vertices (valid indices 0.." << nv - 1 << ")");
+
+  Mesh mesh;
+  Repairer repair(options, mesh.warnings);
+
+  // 1. Duplicate vertices (exactly equal positions) are merged into the first.
+  std::vector<int> rep(nv);
+  {
+    std::unordered_map<std::array<double, 3>, int, Vec3Hash> first;
+    first.reserve(nv);
+    int count = 0, exampleA = -1, exampleB = -1;
+    for (int i = 0; i < nv; ++i) {
+      std::array<double, 3> p{Vin(i, 0) + 0.0, Vin(i, 1) + 0.0, Vin(i, 2) + 0.0};
+      auto [it, inserted] = first.emplace(p, i);
+      rep[i] = it->second;
+      if (!inserted) {
+        if (count++ == 0) exampleA = it->second, exampleB = i;
+      }
+    }
+    std::ostringstream what, fixed;
+    what << "vertices " << exampleA << " and " << exampleB << " are duplicates (same position) and " << count - 1
+         << " more";
+    fixed << "merged " << count << " duplicate vertices (first: " << exampleB << " into " << exampleA << ")";
+    repair.problem(count > 0, what.str(), fixed.str());
+  }
+
+  // 2. Triangles with a repeated corner and duplicate triangles (same vertex set) are dropped.
+  std::vector<int> keptFaces;
+  keptFaces.reserve(Fin.rows());
+  {
+    std::map<std::array<int, 3>, int> seenFaces;
+    int repeated = 0, duplicates = 0, exRepeated = -1, exDup = -1, exDupOf = -1;
+    for (int f = 0; f < Fin.rows(); ++f) {
+      int a = rep[Fin(f, 0)], b = rep[Fin(f, 1)], c = rep[Fin(f, 2)];
+      if (a == b || b == c || a == c) {
+        if (repeated++ == 0) exRepeated = f;
+        continue;
+      }
+      std::array<int, 3> key{a, b, c};
+      std::sort(key.begin(), key.end());
+      auto [it, inserted] = seenFaces.emplace(key, f);
+      if (!inserted) {
+        if (duplicates++ == 0) exDup = f, exDupOf = it->second;
+        continue;
+      }
+      keptFaces.push_back(f);
+    }
+    std::ostringstream w1, f1, w2, f2;
+    w1 << "triangle " << exRepeated << " is degenerate: two of its corners are the same vertex";
+    f1 << "dropped " << repeated << " triangles with a repeated corner (first: triangle " << exRepeated << ")";
+    repair.problem(repeated > 0, w1.str() + (repeated > 1 ? " (and " + std::to_string(repeated - 1) + " more)" : ""),
+                   f1.str());
+    w2 << "triangle " << exDup << " duplicates triangle " << exDupOf;
+    f2 << "dropped " << duplicates << " duplicate triangles (first: triangle " << exDup << ", same as " << exDupOf
+       << ")";
+    repair.problem(duplicates > 0, w2.str(), f2.str());
+  }
+  TMESH_REQUIRE(!keptFaces.empty(), "the mesh has no valid triangles (all " << Fin.rows() << " are degenerate)");
+
+  // 3. Unreferenced vertices are removed; vertices are re-indexed compactly.
+  std::vector<int> newIndex(nv, -1);
+  int unreferenced = 0, exUnref = -1;
+  {
+    std::vector<char> used(nv, 0);
+    for (int f : keptFaces)
+      for (int k = 0; k < 3; ++k) used[rep[Fin(f, k)]] = 1;
+    for (int i = 0; i < nv; ++i) {
+      if (used[i]) {
+        newIndex[i] = int(mesh.vertexOrigin.size());
+        mesh.vertexOrigin.push_back(i);
+      } else if (rep[i] == i) {
+        if (unreferenced++ == 0) exUnref = i;
+      }
+    }
+    std::ostringstream what, fixed;
+    what << "vertex " << exUnref << " is not referenced by any triangle"
+         << (unreferenced > 1 ? " (and " + std::to_string(unreferenced - 1) + " more)" : "");
+    fixed << "removed " << unreferenced << " unreferenced vertices (first: " << exUnref << ")";
+    repair.problem(unreferenced > 0, what.str(), fixed.str());
+  }
+  const int nvOut = int(mesh.vertexOrigin.size());
+  RowMatrixXd V(nvOut, 3);
+  for (int i = 0; i < nvOut; ++i) V.row(i) = Vin.row(mesh.vertexOrigin[i]);
+  RowMatrixXi F(int(keptFaces.size()), 3);
+  for (int i = 0; i < F.rows(); ++i)
+    for (int k = 0; k < 3; ++k) F(i, k) = newIndex[rep[Fin(keptFaces[i], k)]];
+  mesh.faceOrigin = keptFaces;
+
+  // 4. Manifold edges and consistent orientation, with the first offending element named.
+  {
+    std::unordered_map<uint64_t, std::vector<int>> edgeFaces;
+    std::unordered_map<uint64_t, int> directed;
+    edgeFaces.reserve(F.rows() * 2);
+    directed.reserve(F.rows() * 3);
+    for (int f = 0; f < F.rows(); ++f) {
+      for (int k = 0; k < 3; ++k) {
+        int a = F(f, k), b = F(f, (k + 1) % 3);
+        edgeFaces[edgeKey(a, b)].push_back(f);
+      }
+    }
+    for (int f = 0; f < F.rows(); ++f) {
+      for (int k = 0; k < 3; ++k) {
+        int a = F(f, k), b = F(f, (k + 1) % 3);
+        const auto& faces = edgeFaces[edgeKey(a, b)];
+        if (faces.size() > 2) {
+          std::ostringstream os;
+          os << "non-manifold edge between vertices " << mesh.vertexOrigin[a] << " and " << mesh.vertexOrigin[b]
+             << ": shared by " << faces.size() << " triangles (";
+          for (size_t i = 0; i < faces.size(); ++i) os << (i ? ", " : "") << mesh.faceOrigin[faces[i]];
+          os << ")";
+          throw InvalidInput(os.str());
+        }
+        auto [it, inserted] = directed.emplace(directedKey(a, b), f);
+        if (!inserted)
+          throw InvalidInput("inconsistent orientation: triangles " + std::to_string(mesh.faceOrigin[it->second]) +
+                             " and " + std::to_string(mesh.faceOrigin[f]) + " both traverse the edge from vertex " +
+                             std::to_string(mesh.vertexOrigin[a]) + " to vertex " +
+                             std::to_string(mesh.vertexOrigin[b]) +
+                             " in the same direction (flipped normals, or a non-orientable surface)");
+      }
+    }
+    // 5. Non-manifold (bowtie) vertices: the triangles around a vertex must form a single fan.
+    detail::UnionFind corners(3 * F.rows());
+    for (int f = 0; f < F.rows(); ++f) {
+      for (int k = 0; k < 3; ++k) {
+        int a = F(f, k), b = F(f, (k + 1) % 3);
+        auto it = directed.find(directedKey(b, a));
+        if (it == directed.end()) continue;
+        int g = int(it->second);
+        int ga = 0, gb = 0;
+        for (int j = 0; j < 3; ++j) {
+          if (F(g, j) == a) ga = j;
+          if (F(g, j) == b) gb = j;
+        }
+        corners.unite(3 * f + k, 3 * g + ga);
+        corners.unite(3 * f + (k + 1) % 3, 3 * g + gb);
+      }
+    }
+    std::vector<int> fanRoot(nvOut, -1);
+    for (int f = 0; f < F.rows(); ++f) {
+      for (int k = 0; k < 3; ++k) {
+        int v = F(f, k), r = corners.find(3 * f + k);
+        if (fanRoot[v] < 0) fanRoot[v] = r;
+        else if (fanRoot[v] != r)
+          throw InvalidInput("non-manifold vertex " + std::to_string(mesh.vertexOrigin[v]) +
+                             ": its triangles form more than one fan (a bowtie), e.g. at triangle " +
+                             std::to_string(mesh.faceOrigin[f]));
+      }
+    }
+  }
+
+  // 6. Half-edge structure.
+  auto& om = mesh.om;
+  om.reserve(nvOut, F.rows() * 3 / 2 + 3, F.rows());
+  for (int i = 0; i < nvOut; ++i) om.add_vertex(TriMesh::Point(V(i, 0), V(i, 1), V(i, 2)));
+  for (int f = 0; f < F.rows(); ++f) {
+    auto fh = om.add_face(om.vertex_handle(F(f, 0)), om.vertex_handle(F(f, 1)), om.vertex_handle(F(f, 2)));
+    if (!fh.is_valid())
+      throw InvalidInput("triangle " + std::to_string(mesh.faceOrigin[f]) +
+                         " cannot be added to a manifold mesh (complex edge or vertex)");
+    TMESH_CHECK(fh.idx() == f, "OpenMesh face index mismatch");
+  }
+
+  // 7. Zero-area triangles with distinct corners: edge flips where they help.
+  {
+    const double mel = meanEdgeLengthOf(V, F);
+    const double tol = options.degenerateAreaTolerance * mel * mel;
+    int degenerate = 0, exDeg = -1;
+    for (int f = 0; f < F.rows(); ++f)
+      if (triangleArea(V, F(f, 0), F(f, 1), F(f, 2)) <= tol) {
+        if (degenerate++ == 0) exDeg = mesh.faceOrigin[f];
+      }
+    if (degenerate > 0) {
+      std::ostringstream what;
+      what << "triangle " << exDeg << " has zero area"
+           << (degenerate > 1 ? " (and " + std::to_string(degenerate - 1) + " more)" : "");
+      if (options.repair == RepairPolicy::Reject) throw InvalidInput(what.str());
+      int left = repairDegenerateByFlips(om, tol);
+      if (left > 0)
+        throw InvalidInput(what.str() + "; " + std::to_string(left) + " could not be repaired by edge flips");
+      for (auto f : om.faces()) {
+        int k = 0;
+        for (auto v : om.fv_range(f)) F(f.idx(), k++) = v.idx();
+      }
+      mesh.warnings.push_back("repaired " + std::to_string(degenerate) +
+                              " zero-area triangles by edge flips (first: triangle " + std::to_string(exDeg) +
+                              "); flipped triangles keep their original triangle ids");
+    }
+  }
+  mesh.V = std::move(V);
+  mesh.F = std::move(F);
+  computeStats(mesh, options);
+  return mesh;
+}
+
+double dihedralAngle(const Mesh& mesh, int edge) {
+  const auto& om = mesh.om;
+  auto e = om.edge_handle(edge);
+  if (om.is_boundary(e)) return 0.0;
+  auto h0 = om.halfedge_handle(e, 0), h1 = om.halfedge_handle(e, 1);
+  auto normal = [&](TriMesh::HalfedgeHandle h) {
+    auto f = om.face_handle(h);
+    int a = mesh.F(f.idx(), 0), b = mesh.F(f.idx(), 1), c = mesh.F(f.idx(), 2);
+    Vec3 pa = mesh.V.row(a), pb = mesh.V.row(b), pc = mesh.V.row(c);
+    return Vec3((pb - pa).cross(pc - pa));
+  };
+  Vec3 n0 = normal(h0), n1 = normal(h1);
+  double l0 = n0.norm(), l1 = n1.norm();
+  if (l0 == 0 || l1 == 0) return 0.0;
+  return std::atan2(n0.cross(n1).norm(), n0.dot(n1));
+}
+
+int cornerOf(const Mesh& mesh, int f, int v) {
+  for (int k = 0; k < 3; ++k)
+    if (mesh.F(f, k) == v) return k;
+  TMESH_CHECK(false, "vertex " << v << " is not a corner of face " << f);
+}
+
+namespace {
+
+/// Collects the raw polygon soup from OpenMesh's readers without building topology, so that non-manifold input is
+/// reported by our validation instead of being silently dropped by OpenMesh's add_face.
+class SoupImporter : public OpenMesh::IO::BaseImporter {
+public:
+  using VertexHandle = OpenMesh::VertexHandle;
+  using HalfedgeHandle = OpenMesh::HalfedgeHandle;
+  using EdgeHandle = OpenMesh::EdgeHandle;
+  using FaceHandle = OpenMesh::FaceHandle;
+  std::vector<Eigen::Vector3d> points;
+  std::vector<std::vector<int>> faces;
+
+  VertexHandle add_vertex(const OpenMesh::Vec3f& p) override { return add_vertex(OpenMesh::Vec3d(p)); }
+  VertexHandle add_vertex(const OpenMesh::Vec3d& p) override {
+    points.emplace_back(p[0], p[1], p[2]);
+    return VertexHandle(int(points.size()) - 1);
+  }
+  VertexHandle add_vertex() override { return add_vertex(OpenMesh::Vec3d(0, 0, 0)); }
+  HalfedgeHandle add_edge(VertexHandle, VertexHandle) override { return HalfedgeHandle(); }
+  FaceHandle add_face(const VHandles& idx) override {
+    std::vector<int> f;
+    f.reserve(idx.size());
+    for (auto v : idx) f.push_back(v.idx());
+    faces.push_back(std::move(f));
+    return FaceHandle(int(faces.size()) - 1);
+  }
+  FaceHandle add_face(HalfedgeHandle) override { return FaceHandle(); }
+  void add_face_texcoords(FaceHandle, VertexHandle, const std::vector<OpenMesh::Vec2f>&) override {}
+  void add_face_texcoords(FaceHandle, VertexHandle, const std::vector<OpenMesh::Vec3f>&) override {}
+  void set_face_texindex(FaceHandle, int) override {}
+  void set_point(VertexHandle v, const OpenMesh::Vec3f& p) override {
+    if (v.idx() >= 0 && v.idx() < int(points.size())) points[v.idx()] = Eigen::Vector3d(p[0], p[1], p[2]);
+  }
+  void set_halfedge(VertexHandle, HalfedgeHandle) override {}
+  void set_normal(VertexHandle, const OpenMesh::Vec3f&) override {}
+  void set_normal(VertexHandle, const OpenMesh::Vec3d&) override {}
+  void set_color(VertexHandle, const OpenMesh::Vec3uc&) override {}
+  void set_color(VertexHandle, const OpenMesh::Vec4uc&) override {}
+  void set_color(VertexHandle, const OpenMesh::Vec3f&) override {}
+  void set_color(VertexHandle, const OpenMesh::Vec4f&) override {}
+  void set_texcoord(VertexHandle, const OpenMesh::Vec2f&) override {}
+  void set_status(VertexHandle, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_next(HalfedgeHandle, HalfedgeHandle) override {}
+  void set_face(HalfedgeHandle, FaceHandle) override {}
+  void request_face_texcoords2D() override {}
+  void set_texcoord(HalfedgeHandle, const OpenMesh::Vec2f&) override {}
+  void set_texcoord(VertexHandle, const OpenMesh::Vec3f&) override {}
+  void set_texcoord(HalfedgeHandle, const OpenMesh::Vec3f&) override {}
+  void set_status(HalfedgeHandle, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_color(EdgeHandle, const OpenMesh::Vec3uc&) override {}
+  void set_color(EdgeHandle, const OpenMesh::Vec4uc&) override {}
+  void set_color(EdgeHandle, const OpenMesh::Vec3f&) override {}
+  void set_color(EdgeHandle, const OpenMesh::Vec4f&) override {}
+  void set_status(EdgeHandle, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_normal(FaceHandle, const OpenMesh::Vec3f&) override {}
+  void set_normal(FaceHandle, const OpenMesh::Vec3d&) override {}
+  void set_color(FaceHandle, const OpenMesh::Vec3uc&) override {}
+  void set_color(FaceHandle, const OpenMesh::Vec4uc&) override {}
+  void set_color(FaceHandle, const OpenMesh::Vec3f&) override {}
+  void set_color(FaceHandle, const OpenMesh::Vec4f&) override {}
+  void set_status(FaceHandle, const OpenMesh::Attributes::StatusInfo&) override {}
+  void add_texture_information(int, std::string) override {}
+  size_t n_vertices() const override { return points.size(); }
+  size_t n_faces() const override { return faces.size(); }
+  size_t n_edges() const override { return 0; }
+};
+
+/// Strict ASCII OFF reader: OpenMesh's OFF reader leaves indices uninitialized on truncated files, so OFF is parsed
+/// here with every count checked.
+void readOff(const std::string& path, std::vector<Eigen::Vector3d>& points, std::vector<std::vector<int>>& faces) {
+  std::ifstream in(path);
+  TMESH_REQUIRE(in, "cannot read '" << path << "': cannot open the file");
+  std::string header;
+  in >> header;
+  TMESH_REQUIRE(header == "OFF" || header == "NOFF" || header == "COFF" || header == "CNOFF",
+                "cannot read '" << path << "': not an ASCII OFF file (header '" << header.substr(0, 16) << "')");
+  // Skip comments between the header and the counts.
+  auto skipComments = [&] {
+    in >> std::ws;
+    while (in.peek() == '#') {
+      std::string line;
+      std::getline(in, line);
+      in >> std::ws;
+    }
+  };
+  skipComments();
+  long nv = -1, nf = -1, ne = -1;
+  in >> nv >> nf >> ne;
+  TMESH_REQUIRE(in && nv >= 0 && nf >= 0, "cannot read '" << path << "': malformed counts line");
+  TMESH_REQUIRE(nv < (1L << 31) && nf < (1L << 31), "cannot read '" << path << "': counts are too large");
+  const bool normals = header.find('N') != std::string::npos, colors = header[0] == 'C';
+  points.resize(nv);
+  for (long i = 0; i < nv; ++i) {
+    skipComments();
+    std::string line;
+    std::getline(in, line);
+    std::istringstream ls(line);
+    double x, y, z;
+    ls >> x >> y >> z;
+    TMESH_REQUIRE(!ls.fail(), "cannot read '" << path << "': vertex " << i << " of " << nv
+                                              << " is missing or malformed (truncated file?)");
+    points[i] = Eigen::Vector3d(x, y, z);
+    (void)normals, (void)colors;
+  }
+  faces.resize(nf);
+  for (long f = 0; f < nf; ++f) {
+    skipComments();
+    std::string line;
+    std::getline(in, line);
+    std::istringstream ls(line);
+    long n = -1;
+    ls >> n;
+    TMESH_REQUIRE(!ls.fail() && n >= 0 && n < 1000000,
+                  "cannot read '" << path << "': face " << f << " of " << nf << " is missing or malformed (truncated file?)");
+    faces[f].resize(n);
+    for (long k = 0; k < n; ++k) {
+      long v = -1;
+      ls >> v;
+      TMESH_REQUIRE(!ls.fail(), "cannot read '" << path << "': face " << f << " has fewer than " << n << " indices");
+      TMESH_REQUIRE(v >= 0 && v < nv, "cannot read '" << path << "': face " << f << " references vertex " << v
+                                                      << ", but the file has " << nv << " vertices");
+      faces[f][k] = int(v);
+    }
+  }
+}
+
+} // namespace
+
+void readMeshFile(const std::string& path, RowMatrixXd& V, std::vector<std::vector<int>>& faces) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  TMESH_REQUIRE(fs::exists(path, ec), "cannot read '" << path << "': no such file");
+  TMESH_REQUIRE(fs::is_regular_file(path, ec), "cannot read '" << path << "': not a regular file");
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  TMESH_REQUIRE(ext == ".obj" || ext == ".off" || ext == ".ply" || ext == ".stl",
+                "cannot read '" << path << "': unsupported format '" << ext << "' (use .obj, .off, .ply or .stl)");
+  SoupImporter importer;
+  if (ext == ".off") {
+    readOff(path, importer.points, importer.faces);
+  } else {
+    OpenMesh::IO::Options opt;
+    bool ok = OpenMesh::IO::IOManager().read(path, importer, opt);
+    TMESH_REQUIRE(ok, "cannot read '" << path << "': the file is malformed or truncated");
+  }
+  TMESH_REQUIRE(!importer.points.empty(), "cannot read '" << path << "': the file contains no vertices");
+  const int nv = int(importer.points.size());
+  V.resize(nv, 3);
+  for (int i = 0; i < nv; ++i) V.row(i) = importer.points[i].transpose();
+  for (size_t f = 0; f < importer.faces.size(); ++f)
+    for (int v : importer.faces[f])
+      TMESH_REQUIRE(v >= 0 && v < nv, "cannot read '" << path << "': face " << f << " references vertex " << v
+                                                      << ", but the file has " << nv << " vertices");
+  faces = std::move(importer.faces);
+}
+
+RowMatrixXi trianglesFromPolygons(const std::vector<std::vector<int>>& faces, bool triangulate) {
+  size_t count = 0;
+  for (size_t f = 0; f < faces.size(); ++f) {
+    const auto& p = faces[f];
+    TMESH_REQUIRE(p.size() >= 3, "face " << f << " has " << p.size() << " corners; a face needs at least 3");
+    TMESH_REQUIRE(triangulate || p.size() == 3,
+                  "face " << f << " has " << p.size() << " corners, but triangles are required (triangulate first)");
+    count += p.size() - 2;
+  }
+  RowMatrixXi F(int(count), 3);
+  int row = 0;
+  for (const auto& p : faces)
+    for (size_t k = 1; k + 1 < p.size(); ++k) F.row(row++) << p[0], p[k], p[k + 1];
+  return F;
+}
+
+} // namespace tmesh

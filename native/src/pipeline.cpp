@@ -1,0 +1,197 @@
+#include "tmesh/pipeline.h"
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+
+namespace tmesh {
+namespace {
+
+const char* kStageNames[] = {"info", "field", "param", "tmesh", "optimize"};
+
+class StageTimer {
+public:
+  explicit StageTimer(nlohmann::ordered_json& seconds, const char* name) : seconds_(seconds), name_(name) {}
+  ~StageTimer() {
+    if (!stopped_) stop();
+  }
+  void stop() {
+    seconds_[name_] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    stopped_ = true;
+  }
+
+private:
+  nlohmann::ordered_json& seconds_;
+  const char* name_;
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+  bool stopped_ = false;
+};
+
+/// Maps the caller's vertex pairs to mesh vertex pairs (repair may have merged or re-indexed vertices).
+RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inputVertices) {
+  if (userEdges.rows() == 0) return RowMatrixXi(0, 2);
+  TMESH_REQUIRE(userEdges.cols() == 2, "feature edges must be a #K by 2 array of vertex pairs, got "
+                                           << userEdges.rows() << " by " << userEdges.cols());
+  std::vector<int> toMesh(inputVertices, -1);
+  for (int i = 0; i < mesh.numVertices(); ++i) toMesh[mesh.vertexOrigin[i]] = i;
+  // merged duplicates map to their representative: find it through the representative's position
+  RowMatrixXi out(userEdges.rows(), 2);
+  int rows = 0;
+  for (int r = 0; r < userEdges.rows(); ++r) {
+    int a = userEdges(r, 0), b = userEdges(r, 1);
+    TMESH_REQUIRE(a >= 0 && a < inputVertices && b >= 0 && b < inputVertices,
+                  "feature edge " << r << " (" << a << ", " << b << ") references a vertex out of range (the mesh has "
+                                  << inputVertices << " vertices)");
+    if (toMesh[a] < 0 || toMesh[b] < 0) continue; // vertex removed by repair (unreferenced or merged)
+    out.row(rows++) << toMesh[a], toMesh[b];
+  }
+  out.conservativeResize(rows, 2);
+  return out;
+}
+
+} // namespace
+
+std::string stageName(Stage stage) { return kStageNames[int(stage)]; }
+
+Stage parseStage(const std::string& name) {
+  for (int i = 0; i <= int(Stage::Optimize); ++i)
+    if (name == kStageNames[i]) return Stage(i);
+  throw InvalidInput("unknown stage '" + name + "' (valid: info, field, param, tmesh, optimize)");
+}
+
+Stage lastImplementedStage() { return Stage::Field; }
+
+double peakRssMb() {
+  struct rusage usage {};
+  if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
+  return double(usage.ru_maxrss) / 1024.0; // Linux reports KiB
+}
+
+LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
+                         const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress) {
+  const Stage until = options.until ? *options.until : lastImplementedStage();
+  TMESH_REQUIRE(int(until) <= int(lastImplementedStage()),
+                "stage '" << stageName(until) << "' is not implemented yet (the last implemented stage is '"
+                          << stageName(lastImplementedStage()) << "')");
+  LayoutResult result;
+  nlohmann::ordered_json seconds = nlohmann::ordered_json::object();
+  auto& stats = result.stats;
+  const auto start = std::chrono::steady_clock::now();
+
+  // Info: validation, repair, statistics.
+  reportProgress(progress, "info", 0.0);
+  {
+    StageTimer timer(seconds, "info");
+    result.mesh = buildMesh(V, F, options.mesh);
+  }
+  result.stagesRun.push_back(Stage::Info);
+  result.warnings = result.mesh.warnings;
+  const MeshStats& ms = result.mesh.stats;
+  stats["vertices"] = ms.vertices;
+  stats["triangles"] = ms.triangles;
+  stats["edges"] = ms.edges;
+  stats["euler_characteristic"] = ms.eulerCharacteristic;
+  stats["boundary_loops"] = ms.boundaryLoops;
+  stats["components"] = ms.components;
+  stats["genus"] = ms.genus;
+  stats["sharp_edges"] = ms.sharpEdges;
+  reportProgress(progress, "info", 1.0);
+
+  if (int(until) >= int(Stage::Field)) {
+    RowMatrixXi userEdges = mapUserEdges(result.mesh, userFeatureEdges, int(V.rows()));
+    StageTimer timer(seconds, "field");
+    result.features = detectFeatures(result.mesh, options.features, userEdges, progress);
+    result.field = computeCrossField(result.mesh, *result.features, options.field, progress);
+    timer.stop();
+    result.stagesRun.push_back(Stage::Field);
+    stats["feature_edges"] = result.features->featureEdges.size();
+    stats["singularities"] = result.field->singularities.size();
+    stats["index_sum"] = result.field->indexSum;
+  }
+
+  stats["peak_rss_mb"] = peakRssMb();
+  seconds["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  stats["seconds"] = seconds;
+  return result;
+}
+
+std::string formatReport(const LayoutResult& result) {
+  std::ostringstream os;
+  const MeshStats& s = result.mesh.stats;
+  os << "mesh: valid" << (result.warnings.empty() ? "" : " (after repair)") << "\n";
+  for (const auto& w : result.warnings) os << "warning: " << w << "\n";
+  os << "vertices:             " << s.vertices << "\n"
+     << "triangles:            " << s.triangles << "\n"
+     << "edges:                " << s.edges << "\n"
+     << "boundary loops:       " << s.boundaryLoops << "\n"
+     << "components:           " << s.components << "\n"
+     << "euler characteristic: " << s.eulerCharacteristic << "\n"
+     << "genus:                " << s.genus << "\n"
+     << "sharp edges:          " << s.sharpEdges << "\n"
+     << "bounding diagonal:    " << s.diagonal << "\n"
+     << "mean edge length:     " << s.meanEdgeLength << "\n"
+     << "area:                 " << s.area << "\n";
+  const auto& st = result.stats;
+  auto line = [&](const char* label, const char* key) {
+    if (st.contains(key)) os << label << st[key].dump() << "\n";
+  };
+  line("feature edges:        ", "feature_edges");
+  line("singularities:        ", "singularities");
+  line("index sum:            ", "index_sum");
+  if (st.contains("seconds")) {
+    os << "seconds:";
+    for (auto it = st["seconds"].begin(); it != st["seconds"].end(); ++it)
+      os << " " << it.key() << "=" << std::fixed << std::setprecision(3) << it.value().get<double>();
+    os << "\n";
+  }
+  return os.str();
+}
+
+nlohmann::ordered_json layoutJson(const LayoutResult& result) {
+  nlohmann::ordered_json j;
+  j["format"] = "tmesh-layout";
+  j["version"] = 1;
+  nlohmann::ordered_json stages = nlohmann::ordered_json::array();
+  for (Stage s : result.stagesRun) stages.push_back(stageName(s));
+  j["stages"] = stages;
+  j["stats"] = result.stats;
+  j["warnings"] = result.warnings;
+  const Mesh& mesh = result.mesh;
+  if (result.features) {
+    // Feature edges as vertex pairs in the caller's numbering.
+    nlohmann::ordered_json edges = nlohmann::ordered_json::array();
+    for (int e : result.features->featureEdges) {
+      auto h = mesh.om.halfedge_handle(mesh.om.edge_handle(e), 0);
+      edges.push_back({mesh.vertexOrigin[mesh.om.from_vertex_handle(h).idx()],
+                       mesh.vertexOrigin[mesh.om.to_vertex_handle(h).idx()]});
+    }
+    j["feature_edges"] = edges;
+  }
+  if (result.field) {
+    nlohmann::ordered_json sing = nlohmann::ordered_json::array();
+    for (const auto& s : result.field->singularities) {
+      const auto p = mesh.V.row(s.vertex);
+      sing.push_back({{"vertex", mesh.vertexOrigin[s.vertex]},
+                      {"index", s.quarterIndex / 4.0},
+                      {"position", {p(0), p(1), p(2)}}});
+    }
+    j["singularities"] = sing;
+  }
+  return j;
+}
+
+void writeLayoutFiles(const LayoutResult& result, const std::string& directory) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(directory, ec);
+  TMESH_REQUIRE(!ec && fs::is_directory(directory), "cannot create output folder '" << directory << "'");
+  std::ofstream out(fs::path(directory) / "layout.json");
+  TMESH_REQUIRE(out, "cannot write '" << (fs::path(directory) / "layout.json").string() << "'");
+  out << layoutJson(result).dump(1) << "\n";
+  TMESH_CHECK(out.good(), "writing layout.json failed");
+}
+
+} // namespace tmesh

@@ -1,0 +1,227 @@
+// Validation and repair of input meshes: one test per bad-input class, each asserting the specific error.
+#include "test_meshes.h"
+
+#include "tmesh/mesh.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+using namespace tmesh;
+using tmesh::testing::expectInvalid;
+
+namespace {
+
+RowMatrixXd quadV() {
+  RowMatrixXd V(4, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0;
+  return V;
+}
+RowMatrixXi quadF() {
+  RowMatrixXi F(2, 3);
+  F << 0, 1, 2, 0, 2, 3;
+  return F;
+}
+
+} // namespace
+
+TEST(MeshValidation, EmptyMeshIsRejected) {
+  expectInvalid([] { buildMesh(RowMatrixXd(0, 3), RowMatrixXi(0, 3)); }, "no vertices");
+  expectInvalid([] { buildMesh(quadV(), RowMatrixXi(0, 3)); }, "no triangles");
+}
+
+TEST(MeshValidation, IndexOutOfRangeNamesTriangle) {
+  RowMatrixXi F = quadF();
+  F(1, 2) = 7;
+  expectInvalid([&] { buildMesh(quadV(), F); }, "triangle 1 references vertex 7");
+  F(1, 2) = -1;
+  expectInvalid([&] { buildMesh(quadV(), F); }, "triangle 1 references vertex -1");
+}
+
+TEST(MeshValidation, NonFiniteCoordinatesNameVertex) {
+  RowMatrixXd V = quadV();
+  V(2, 1) = std::numeric_limits<double>::quiet_NaN();
+  expectInvalid([&] { buildMesh(V, quadF()); }, "vertex 2 has a non-finite coordinate");
+  V(2, 1) = std::numeric_limits<double>::infinity();
+  expectInvalid([&] { buildMesh(V, quadF()); }, "vertex 2 has a non-finite coordinate");
+}
+
+TEST(MeshValidation, NonManifoldEdgeIsRejected) {
+  // Three triangles around the edge (0, 1).
+  RowMatrixXd V(5, 3);
+  V << 0, 0, 0, 1, 0, 0, 0.5, 1, 0, 0.5, -1, 0, 0.5, 0, 1;
+  RowMatrixXi F(3, 3);
+  F << 0, 1, 2, 1, 0, 3, 0, 1, 4;
+  expectInvalid([&] { buildMesh(V, F); }, "non-manifold edge between vertices 0 and 1");
+}
+
+TEST(MeshValidation, BowtieVertexIsRejected) {
+  // Two triangles touching only at vertex 0.
+  RowMatrixXd V(5, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, -1, 0, 0, -1, -1, 0;
+  RowMatrixXi F(2, 3);
+  F << 0, 1, 2, 0, 3, 4;
+  expectInvalid([&] { buildMesh(V, F); }, "non-manifold vertex 0");
+}
+
+TEST(MeshValidation, InconsistentOrientationIsRejected) {
+  RowMatrixXi F = quadF();
+  F.row(1) << 0, 3, 2; // the flipped second triangle traverses 2 -> 0 like the first
+  expectInvalid([&] { buildMesh(quadV(), F); }, "inconsistent orientation");
+}
+
+TEST(MeshValidation, MoebiusStripIsRejectedAsNonOrientable) {
+  auto [V, F] = tmesh::testing::moebiusStrip(12);
+  expectInvalid([&] { buildMesh(V, F); }, "non-orientable");
+}
+
+TEST(MeshValidation, PolygonsAreRejectedUnlessTriangulated) {
+  std::vector<std::vector<int>> polys = {{0, 1, 2, 3}};
+  expectInvalid([&] { trianglesFromPolygons(polys, false); }, "face 0 has 4 corners");
+  RowMatrixXi F = trianglesFromPolygons(polys, true);
+  ASSERT_EQ(F.rows(), 2);
+  Mesh m = buildMesh(quadV(), F);
+  EXPECT_EQ(m.stats.triangles, 2);
+  EXPECT_EQ(m.stats.boundaryLoops, 1);
+}
+
+TEST(MeshRepair, DuplicateVerticesAreMergedOrRejected) {
+  // The quad with vertex 0 duplicated as vertex 4 in the second triangle: an open seam.
+  RowMatrixXd V(5, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 0;
+  RowMatrixXi F(2, 3);
+  F << 0, 1, 2, 4, 2, 3;
+  MeshOptions reject;
+  reject.repair = RepairPolicy::Reject;
+  expectInvalid([&] { buildMesh(V, F, reject); }, "vertices 0 and 4 are duplicates");
+  Mesh m = buildMesh(V, F);
+  EXPECT_EQ(m.stats.vertices, 4);
+  EXPECT_EQ(m.stats.edges, 5);
+  ASSERT_FALSE(m.warnings.empty());
+  EXPECT_NE(m.warnings[0].find("merged"), std::string::npos);
+}
+
+TEST(MeshRepair, UnreferencedVerticesAreRemovedOrRejected) {
+  RowMatrixXd V(5, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 5, 5, 5;
+  MeshOptions reject;
+  reject.repair = RepairPolicy::Reject;
+  expectInvalid([&] { buildMesh(V, quadF(), reject); }, "vertex 4 is not referenced");
+  Mesh m = buildMesh(V, quadF());
+  EXPECT_EQ(m.stats.vertices, 4);
+  EXPECT_EQ(m.vertexOrigin, (std::vector<int>{0, 1, 2, 3}));
+}
+
+TEST(MeshRepair, DuplicateAndRepeatedCornerTrianglesAreDropped) {
+  RowMatrixXi F(4, 3);
+  F << 0, 1, 2, 0, 2, 3, 1, 2, 0, 0, 0, 3;
+  MeshOptions reject;
+  reject.repair = RepairPolicy::Reject;
+  expectInvalid([&] { buildMesh(quadV(), F, reject); }, "triangle 3 is degenerate");
+  Mesh m = buildMesh(quadV(), F);
+  EXPECT_EQ(m.stats.triangles, 2);
+  EXPECT_EQ(m.faceOrigin, (std::vector<int>{0, 1}));
+  EXPECT_EQ(m.warnings.size(), 2u);
+}
+
+TEST(MeshRepair, ZeroAreaTriangleIsFlippedAwayOrRejected) {
+  // Vertex 4 lies on the edge (0, 2) of the square: triangle (0, 4, 2) is a zero-area sliver between two triangles.
+  RowMatrixXd V(5, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0.5, 0.5, 0;
+  RowMatrixXi F(4, 3);
+  F << 0, 1, 4, 1, 2, 4, 0, 4, 3, 4, 2, 3;
+  // That mesh is fine; now make a true sliver: replace (4, 2, 3) and (0, 4, 3) by (0, 2, 3) and a zero-area (0, 4, 2).
+  F.resize(4, 3);
+  F << 0, 1, 4, 1, 2, 4, 0, 4, 2, 0, 2, 3;
+  MeshOptions reject;
+  reject.repair = RepairPolicy::Reject;
+  expectInvalid([&] { buildMesh(V, F, reject); }, "triangle 2 has zero area");
+  Mesh m = buildMesh(V, F);
+  EXPECT_EQ(m.stats.triangles, 4);
+  for (int f = 0; f < m.numFaces(); ++f) {
+    Eigen::Vector3d a = m.V.row(m.F(f, 0)), b = m.V.row(m.F(f, 1)), c = m.V.row(m.F(f, 2));
+    EXPECT_GT((b - a).cross(c - a).norm(), 1e-9) << "face " << f;
+  }
+}
+
+TEST(MeshStats, ClosedAndOpenAndMultiComponent) {
+  auto [V, F] = tmesh::testing::cubeMesh(3);
+  Mesh cube = buildMesh(V, F);
+  EXPECT_EQ(cube.stats.eulerCharacteristic, 2);
+  EXPECT_EQ(cube.stats.genus, 0);
+  EXPECT_EQ(cube.stats.boundaryLoops, 0);
+  EXPECT_EQ(cube.stats.components, 1);
+  EXPECT_EQ(cube.stats.sharpEdges, 12 * 3);
+
+  auto [TV, TF] = tmesh::testing::torusMesh(20, 12);
+  Mesh torus = buildMesh(TV, TF);
+  EXPECT_EQ(torus.stats.eulerCharacteristic, 0);
+  EXPECT_EQ(torus.stats.genus, 1);
+
+  Mesh open = buildMesh(quadV(), quadF());
+  EXPECT_EQ(open.stats.boundaryLoops, 1);
+  EXPECT_EQ(open.stats.eulerCharacteristic, 1);
+  EXPECT_EQ(open.stats.genus, 0);
+
+  // Two disjoint cubes: two components.
+  RowMatrixXd V2(2 * V.rows(), 3);
+  V2 << V, (V.array() + 5.0).matrix();
+  RowMatrixXi F2(2 * F.rows(), 3);
+  F2 << F, (F.array() + int(V.rows())).matrix();
+  Mesh two = buildMesh(V2, F2);
+  EXPECT_EQ(two.stats.components, 2);
+  EXPECT_EQ(two.stats.eulerCharacteristic, 4);
+  EXPECT_EQ(two.stats.genus, 0);
+}
+
+TEST(MeshFiles, ReadersAndMalformedFiles) {
+  namespace fs = std::filesystem;
+  fs::path dir = fs::temp_directory_path() / "tmesh_test_files";
+  fs::create_directories(dir);
+  {
+    std::ofstream(dir / "quad.obj") << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n";
+    std::ofstream(dir / "tri.off") << "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    std::ofstream(dir / "truncated.off") << "OFF\n3 1 0\n0 0 0\n1 0\n";
+    std::ofstream(dir / "garbage.ply") << "this is not a ply file\n";
+    std::ofstream(dir / "mesh.xyz") << "1 2 3\n";
+  }
+  RowMatrixXd V;
+  std::vector<std::vector<int>> faces;
+  readMeshFile((dir / "quad.obj").string(), V, faces);
+  EXPECT_EQ(V.rows(), 4);
+  ASSERT_EQ(faces.size(), 1u);
+  EXPECT_EQ(faces[0].size(), 4u);
+  readMeshFile((dir / "tri.off").string(), V, faces);
+  EXPECT_EQ(V.rows(), 3);
+  EXPECT_EQ(faces.size(), 1u);
+  expectInvalid([&] { readMeshFile((dir / "missing.obj").string(), V, faces); }, "no such file");
+  expectInvalid([&] { readMeshFile((dir / "mesh.xyz").string(), V, faces); }, "unsupported format");
+  expectInvalid([&] { readMeshFile((dir / "garbage.ply").string(), V, faces); }, "cannot read");
+  expectInvalid([&] { readMeshFile((dir / "truncated.off").string(), V, faces); }, "cannot read");
+}
+
+TEST(MeshFiles, SharedMeshesLoadWithDocumentedStats) {
+  struct Expect {
+    const char* name;
+    int v, f, chi, loops, genus;
+  };
+  const Expect expected[] = {{"fandisk.obj", 7229, 14454, 2, 0, 0},      {"rockerarm.obj", 10044, 20088, 0, 0, 1},
+                             {"joint.obj", 20902, 41808, -2, 0, 2},      {"sculpt.obj", 3669, 7342, -2, 0, 2},
+                             {"holes3.obj", 5884, 11776, -4, 0, 3},      {"casting.obj", 18410, 36852, -16, 0, 9},
+                             {"cube.obj", 1016, 2028, 2, 0, 0},          {"torus.obj", 2000, 4000, 0, 0, 1},
+                             {"cylinder_open.obj", 1050, 2000, 0, 2, 0}, {"sphere.obj", 2562, 5120, 2, 0, 0}};
+  if (!tmesh::testing::sharedMeshesAvailable()) GTEST_SKIP() << "shared meshes folder not found: " TMESH_SHARED_MESHES;
+  for (const auto& e : expected) {
+    Mesh m = tmesh::testing::loadShared(e.name);
+    EXPECT_EQ(m.stats.vertices, e.v) << e.name;
+    EXPECT_EQ(m.stats.triangles, e.f) << e.name;
+    EXPECT_EQ(m.stats.eulerCharacteristic, e.chi) << e.name;
+    EXPECT_EQ(m.stats.boundaryLoops, e.loops) << e.name;
+    EXPECT_EQ(m.stats.genus, e.genus) << e.name;
+    EXPECT_EQ(m.stats.components, 1) << e.name;
+    EXPECT_TRUE(m.warnings.empty()) << e.name;
+  }
+}

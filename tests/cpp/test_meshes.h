@@ -1,0 +1,165 @@
+#pragma once
+// Generated test meshes and helpers shared by the C++ tests.
+#include "tmesh/mesh.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <string>
+#include <utility>
+
+namespace tmesh::testing {
+
+using MeshArrays = std::pair<RowMatrixXd, RowMatrixXi>;
+
+/// Expects fn() to throw InvalidInput whose message contains `needle`.
+inline void expectInvalid(const std::function<void()>& fn, const std::string& needle) {
+  try {
+    fn();
+    ADD_FAILURE() << "expected InvalidInput containing '" << needle << "', nothing was thrown";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos)
+        << "message '" << e.what() << "' does not contain '" << needle << "'";
+  }
+}
+
+inline bool sharedMeshesAvailable() { return std::filesystem::is_directory(TMESH_SHARED_MESHES); }
+
+inline std::string sharedMeshPath(const std::string& name) { return std::string(TMESH_SHARED_MESHES) + "/" + name; }
+
+/// Loads a mesh of ../shared/meshes (the caller checks sharedMeshesAvailable() and skips otherwise).
+inline Mesh loadShared(const std::string& name, const MeshOptions& options = {}) {
+  RowMatrixXd V;
+  std::vector<std::vector<int>> polys;
+  readMeshFile(sharedMeshPath(name), V, polys);
+  return buildMesh(V, trianglesFromPolygons(polys, false), options);
+}
+
+/// The names of the shared meshes (all .obj files in the folder), sorted.
+inline std::vector<std::string> sharedMeshNames() {
+  std::vector<std::string> names;
+  if (!sharedMeshesAvailable()) return names;
+  for (const auto& entry : std::filesystem::directory_iterator(TMESH_SHARED_MESHES))
+    if (entry.path().extension() == ".obj") names.push_back(entry.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+/// Axis-aligned unit cube centred at the origin, each side an n x n grid of squares split into two triangles.
+inline MeshArrays cubeMesh(int n) {
+  std::vector<Eigen::Vector3d> pts;
+  std::map<std::tuple<long, long, long>, int> index;
+  auto vertex = [&](const Eigen::Vector3d& p) {
+    auto key = std::make_tuple(std::lround(p.x() * 2 * n), std::lround(p.y() * 2 * n), std::lround(p.z() * 2 * n));
+    auto it = index.find(key);
+    if (it != index.end()) return it->second;
+    pts.push_back(p);
+    return index[key] = int(pts.size()) - 1;
+  };
+  std::vector<Eigen::Vector3i> tris;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int sign = -1; sign <= 1; sign += 2) {
+      Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+      normal[axis] = sign;
+      Eigen::Vector3d u = Eigen::Vector3d::Zero(), v;
+      u[(axis + 1) % 3] = 1;
+      v = normal.cross(u);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          auto at = [&](int a, int b) {
+            return vertex(0.5 * normal + (a / double(n) - 0.5) * u + (b / double(n) - 0.5) * v);
+          };
+          int a = at(i, j), b = at(i + 1, j), c = at(i + 1, j + 1), d = at(i, j + 1);
+          tris.emplace_back(a, b, c);
+          tris.emplace_back(a, c, d);
+        }
+    }
+  }
+  RowMatrixXd V(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i].transpose();
+  RowMatrixXi F(tris.size(), 3);
+  for (size_t i = 0; i < tris.size(); ++i) F.row(i) = tris[i].transpose();
+  return {V, F};
+}
+
+/// Torus around z (major radius R, minor radius r), nu x nv quads split into triangles.
+inline MeshArrays torusMesh(int nu, int nv, double R = 1.0, double r = 0.4) {
+  RowMatrixXd V(nu * nv, 3);
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      double p = 2 * M_PI * i / nu, t = 2 * M_PI * j / nv;
+      V.row(i * nv + j) << (R + r * std::cos(t)) * std::cos(p), (R + r * std::cos(t)) * std::sin(p), r * std::sin(t);
+    }
+  RowMatrixXi F(2 * nu * nv, 3);
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      int a = i * nv + j, b = ((i + 1) % nu) * nv + j, c = ((i + 1) % nu) * nv + (j + 1) % nv,
+          d = i * nv + (j + 1) % nv;
+      F.row(2 * (i * nv + j)) << a, b, c;
+      F.row(2 * (i * nv + j) + 1) << a, c, d;
+    }
+  return {V, F};
+}
+
+/// Icosphere: icosahedron with `levels` 1-to-4 splits, projected to the unit sphere.
+inline MeshArrays icosphere(int levels) {
+  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+  std::vector<Eigen::Vector3d> pts = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                                      {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<Eigen::Vector3i> tris = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
+                                       {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
+                                       {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
+                                       {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
+  for (auto& p : pts) p.normalize();
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<int, int>, int> mid;
+    auto midpoint = [&](int a, int b) {
+      auto key = std::minmax(a, b);
+      auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      pts.push_back((pts[a] + pts[b]).normalized());
+      return mid[key] = int(pts.size()) - 1;
+    };
+    std::vector<Eigen::Vector3i> next;
+    for (const auto& f : tris) {
+      int a = midpoint(f[0], f[1]), b = midpoint(f[1], f[2]), c = midpoint(f[2], f[0]);
+      next.emplace_back(f[0], a, c);
+      next.emplace_back(f[1], b, a);
+      next.emplace_back(f[2], c, b);
+      next.emplace_back(a, b, c);
+    }
+    tris = std::move(next);
+  }
+  RowMatrixXd V(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i].transpose();
+  RowMatrixXi F(tris.size(), 3);
+  for (size_t i = 0; i < tris.size(); ++i) F.row(i) = tris[i].transpose();
+  return {V, F};
+}
+
+/// Moebius strip with n segments (a non-orientable surface: no consistent triangle orientation exists).
+inline MeshArrays moebiusStrip(int n) {
+  RowMatrixXd V(2 * n, 3);
+  for (int i = 0; i < n; ++i) {
+    double p = 2 * M_PI * i / n;
+    for (int s = 0; s < 2; ++s) {
+      double w = s ? 0.3 : -0.3;
+      V.row(2 * i + s) << (1 + w * std::cos(p / 2)) * std::cos(p), (1 + w * std::cos(p / 2)) * std::sin(p),
+          w * std::sin(p / 2);
+    }
+  }
+  RowMatrixXi F(2 * n, 3);
+  for (int i = 0; i < n; ++i) {
+    int a = 2 * i, b = 2 * i + 1, c, d;
+    if (i + 1 < n) c = 2 * (i + 1), d = 2 * (i + 1) + 1;
+    else c = 1, d = 0; // the half twist
+    F.row(2 * i) << a, c, b;
+    F.row(2 * i + 1) << b, c, d;
+  }
+  return {V, F};
+}
+
+} // namespace tmesh::testing
