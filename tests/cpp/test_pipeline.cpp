@@ -1,0 +1,124 @@
+// The pipeline entry point and the command-line tool: statistics keys, stage selection, exit codes, files.
+#include "test_meshes.h"
+
+#include "tmesh/pipeline.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sys/wait.h>
+
+using namespace tmesh;
+namespace fs = std::filesystem;
+
+namespace {
+
+int runCli(const std::string& args, std::string* stderrText = nullptr) {
+  fs::path err = fs::temp_directory_path() / ("tmesh_cli_err_" + std::to_string(::getpid()));
+  std::string cmd = std::string(TMESH_CLI_PATH) + " " + args + " >/dev/null 2>" + err.string();
+  int status = std::system(cmd.c_str());
+  if (stderrText) {
+    std::ifstream in(err);
+    stderrText->assign(std::istreambuf_iterator<char>(in), {});
+  }
+  fs::remove(err);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+fs::path writeObj(const std::string& name, const std::string& text) {
+  fs::path p = fs::temp_directory_path() / name;
+  std::ofstream(p) << text;
+  return p;
+}
+
+} // namespace
+
+TEST(Pipeline, InfoStageReportsIndependentlyComputedCounts) {
+  auto [V, F] = tmesh::testing::torusMesh(24, 16);
+  PipelineOptions options;
+  options.until = Stage::Info;
+  LayoutResult r = runPipeline(V, F, options);
+  ASSERT_EQ(r.stagesRun.size(), 1u);
+  EXPECT_EQ(r.stats["vertices"], 24 * 16);
+  EXPECT_EQ(r.stats["triangles"], 2 * 24 * 16);
+  EXPECT_EQ(r.stats["edges"], 3 * 24 * 16);
+  EXPECT_EQ(r.stats["euler_characteristic"], 0);
+  EXPECT_EQ(r.stats["genus"], 1);
+  EXPECT_FALSE(r.stats.contains("singularities")) << "keys appear only for stages that ran";
+  EXPECT_TRUE(r.stats["seconds"].contains("info"));
+  EXPECT_TRUE(r.stats["seconds"].contains("total"));
+}
+
+TEST(Pipeline, FieldStageAddsItsKeys) {
+  auto [V, F] = tmesh::testing::cubeMesh(6);
+  LayoutResult r = runPipeline(V, F);
+  EXPECT_TRUE(r.stats.contains("feature_edges"));
+  EXPECT_TRUE(r.stats.contains("singularities"));
+  EXPECT_DOUBLE_EQ(r.stats["index_sum"].get<double>(), 2.0);
+  auto j = layoutJson(r);
+  EXPECT_EQ(j["singularities"].size(), r.stats["singularities"].get<size_t>());
+}
+
+TEST(Pipeline, UnknownOrUnimplementedStagesAreInputErrors) {
+  tmesh::testing::expectInvalid([] { parseStage("fit"); }, "unknown stage 'fit'");
+  if (lastImplementedStage() < Stage::Optimize) {
+    auto [V, F] = tmesh::testing::cubeMesh(2);
+    PipelineOptions options;
+    options.until = Stage::Optimize;
+    tmesh::testing::expectInvalid([&] { runPipeline(V, F, options); }, "not implemented");
+  }
+}
+
+TEST(Pipeline, CancelThrowsCancelled) {
+  auto [V, F] = tmesh::testing::cubeMesh(4);
+  int calls = 0;
+  ProgressCallback cancelAtSecondCall = [&](std::string_view, double) { return ++calls < 2; };
+  EXPECT_THROW(runPipeline(V, F, {}, RowMatrixXi(0, 2), cancelAtSecondCall), Cancelled);
+}
+
+TEST(Pipeline, UserFeatureEdgesMustBeMeshEdges) {
+  auto [V, F] = tmesh::testing::cubeMesh(2);
+  RowMatrixXi E(1, 2);
+  E << 0, int(V.rows()) + 5;
+  tmesh::testing::expectInvalid([&] { runPipeline(V, F, {}, E); }, "out of range");
+}
+
+TEST(Cli, ExitCodesDistinguishBadInputFromSuccess) {
+  fs::path good = writeObj("tmesh_cli_good.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n");
+  fs::path quad = writeObj("tmesh_cli_quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n");
+  fs::path nonManifold = writeObj("tmesh_cli_nm.obj",
+                                  "v 0 0 0\nv 1 0 0\nv .5 1 0\nv .5 -1 0\nv .5 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n");
+  std::string err;
+  EXPECT_EQ(runCli("info " + good.string()), 0);
+  EXPECT_EQ(runCli("info " + good.string() + " --json"), 0);
+  EXPECT_EQ(runCli("info " + quad.string(), &err), 2);
+  EXPECT_NE(err.find("face 0 has 4 corners"), std::string::npos) << err;
+  EXPECT_EQ(runCli("info " + quad.string() + " --triangulate"), 0);
+  EXPECT_EQ(runCli("info " + nonManifold.string(), &err), 2);
+  EXPECT_NE(err.find("non-manifold edge"), std::string::npos) << err;
+  EXPECT_EQ(runCli("info /nonexistent/file.obj", &err), 2);
+  EXPECT_NE(err.find("no such file"), std::string::npos) << err;
+  EXPECT_EQ(runCli("info"), 2) << "missing argument is a usage error";
+  EXPECT_EQ(runCli("layout " + good.string() + " --out /tmp/x --until nonsense", &err), 2);
+  EXPECT_NE(err.find("unknown stage"), std::string::npos) << err;
+}
+
+TEST(Cli, LayoutWritesJsonWithStats) {
+  auto [V, F] = tmesh::testing::cubeMesh(4);
+  std::ostringstream obj;
+  for (int i = 0; i < V.rows(); ++i) obj << "v " << V(i, 0) << " " << V(i, 1) << " " << V(i, 2) << "\n";
+  for (int f = 0; f < F.rows(); ++f) obj << "f " << F(f, 0) + 1 << " " << F(f, 1) + 1 << " " << F(f, 2) + 1 << "\n";
+  fs::path in = writeObj("tmesh_cli_cube.obj", obj.str());
+  fs::path out = fs::temp_directory_path() / "tmesh_cli_out";
+  fs::remove_all(out);
+  ASSERT_EQ(runCli("layout " + in.string() + " --out " + out.string() + " --until field -q"), 0);
+  std::ifstream jf(out / "layout.json");
+  ASSERT_TRUE(jf.good());
+  auto j = nlohmann::json::parse(jf);
+  EXPECT_EQ(j["stats"]["vertices"], V.rows());
+  EXPECT_EQ(j["stats"]["euler_characteristic"], 2);
+  EXPECT_EQ(j["stats"]["singularities"], 8);
+  EXPECT_TRUE(j["stats"]["seconds"].contains("field"));
+}
