@@ -8,6 +8,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <limits>
 #include <memory>
 
 namespace py = pybind11;
@@ -73,6 +74,57 @@ struct PyResult {
     for (const auto& s : result->field->singularities) v.push_back(result->mesh.vertexOrigin[s.vertex]);
     return toArray<int>(v.data(), py::ssize_t(v.size()), 0);
   }
+  /// Per caller triangle: mesh face or -1 (dropped by repair).
+  std::vector<int> meshFaceOfInput() const {
+    std::vector<int> out(inputTriangles, -1);
+    const auto& origin = result->mesh.faceOrigin;
+    for (size_t f = 0; f < origin.size(); ++f) out[origin[f]] = int(f);
+    return out;
+  }
+  /// Per-corner (M*3, 2) array in the caller's triangle order; NaN for triangles dropped by repair.
+  py::object perCorner(const RowMatrixXd& values) const {
+    std::vector<double> out(size_t(inputTriangles) * 6, std::numeric_limits<double>::quiet_NaN());
+    auto meshFace = meshFaceOfInput();
+    for (int t = 0; t < inputTriangles; ++t) {
+      int f = meshFace[t];
+      if (f < 0) continue;
+      for (int k = 0; k < 3; ++k)
+        for (int c = 0; c < 2; ++c) out[size_t(6 * t + 2 * k + c)] = values(3 * f + k, c);
+    }
+    return toArray<double>(out.data(), py::ssize_t(inputTriangles) * 3, 2);
+  }
+  py::object cornerUv() const { return result->param ? perCorner(result->param->uv) : py::none(); }
+  py::object cornerPatchUv() const {
+    return result->trianglePatches ? perCorner(result->trianglePatches->st) : py::none();
+  }
+  py::object trianglePatch() const {
+    if (!result->trianglePatches) return py::none();
+    std::vector<int> out(inputTriangles, -1);
+    auto meshFace = meshFaceOfInput();
+    for (int t = 0; t < inputTriangles; ++t)
+      if (meshFace[t] >= 0) out[t] = result->trianglePatches->patch[meshFace[t]];
+    return toArray<int>(out.data(), inputTriangles, 0);
+  }
+  py::object patchSizes() const {
+    if (!result->tmesh) return py::none();
+    std::vector<double> out;
+    for (const auto& p : result->tmesh->patches) out.push_back(p.length), out.push_back(p.width);
+    return toArray<double>(out.data(), py::ssize_t(result->tmesh->patches.size()), 2);
+  }
+  py::object quadVertices() const {
+    if (!result->quads) return py::none();
+    return toArray<double>(result->quads->V.data(), result->quads->V.rows(), 3);
+  }
+  py::object quadFaces() const {
+    if (!result->quads) return py::none();
+    return toArray<int>(result->quads->Q.data(), result->quads->Q.rows(), 4);
+  }
+  py::object quadPatch() const {
+    if (!result->tmesh) return py::none();
+    std::vector<int> out;
+    for (const auto& q : result->tmesh->quadPatch) out.push_back(q.patch);
+    return toArray<int>(out.data(), py::ssize_t(out.size()), 0);
+  }
   py::object singularIndices() const {
     if (!result->field) return py::none();
     std::vector<double> v;
@@ -111,11 +163,25 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("salient_weight", &CrossFieldOptions::salientWeight)
       .def_readwrite("hard_feature_alignment", &CrossFieldOptions::hardFeatureAlignment);
 
+  py::class_<ParametrizationOptions>(m, "ParametrizationOptions")
+      .def(py::init<>())
+      .def_readwrite("unit_in_edge_lengths", &ParametrizationOptions::unitInEdgeLengths)
+      .def_readwrite("max_stiffening_iterations", &ParametrizationOptions::maxStiffeningIterations)
+      .def_readwrite("stiffening_rate", &ParametrizationOptions::stiffeningRate)
+      .def_readwrite("local_repair", &ParametrizationOptions::localRepair);
+
+  py::class_<TMeshOptions>(m, "TMeshOptions")
+      .def(py::init<>())
+      .def_readwrite("close_holes", &TMeshOptions::closeHoles)
+      .def_readwrite("regularize", &TMeshOptions::regularize);
+
   py::class_<PipelineOptions>(m, "Options")
       .def(py::init<>())
       .def_readwrite("mesh", &PipelineOptions::mesh)
       .def_readwrite("features", &PipelineOptions::features)
       .def_readwrite("field", &PipelineOptions::field)
+      .def_readwrite("param", &PipelineOptions::param)
+      .def_readwrite("tmesh", &PipelineOptions::tmesh)
       .def_property(
           "until", [](const PipelineOptions& o) { return o.until ? stageName(*o.until) : std::string(); },
           [](PipelineOptions& o, const std::string& s) {
@@ -134,7 +200,16 @@ PYBIND11_MODULE(_native, m) {
            py::arg("directory"), "writes DIR/layout.json and the files of the stages that ran")
       .def_property_readonly("feature_edges", &PyResult::featureEdges)
       .def_property_readonly("singular_vertices", &PyResult::singularVertices)
-      .def_property_readonly("singular_indices", &PyResult::singularIndices);
+      .def_property_readonly("singular_indices", &PyResult::singularIndices)
+      .def_property_readonly("corner_uv", &PyResult::cornerUv,
+                             "(M*3, 2) global parametrization per triangle corner (param stage)")
+      .def_property_readonly("triangle_patch", &PyResult::trianglePatch, "(M,) patch per triangle (tmesh stage)")
+      .def_property_readonly("corner_patch_uv", &PyResult::cornerPatchUv,
+                             "(M*3, 2) patch-local (s, t) per triangle corner (tmesh stage)")
+      .def_property_readonly("patch_sizes", &PyResult::patchSizes, "(P, 2) parametric length, width per patch")
+      .def_property_readonly("quad_vertices", &PyResult::quadVertices, "(QV, 3) fine quad mesh vertices")
+      .def_property_readonly("quads", &PyResult::quadFaces, "(Q, 4) fine quad mesh faces")
+      .def_property_readonly("quad_patch", &PyResult::quadPatch, "(Q,) patch of each fine quad (tmesh stage)");
 
   m.def(
       "run",

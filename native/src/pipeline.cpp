@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <numeric>
 
 namespace tmesh {
 namespace {
@@ -62,7 +63,7 @@ Stage parseStage(const std::string& name) {
   throw InvalidInput("unknown stage '" + name + "' (valid: info, field, param, tmesh, optimize)");
 }
 
-Stage lastImplementedStage() { return Stage::Field; }
+Stage lastImplementedStage() { return Stage::TMesh; }
 
 double peakRssMb() {
   struct rusage usage {};
@@ -112,6 +113,35 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["index_sum"] = result.field->indexSum;
   }
 
+  if (int(until) >= int(Stage::Param)) {
+    StageTimer timer(seconds, "param");
+    result.param = computeParametrization(result.mesh, *result.features, *result.field, options.param, progress);
+    result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
+    timer.stop();
+    result.stagesRun.push_back(Stage::Param);
+    stats["flipped_triangles"] = result.param->flippedTriangles;
+    stats["stiffening_iterations"] = result.param->stiffeningIterations;
+    const auto& it = result.param->iterationSeconds;
+    if (!it.empty()) stats["seconds_per_iteration"] = std::accumulate(it.begin(), it.end(), 0.0) / double(it.size());
+    stats["seam_residual"] = seamResidual(result.mesh, *result.param);
+    stats["fine_quads"] = result.quads->Q.rows();
+    stats["quad_singularities"] = result.quads->singularVertices.size();
+  }
+
+  if (int(until) >= int(Stage::TMesh)) {
+    StageTimer timer(seconds, "tmesh");
+    result.tmesh = buildInitialTMesh(*result.quads, options.tmesh, progress);
+    result.trianglePatches = mapTrianglesToPatches(*result.quads, *result.tmesh);
+    timer.stop();
+    result.stagesRun.push_back(Stage::TMesh);
+    for (const auto& w : result.tmesh->warnings) result.warnings.push_back(w);
+    stats["patches"] = result.tmesh->patches.size();
+    stats["tmesh_vertices"] = result.tmesh->vertices.size();
+    stats["t_joints"] = result.tmesh->stats.tJoints;
+    stats["initial_cells"] = result.tmesh->stats.initialCells;
+    stats["holes"] = result.tmesh->stats.holes;
+  }
+
   stats["peak_rss_mb"] = peakRssMb();
   seconds["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   stats["seconds"] = seconds;
@@ -141,6 +171,13 @@ std::string formatReport(const LayoutResult& result) {
   line("feature edges:        ", "feature_edges");
   line("singularities:        ", "singularities");
   line("index sum:            ", "index_sum");
+  line("flipped triangles:    ", "flipped_triangles");
+  line("stiffening iterations:", "stiffening_iterations");
+  line("seam residual:        ", "seam_residual");
+  line("fine quads:           ", "fine_quads");
+  line("patches:              ", "patches");
+  line("T-mesh vertices:      ", "tmesh_vertices");
+  line("T-joints:             ", "t_joints");
   if (st.contains("seconds")) {
     os << "seconds:";
     for (auto it = st["seconds"].begin(); it != st["seconds"].end(); ++it)
@@ -180,8 +217,66 @@ nlohmann::ordered_json layoutJson(const LayoutResult& result) {
     }
     j["singularities"] = sing;
   }
+  if (result.tmesh) {
+    auto t = tmeshJson(*result.tmesh);
+    for (auto it = t.begin(); it != t.end(); ++it)
+      if (it.key() != "stats") j[it.key()] = it.value();
+    j["tmesh_stats"] = t.contains("stats") ? t["stats"] : nlohmann::ordered_json::object();
+  }
+  if (result.trianglePatches) {
+    // Per input triangle (caller's numbering): patch holding its centroid and its corners' patch-local (s, t).
+    const auto& tp = *result.trianglePatches;
+    int inputTriangles = 0;
+    for (int o : mesh.faceOrigin) inputTriangles = std::max(inputTriangles, o + 1);
+    nlohmann::ordered_json tris = nlohmann::ordered_json::array();
+    std::vector<int> meshFace(inputTriangles, -1);
+    for (int f = 0; f < mesh.numFaces(); ++f) meshFace[mesh.faceOrigin[f]] = f;
+    for (int t = 0; t < inputTriangles; ++t) {
+      int f = meshFace[t];
+      if (f < 0) {
+        tris.push_back({{"patch", -1}});
+        continue;
+      }
+      nlohmann::ordered_json st = nlohmann::ordered_json::array();
+      for (int k = 0; k < 3; ++k) st.push_back({tp.st(3 * f + k, 0), tp.st(3 * f + k, 1)});
+      tris.push_back({{"patch", tp.patch[f]}, {"st", st}});
+    }
+    j["triangles"] = tris;
+  }
   return j;
 }
+
+namespace {
+
+void writeParamObj(const Mesh& mesh, const Parametrization& param, const std::string& path) {
+  std::ofstream out(path);
+  TMESH_REQUIRE(out, "cannot write '" << path << "'");
+  out << "# input mesh with the global parametrization as per-corner UVs (parametric units)\n";
+  out << std::setprecision(17);
+  for (int v = 0; v < mesh.numVertices(); ++v)
+    out << "v " << mesh.V(v, 0) << " " << mesh.V(v, 1) << " " << mesh.V(v, 2) << "\n";
+  for (int c = 0; c < param.uv.rows(); ++c) out << "vt " << param.uv(c, 0) << " " << param.uv(c, 1) << "\n";
+  for (int f = 0; f < mesh.numFaces(); ++f) {
+    out << "f";
+    for (int k = 0; k < 3; ++k) out << " " << mesh.F(f, k) + 1 << "/" << 3 * f + k + 1;
+    out << "\n";
+  }
+  TMESH_CHECK(out.good(), "writing " << path << " failed");
+}
+
+void writeQuadsObj(const QuadMesh& quads, const std::string& path) {
+  std::ofstream out(path);
+  TMESH_REQUIRE(out, "cannot write '" << path << "'");
+  out << "# fine integer-grid quad mesh\n" << std::setprecision(17);
+  for (int v = 0; v < quads.V.rows(); ++v)
+    out << "v " << quads.V(v, 0) << " " << quads.V(v, 1) << " " << quads.V(v, 2) << "\n";
+  for (int q = 0; q < quads.Q.rows(); ++q)
+    out << "f " << quads.Q(q, 0) + 1 << " " << quads.Q(q, 1) + 1 << " " << quads.Q(q, 2) + 1 << " "
+        << quads.Q(q, 3) + 1 << "\n";
+  TMESH_CHECK(out.good(), "writing " << path << " failed");
+}
+
+} // namespace
 
 void writeLayoutFiles(const LayoutResult& result, const std::string& directory) {
   namespace fs = std::filesystem;
@@ -192,6 +287,13 @@ void writeLayoutFiles(const LayoutResult& result, const std::string& directory) 
   TMESH_REQUIRE(out, "cannot write '" << (fs::path(directory) / "layout.json").string() << "'");
   out << layoutJson(result).dump(1) << "\n";
   TMESH_CHECK(out.good(), "writing layout.json failed");
+  const fs::path dir(directory);
+  if (result.param) writeParamObj(result.mesh, *result.param, (dir / "param.obj").string());
+  if (result.quads) writeQuadsObj(*result.quads, (dir / "quads.obj").string());
+  if (result.tmesh) {
+    writePatchesObj(*result.quads, *result.tmesh, (dir / "patches.obj").string());
+    writeTMeshObj(*result.tmesh, (dir / "tmesh.obj").string());
+  }
 }
 
 } // namespace tmesh

@@ -7,6 +7,9 @@
 #include "tmesh/errors.h"
 #include "tmesh/features.h"
 #include "tmesh/mesh.h"
+#include "tmesh/parametrization.h"
+#include "tmesh/quad_mesh.h"
+#include "tmesh/tmesh.h"
 
 #include <nlohmann/json.hpp>
 
@@ -31,6 +34,8 @@ struct PipelineOptions {
   MeshOptions mesh;            ///< validation and repair
   FeatureOptions features;     ///< sharp edges, curvature, salient ridges
   CrossFieldOptions field;     ///< cross-field
+  ParametrizationOptions param; ///< seamless parametrization and the fine quad mesh
+  TMeshOptions tmesh;          ///< initial T-mesh
   std::optional<Stage> until;  ///< last stage to run; unset = every implemented stage
 };
 
@@ -40,6 +45,10 @@ struct LayoutResult {
   Mesh mesh;                                 ///< the validated (possibly repaired) input
   std::optional<Features> features;          ///< field stage
   std::optional<CrossField> field;           ///< field stage
+  std::optional<Parametrization> param;      ///< param stage
+  std::optional<QuadMesh> quads;             ///< param stage: the fine quad mesh
+  std::optional<TMesh> tmesh;                ///< tmesh stage
+  std::optional<TrianglePatchMap> trianglePatches; ///< tmesh stage: patch and patch-local (s, t) per mesh triangle
   nlohmann::ordered_json stats;              ///< numbers under the documented keys (see README), "seconds" per stage
   std::vector<std::string> warnings;         ///< non-fatal problems (repairs, clamped options)
 };
