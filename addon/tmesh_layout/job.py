@@ -1,0 +1,310 @@
+"""One T-mesh layout job in three steps, shared by the operator (modal and synchronous), the headless scripts
+and the tests:
+
+1. ``prepare_job`` (main thread): reads the evaluated mesh of the source object into numpy arrays, the marked
+   edges and the native options. The source object and its mesh are only read.
+2. ``Job.run`` (any thread): calls ``_native.run``; touches no Blender data, so it may run on a worker thread.
+3. ``Job.write_result`` (main thread): creates the result object "<source>_tmesh" in the source's collection
+   (by default a triangulated copy of the evaluated mesh, one polygon per triangle; with result_topology
+   "POLYGONS" a copy keeping the source polygons), writes every array the native stages produced, and then
+   replaces an older result of the same source.
+"""
+
+import json
+import threading
+
+import bpy
+import numpy as np
+
+from . import mesh_io, options_map, packing
+
+RESULT_SUFFIX = "_tmesh"
+QUADS_SUFFIX = "_tmesh_quads"
+PROP_SOURCE = "tmesh_source"
+PROP_QUADS_OF = "tmesh_quads_of"
+PROP_STATS = "tmesh_stats"
+PROP_STAGES = "tmesh_stages"
+PROP_WARNINGS = "tmesh_warnings"
+PROP_OPTIONS = "tmesh_options"
+
+
+class NativeModuleMissing(RuntimeError):
+    """The compiled module _native is not next to the add-on (it is built by CMake, see docs/addon.md)."""
+
+
+def native_module():
+    """The compiled module, imported on first use so the add-on registers (and explains) without it."""
+    try:
+        from . import _native  # noqa: PLC0415 (deliberately lazy)
+    except ImportError as exc:
+        raise NativeModuleMissing(
+            "tmesh_layout: the native module _native is not built (%s); build it with "
+            "'cmake -S . -B build && cmake --build build --target _native'" % exc
+        ) from exc
+    return _native
+
+
+def job_errors():
+    """Exception types a job raises for a user-facing failure (the operator reports them as errors)."""
+    native = native_module()
+    return (native.InvalidInputError, native.AlgorithmError, native.CancelledError, ValueError, KeyError, RuntimeError)
+
+
+class Job:
+    """State of one run. ``progress`` (stage, fraction) and ``cancel_requested`` are shared with the worker."""
+
+    def __init__(self, source_name, arrays, features, options, settings, unsupported, material_index):
+        self.source_name = source_name
+        self.arrays = arrays  # mesh_io.MeshArrays of the evaluated source mesh
+        self.features = features  # int32 (K, 2) user-marked vertex pairs, or None
+        self.options = options
+        self.settings = settings
+        self.unsupported = unsupported
+        self.material_index = material_index  # int32 per source polygon
+        self.result = None
+        self.error = None
+        self.cancel_requested = False
+        self.stage = ""
+        self.fraction = 0.0
+        self.done = threading.Event()
+        self._lock = threading.Lock()
+
+    # -- step 2 --
+    def progress(self, stage, fraction):
+        """Native progress callback: records the state for the main thread; returns False to cancel."""
+        with self._lock:
+            self.stage = str(stage)
+            self.fraction = float(fraction)
+        return not self.cancel_requested
+
+    def progress_state(self):
+        with self._lock:
+            return self.stage, self.fraction
+
+    def run(self, progress=None):
+        """Runs the native pipeline; ``progress`` replaces the default callback (tests, scripts). Returns the
+        native result and raises the native exceptions."""
+        native = native_module()
+        callback = self.progress if progress is None else progress
+        self.result = native.run(
+            self.arrays.vertices,
+            self.arrays.triangles,
+            options=self.options,
+            feature_edges=self.features,
+            progress=callback,
+        )
+        return self.result
+
+    def run_in_thread(self):
+        """Starts ``run`` on a worker thread; ``done`` is set when it ends, with ``result`` or ``error``."""
+
+        def work():
+            try:
+                self.run()
+            except Exception as exc:  # handed to the main thread, which re-raises it in take_result()
+                self.error = exc
+            finally:
+                self.done.set()
+
+        thread = threading.Thread(target=work, name="tmesh_layout", daemon=True)
+        thread.start()
+        return thread
+
+    def take_result(self):
+        """After the worker ended: the result, or the worker's exception re-raised on this thread."""
+        if self.error is not None:
+            raise self.error
+        return self.result
+
+    # -- step 3 --
+    def write_result(self, context, source):
+        """Creates the result object from ``self.result`` and returns it (main thread only)."""
+        if self.result is None:
+            raise RuntimeError("tmesh_layout: the job has no result to write")
+        return write_result_object(context, source, self)
+
+
+def prepare_job(context, obj, values):
+    """Step 1: reads ``obj`` (evaluated, modifiers applied) and maps the settings. Raises ValueError for an
+    object that cannot be processed and KeyError/ValueError for bad settings."""
+    if obj is None or obj.type != "MESH":
+        raise ValueError("tmesh_layout: the active object must be a mesh")
+    native = native_module()
+    options, settings, unsupported = options_map.to_options(values, native)
+    depsgraph = context.evaluated_depsgraph_get()
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        arrays = mesh_io.read_mesh(mesh)
+        if arrays.triangles.shape[0] == 0:
+            raise ValueError("tmesh_layout: mesh '%s' has no faces" % obj.name)
+        features = mesh_io.marked_edges(
+            mesh,
+            use_sharp=settings["use_marked_sharp"],
+            use_seams=settings["use_marked_seams"],
+            use_creases=settings["use_marked_creases"],
+            crease_threshold=settings["crease_threshold"],
+        )
+        material_index = np.empty(len(mesh.polygons), dtype=np.int32)
+        mesh.polygons.foreach_get("material_index", material_index)
+    finally:
+        evaluated.to_mesh_clear()
+    if features.shape[0] == 0:
+        features = None
+    return Job(obj.name, arrays, features, options, settings, unsupported, material_index)
+
+
+def run_sync(context, obj, values, progress=None):
+    """The synchronous path (headless scripts, tests, operator.execute): prepare, run, write.
+    Returns (result_object, native_result). Nothing is created when it raises."""
+    job = prepare_job(context, obj, values)
+    job.run(progress)
+    return job.write_result(context, obj), job.result
+
+
+def find_result_objects(source_name):
+    """Result objects created from the object named ``source_name``."""
+    return [o for o in bpy.data.objects if o.get(PROP_SOURCE) == source_name]
+
+
+def find_quad_objects(source_name):
+    """Fine quad mesh objects created from the object named ``source_name``."""
+    return [o for o in bpy.data.objects if o.get(PROP_QUADS_OF) == source_name]
+
+
+def _quad_object(res, source, collection):
+    """The fine quad mesh (param stage) as an object, with the patch of each quad (tmesh stage) as INT face
+    attribute tmesh_patch and seams between patches; None when the native result has no quads."""
+    vertices = getattr(res, "quad_vertices", None)
+    faces = getattr(res, "quads", None)
+    if vertices is None or faces is None or len(faces) == 0:
+        return None
+    name = source.name + QUADS_SUFFIX
+    mesh = mesh_io.mesh_from_faces(name, vertices, faces)
+    quad_patch = getattr(res, "quad_patch", None)
+    if quad_patch is not None and len(quad_patch) == len(mesh.polygons):
+        mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_PATCH, quad_patch)
+        mesh_io.write_seams_between(mesh, quad_patch)
+    obj = bpy.data.objects.new(name, mesh)
+    collection.objects.link(obj)
+    obj.matrix_world = source.matrix_world.copy()
+    return obj
+
+
+def remove_object(obj):
+    mesh = obj.data if obj.type == "MESH" else None
+    bpy.data.objects.remove(obj, do_unlink=True)
+    if mesh is not None and mesh.users == 0:
+        bpy.data.meshes.remove(mesh)
+
+
+def write_result_object(context, source, job):
+    """Builds the result completely, then replaces the older result(s) of ``source`` with it, so a failure
+    while writing leaves the scene as it was."""
+    res = job.result
+    arrays = job.arrays
+    settings = job.settings
+    name = source.name + RESULT_SUFFIX
+
+    if settings["result_topology"] == "POLYGONS":
+        mesh, tri_loops, tri_poly = _polygon_copy(context, source, arrays, name)
+    else:
+        # One polygon per triangle: per-triangle data maps 1:1; the source polygon is kept as an attribute.
+        mesh = mesh_io.mesh_from_triangles(name, arrays.vertices, arrays.triangles)
+        n_tri = arrays.triangles.shape[0]
+        tri_loops = np.arange(3 * n_tri, dtype=np.int32).reshape(-1, 3)
+        tri_poly = np.arange(n_tri, dtype=np.int32)
+        mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_SOURCE_POLYGON, arrays.tri_poly)
+        for material in source.data.materials:
+            mesh.materials.append(material)
+        if len(source.data.materials):
+            mesh.polygons.foreach_set("material_index", job.material_index[arrays.tri_poly])
+
+    result = bpy.data.objects.new(name, mesh)
+    collections = source.users_collection or (context.scene.collection,)
+    collections[0].objects.link(result)
+    result.matrix_world = source.matrix_world.copy()
+    quads = None
+    try:
+        _write_arrays(result, mesh, res, settings, tri_loops, tri_poly)
+        mesh.update()
+        if settings["write_quads"]:
+            quads = _quad_object(res, source, collections[0])
+    except Exception:  # do not leave a half-written result behind; the caller reports the error
+        remove_object(result)
+        if quads is not None:
+            remove_object(quads)
+        raise
+
+    for old in find_result_objects(source.name) + find_quad_objects(source.name):
+        remove_object(old)
+    result.name = name  # free now (unless a user object has it)
+    mesh.name = name
+    if quads is not None:
+        quads.name = quads.data.name = source.name + QUADS_SUFFIX
+        quads[PROP_QUADS_OF] = source.name
+
+    stats = res.stats
+    result[PROP_SOURCE] = source.name
+    result[PROP_STATS] = json.dumps(stats)
+    result[PROP_STAGES] = ",".join(res.stages)
+    warnings = list(res.warnings)
+    if job.unsupported:
+        warnings.append("options not supported by this native build (ignored): " + ", ".join(job.unsupported))
+    result[PROP_WARNINGS] = "\n".join(warnings)
+    result[PROP_OPTIONS] = json.dumps(options_map.options_summary(job.options))
+    scene_settings = getattr(context.scene, "tmesh_layout", None)
+    if scene_settings is not None:
+        scene_settings.last_stats = json.dumps(stats)
+        scene_settings.last_object = source.name
+    return result
+
+
+def _polygon_copy(context, source, arrays, name):
+    """A copy of the evaluated source mesh keeping its polygons; checks that its loop triangles are the ones
+    the job ran on (the source may have been edited during a modal run)."""
+    evaluated = source.evaluated_get(context.evaluated_depsgraph_get())
+    mesh = bpy.data.meshes.new_from_object(evaluated)
+    mesh.name = name
+    copy = mesh_io.read_mesh(mesh)
+    if copy.triangles.shape != arrays.triangles.shape or not np.array_equal(copy.triangles, arrays.triangles):
+        bpy.data.meshes.remove(mesh)
+        raise ValueError("the source mesh '%s' changed during the run; run again" % source.name)
+    return mesh, copy.tri_loops, copy.tri_poly
+
+
+def _write_arrays(obj, mesh, res, settings, tri_loops, tri_poly):
+    if settings["write_features"] and res.feature_edges is not None:
+        mesh_io.write_sharp_edges(mesh, res.feature_edges)
+    if settings["write_singularities"] and res.singular_vertices is not None:
+        mesh_io.write_singularities(obj, mesh, res.singular_vertices, res.singular_indices)
+    corner_uv = getattr(res, "corner_uv", None)
+    if settings["write_uvs"] and corner_uv is not None:
+        mesh_io.write_corner_uv(mesh, mesh_io.UV_PARAM, corner_uv, tri_loops)
+    triangle_patch = getattr(res, "triangle_patch", None)
+    patch_sizes = getattr(res, "patch_sizes", None)
+    if triangle_patch is not None:
+        n_patches = patch_sizes.shape[0] if patch_sizes is not None else int(np.max(triangle_patch, initial=-1)) + 1
+        if settings["write_patches"]:
+            mesh_io.write_patches(obj, mesh, triangle_patch, tri_poly, n_patches)
+        corner_patch_uv = getattr(res, "corner_patch_uv", None)
+        if settings["write_uvs"] and corner_patch_uv is not None and patch_sizes is not None:
+            # The native (s, t) are in parametric units: [0, L] x [0, W] of the patch (tmesh.h).
+            uv = packing.patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, normalized_st=False)
+            mesh_io.write_corner_uv(mesh, mesh_io.UV_PATCHES, uv, tri_loops)
+
+
+def result_stats(obj):
+    """Stats dict of the last run shown for ``obj``: its own (a result object) or its result's; None if none."""
+    if obj is None:
+        return None
+    holder = obj if PROP_STATS in obj else None
+    if holder is None:
+        results = find_result_objects(obj.name)
+        holder = results[0] if results else None
+    if holder is None:
+        return None
+    try:
+        return json.loads(holder[PROP_STATS])
+    except (TypeError, ValueError):
+        return None

@@ -1,0 +1,182 @@
+"""The operator ``object.tmesh_layout``: modal with a worker thread when invoked from the UI, synchronous when
+executed from scripts (same job code, see job.py)."""
+
+import bpy
+
+from . import job as job_mod
+from . import options_map
+from .properties import settings_dict
+
+
+def _settings_values(context):
+    return settings_dict(context.scene.tmesh_layout)
+
+
+def _error_types():
+    try:
+        return job_mod.job_errors()
+    except job_mod.NativeModuleMissing:
+        return (job_mod.NativeModuleMissing, ValueError, KeyError)
+
+
+def execute_layout(context, report, progress=None, outcome=None):
+    """The synchronous operator body, also called by the headless scripts and the tests.
+
+    ``report(type_set, message)`` is the operator's report (a recorder in scripts and tests); ``progress``
+    replaces the job's progress callback; ``outcome`` (a dict, optional) receives "result_object" and
+    "native_result" on success, "error" (the exception) on failure. Returns {'FINISHED'} or {'CANCELLED'};
+    on failure nothing is created."""
+    source = context.active_object
+    errors = _error_types()
+    try:
+        result, res = job_mod.run_sync(context, source, _settings_values(context), progress)
+    except errors as exc:
+        if outcome is not None:
+            outcome["error"] = exc
+        return _report_failure(report, exc)
+    if outcome is not None:
+        outcome["result_object"] = result
+        outcome["native_result"] = res
+    _report_success(report, result, res)
+    return {"FINISHED"}
+
+
+def _is_cancel(exc):
+    try:
+        return isinstance(exc, job_mod.native_module().CancelledError)
+    except job_mod.NativeModuleMissing:
+        return False
+
+
+def _report_failure(report, exc):
+    """Cancelling is a warning, everything else an error; both end the operator with {'CANCELLED'}."""
+    if _is_cancel(exc):
+        report({"WARNING"}, "T-mesh layout cancelled")
+    else:
+        report({"ERROR"}, "T-mesh layout failed: %s" % exc)
+    return {"CANCELLED"}
+
+
+def _report_success(report, result, res):
+    for warning in result.get(job_mod.PROP_WARNINGS, "").splitlines():
+        report({"WARNING"}, warning)
+    stats = res.stats
+    summary = ", ".join(
+        "%s %s" % (key.replace("_", " "), stats[key])
+        for key in ("triangles", "singularities", "patches", "t_joints")
+        if key in stats
+    )
+    report({"INFO"}, "T-mesh layout (%s) -> %s: %s" % ("/".join(res.stages), result.name, summary))
+
+
+# Native progress stage names -> pipeline stage (for the overall progress bar); others map to themselves.
+_PROGRESS_STAGE = {"features": "field", "cross field": "field", "parametrization": "param", "t-mesh": "tmesh"}
+
+
+class OBJECT_OT_tmesh_layout(bpy.types.Operator):
+    """Compute a feature-aligned T-mesh patch layout of the active mesh into a new object "<name>_tmesh\""""
+
+    bl_idname = "object.tmesh_layout"
+    bl_label = "T-Mesh Layout"
+    bl_options = {"REGISTER", "UNDO"}
+
+    _timer = None
+    _job = None
+    _stage_index = 0
+    _progress_open = False
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode")
+            return False
+        if obj is None or obj.type != "MESH":
+            cls.poll_message_set("The active object must be a mesh")
+            return False
+        return True
+
+    def execute(self, context):
+        return execute_layout(context, self.report)
+
+    def invoke(self, context, event):
+        if context.window is None:  # no window (background): run synchronously
+            return self.execute(context)
+        try:
+            self._job = job_mod.prepare_job(context, context.active_object, _settings_values(context))
+        except _error_types() as exc:
+            return _report_failure(self.report, exc)
+        wm = context.window_manager
+        self._source_name = context.active_object.name
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        self._job.run_in_thread()
+        wm.modal_handler_add(self)
+        # Closed in modal()'s finally (or cancel()) on every way out.
+        wm.progress_begin(0, 1000)
+        self._progress_open = True
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        ret = {"CANCELLED"}
+        try:
+            ret = self._step(context, event)
+            return ret
+        finally:
+            if "RUNNING_MODAL" not in ret:  # finished, failed or raised: always close timer and progress bar
+                self._cleanup(context)
+
+    def _step(self, context, event):
+        job = self._job
+        if event.type == "ESC" and event.value == "PRESS":
+            job.cancel_requested = True  # the native job stops at its next progress call
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"} if not job.done.is_set() else self._finish(context)
+        if not job.done.is_set():
+            stage, fraction = job.progress_state()
+            # Progress stage names are finer than the pipeline stages ("features", "cross field", ...).
+            pipeline_stage = _PROGRESS_STAGE.get(stage, stage)
+            if pipeline_stage in options_map.STAGES:
+                self._stage_index = options_map.STAGES.index(pipeline_stage)
+            overall = (self._stage_index + max(0.0, min(1.0, fraction))) / len(options_map.STAGES)
+            context.window_manager.progress_update(int(overall * 1000))
+            if context.area is not None:
+                context.area.header_text_set("T-mesh layout: %s %d%% (Esc to cancel)" % (stage, int(fraction * 100)))
+            return {"RUNNING_MODAL"}
+        return self._finish(context)
+
+    def _finish(self, context):
+        self._cleanup(context)
+        source = bpy.data.objects.get(self._source_name)
+        try:
+            res = self._job.take_result()
+            if source is None:
+                raise ValueError("the source object '%s' was removed during the run" % self._source_name)
+            result = self._job.write_result(context, source)
+        except _error_types() as exc:
+            return _report_failure(self.report, exc)
+        _report_success(self.report, result, res)
+        for obj in context.selected_objects:
+            obj.select_set(False)
+        result.select_set(True)
+        return {"FINISHED"}
+
+    def _cleanup(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        if self._progress_open:
+            wm.progress_end()
+            self._progress_open = False
+        if context.area is not None:
+            context.area.header_text_set(None)
+
+    def cancel(self, context):
+        # Blender ends the modal operator (e.g. file reload): stop the worker and close the progress bar.
+        if self._job is not None:
+            self._job.cancel_requested = True
+            self._job.done.wait(timeout=5.0)
+        self._cleanup(context)
+
+
+classes = (OBJECT_OT_tmesh_layout,)

@@ -1,0 +1,130 @@
+"""Shelf packing of the patch rectangles into the unit square (no bpy: testable with plain Python).
+
+Each T-mesh patch is a rectangle of parametric size (length, width) = (w, h). The rectangles keep their
+orientation and their relative scale (one global scale factor for all), so the "TMesh Patches" UV layer
+shows every patch with the same texel density.
+
+Algorithm: "next fit decreasing height" shelves. Rectangles sorted by decreasing height fill shelves
+left to right; a new shelf opens when the next one does not fit the shelf width. A handful of shelf widths
+is tried and the one giving the squarest (smallest max(width, height)) bounding box wins. Patches number
+in the hundreds or thousands, so the Python loop over patches is cheap.
+"""
+
+import math
+
+import numpy as np
+
+
+def pack_rectangles(sizes, padding=0.01):
+    """Packs rectangles into [0, 1]^2.
+
+    @param sizes    #P by 2 array-like of (width, height); non-finite or non-positive entries are treated as a
+                    tiny square so they still get their own spot.
+    @param padding  gap between rectangles and around the border, as a fraction of the unit square.
+    @return (offsets, scale): offsets #P by 2 float64 lower-left corners in [0, 1]^2 and the common scale,
+            so rectangle p occupies offsets[p] + [0, sizes[p] * scale]. All rectangles are disjoint and inside
+            the unit square (including the padding).
+    """
+    sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 2)
+    n = sizes.shape[0]
+    if n == 0:
+        return np.zeros((0, 2)), 1.0
+    if not 0.0 <= padding < 0.25:
+        raise ValueError("padding must be in [0, 0.25), got %r" % padding)
+    sizes = _sanitized(sizes)
+
+    order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))  # decreasing height, then width
+    area = float(np.sum(sizes[:, 0] * sizes[:, 1]))
+    max_w = float(np.max(sizes[:, 0]))
+    total_w = float(np.sum(sizes[:, 0]))
+    # The gap is given relative to the final square, i.e. gap = padding * extent in the rectangles' own units;
+    # extent depends on the gap, so iterate a few times (converges fast: the gap is a small part of extent).
+    gap = padding * math.sqrt(area)
+    for _ in range(6):
+        extent, pos = _best_layout(sizes, order, gap, area, max_w, total_w)
+        new_gap = padding * extent
+        converged = abs(new_gap - gap) <= 1e-3 * max(new_gap, 1e-300)
+        gap = new_gap
+        if converged:
+            break
+    extent, pos = _best_layout(sizes, order, gap, area, max_w, total_w)
+    scale = 1.0 / extent
+    return pos * scale, scale
+
+
+def _best_layout(sizes, order, gap, area, max_w, total_w):
+    """Tries several shelf widths and returns (extent, positions) of the squarest layout."""
+    base = max(max_w, math.sqrt(area))
+    widths = {max(max_w, base * f) + 2 * gap for f in (1.0, 1.1, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0)}
+    widths.add(total_w + gap * (len(order) + 1))  # everything on one shelf
+    best = None
+    for shelf_width in sorted(widths):
+        pos, used_w, used_h = _shelves(sizes, order, shelf_width, gap)
+        extent = max(used_w, used_h) + gap  # leading gap is in pos, add the trailing one
+        if best is None or extent < best[0] - 1e-12:
+            best = (extent, pos)
+    return best
+
+
+def _sanitized(sizes):
+    s = sizes.copy()
+    ok = np.isfinite(s) & (s > 0)
+    positive = s[ok]
+    tiny = (float(np.min(positive)) if positive.size else 1.0) * 0.5
+    s[~ok] = tiny
+    return s
+
+
+def _shelves(sizes, order, shelf_width, gap):
+    pos = np.zeros_like(sizes)
+    x = gap
+    y = gap
+    shelf_h = 0.0
+    used_w = 0.0
+    for p in order:
+        w, h = sizes[p]
+        if x > gap and x + w > shelf_width:
+            y += shelf_h + gap
+            x = gap
+            shelf_h = 0.0
+        pos[p] = (x, y)
+        x += w + gap
+        used_w = max(used_w, x - gap)
+        shelf_h = max(shelf_h, h)
+    return pos, used_w, y + shelf_h
+
+
+def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):
+    """Per-corner UVs of the packed patch layout.
+
+    @param corner_patch_uv  #T*3 by 2 patch-local (s, t) per triangle corner (row 3*t + k).
+    @param triangle_patch   #T patch id per triangle, -1 for none (those corners get UV (0, 0)).
+    @param patch_sizes      #P by 2 parametric (length, width) of each patch.
+    @param normalized_st    False (the native convention) if (s, t) are in parametric units, [0, L] x [0, W];
+                            True if they are in [0, 1] and still need scaling by the patch size.
+    @return #T*3 by 2 float64 UVs in [0, 1]^2; corners outside their patch's rectangle are clamped onto it.
+    """
+    corner_patch_uv = np.asarray(corner_patch_uv, dtype=np.float64).reshape(-1, 2)
+    triangle_patch = np.asarray(triangle_patch).reshape(-1)
+    patch_sizes = np.asarray(patch_sizes, dtype=np.float64).reshape(-1, 2)
+    if corner_patch_uv.shape[0] != 3 * triangle_patch.shape[0]:
+        raise ValueError(
+            "corner_patch_uv has %d rows, expected 3 * %d triangles" % (corner_patch_uv.shape[0], triangle_patch.shape[0])
+        )
+    if triangle_patch.size and int(triangle_patch.max(initial=-1)) >= patch_sizes.shape[0]:
+        raise ValueError("triangle_patch refers to patch %d but there are %d patches" % (triangle_patch.max(), patch_sizes.shape[0]))
+    offsets, scale = pack_rectangles(patch_sizes, padding)
+    sizes = _sanitized(patch_sizes) if patch_sizes.shape[0] else patch_sizes
+    corner_patch = np.repeat(triangle_patch, 3)
+    valid = corner_patch >= 0
+    out = np.zeros_like(corner_patch_uv)
+    pid = corner_patch[valid]
+    st = np.where(np.isfinite(corner_patch_uv[valid]), corner_patch_uv[valid], 0.0)
+    if normalized_st:
+        st = st * sizes[pid]
+    # Triangles straddle patch borders (the patches are unions of fine quads, not of triangles), so some
+    # corners lie a little outside their patch's rectangle: clamp them onto it, which keeps every patch
+    # inside its own packed rectangle.
+    st = np.clip(st, 0.0, sizes[pid])
+    out[valid] = offsets[pid] + st * scale
+    return out

@@ -1,0 +1,133 @@
+"""The add-on's settings: one PropertyGroup on the Scene (``scene.tmesh_layout``)."""
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+
+from . import options_map
+
+_D = options_map.DEFAULTS
+
+UNTIL_ITEMS = (
+    ("ALL", "All Stages", "Run every stage the native module provides"),
+    ("info", "Mesh Info", "Validate the mesh and compute its statistics only"),
+    ("field", "Cross Field", "Features and the feature-aligned cross field (singularities)"),
+    ("param", "Parametrization", "Global seamless parametrization (UV layer TMesh Param)"),
+    ("tmesh", "T-Mesh", "Extract the T-mesh patch layout (patches, seams, TMesh Patches UVs)"),
+    ("optimize", "Optimize", "T-mesh with the final optimization of the patch layout"),
+)
+
+
+class TMeshLayoutSettings(bpy.types.PropertyGroup):
+    """Options of the T-mesh layout job; mapped to the native options by options_map.to_options only."""
+
+    until: EnumProperty(name="Until", description="Last pipeline stage to run", items=UNTIL_ITEMS, default="ALL")
+    repair: BoolProperty(
+        name="Repair Mesh",
+        description="Repair degenerate, duplicate and unreferenced elements on a copy (off: reject such meshes)",
+        default=_D["repair"],
+    )
+    sharp_angle_degrees: FloatProperty(
+        name="Sharp Angle",
+        description="Dihedral angle (degrees) above which an edge is a sharp feature",
+        default=_D["sharp_angle_degrees"],
+        min=0.0,
+        max=180.0,
+    )
+    ridge_threshold: FloatProperty(
+        name="Ridge Threshold",
+        description="Threshold of the ridge/valley feature detection (0 disables curvature features)",
+        default=_D["ridge_threshold"],
+        min=0.0,
+        soft_max=10.0,
+    )
+    salient_weight: FloatProperty(
+        name="Salient Weight",
+        description="Weight of salient directions in the cross-field energy",
+        default=_D["salient_weight"],
+        min=0.0,
+        soft_max=10.0,
+    )
+    param_unit: FloatProperty(
+        name="Param Unit",
+        description="Parametric unit length in mean edge lengths (larger = coarser layout)",
+        default=_D["param_unit"],
+        min=1e-3,
+        soft_max=20.0,
+    )
+    max_stiffening: IntProperty(
+        name="Max Stiffening",
+        description="Maximum stiffening iterations of the parametrization",
+        default=_D["max_stiffening"],
+        min=0,
+        soft_max=100,
+    )
+    use_marked_sharp: BoolProperty(
+        name="Marked Sharp", description="Use edges marked sharp as features", default=_D["use_marked_sharp"]
+    )
+    use_marked_seams: BoolProperty(
+        name="Marked Seams", description="Use UV seams as features", default=_D["use_marked_seams"]
+    )
+    use_marked_creases: BoolProperty(
+        name="Marked Creases", description="Use creased edges as features", default=_D["use_marked_creases"]
+    )
+    crease_threshold: FloatProperty(
+        name="Crease Threshold",
+        description="Edge crease from which an edge counts as a feature",
+        default=_D["crease_threshold"],
+        min=0.0,
+        max=1.0,
+    )
+    write_features: BoolProperty(
+        name="Mark Features Sharp", description="Mark the feature edges sharp on the result", default=_D["write_features"]
+    )
+    write_singularities: BoolProperty(
+        name="Write Singularities",
+        description="Write singular vertices (attribute tmesh_singularity, vertex group tmesh_singularities)",
+        default=_D["write_singularities"],
+    )
+    write_uvs: BoolProperty(
+        name="Write UVs", description="Write the UV layers TMesh Param and TMesh Patches", default=_D["write_uvs"]
+    )
+    write_patches: BoolProperty(
+        name="Write Patches",
+        description="Write patch ids (attribute tmesh_patch, face maps) and seams between patches",
+        default=_D["write_patches"],
+    )
+    write_quads: BoolProperty(
+        name="Write Quad Mesh",
+        description="Also create <name>_tmesh_quads: the fine quad mesh of the parametrization, patch per quad",
+        default=_D["write_quads"],
+    )
+    result_topology: EnumProperty(
+        name="Result Mesh",
+        description="Mesh of the result object",
+        items=(
+            ("TRIANGLES", "Triangles", "Triangulated copy, one polygon per triangle: every result maps exactly"),
+            (
+                "POLYGONS",
+                "Polygons",
+                "Copy keeping the source polygons: patches by majority of a polygon's triangles, UVs per corner "
+                "(approximate where a cut runs through a polygon), feature edges only where they are polygon edges",
+            ),
+        ),
+        default=_D["result_topology"],
+    )
+    # Read-only storage of the last run (the panel shows it; the result object also keeps its own copy).
+    last_stats: StringProperty(name="Last Statistics", description="JSON statistics of the last run", options={"HIDDEN"})
+    last_object: StringProperty(name="Last Object", description="Source object of the last run", options={"HIDDEN"})
+
+
+def settings_dict(settings):
+    """The property group as a plain dict with the keys of options_map.DEFAULTS."""
+    return {key: getattr(settings, key) for key in options_map.DEFAULTS}
+
+
+classes = (TMeshLayoutSettings,)
+
+
+def register_props():
+    bpy.types.Scene.tmesh_layout = bpy.props.PointerProperty(type=TMeshLayoutSettings)
+
+
+def unregister_props():
+    del bpy.types.Scene.tmesh_layout

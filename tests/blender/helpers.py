@@ -1,0 +1,101 @@
+"""Blender-side test helpers: independent topology counts computed straight from a Blender mesh
+(not through the add-on's code), mesh builders, an operator-report recorder."""
+
+import bpy
+import numpy as np
+
+
+class Reports:
+    """Stands in for Operator.report: records (types, message)."""
+
+    def __init__(self):
+        self.items = []
+
+    def __call__(self, kinds, message):
+        self.items.append((set(kinds), message))
+
+    def of(self, kind):
+        return [m for k, m in self.items if kind in k]
+
+
+def topology(mesh):
+    """V, E, F (triangles of loop_triangles), Euler characteristic V - E + F and boundary loops of ``mesh``,
+    counted from its loops and edges. Euler characteristic uses the polygon count, which equals the
+    triangulation's V - E + F because each added diagonal adds one edge and one face."""
+    mesh.calc_loop_triangles()
+    v, e, f = len(mesh.vertices), len(mesh.edges), len(mesh.polygons)
+    loop_edge = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("edge_index", loop_edge)
+    per_edge = np.bincount(loop_edge, minlength=e)
+    ev = np.empty(2 * e, dtype=np.int32)
+    mesh.edges.foreach_get("vertices", ev)
+    ev = ev.reshape(-1, 2)
+    boundary = ev[per_edge == 1]
+    return {
+        "vertices": v,
+        "edges": e,
+        "faces": f,
+        "triangles": len(mesh.loop_triangles),
+        "euler_characteristic": v - e + f,
+        "boundary_loops": count_loops(boundary),
+        "nonmanifold_edges": int(np.sum(per_edge > 2)),
+    }
+
+
+def count_loops(edges):
+    """Connected components of a set of edges (boundary edges of a manifold mesh form disjoint loops)."""
+    if len(edges) == 0:
+        return 0
+    parent = {}
+
+    def find(a):
+        while parent.setdefault(a, a) != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for a, b in edges.tolist():
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[ra] = rb
+    return len({find(a) for a in parent})
+
+
+def vertex_array(mesh):
+    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3)
+
+
+def object_from_pydata(name, verts, faces):
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts, [], faces)
+    me.update()
+    obj = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(obj)
+    make_active(obj)
+    return obj
+
+
+def make_active(obj):
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+
+
+def import_obj(path):
+    before = set(bpy.data.objects)
+    bpy.ops.wm.obj_import(filepath=path, forward_axis="Y", up_axis="Z")
+    new = [o for o in bpy.data.objects if o not in before]
+    assert len(new) == 1, "the OBJ importer made %d objects" % len(new)
+    make_active(new[0])
+    return new[0]
+
+
+def scene_state():
+    """What a failed run must leave untouched: objects, meshes and their sizes."""
+    return (
+        sorted(o.name for o in bpy.data.objects),
+        sorted((m.name, len(m.vertices), len(m.polygons)) for m in bpy.data.meshes),
+    )

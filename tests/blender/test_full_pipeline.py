@@ -1,0 +1,160 @@
+"""Every stage the native build has, on a few meshes, and the write-back of every array it produces.
+
+These tests run the whole pipeline (until = ALL): a failure here may be a failure of a native stage; the
+message says which stage and why."""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="needs Blender: run tests/run_blender_tests.py")
+
+import helpers  # noqa: E402
+from conftest import SCRIPTS_DIR, shared_mesh  # noqa: E402
+
+
+def expected_scale(vertices):
+    return float(np.abs(vertices).max())
+
+
+def _make(kind):
+    if kind == "cube.obj":
+        return helpers.import_obj(shared_mesh("cube.obj"))
+    if kind == "torus":
+        bpy.ops.mesh.primitive_torus_add(major_segments=48, minor_segments=20)
+        return bpy.context.active_object
+    if kind == "sample":
+        if SCRIPTS_DIR not in sys.path:
+            sys.path.insert(0, SCRIPTS_DIR)
+        import make_sample
+
+        obj = make_sample.make_sample(cell=0.08)
+        helpers.make_active(obj)
+        return obj
+    raise AssertionError(kind)
+
+
+@pytest.mark.parametrize("kind", ["cube.obj", "torus", "sample"])
+def test_all_stages_and_write_back(scene, kind):
+    from tmesh_layout import job, mesh_io, options_map, packing
+    from tmesh_layout.properties import settings_dict
+
+    obj = _make(kind)
+    scene.tmesh_layout.until = "ALL"
+    expected = helpers.topology(obj.data)
+    before = helpers.vertex_array(obj.data).copy()
+
+    result, res = job.run_sync(bpy.context, obj, settings_dict(scene.tmesh_layout))
+
+    assert np.array_equal(helpers.vertex_array(obj.data), before), "source changed"
+    assert res.stages[:2] == ["info", "field"] and set(res.stages) <= set(options_map.STAGES)
+    stats = json.loads(result["tmesh_stats"])
+    assert stats["euler_characteristic"] == expected["euler_characteristic"]
+    assert stats["index_sum"] == pytest.approx(expected["euler_characteristic"])
+    me = result.data
+    n_tri = expected["triangles"]
+    assert len(me.polygons) == n_tri
+    written = []
+
+    # field: feature edges marked sharp, exactly; singularities as attribute and vertex group.
+    sharp = np.empty(len(me.edges), dtype=bool)
+    me.edges.foreach_get("use_edge_sharp", sharp)
+    ev = mesh_io.edge_vertices(me)
+    marked = {tuple(sorted(p)) for p in ev[sharp].tolist()}
+    assert marked == {tuple(sorted(p)) for p in res.feature_edges.tolist()}
+    if kind == "cube.obj":
+        assert len(marked) == 12 * 13  # 12 cube edges of 13 segments
+    values = np.empty(len(me.vertices), dtype=np.float32)
+    me.attributes[mesh_io.ATTR_SINGULARITY].data.foreach_get("value", values)
+    expected_values = np.zeros(len(me.vertices))
+    expected_values[res.singular_vertices] = res.singular_indices
+    assert np.allclose(values, expected_values)
+    assert values.sum() == pytest.approx(expected["euler_characteristic"])
+    group = result.vertex_groups[mesh_io.GROUP_SINGULARITIES]
+    members = {v.index for v in me.vertices if any(g.group == group.index for g in v.groups)}
+    assert members == set(res.singular_vertices.tolist())
+    written += ["feature_edges", "singularities"]
+
+    corner_uv = getattr(res, "corner_uv", None)
+    if corner_uv is not None:
+        assert corner_uv.shape == (3 * n_tri, 2)
+        uv = np.empty(2 * len(me.loops), dtype=np.float32)
+        me.uv_layers[mesh_io.UV_PARAM].data.foreach_get("uv", uv)
+        scale = max(1.0, float(np.abs(corner_uv).max()))
+        assert np.allclose(uv.reshape(-1, 2), corner_uv, atol=1e-5 * scale)
+        written.append("corner_uv")
+
+    tri_patch = getattr(res, "triangle_patch", None)
+    if tri_patch is not None:
+        ids = np.empty(n_tri, dtype=np.int32)
+        me.attributes[mesh_io.ATTR_PATCH].data.foreach_get("value", ids)
+        assert np.array_equal(ids, tri_patch)
+        n_patches = res.patch_sizes.shape[0]
+        assert [fm.name for fm in result.face_maps] == ["patch_%d" % p for p in range(n_patches)]
+        fmv = np.empty(n_tri, dtype=np.int32)
+        me.face_maps[0].data.foreach_get("value", fmv)
+        assert np.array_equal(fmv, tri_patch)
+        # Seams: exactly the edges between triangles of different patches.
+        loop_edge = np.empty(len(me.loops), dtype=np.int32)
+        me.loops.foreach_get("edge_index", loop_edge)
+        lf = mesh_io.loop_faces(me)
+        per_edge = {}
+        for e, f in zip(loop_edge.tolist(), lf.tolist()):
+            per_edge.setdefault(e, set()).add(int(tri_patch[f]))
+        seam = np.empty(len(me.edges), dtype=bool)
+        me.edges.foreach_get("use_seam", seam)
+        assert {e for e, s in per_edge.items() if len(s) > 1} == set(np.flatnonzero(seam).tolist())
+        uv = np.empty(2 * len(me.loops), dtype=np.float32)
+        me.uv_layers[mesh_io.UV_PATCHES].data.foreach_get("uv", uv)
+        uv = uv.reshape(-1, 2)
+        assert uv.min() >= -1e-6 and uv.max() <= 1 + 1e-6
+        # Each corner inside its patch's packed rectangle.
+        offsets, scale = packing.pack_rectangles(res.patch_sizes)
+        corner_patch = np.repeat(tri_patch, 3)
+        ok = corner_patch >= 0
+        lo = offsets[corner_patch[ok]]
+        hi = lo + res.patch_sizes[corner_patch[ok]] * scale
+        assert np.all(uv[ok] >= lo - 1e-5) and np.all(uv[ok] <= hi + 1e-5)
+        assert stats["patches"] == n_patches
+        written.append("triangle_patch")
+    quads = getattr(res, "quads", None)
+    quad_objects = job.find_quad_objects(obj.name)
+    if quads is not None and len(quads):
+        assert [o.name for o in quad_objects] == [obj.name + "_tmesh_quads"]
+        qme = quad_objects[0].data
+        assert len(qme.polygons) == len(quads) and all(p.loop_total == 4 for p in qme.polygons)
+        assert np.allclose(helpers.vertex_array(qme), res.quad_vertices, atol=1e-5 * max(1.0, expected_scale(before)))
+        quad_patch = getattr(res, "quad_patch", None)
+        if quad_patch is not None:
+            ids = np.empty(len(qme.polygons), dtype=np.int32)
+            qme.attributes[mesh_io.ATTR_PATCH].data.foreach_get("value", ids)
+            assert np.array_equal(ids, quad_patch)
+            assert set(np.unique(quad_patch[quad_patch >= 0]).tolist()) <= set(range(res.patch_sizes.shape[0]))
+        written.append("quads")
+    else:
+        assert quad_objects == []
+
+    # The binding contract: a stage that ran hands its arrays over.
+    missing = [a for stage, arrays in (("param", ("corner_uv",)), ("tmesh", ("triangle_patch", "corner_patch_uv",
+               "patch_sizes"))) if stage in res.stages for a in arrays if getattr(res, a, None) is None]
+    print("%s: stages %s, written %s" % (kind, res.stages, written))
+    assert not missing, "stages %s ran but the result has no %s" % (res.stages, ", ".join(missing))
+
+
+def test_rerun_replaces_result_and_quads(scene):
+    from tmesh_layout import job
+    from tmesh_layout.properties import settings_dict
+
+    bpy.ops.mesh.primitive_torus_add(major_segments=48, minor_segments=20)
+    obj = bpy.context.active_object
+    scene.tmesh_layout.until = "ALL"
+    job.run_sync(bpy.context, obj, settings_dict(scene.tmesh_layout))
+    job.run_sync(bpy.context, obj, settings_dict(scene.tmesh_layout))
+    assert [o.name for o in job.find_result_objects(obj.name)] == [obj.name + "_tmesh"]
+    assert len(job.find_quad_objects(obj.name)) <= 1
+    scene.tmesh_layout.until = "field"
+    job.run_sync(bpy.context, obj, settings_dict(scene.tmesh_layout))
+    assert job.find_quad_objects(obj.name) == [], "a stale quad mesh of an earlier run was left"
+    assert sorted(o.name for o in bpy.data.objects) == sorted([obj.name, obj.name + "_tmesh"])

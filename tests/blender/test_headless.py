@@ -1,0 +1,44 @@
+"""Smoke test of the headless script: run_layout.py --sample in a subprocess writes .blend, .png, .json."""
+
+import json
+import os
+import subprocess
+
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="needs Blender: run tests/run_blender_tests.py")
+
+from conftest import SCRIPTS_DIR, shared_mesh  # noqa: E402
+
+
+def _blender(args, tmp_path):
+    cmd = [bpy.app.binary_path, "--background", "--factory-startup", "--python-exit-code", "1", "--python",
+           os.path.join(SCRIPTS_DIR, "run_layout.py"), "--"] + args
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+
+
+def test_sample_writes_blend_png_json(tmp_path):
+    out = tmp_path / "out"
+    args = ["--sample", "--sample-cell", "0.1", "--until", "field", "--resolution", "160x120", "--out", str(out)]
+    proc = _blender(args, tmp_path)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    for name in ("result.blend", "result.png", "layout.json", "report.txt"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    doc = json.loads((out / "layout.json").read_text())
+    assert isinstance(doc, dict) and doc
+    assert "genus:" in proc.stdout and "genus" in (out / "report.txt").read_text()
+    with open(out / "result.png", "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_batch_and_failure_exit_code(tmp_path):
+    cube = shared_mesh("cube.obj")
+    out = tmp_path / "batch"
+    missing = str(tmp_path / "missing.obj")
+    proc = _blender(["--input", cube, missing, "--until", "info", "--no-render", "--out", str(out)], tmp_path)
+    assert proc.returncode != 0, "a missing input must fail the batch"
+    assert "missing" in proc.stderr
+    assert (out / "cube" / "layout.json").is_file() and (out / "cube" / "result.blend").is_file()
+    summary = json.loads((out / "batch.json").read_text())
+    assert summary["failures"] == ["missing"]
+    assert summary["results"][0]["stats"]["vertices"] == 1016

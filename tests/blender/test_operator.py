@@ -1,0 +1,197 @@
+"""The operator end to end on generated and shared meshes: reported statistics against counts computed here
+from the Blender mesh, the source left unchanged, the result object, and bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="needs Blender: run tests/run_blender_tests.py")
+
+import helpers  # noqa: E402
+from conftest import shared_mesh  # noqa: E402
+
+
+def _run_and_check(obj):
+    """Runs the operator on ``obj`` and checks statistics, source and result; returns (stats, result)."""
+    expected = helpers.topology(obj.data)
+    before = helpers.vertex_array(obj.data).copy()
+    polys_before = len(obj.data.polygons)
+    edges_before = len(obj.data.edges)
+
+    assert bpy.ops.object.tmesh_layout() == {"FINISHED"}
+
+    # The source is unchanged.
+    assert np.array_equal(helpers.vertex_array(obj.data), before)
+    assert len(obj.data.polygons) == polys_before and len(obj.data.edges) == edges_before
+    assert "tmesh_stats" not in obj
+
+    result = bpy.data.objects.get(obj.name + "_tmesh")
+    assert result is not None, "no result object"
+    assert result.type == "MESH" and result.data is not obj.data
+    assert result["tmesh_source"] == obj.name
+    assert set(result.users_collection) == set(obj.users_collection)
+    stats = json.loads(result["tmesh_stats"])
+
+    assert stats["vertices"] == expected["vertices"]
+    assert stats["triangles"] == expected["triangles"]
+    assert stats["euler_characteristic"] == expected["euler_characteristic"]
+    assert stats["boundary_loops"] == expected["boundary_loops"]
+    assert stats["components"] == 1
+    assert stats["genus"] == (2 - expected["euler_characteristic"] - expected["boundary_loops"]) // 2
+
+    # The result is the triangulated copy: same vertices, one polygon per triangle, same V - E + F.
+    res_topo = helpers.topology(result.data)
+    assert res_topo["faces"] == expected["triangles"]
+    assert res_topo["euler_characteristic"] == expected["euler_characteristic"]
+    assert np.array_equal(helpers.vertex_array(result.data), before)
+    if "singularities" in stats:
+        # Poincare-Hopf: the indices of a cross field sum to the Euler characteristic.
+        assert stats["index_sum"] == pytest.approx(expected["euler_characteristic"])
+    return stats, result
+
+
+def test_uv_sphere(scene):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16)
+    stats, _ = _run_and_check(bpy.context.active_object)
+    assert stats["genus"] == 0 and stats["euler_characteristic"] == 2
+
+
+def test_torus(scene):
+    bpy.ops.mesh.primitive_torus_add(major_segments=48, minor_segments=16)
+    stats, _ = _run_and_check(bpy.context.active_object)
+    assert stats["genus"] == 1 and stats["euler_characteristic"] == 0
+
+
+def test_open_cylinder_boundary_loops(scene):
+    bpy.ops.mesh.primitive_cylinder_add(vertices=32, end_fill_type="NOTHING")
+    stats, _ = _run_and_check(bpy.context.active_object)
+    assert stats["boundary_loops"] == 2
+
+
+def test_modifiers_are_applied_on_the_result_only(scene):
+    bpy.ops.mesh.primitive_cube_add()
+    obj = bpy.context.active_object
+    mod = obj.modifiers.new("sub", "SUBSURF")
+    mod.levels = 2
+    stats, result = _run_and_check_evaluated(obj)
+    assert stats["vertices"] == 98  # 6 * 4 * 4 faces of a level-2 cube: V = 98
+    assert len(obj.data.vertices) == 8 and len(obj.modifiers) == 1
+
+
+def _run_and_check_evaluated(obj):
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = obj.evaluated_get(depsgraph)
+    me = evaluated.to_mesh()
+    try:
+        expected = helpers.topology(me)
+    finally:
+        evaluated.to_mesh_clear()
+    assert bpy.ops.object.tmesh_layout() == {"FINISHED"}
+    result = bpy.data.objects[obj.name + "_tmesh"]
+    stats = json.loads(result["tmesh_stats"])
+    assert stats["vertices"] == expected["vertices"]
+    assert stats["euler_characteristic"] == expected["euler_characteristic"]
+    return stats, result
+
+
+def test_shared_cube_obj(scene):
+    obj = helpers.import_obj(shared_mesh("cube.obj"))
+    stats, _ = _run_and_check(obj)
+    # SOURCES.md: V=1016, F=2028, Euler 2, genus 0.
+    assert (stats["vertices"], stats["triangles"], stats["genus"]) == (1016, 2028, 0)
+    # The cube's 12 edges are sharp (90 degrees > the 35 degree default): 12 * 13 mesh edges.
+    if "feature_edges" in stats:
+        assert stats["sharp_edges"] == 12 * 13
+
+
+def test_rerun_replaces_the_previous_result(scene):
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3)
+    obj = bpy.context.active_object
+    assert bpy.ops.object.tmesh_layout() == {"FINISHED"}
+    first_mesh = bpy.data.objects[obj.name + "_tmesh"].data.name
+    scene.tmesh_layout.until = "info"
+    assert bpy.ops.object.tmesh_layout() == {"FINISHED"}
+    results = [o for o in bpy.data.objects if o.get("tmesh_source") == obj.name]
+    assert [o.name for o in results] == [obj.name + "_tmesh"]
+    assert results[0]["tmesh_stages"] == "info"
+    assert first_mesh not in bpy.data.meshes or bpy.data.meshes[first_mesh].users > 0
+
+
+def _non_manifold_object():
+    verts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1)]
+    faces = [(0, 1, 2), (1, 0, 3), (0, 1, 4)]  # edge (0, 1) is shared by three triangles
+    obj = helpers.object_from_pydata("fin", verts, faces)
+    assert helpers.topology(obj.data)["nonmanifold_edges"] == 1
+    return obj
+
+
+@pytest.mark.parametrize("make", ["non_manifold", "empty", "loose_edges_only"])
+def test_bad_input_reports_error_and_leaves_scene_unchanged(scene, make):
+    from tmesh_layout import operators
+
+    if make == "non_manifold":
+        _non_manifold_object()
+    elif make == "empty":
+        helpers.object_from_pydata("empty", [], [])
+    else:
+        helpers.object_from_pydata("wire", [(0, 0, 0), (1, 0, 0)], [])
+        bpy.context.active_object.data.edges.add(0)
+    state = helpers.scene_state()
+
+    reports = helpers.Reports()
+    status = operators.execute_layout(bpy.context, reports)  # the operator's execute body
+    assert status == {"CANCELLED"}
+    assert reports.of("ERROR"), "no ERROR report: %r" % reports.items
+    assert helpers.scene_state() == state
+
+    # Through bpy.ops the ERROR report becomes a RuntimeError carrying the message.
+    with pytest.raises(RuntimeError, match="T-mesh layout failed"):
+        bpy.ops.object.tmesh_layout()
+    assert helpers.scene_state() == state
+
+
+def test_non_manifold_message_names_the_edge(scene):
+    from tmesh_layout import operators
+
+    _non_manifold_object()
+    reports = helpers.Reports()
+    assert operators.execute_layout(bpy.context, reports) == {"CANCELLED"}
+    assert "non-manifold" in reports.of("ERROR")[0]
+
+
+def test_bad_settings_report_error(scene):
+    from tmesh_layout import operators
+
+    bpy.ops.mesh.primitive_ico_sphere_add()
+    state = helpers.scene_state()
+    scene.tmesh_layout.repair = False
+    reports = helpers.Reports()
+    # A mesh needing repair with repair off: a duplicate triangle.
+    obj = helpers.object_from_pydata(
+        "dup", [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)], [(0, 1, 2), (0, 2, 3), (0, 3, 1), (1, 3, 2), (2, 1, 0)]
+    )
+    state = helpers.scene_state()
+    status = operators.execute_layout(bpy.context, reports)
+    if status == {"FINISHED"}:
+        pytest.fail("a duplicate triangle with repair off was accepted: %r" % reports.items)
+    assert reports.of("ERROR") and helpers.scene_state() == state
+    scene.tmesh_layout.repair = True
+    assert operators.execute_layout(bpy.context, helpers.Reports()) == {"FINISHED"}
+    assert bpy.data.objects.get(obj.name + "_tmesh") is not None
+
+
+def test_missing_native_module_is_reported(scene, monkeypatch):
+    """Without the compiled module the add-on still registers; the operator explains how to build it."""
+    from tmesh_layout import job, operators
+
+    def missing():
+        raise job.NativeModuleMissing("tmesh_layout: the native module _native is not built (test)")
+
+    monkeypatch.setattr(job, "native_module", missing)
+    bpy.ops.mesh.primitive_cube_add()
+    state = helpers.scene_state()
+    reports = helpers.Reports()
+    assert operators.execute_layout(bpy.context, reports) == {"CANCELLED"}
+    assert "not built" in reports.of("ERROR")[0]
+    assert helpers.scene_state() == state

@@ -1,0 +1,113 @@
+"""packing.py as plain Python (runs in Blender and with /usr/bin/python3 -m pytest)."""
+
+import numpy as np
+import pytest
+
+from conftest import load_plain_module
+
+packing = load_plain_module("packing")
+
+
+def _boxes(offsets, sizes, scale):
+    lo = np.asarray(offsets)
+    return lo, lo + np.asarray(sizes) * scale
+
+
+def _assert_disjoint_inside(lo, hi, padding):
+    eps = 1e-9
+    assert np.all(lo >= padding - eps) and np.all(hi <= 1.0 - padding + eps), "rectangles leave the padded square"
+    n = lo.shape[0]
+    for i in range(n):  # O(n^2) is fine for the few hundred rectangles of a test
+        overlap_x = np.minimum(hi[i, 0], hi[i + 1 :, 0]) - np.maximum(lo[i, 0], lo[i + 1 :, 0])
+        overlap_y = np.minimum(hi[i, 1], hi[i + 1 :, 1]) - np.maximum(lo[i, 1], lo[i + 1 :, 1])
+        bad = (overlap_x > eps) & (overlap_y > eps)
+        assert not bad.any(), "rectangle %d overlaps %d" % (i, i + 1 + int(np.argmax(bad)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_rectangles_disjoint_inside_unit_square(seed):
+    rng = np.random.default_rng(seed)
+    sizes = np.column_stack([rng.uniform(0.1, 5.0, 300), rng.uniform(0.1, 5.0, 300)])
+    offsets, scale = packing.pack_rectangles(sizes, padding=0.005)
+    lo, hi = _boxes(offsets, sizes, scale)
+    _assert_disjoint_inside(lo, hi, 0.0)
+    # Reasonable density: the squarest of the tried shelf layouts covers a good part of the square.
+    covered = float(np.sum(sizes[:, 0] * sizes[:, 1])) * scale**2
+    assert covered > 0.45, "packing too sparse: %.2f of the square covered" % covered
+
+
+def test_padding_separates_rectangles():
+    sizes = np.ones((16, 2))
+    offsets, scale = packing.pack_rectangles(sizes, padding=0.02)
+    lo, hi = _boxes(offsets, sizes, scale)
+    _assert_disjoint_inside(lo, hi, 0.02 * 0.99)
+    # 16 unit squares with gaps: 4 x 4 grid, each gap about 0.02 of the square.
+    xs = np.unique(np.round(lo[:, 0], 9))
+    assert len(xs) == 4
+    gaps = np.diff(xs) - scale
+    assert np.allclose(gaps, 0.02, rtol=0.02)
+
+
+def test_single_rectangle_keeps_aspect_and_fills():
+    offsets, scale = packing.pack_rectangles([[4.0, 1.0]], padding=0.0)
+    assert offsets.shape == (1, 2)
+    assert scale == pytest.approx(0.25)
+    assert np.allclose(offsets, 0.0)
+
+
+def test_common_scale_keeps_relative_sizes():
+    sizes = np.array([[1.0, 1.0], [2.0, 3.0], [0.5, 0.25]])
+    offsets, scale = packing.pack_rectangles(sizes)
+    lo, hi = _boxes(offsets, sizes, scale)
+    assert np.allclose((hi - lo) / sizes, scale)
+
+
+def test_empty_and_degenerate_sizes():
+    offsets, scale = packing.pack_rectangles(np.zeros((0, 2)))
+    assert offsets.shape == (0, 2) and scale == 1.0
+    sizes = np.array([[1.0, 1.0], [0.0, 2.0], [np.nan, 1.0], [-1.0, 1.0]])
+    offsets, scale = packing.pack_rectangles(sizes)
+    assert np.all(np.isfinite(offsets)) and np.isfinite(scale) and scale > 0
+    sane = packing._sanitized(sizes)
+    _assert_disjoint_inside(*_boxes(offsets, sane, scale), 0.0)
+    with pytest.raises(ValueError):
+        packing.pack_rectangles(sizes, padding=0.5)
+
+
+def test_deterministic():
+    rng = np.random.default_rng(7)
+    sizes = rng.uniform(0.2, 3.0, (50, 2))
+    a = packing.pack_rectangles(sizes)
+    b = packing.pack_rectangles(sizes.copy())
+    assert np.array_equal(a[0], b[0]) and a[1] == b[1]
+
+
+def test_patch_uvs_map_corners_into_their_rectangle():
+    sizes = np.array([[2.0, 1.0], [1.0, 1.0], [1.0, 3.0]])
+    tri_patch = np.array([0, 0, 1, 2, -1], dtype=np.int32)
+    st = np.tile(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]), (5, 1))
+    uv = packing.patch_uvs(st, tri_patch, sizes, normalized_st=True)
+    offsets, scale = packing.pack_rectangles(sizes)
+    assert uv.shape == (15, 2)
+    for t, p in enumerate(tri_patch):
+        corners = uv[3 * t : 3 * t + 3]
+        if p < 0:
+            assert np.allclose(corners, 0.0)
+            continue
+        assert np.allclose(corners[0], offsets[p])
+        assert np.allclose(corners[2], offsets[p] + sizes[p] * scale)
+    assert np.all(uv >= 0.0) and np.all(uv <= 1.0)
+    # Native convention: (s, t) in parametric units [0, L] x [0, W]; NaN (dropped triangles) -> the origin.
+    st_units = st * np.repeat(np.maximum(sizes[np.maximum(tri_patch, 0)], 0), 3, axis=0)
+    st_units[0] = np.nan
+    uv2 = packing.patch_uvs(st_units, tri_patch, sizes)
+    assert np.allclose(uv2[1:], uv[1:]) and np.allclose(uv2[0], offsets[0])
+    # Corners outside the rectangle (triangles straddling a patch border) are clamped onto it.
+    st_out = st_units.copy()
+    st_out[3] = (-0.4, 1.3)
+    uv3 = packing.patch_uvs(st_out, tri_patch, sizes)
+    assert np.allclose(uv3[3], offsets[0] + np.array([0.0, 1.0]) * scale)
+    with pytest.raises(ValueError):
+        packing.patch_uvs(st[:-1], tri_patch, sizes)
+    with pytest.raises(ValueError):
+        packing.patch_uvs(st, np.array([0, 0, 1, 3, -1]), sizes)
