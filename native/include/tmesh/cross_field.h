@@ -31,7 +31,8 @@ namespace tmesh {
 struct CrossFieldOptions {
   /// Weight (>= 0, dimensionless) of the soft alignment to principal directions on salient vertices.
   double salientWeight = 1.0;
-  /// Align hard to feature edges (1 field direction along the edge); when false, the alignment is soft.
+  /// Align hard to feature edges (1 field direction along the edge); when false, the alignment is soft: feature
+  /// vertices are pulled with softFeatureWeight instead of fixed, and faceDir is not snapped to feature edges.
   bool hardFeatureAlignment = true;
   /// Weight (> 0, dimensionless) of the soft alignment on feature vertices when hardFeatureAlignment is false.
   double softFeatureWeight = 100.0;
@@ -57,7 +58,8 @@ struct CrossField {
   RowMatrixXd faceDir;           ///< #F by 3: unit vector in the face plane, one of the four facet-field directions
                                  ///<   (the "u" target before combing); exactly along feature edges on faces touching one
   std::vector<char> vertexFixed; ///< #V: 1 where the vertex field was fixed by a feature (Dirichlet value)
-  std::vector<int> faceFeatureEdge; ///< #F: feature edge faceDir was snapped to, or -1 (no feature edge on the face)
+  std::vector<int> faceFeatureEdge; ///< #F: feature edge faceDir was snapped to, or -1 (none on the face, or soft
+                                    ///<   alignment)
   Eigen::VectorXi vertexQuarterIndex; ///< #V: facetFieldQuarterIndices(mesh, faceDir)
   std::vector<Singularity> singularities; ///< singular vertices of the facet field, sorted by vertex
   double indexSum = 0;           ///< sum of the indices (quarterIndex / 4); equals the Euler characteristic

@@ -1,0 +1,276 @@
+#include "tmesh/features.h"
+
+#include "detail/union_find.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace tmesh {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+
+Vec3 pos(const Mesh& mesh, int v) { return mesh.V.row(v).transpose(); }
+
+/// Unit normal of face f (zero for a degenerate face).
+Vec3 faceNormal(const Mesh& mesh, int f) {
+  Vec3 a = pos(mesh, mesh.F(f, 0)), b = pos(mesh, mesh.F(f, 1)), c = pos(mesh, mesh.F(f, 2));
+  Vec3 n = (b - a).cross(c - a);
+  double l = n.norm();
+  return l > 0 ? Vec3(n / l) : Vec3::Zero();
+}
+
+double angleBetween(const Vec3& a, const Vec3& b) { return std::atan2(a.cross(b).norm(), a.dot(b)); }
+
+/// Signed dihedral angle of an interior edge: > 0 where the surface is convex (outward normals), 0 on boundary.
+double signedDihedral(const Mesh& mesh, int e) {
+  const auto& om = mesh.om;
+  auto eh = om.edge_handle(e);
+  if (om.is_boundary(eh)) return 0.0;
+  auto h0 = om.halfedge_handle(eh, 0), h1 = om.halfedge_handle(eh, 1);
+  Vec3 n0 = faceNormal(mesh, om.face_handle(h0).idx()), n1 = faceNormal(mesh, om.face_handle(h1).idx());
+  double a = std::atan2(n0.cross(n1).norm(), n0.dot(n1));
+  int apex1 = om.to_vertex_handle(om.next_halfedge_handle(h1)).idx();
+  int from = om.from_vertex_handle(h0).idx();
+  return (pos(mesh, apex1) - pos(mesh, from)).dot(n0) > 0 ? -a : a;
+}
+
+} // namespace
+
+Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const RowMatrixXi& userFeatureEdges,
+                        const ProgressCallback& progress) {
+  TMESH_REQUIRE(options.sharpAngleDegrees > 0 && options.sharpAngleDegrees < 180,
+                "option sharpAngleDegrees must be in (0, 180), got " << options.sharpAngleDegrees);
+  TMESH_REQUIRE(options.curvatureSmoothingRings >= 0,
+                "option curvatureSmoothingRings must be >= 0, got " << options.curvatureSmoothingRings);
+  TMESH_REQUIRE(options.minSharpComponentEdges >= 1,
+                "option minSharpComponentEdges must be >= 1, got " << options.minSharpComponentEdges);
+  TMESH_REQUIRE(options.cornerAngleDegrees >= 0 && options.cornerAngleDegrees <= 180,
+                "option cornerAngleDegrees must be in [0, 180], got " << options.cornerAngleDegrees);
+  TMESH_REQUIRE(options.salientAnisotropy >= 1, "option salientAnisotropy must be >= 1, got "
+                                                    << options.salientAnisotropy);
+  TMESH_REQUIRE(options.salientMinBending >= 0, "option salientMinBending must be >= 0, got "
+                                                    << options.salientMinBending);
+  TMESH_REQUIRE(userFeatureEdges.rows() == 0 || userFeatureEdges.cols() == 2,
+                "user feature edges must be a #K by 2 array, got " << userFeatureEdges.rows() << " by "
+                                                                   << userFeatureEdges.cols());
+  const auto& om = mesh.om;
+  const int nv = mesh.numVertices(), ne = mesh.numEdges(), nf = mesh.numFaces();
+  const std::string stage = "features";
+  reportProgress(progress, stage, 0.0);
+
+  Features out;
+  out.isFeatureEdge.assign(ne, 0);
+  const double sharp = options.sharpAngleDegrees * M_PI / 180.0;
+  std::vector<double> beta(ne, 0.0);
+  for (int e = 0; e < ne; ++e) {
+    auto eh = om.edge_handle(e);
+    if (om.is_boundary(eh)) {
+      out.isFeatureEdge[e] = 1;
+      continue;
+    }
+    beta[e] = signedDihedral(mesh, e);
+    if (std::abs(dihedralAngle(mesh, e)) > sharp) out.isFeatureEdge[e] = 1;
+  }
+  if (options.minSharpComponentEdges > 1) {
+    // Drop small connected sets of sharp edges (noise on scanned or smooth meshes).
+    detail::UnionFind uf(nv);
+    auto ends = [&](int e) {
+      auto h = om.halfedge_handle(om.edge_handle(e), 0);
+      return std::make_pair(om.from_vertex_handle(h).idx(), om.to_vertex_handle(h).idx());
+    };
+    for (int e = 0; e < ne; ++e)
+      if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) uf.unite(ends(e).first, ends(e).second);
+    std::vector<int> count(nv, 0);
+    for (int e = 0; e < ne; ++e)
+      if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) ++count[uf.find(ends(e).first)];
+    for (int e = 0; e < ne; ++e)
+      if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e)) &&
+          count[uf.find(ends(e).first)] < options.minSharpComponentEdges) {
+        out.isFeatureEdge[e] = 0;
+        ++out.droppedSharpEdges;
+      }
+  }
+  for (int e = 0; e < ne; ++e)
+    if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) ++out.sharpEdgeCount;
+  for (int k = 0; k < int(userFeatureEdges.rows()); ++k) {
+    int a = userFeatureEdges(k, 0), b = userFeatureEdges(k, 1);
+    TMESH_REQUIRE(a >= 0 && a < nv && b >= 0 && b < nv && a != b,
+                  "user feature edge " << k << " (" << a << ", " << b << ") is not an edge of the mesh (" << nv
+                                       << " vertices)");
+    auto h = om.find_halfedge(om.vertex_handle(a), om.vertex_handle(b));
+    TMESH_REQUIRE(h.is_valid(), "user feature edge " << k << " (" << a << ", " << b
+                                                     << ") is not an edge of the mesh");
+    int e = om.edge_handle(h).idx();
+    if (!out.isFeatureEdge[e]) {
+      out.isFeatureEdge[e] = 1;
+      ++out.userEdgeCount;
+    }
+  }
+  for (int e = 0; e < ne; ++e)
+    if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) out.featureEdges.push_back(e);
+
+  // Feature degree and corners.
+  out.featureDegree.assign(nv, 0);
+  out.isFeatureCorner.assign(nv, 0);
+  const double cornerTurn = options.cornerAngleDegrees * M_PI / 180.0;
+  for (int v = 0; v < nv; ++v) {
+    auto vh = om.vertex_handle(v);
+    std::vector<int> others;
+    for (auto h : om.voh_range(vh))
+      if (out.isFeatureEdge[om.edge_handle(h).idx()]) others.push_back(om.to_vertex_handle(h).idx());
+    out.featureDegree[v] = int(others.size());
+    if (others.size() == 1 || others.size() >= 3) {
+      out.isFeatureCorner[v] = 1;
+    } else if (others.size() == 2) {
+      Vec3 d1 = pos(mesh, others[0]) - pos(mesh, v), d2 = pos(mesh, others[1]) - pos(mesh, v);
+      double turning = M_PI - angleBetween(d1, d2);
+      if (turning > cornerTurn) out.isFeatureCorner[v] = 1;
+    }
+  }
+  reportProgress(progress, stage, 0.2);
+
+  // Vertex normals (angle-weighted) and barycentric areas.
+  std::vector<Vec3> fn(nf);
+  for (int f = 0; f < nf; ++f) fn[f] = faceNormal(mesh, f);
+  std::vector<Vec3> normal(nv, Vec3::Zero());
+  std::vector<double> area(nv, 0.0);
+  for (int f = 0; f < nf; ++f) {
+    Vec3 p[3] = {pos(mesh, mesh.F(f, 0)), pos(mesh, mesh.F(f, 1)), pos(mesh, mesh.F(f, 2))};
+    double a3 = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).norm() / 3.0;
+    for (int k = 0; k < 3; ++k) {
+      double ang = angleBetween(p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]);
+      normal[mesh.F(f, k)] += ang * fn[f];
+      area[mesh.F(f, k)] += a3;
+    }
+  }
+  out.vertexNormal.resize(nv, 3);
+  for (int v = 0; v < nv; ++v) {
+    double l = normal[v].norm();
+    normal[v] = l > 0 ? Vec3(normal[v] / l) : Vec3(0, 0, 1);
+    out.vertexNormal.row(v) = normal[v].transpose();
+  }
+
+  // Normal-cycle tensor per vertex, feature edges left out.
+  std::vector<Mat3> T(nv, Mat3::Zero());
+  for (int e = 0; e < ne; ++e) {
+    if (out.isFeatureEdge[e] || beta[e] == 0) continue;
+    auto h = om.halfedge_handle(om.edge_handle(e), 0);
+    int a = om.from_vertex_handle(h).idx(), b = om.to_vertex_handle(h).idx();
+    Vec3 d = pos(mesh, b) - pos(mesh, a);
+    double len = d.norm();
+    if (len == 0) continue;
+    Mat3 c = (0.5 * beta[e] / len) * d * d.transpose(); // = 0.5 * beta * |e| * dhat dhat^T
+    T[a] += c;
+    T[b] += c;
+  }
+  for (int v = 0; v < nv; ++v)
+    if (area[v] > 0) T[v] /= area[v];
+  // Smoothing: area-weighted averages over neighbours not separated by a feature edge.
+  for (int it = 0; it < options.curvatureSmoothingRings; ++it) {
+    std::vector<Mat3> S(nv);
+    for (int v = 0; v < nv; ++v) {
+      Mat3 sum = area[v] * T[v];
+      double w = area[v];
+      for (auto h : om.voh_range(om.vertex_handle(v))) {
+        if (out.isFeatureEdge[om.edge_handle(h).idx()]) continue;
+        int u = om.to_vertex_handle(h).idx();
+        sum += area[u] * T[u];
+        w += area[u];
+      }
+      S[v] = w > 0 ? Mat3(sum / w) : T[v];
+    }
+    T.swap(S);
+    reportProgress(progress, stage, 0.2 + 0.4 * (it + 1) / options.curvatureSmoothingRings);
+  }
+
+  // Principal curvatures and directions. The tensor's eigenvector of curvature k is perpendicular to the direction
+  // of curvature k (edges along a ridge carry its bending), hence the swap below.
+  out.principalMin.resize(nv, 3);
+  out.principalMax.resize(nv, 3);
+  out.curvatureMin.resize(nv);
+  out.curvatureMax.resize(nv);
+  for (int v = 0; v < nv; ++v) {
+    const Vec3& n = normal[v];
+    Vec3 t1 = (std::abs(n.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY()).cross(n).normalized();
+    Vec3 t2 = n.cross(t1);
+    double a = t1.dot(T[v] * t1), b = t1.dot(T[v] * t2), c = t2.dot(T[v] * t2);
+    double m = 0.5 * (a + c), r = std::hypot(0.5 * (a - c), b);
+    double psi = 0.5 * std::atan2(2 * b, a - c);
+    Vec3 v1 = std::cos(psi) * t1 + std::sin(psi) * t2; // eigenvector of the larger eigenvalue m + r
+    out.curvatureMax[v] = m + r;
+    out.curvatureMin[v] = m - r;
+    out.principalMin.row(v) = v1.transpose();
+    out.principalMax.row(v) = n.cross(v1).transpose();
+  }
+  reportProgress(progress, stage, 0.7);
+
+  // Ridge / valley vertices.
+  out.ridgeType.assign(nv, 0);
+  out.ridgeStrength = Eigen::VectorXd::Zero(nv);
+  out.isSalient.assign(nv, 0);
+  out.salientDirection = RowMatrixXd::Zero(nv, 3);
+  if (options.ridgeThreshold > 0) {
+    const double h = mesh.stats.meanEdgeLength > 0 ? mesh.stats.meanEdgeLength : 1.0;
+    std::vector<double> dominant(nv, 0.0);
+    auto dominantOf = [&](int u, int type) { return type > 0 ? out.curvatureMax[u] : -out.curvatureMin[u]; };
+    for (int v = 0; v < nv; ++v) {
+      if (out.featureDegree[v] > 0 || om.is_boundary(om.vertex_handle(v))) continue;
+      double kmax = out.curvatureMax[v], kmin = out.curvatureMin[v];
+      int type = 0;
+      if (kmax > 0 && kmax >= options.salientAnisotropy * std::abs(kmin) && kmax * h >= options.salientMinBending)
+        type = 1;
+      else if (kmin < 0 && -kmin >= options.salientAnisotropy * std::abs(kmax) &&
+               -kmin * h >= options.salientMinBending)
+        type = -1;
+      if (!type) continue;
+      Vec3 d = type > 0 ? Vec3(out.principalMax.row(v).transpose()) : Vec3(out.principalMin.row(v).transpose());
+      double k = dominantOf(v, type);
+      bool isMax = true;
+      const Vec3& n = normal[v];
+      for (auto hh : om.voh_range(om.vertex_handle(v))) {
+        int u = om.to_vertex_handle(hh).idx();
+        Vec3 w = pos(mesh, u) - pos(mesh, v);
+        w -= w.dot(n) * n;
+        double l = w.norm();
+        if (l == 0 || std::abs(w.dot(d)) < 0.5 * l) continue; // not across the ridge
+        if (dominantOf(u, type) > k * (1 + 1e-7)) {
+          isMax = false;
+          break;
+        }
+      }
+      if (isMax) {
+        out.ridgeType[v] = char(type);
+        dominant[v] = k;
+      }
+    }
+    detail::UnionFind uf(nv);
+    for (int e = 0; e < ne; ++e) {
+      if (out.isFeatureEdge[e]) continue;
+      auto hh = om.halfedge_handle(om.edge_handle(e), 0);
+      int a = om.from_vertex_handle(hh).idx(), b = om.to_vertex_handle(hh).idx();
+      if (out.ridgeType[a] != 0 && out.ridgeType[a] == out.ridgeType[b]) uf.unite(a, b);
+    }
+    std::vector<double> strength(nv, 0.0);
+    for (int e = 0; e < ne; ++e) {
+      if (out.isFeatureEdge[e]) continue;
+      auto hh = om.halfedge_handle(om.edge_handle(e), 0);
+      int a = om.from_vertex_handle(hh).idx(), b = om.to_vertex_handle(hh).idx();
+      if (out.ridgeType[a] != 0 && out.ridgeType[a] == out.ridgeType[b])
+        strength[uf.find(a)] += 0.5 * (dominant[a] + dominant[b]) * (pos(mesh, a) - pos(mesh, b)).norm();
+    }
+    for (int v = 0; v < nv; ++v) {
+      if (!out.ridgeType[v]) continue;
+      out.ridgeStrength[v] = strength[uf.find(v)];
+      if (out.ridgeStrength[v] >= options.ridgeThreshold) {
+        out.isSalient[v] = 1;
+        out.salientDirection.row(v) = out.ridgeType[v] > 0 ? out.principalMax.row(v) : out.principalMin.row(v);
+      }
+    }
+  }
+  reportProgress(progress, stage, 1.0);
+  return out;
+}
+
+} // namespace tmesh
