@@ -156,12 +156,18 @@ PYBIND11_MODULE(_native, m) {
       .def(py::init<>())
       .def_readwrite("sharp_angle_degrees", &FeatureOptions::sharpAngleDegrees)
       .def_readwrite("ridge_threshold", &FeatureOptions::ridgeThreshold)
-      .def_readwrite("curvature_smoothing_rings", &FeatureOptions::curvatureSmoothingRings);
+      .def_readwrite("curvature_smoothing_rings", &FeatureOptions::curvatureSmoothingRings)
+      .def_readwrite("min_sharp_component_edges", &FeatureOptions::minSharpComponentEdges)
+      .def_readwrite("corner_angle_degrees", &FeatureOptions::cornerAngleDegrees)
+      .def_readwrite("salient_anisotropy", &FeatureOptions::salientAnisotropy)
+      .def_readwrite("salient_min_bending", &FeatureOptions::salientMinBending);
 
   py::class_<CrossFieldOptions>(m, "CrossFieldOptions")
       .def(py::init<>())
       .def_readwrite("salient_weight", &CrossFieldOptions::salientWeight)
-      .def_readwrite("hard_feature_alignment", &CrossFieldOptions::hardFeatureAlignment);
+      .def_readwrite("hard_feature_alignment", &CrossFieldOptions::hardFeatureAlignment)
+      .def_readwrite("soft_feature_weight", &CrossFieldOptions::softFeatureWeight)
+      .def_readwrite("eigen_iterations", &CrossFieldOptions::eigenIterations);
 
   py::class_<ParametrizationOptions>(m, "ParametrizationOptions")
       .def(py::init<>())

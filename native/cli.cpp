@@ -18,6 +18,7 @@ struct CommonArgs {
   double sharpAngle = 35.0;
   double ridgeThreshold = tmesh::FeatureOptions{}.ridgeThreshold;
   double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
+  int minSharpComponent = tmesh::FeatureOptions{}.minSharpComponentEdges;
   double unit = tmesh::ParametrizationOptions{}.unitInEdgeLengths;
   int maxStiffening = tmesh::ParametrizationOptions{}.maxStiffeningIterations;
   bool quiet = false;
@@ -35,6 +36,9 @@ void addCommon(CLI::App* app, CommonArgs& args) {
       ->capture_default_str();
   app->add_option("--salient-weight", args.salientWeight, "weight of the alignment to principal directions")
       ->capture_default_str();
+  app->add_option("--min-sharp-component", args.minSharpComponent,
+                  "drop connected sets of sharp edges with fewer edges than this (noise)")
+      ->capture_default_str();
   app->add_option("--unit", args.unit, "fine quad size in mean edge lengths (> 0)")->capture_default_str();
   app->add_option("--max-stiffening", args.maxStiffening, "cap on stiffening iterations")->capture_default_str();
   app->add_flag("-q,--quiet", args.quiet, "print nothing but errors");
@@ -47,6 +51,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.features.sharpAngleDegrees = args.sharpAngle;
   o.features.ridgeThreshold = args.ridgeThreshold;
   o.field.salientWeight = args.salientWeight;
+  o.features.minSharpComponentEdges = args.minSharpComponent;
   o.param.unitInEdgeLengths = args.unit;
   o.param.maxStiffeningIterations = args.maxStiffening;
   return o;

@@ -2,6 +2,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -109,6 +110,7 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     timer.stop();
     result.stagesRun.push_back(Stage::Field);
     stats["feature_edges"] = result.features->featureEdges.size();
+    stats["salient_vertices"] = std::count(result.features->isSalient.begin(), result.features->isSalient.end(), 1);
     stats["singularities"] = result.field->singularities.size();
     stats["index_sum"] = result.field->indexSum;
   }
