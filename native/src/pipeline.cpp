@@ -67,9 +67,15 @@ Stage parseStage(const std::string& name) {
 Stage lastImplementedStage() { return Stage::TMesh; }
 
 double peakRssMb() {
+  // VmHWM is this process's own peak; getrusage's ru_maxrss is inherited across fork + exec (inside Blender it
+  // would report Blender's peak).
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0; // kB
   struct rusage usage {};
   if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
-  return double(usage.ru_maxrss) / 1024.0; // Linux reports KiB
+  return double(usage.ru_maxrss) / 1024.0;
 }
 
 LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
