@@ -1,0 +1,454 @@
+// PatchLayout: fine-quad face labels, face validation, attached sets and field-aligned edge moves
+// (Myles et al. 2010, Section 5.1).
+#include "tmesh/tmesh.h"
+
+#include <algorithm>
+
+namespace tmesh {
+
+namespace {
+inline int mod4(int x) {
+  return ((x % 4) + 4) % 4;
+}
+} // namespace
+
+PatchLayout::PatchLayout(const QuadMesh& quads) : quads_(&quads) {
+  const int nq = int(quads.Q.rows());
+  const int nv = int(quads.V.rows());
+  TMESH_REQUIRE(quads.adjacentQuad.rows() == nq && quads.adjacentSide.rows() == nq &&
+                    (nq == 0 || (quads.adjacentQuad.cols() == 4 && quads.adjacentSide.cols() == 4)),
+                "T-mesh: the quad mesh has no adjacency (call computeQuadTopology first)");
+  TMESH_REQUIRE(quads.sideIsFeature.size() == 0 ||
+                    (quads.sideIsFeature.rows() == nq && quads.sideIsFeature.cols() == 4),
+                "T-mesh: sideIsFeature must be #Q by 4 (got " << quads.sideIsFeature.rows() << " by "
+                                                              << quads.sideIsFeature.cols() << ")");
+  label_.assign(nq, -1);
+  onBoundary_.assign(nv, 0);
+  vertexQuads_.assign(nv, {});
+  stamp_.assign(nq, 0);
+  for (int q = 0; q < nq; ++q) {
+    for (int c = 0; c < 4; ++c) {
+      int v = quads.Q(q, c);
+      TMESH_REQUIRE(v >= 0 && v < nv, "T-mesh: quad " << q << " has a corner out of range");
+      vertexQuads_[v].push_back(4 * q + c);
+      if (quads.adjacentQuad(q, c) < 0) {
+        onBoundary_[v] = 1;
+        onBoundary_[quads.Q(q, (c + 1) % 4)] = 1;
+      }
+    }
+  }
+}
+
+bool PatchLayout::vertexRegular(int v) const {
+  return !onBoundary_[v] && vertexQuads_[v].size() == 4;
+}
+
+int PatchLayout::addFace(const LayoutFace& face, const std::vector<int>& quads) {
+  int id = int(faces_.size());
+  faces_.push_back(face);
+  faces_.back().size = 0;
+  faces_.back().alive = true;
+  faces_.back().anyQuad = quads.empty() ? -1 : quads.front();
+  for (int q : quads)
+    setLabel(q, id);
+  if (!quads.empty()) faces_[id].anyQuad = quads.front();
+  return id;
+}
+
+void PatchLayout::setLabel(int q, int face) {
+  int old = label_[q];
+  if (old == face) return;
+  // The undo entry keeps both faces' anchors so that rollback restores them exactly.
+  int anchorOld = old >= 0 ? faces_[old].anyQuad : -1;
+  int anchorNew = face >= 0 ? faces_[face].anyQuad : -1;
+  undo_.push_back({q, old});
+  undoAnchors_.push_back({anchorOld, anchorNew, face});
+  if (old >= 0) --faces_[old].size;
+  if (face >= 0) {
+    ++faces_[face].size;
+    faces_[face].anyQuad = q;
+  }
+  label_[q] = face;
+}
+
+void PatchLayout::rollback(size_t pos) {
+  while (undo_.size() > pos) {
+    auto [q, old] = undo_.back();
+    auto anchors = undoAnchors_.back();
+    undo_.pop_back();
+    undoAnchors_.pop_back();
+    int cur = label_[q];
+    if (cur >= 0) {
+      --faces_[cur].size;
+      faces_[cur].anyQuad = anchors[1];
+    }
+    if (old >= 0) {
+      ++faces_[old].size;
+      faces_[old].anyQuad = anchors[0];
+    }
+    label_[q] = old;
+  }
+}
+
+void PatchLayout::killFace(int face) {
+  TMESH_CHECK(faces_[face].size == 0,
+              "T-mesh: killing face " << face << " that still has " << faces_[face].size << " quads");
+  faces_[face].alive = false;
+}
+
+bool PatchLayout::step(std::array<int, 2>& frame, int dir) const {
+  const int exit = mod4(frame[1] + dir);
+  const int nq = quads_->adjacentQuad(frame[0], exit);
+  if (nq < 0) return false;
+  const int ns = quads_->adjacentSide(frame[0], exit);
+  frame = {nq, mod4(ns + 2 - dir)};
+  return true;
+}
+
+bool PatchLayout::isTBoundary(int q, int side) const {
+  const int n = quads_->adjacentQuad(q, side);
+  if (n < 0) return true;
+  if (quads_->sideIsFeature.size() && quads_->sideIsFeature(q, side)) return true;
+  return label_[q] != label_[n];
+}
+
+FineEdge PatchLayout::across(const FineEdge& e) const {
+  return {quads_->adjacentQuad(e.quad, e.side), quads_->adjacentSide(e.quad, e.side)};
+}
+
+bool PatchLayout::validateFace(int face) {
+  if (face < 0 || face >= int(faces_.size()) || !faces_[face].alive) return false;
+  if (faces_[face].size <= 0) return false;
+  return faces_[face].kind == FaceKind::Rect ? validateRect(face) : validateCell(face);
+}
+
+namespace {
+bool isFeature(const QuadMesh& qm, int q, int s) {
+  return qm.sideIsFeature.size() && qm.sideIsFeature(q, s);
+}
+} // namespace
+
+// Walks an L x W grid from `origin` and checks it is made of distinct quads of label f with consistent adjacency,
+// regular interior vertices and no interior feature sides. Appends the grid frames (row-major) to `grid`.
+// Stamps the quads with stampValue_ (so several grids of one face can be checked for overlap).
+namespace {
+struct GridCheck {
+  const PatchLayout& L;
+  const QuadMesh& qm;
+  std::vector<int>& stamp;
+  int stampValue;
+  bool run(std::array<int, 2> origin, int len, int wid, int f, std::vector<std::array<int, 2>>& grid) {
+    const auto& label = L.label();
+    grid.resize(size_t(len) * wid);
+    std::array<int, 2> rowStart = origin;
+    for (int y = 0; y < wid; ++y) {
+      if (y > 0 && !L.step(rowStart, 1)) return false;
+      std::array<int, 2> cur = rowStart;
+      for (int x = 0; x < len; ++x) {
+        if (x > 0 && !L.step(cur, 0)) return false;
+        const int q = cur[0];
+        if (label[q] != f || stamp[q] == stampValue) return false;
+        stamp[q] = stampValue;
+        grid[size_t(y) * len + x] = cur;
+      }
+    }
+    for (int y = 0; y < wid; ++y) {
+      for (int x = 0; x < len; ++x) {
+        const auto& g = grid[size_t(y) * len + x];
+        if (x + 1 < len && isFeature(qm, g[0], g[1])) return false;
+        if (y + 1 < wid) {
+          if (isFeature(qm, g[0], (g[1] + 1) % 4)) return false;
+          std::array<int, 2> up = g;
+          if (!L.step(up, 1) || up != grid[size_t(y + 1) * len + x]) return false;
+        }
+        if (x + 1 < len && y + 1 < wid && !L.vertexRegular(qm.Q(g[0], (g[1] + 1) % 4))) return false;
+      }
+    }
+    return true;
+  }
+};
+
+int sameLabelAdjacencies(const PatchLayout& L, const std::vector<std::array<int, 2>>& grid, int f) {
+  const auto& qm = L.quads();
+  int count = 0;
+  for (const auto& g : grid)
+    for (int s = 0; s < 4; ++s) {
+      int n = qm.adjacentQuad(g[0], s);
+      if (n >= 0 && L.label()[n] == f) ++count;
+    }
+  return count;
+}
+} // namespace
+
+bool PatchLayout::validateRect(int f) {
+  LayoutFace& F = faces_[f];
+  const int size = F.size;
+  if (F.anyQuad < 0 || label_[F.anyQuad] != f) return false;
+  auto sameStep = [&](std::array<int, 2>& fr, int dir) {
+    if (isFeature(*quads_, fr[0], mod4(fr[1] + dir))) return false;
+    std::array<int, 2> g = fr;
+    if (!step(g, dir) || label_[g[0]] != f) return false;
+    fr = g;
+    return true;
+  };
+  std::array<int, 2> corner{F.anyQuad, 0};
+  int guard = 0;
+  while (sameStep(corner, 2))
+    if (++guard > size) return false;
+  guard = 0;
+  while (sameStep(corner, 3))
+    if (++guard > size) return false;
+  int len = 1, wid = 1;
+  std::array<int, 2> cur = corner;
+  while (sameStep(cur, 0))
+    if (++len > size) return false;
+  cur = corner;
+  while (sameStep(cur, 1))
+    if (++wid > size) return false;
+  if (int64_t(len) * wid != size) return false;
+  ++stampValue_;
+  std::vector<std::array<int, 2>> grid;
+  GridCheck check{*this, *quads_, stamp_, stampValue_};
+  if (!check.run(corner, len, wid, f, grid)) return false;
+  if (sameLabelAdjacencies(*this, grid, f) != 2 * (len * (wid - 1) + wid * (len - 1))) return false;
+  F.origin = corner;
+  F.length = len;
+  F.width = wid;
+  return true;
+}
+
+bool PatchLayout::validateCell(int f) {
+  LayoutFace& F = faces_[f];
+  const int k = int(F.sectorFrames.size());
+  if (k == 0) return false;
+  const int nsep = F.seedOnBoundary ? k + 1 : k;
+  auto run = [&](std::array<int, 2> fr, int dir) {
+    int n = 1;
+    while (true) {
+      if (isFeature(*quads_, fr[0], mod4(fr[1] + dir))) break;
+      if (!step(fr, dir) || label_[fr[0]] != f) break;
+      if (++n > F.size) return -1;
+    }
+    return n;
+  };
+  std::vector<int> ext(nsep, 0);
+  for (int j = 0; j < k; ++j) {
+    if (label_[F.sectorFrames[j][0]] != f) return false;
+    int rx = run(F.sectorFrames[j], 0), ry = run(F.sectorFrames[j], 1);
+    if (rx < 0 || ry < 0) return false;
+    if (ext[j] != 0 && ext[j] != rx) return false;
+    ext[j] = rx;
+    const int jn = (j + 1) % nsep;
+    if (ext[jn] != 0 && ext[jn] != ry) return false;
+    ext[jn] = ry;
+  }
+  int64_t total = 0;
+  int expectedAdj = 0;
+  for (int j = 0; j < k; ++j) {
+    const int a = ext[j], b = ext[(j + 1) % nsep];
+    total += int64_t(a) * b;
+    expectedAdj += 2 * (a * (b - 1) + b * (a - 1));
+  }
+  if (total != F.size) return false;
+  ++stampValue_;
+  GridCheck check{*this, *quads_, stamp_, stampValue_};
+  std::vector<std::vector<std::array<int, 2>>> grids(k);
+  std::vector<std::array<int, 2>> all;
+  for (int j = 0; j < k; ++j) {
+    if (!check.run(F.sectorFrames[j], ext[j], ext[(j + 1) % nsep], f, grids[j])) return false;
+    all.insert(all.end(), grids[j].begin(), grids[j].end());
+  }
+  // Interior separatrices: sector j's row y = 0 lies across separatrix j from sector j-1's column x = 0.
+  const int firstSep = F.seedOnBoundary ? 1 : 0;
+  const int lastSep = F.seedOnBoundary ? k - 1 : k - 1;
+  for (int j = firstSep; j <= lastSep; ++j) {
+    const int jp = (j + k - 1) % k;
+    const int a = ext[j];
+    const int lenPrev = ext[jp];
+    for (int t = 0; t < a; ++t) {
+      std::array<int, 2> g = grids[j][t]; // (t, 0) of sector j
+      if (!step(g, 3)) return false;
+      if (g[0] != grids[jp][size_t(t) * lenPrev][0]) return false; // (0, t) of sector j-1
+      if (t > 0 && !vertexRegular(quads_->Q(grids[j][t][0], (grids[j][t][1] + 3) % 4))) return false;
+    }
+    expectedAdj += 2 * a;
+  }
+  if (sameLabelAdjacencies(*this, all, f) != expectedAdj) return false;
+  F.extent = ext;
+  return true;
+}
+
+bool PatchLayout::validateAll(std::string* why) {
+  for (int q = 0; q < numQuads(); ++q) {
+    if (label_[q] < 0 || !faces_[label_[q]].alive) {
+      if (why) *why = "quad " + std::to_string(q) + " is not covered";
+      return false;
+    }
+  }
+  for (int f = 0; f < int(faces_.size()); ++f) {
+    if (!faces_[f].alive || faces_[f].size == 0) continue;
+    if (!validateFace(f)) {
+      if (why) *why = "face " + std::to_string(f) + " has an invalid shape";
+      return false;
+    }
+  }
+  return true;
+}
+
+EdgeSet PatchLayout::attachedSet(const FineEdge& e, bool regular) const {
+  EdgeSet out;
+  if (e.quad < 0 || !isTBoundary(e.quad, e.side)) return out;
+  const auto& A = quads_->adjacentQuad;
+  const auto& S = quads_->adjacentSide;
+  const int guardMax = 4 * numQuads() + 4;
+  std::vector<FineEdge> fwd, bwd;
+  // Forward: towards corner side+1 of the back quad.
+  FineEdge cur = e;
+  for (int guard = 0; guard < guardMax; ++guard) {
+    const int B = cur.quad, s = cur.side;
+    const int w = quads_->Q(B, (s + 1) % 4);
+    if (!vertexRegular(w)) break;
+    const int Fq = A(B, s), sF = S(B, s);
+    const int B2 = A(B, (s + 1) % 4), t = S(B, (s + 1) % 4);
+    FineEdge next{B2, (t + 1) % 4};
+    if (!isTBoundary(next.quad, next.side)) break;
+    if (!regular && isTBoundary(B, (s + 1) % 4) && isTBoundary(Fq, (sF + 3) % 4)) break; // cross
+    if (next == e) {
+      out.closed = true;
+      break;
+    }
+    fwd.push_back(next);
+    cur = next;
+  }
+  if (!out.closed) {
+    cur = e;
+    for (int guard = 0; guard < guardMax; ++guard) {
+      const int B = cur.quad, s = cur.side;
+      const int w = quads_->Q(B, s);
+      if (!vertexRegular(w)) break;
+      const int Fq = A(B, s), sF = S(B, s);
+      const int B2 = A(B, (s + 3) % 4), t = S(B, (s + 3) % 4);
+      FineEdge prev{B2, (t + 3) % 4};
+      if (!isTBoundary(prev.quad, prev.side)) break;
+      if (!regular && isTBoundary(B, (s + 3) % 4) && isTBoundary(Fq, (sF + 1) % 4)) break;
+      if (prev == e) {
+        out.closed = true;
+        break;
+      }
+      bwd.push_back(prev);
+      cur = prev;
+    }
+  }
+  out.edges.assign(bwd.rbegin(), bwd.rend());
+  out.edges.push_back(e);
+  out.edges.insert(out.edges.end(), fwd.begin(), fwd.end());
+  return out;
+}
+
+bool PatchLayout::stepSet(EdgeSet& set) {
+  const size_t pos = mark();
+  const size_t n = set.edges.size();
+  std::vector<FineEdge> front(n);
+  std::vector<int> backLabel(n), frontLabel(n), beyond(n, -1);
+  ++stampValue_;
+  for (size_t i = 0; i < n; ++i) {
+    const FineEdge& e = set.edges[i];
+    if (isFeature(*quads_, e.quad, e.side)) return false;
+    front[i] = across(e);
+    if (front[i].quad < 0) return false;
+    backLabel[i] = label_[e.quad];
+    frontLabel[i] = label_[front[i].quad];
+    if (backLabel[i] < 0 || backLabel[i] == frontLabel[i]) return false;
+    if (stamp_[front[i].quad] == stampValue_) return false;
+    stamp_[front[i].quad] = stampValue_;
+    if (frontLabel[i] >= 0) {
+      // A face in front shrinks: it must keep at least one quad in this column.
+      FineEdge ff = across({front[i].quad, (front[i].side + 2) % 4});
+      if (ff.quad < 0 || label_[ff.quad] != frontLabel[i]) return false;
+      beyond[i] = ff.quad;
+    }
+  }
+  std::vector<int> affected;
+  for (size_t i = 0; i < n; ++i) {
+    setLabel(front[i].quad, backLabel[i]);
+    affected.push_back(backLabel[i]);
+    if (frontLabel[i] >= 0) affected.push_back(frontLabel[i]);
+  }
+  for (size_t i = 0; i < n; ++i)
+    if (frontLabel[i] >= 0 && label_[beyond[i]] == frontLabel[i]) faces_[frontLabel[i]].anyQuad = beyond[i];
+  std::sort(affected.begin(), affected.end());
+  affected.erase(std::unique(affected.begin(), affected.end()), affected.end());
+  for (int f : affected) {
+    if (!validateFace(f)) {
+      rollback(pos);
+      return false;
+    }
+  }
+  for (size_t i = 0; i < n; ++i)
+    set.edges[i] = {front[i].quad, (front[i].side + 2) % 4};
+  return true;
+}
+
+int PatchLayout::maxMoveDistance(const EdgeSet& set, int cap) {
+  if (set.edges.empty()) return 0;
+  const size_t pos = mark();
+  EdgeSet copy = set;
+  int d = 0;
+  while (d < cap && stepSet(copy))
+    ++d;
+  rollback(pos);
+  return d;
+}
+
+bool PatchLayout::moveEdgeSet(EdgeSet& set, int d) {
+  if (d == 0) return true;
+  if (set.edges.empty()) return false;
+  const size_t pos = mark();
+  EdgeSet copy = set;
+  for (int i = 0; i < d; ++i) {
+    if (!stepSet(copy)) {
+      rollback(pos);
+      return false;
+    }
+  }
+  set = copy;
+  return true;
+}
+
+int PatchLayout::tDegree(int v) const {
+  int deg = 0;
+  for (int qc : vertexQuads_[v]) {
+    const int q = qc / 4, c = qc % 4;
+    if (isTBoundary(q, c)) ++deg;
+    if (quads_->adjacentQuad(q, (c + 3) % 4) < 0) ++deg; // a boundary side ending at v is seen from one quad only
+  }
+  return deg;
+}
+
+bool PatchLayout::isTVertex(int v) const {
+  const int n = int(vertexQuads_[v].size());
+  if (n == 0) return false;
+  const int deg = tDegree(v);
+  if (onBoundary_[v]) return n != 2 || deg != 2;
+  if (n != 4) return true;
+  if (deg == 0) return false;
+  if (deg != 2) return true;
+  for (int qc : vertexQuads_[v]) {
+    const int q = qc / 4, c = qc % 4;
+    if (isTBoundary(q, c) && isTBoundary(q, (c + 3) % 4)) return true; // the two edges turn here
+  }
+  return false;
+}
+
+bool PatchLayout::isTJoint(int v) const {
+  return vertexRegular(v) && tDegree(v) == 3;
+}
+
+int PatchLayout::countTJoints() const {
+  int n = 0;
+  for (int v = 0; v < int(vertexQuads_.size()); ++v)
+    if (isTJoint(v)) ++n;
+  return n;
+}
+
+} // namespace tmesh

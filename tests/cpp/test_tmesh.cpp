@@ -1,0 +1,586 @@
+// Tests of the T-mesh stage (Myles et al. 2010, Sections 5.1, 5.2) on synthetic fine quad meshes.
+#include "tmesh/pipeline.h"
+#include "tmesh/tmesh.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <set>
+
+using namespace tmesh;
+
+namespace {
+
+/// Subdivides every quad of a coarse quad mesh (CCW corners) into n x n fine quads; vertices on coarse edges are
+/// shared. Positions are bilinear in the coarse quads. Adjacency is filled by computeQuadTopology; sideIsFeature
+/// marks the boundary sides; two triangles per fine quad fill the triangle fields.
+QuadMesh subdivide(const std::vector<Eigen::Vector3d>& cv, const std::vector<std::array<int, 4>>& cq, int n) {
+  std::vector<Eigen::Vector3d> pos = cv;
+  std::map<std::pair<int, int>, std::vector<int>> edgeVerts; // (a, b) a < b -> interior vertices from a to b
+  auto edgeVertex = [&](int a, int b, int i) {               // i in 0..n along a -> b
+    if (i == 0) return a;
+    if (i == n) return b;
+    const bool flip = a > b;
+    auto key = flip ? std::make_pair(b, a) : std::make_pair(a, b);
+    auto it = edgeVerts.find(key);
+    if (it == edgeVerts.end()) {
+      std::vector<int> ids;
+      for (int k = 1; k < n; ++k) {
+        double t = double(k) / n;
+        pos.push_back((1 - t) * cv[key.first] + t * cv[key.second]);
+        ids.push_back(int(pos.size()) - 1);
+      }
+      it = edgeVerts.emplace(key, ids).first;
+    }
+    return flip ? it->second[n - i - 1] : it->second[i - 1];
+  };
+  std::vector<std::array<int, 4>> fq;
+  for (const auto& c : cq) {
+    std::vector<int> grid((n + 1) * (n + 1));
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= n; ++i) {
+        int id;
+        if (j == 0)
+          id = edgeVertex(c[0], c[1], i);
+        else if (i == n)
+          id = edgeVertex(c[1], c[2], j);
+        else if (j == n)
+          id = edgeVertex(c[3], c[2], i);
+        else if (i == 0)
+          id = edgeVertex(c[0], c[3], j);
+        else {
+          double u = double(i) / n, v = double(j) / n;
+          pos.push_back((1 - u) * (1 - v) * cv[c[0]] + u * (1 - v) * cv[c[1]] + u * v * cv[c[2]] +
+                        (1 - u) * v * cv[c[3]]);
+          id = int(pos.size()) - 1;
+        }
+        grid[j * (n + 1) + i] = id;
+      }
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i)
+        fq.push_back({grid[j * (n + 1) + i], grid[j * (n + 1) + i + 1], grid[(j + 1) * (n + 1) + i + 1],
+                      grid[(j + 1) * (n + 1) + i]});
+  }
+  QuadMesh qm;
+  qm.V.resize(pos.size(), 3);
+  for (size_t i = 0; i < pos.size(); ++i)
+    qm.V.row(i) = pos[i].transpose();
+  qm.Q.resize(fq.size(), 4);
+  for (size_t i = 0; i < fq.size(); ++i)
+    for (int k = 0; k < 4; ++k)
+      qm.Q(i, k) = fq[i][k];
+  computeQuadTopology(qm);
+  qm.sideIsFeature = RowMatrixXi::Zero(qm.Q.rows(), 4);
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k)
+      if (qm.adjacentQuad(q, k) < 0) qm.sideIsFeature(q, k) = 1;
+  const int nf = 2 * int(qm.Q.rows());
+  qm.triangleQuad.resize(nf);
+  qm.triangleCornerInQuad.resize(3 * nf, 2);
+  const double tri[2][3][2] = {{{0, 0}, {1, 0}, {1, 1}}, {{0, 0}, {1, 1}, {0, 1}}};
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    for (int h = 0; h < 2; ++h) {
+      const int f = 2 * q + h;
+      qm.triangleQuad[f] = q;
+      for (int k = 0; k < 3; ++k)
+        qm.triangleCornerInQuad.row(3 * f + k) << tri[h][k][0], tri[h][k][1];
+    }
+  return qm;
+}
+
+QuadMesh cubeMesh(int n) {
+  std::vector<Eigen::Vector3d> v;
+  for (int i = 0; i < 8; ++i)
+    v.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
+  // Outward CCW faces of the unit cube (vertex i = (x, y, z) bits).
+  std::vector<std::array<int, 4>> f = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                                       {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  return subdivide(v, f, n);
+}
+
+QuadMesh torusMesh(int cu, int cv, int n) {
+  std::vector<Eigen::Vector3d> v;
+  for (int j = 0; j < cv; ++j)
+    for (int i = 0; i < cu; ++i) {
+      double a = 2 * M_PI * i / cu, b = 2 * M_PI * j / cv;
+      v.emplace_back((2 + std::cos(b)) * std::cos(a), (2 + std::cos(b)) * std::sin(a), std::sin(b));
+    }
+  std::vector<std::array<int, 4>> f;
+  for (int j = 0; j < cv; ++j)
+    for (int i = 0; i < cu; ++i)
+      f.push_back({j * cu + i, j * cu + (i + 1) % cu, ((j + 1) % cv) * cu + (i + 1) % cu, ((j + 1) % cv) * cu + i});
+  return subdivide(v, f, n);
+}
+
+/// Planar grid of coarse unit squares; `cells` lists the (i, j) of the coarse squares present.
+QuadMesh planarMesh(const std::vector<std::pair<int, int>>& cells, int n) {
+  std::map<std::pair<int, int>, int> id;
+  std::vector<Eigen::Vector3d> v;
+  auto vert = [&](int i, int j) {
+    auto it = id.find({i, j});
+    if (it != id.end()) return it->second;
+    v.emplace_back(i, j, 0);
+    return id[{i, j}] = int(v.size()) - 1;
+  };
+  std::vector<std::array<int, 4>> f;
+  for (auto [i, j] : cells)
+    f.push_back({vert(i, j), vert(i + 1, j), vert(i + 1, j + 1), vert(i, j + 1)});
+  return subdivide(v, f, n);
+}
+
+/// Disk made of five n x n grids around a valence-5 centre.
+QuadMesh fiveGridsMesh(int n) {
+  std::vector<Eigen::Vector3d> v{Eigen::Vector3d(0, 0, 0)};
+  for (int i = 0; i < 5; ++i) {
+    double a = 2 * M_PI * i / 5, b = 2 * M_PI * (i + 0.5) / 5;
+    v.emplace_back(std::cos(a), std::sin(a), 0);
+    v.emplace_back(1.6 * std::cos(b), 1.6 * std::sin(b), 0);
+  }
+  std::vector<std::array<int, 4>> f;
+  for (int i = 0; i < 5; ++i)
+    f.push_back({0, 1 + 2 * i, 2 + 2 * i, 1 + 2 * ((i + 1) % 5)});
+  return subdivide(v, f, n);
+}
+
+/// Icosahedron, each triangle split into three quads (valence 5 at the 12 vertices, 3 at the 20 face centres),
+/// each quad then into n x n.
+QuadMesh icosahedronMesh(int n) {
+  const double p = (1 + std::sqrt(5.0)) / 2;
+  std::vector<Eigen::Vector3d> v = {{-1, p, 0},  {1, p, 0},  {-1, -p, 0}, {1, -p, 0}, {0, -1, p},  {0, 1, p},
+                                    {0, -1, -p}, {0, 1, -p}, {p, 0, -1},  {p, 0, 1},  {-p, 0, -1}, {-p, 0, 1}};
+  std::vector<std::array<int, 3>> t = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
+                                       {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
+                                       {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
+                                       {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
+  std::map<std::pair<int, int>, int> mid;
+  auto midpoint = [&](int a, int b) {
+    auto key = std::make_pair(std::min(a, b), std::max(a, b));
+    auto it = mid.find(key);
+    if (it != mid.end()) return it->second;
+    v.push_back(0.5 * (v[a] + v[b]));
+    return mid[key] = int(v.size()) - 1;
+  };
+  std::vector<std::array<int, 4>> f;
+  for (auto tr : t) {
+    v.push_back((v[tr[0]] + v[tr[1]] + v[tr[2]]) / 3.0);
+    const int c = int(v.size()) - 1;
+    for (int k = 0; k < 3; ++k) {
+      int a = tr[k], b = tr[(k + 1) % 3], prev = tr[(k + 2) % 3];
+      f.push_back({a, midpoint(a, b), c, midpoint(prev, a)});
+    }
+  }
+  return subdivide(v, f, n);
+}
+
+void expectValid(const QuadMesh& qm, const TMesh& tm, bool featureFree = true) {
+  if (std::getenv("TMESH_TEST_VERBOSE")) std::cerr << tmeshJson(tm)["stats"].dump() << "\n";
+  EXPECT_EQ(validateTMesh(qm, tm), "");
+  int area = 0;
+  for (const auto& p : tm.patches)
+    area += p.length * p.width;
+  EXPECT_EQ(area, qm.Q.rows());
+  int tj = 0;
+  for (const auto& v : tm.vertices)
+    tj += v.type == TVertexType::TJoint;
+  EXPECT_EQ(tj, tm.stats.tJoints);
+  // At most one hole per k-gonal cell corner (Section 5.2); without singularities there is one initial hole per
+  // region bounded by features.
+  if (featureFree) EXPECT_LE(tm.stats.holes, std::max(tm.stats.expectedSplitCells, 1));
+  // Patch-local coordinates are consistent: every fine vertex of a patch gets one (s, t) from all its quads.
+  for (size_t p = 0; p < tm.patches.size(); ++p) {
+    std::map<int, std::pair<int, int>> st;
+    for (int q : tm.patches[p].quads) {
+      const auto& a = tm.quadPatch[q];
+      const int cs[4] = {0, 1, 1, 0}, ct[4] = {0, 0, 1, 1};
+      for (int c = 0; c < 4; ++c) {
+        const int k = ((c - a.rotation) % 4 + 4) % 4;
+        std::pair<int, int> x{a.s + cs[k], a.t + ct[k]};
+        auto [it, inserted] = st.emplace(qm.Q(q, c), x);
+        // A vertex may appear twice only if the patch touches itself at a corner; otherwise (s, t) must agree.
+        if (!inserted) EXPECT_EQ(it->second, x) << "patch " << p << " vertex " << qm.Q(q, c);
+      }
+    }
+  }
+}
+
+/// Cyclically shifts the corners of every quad by a pseudo-random amount (so the charts of neighbouring quads are
+/// rotated against each other) and recomputes the adjacency.
+QuadMesh rotateCorners(QuadMesh qm, unsigned seed) {
+  RowMatrixXi Q = qm.Q;
+  RowMatrixXi feat = qm.sideIsFeature;
+  for (int q = 0; q < Q.rows(); ++q) {
+    seed = seed * 1103515245u + 12345u;
+    const int r = int((seed >> 16) % 4);
+    for (int k = 0; k < 4; ++k) {
+      qm.Q(q, k) = Q(q, (k + r) % 4);
+      qm.sideIsFeature(q, k) = feat(q, (k + r) % 4);
+    }
+  }
+  computeQuadTopology(qm);
+  return qm;
+}
+
+int countSingular(const QuadMesh& qm) {
+  return int(qm.singularVertices.size());
+}
+
+} // namespace
+
+TEST(TMesh, CubeEvenGivesTwentyFourQuadsWithoutHoles) {
+  QuadMesh qm = cubeMesh(4);
+  ASSERT_EQ(countSingular(qm), 8);
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm);
+  EXPECT_EQ(tm.stats.seeds, 8);
+  EXPECT_EQ(tm.stats.expectedSplitCells, 24);
+  EXPECT_EQ(tm.stats.holes, 0);
+  EXPECT_EQ(tm.stats.initialCells, 8);
+  // Sum over singularities of (4 - quarter index) = 8 * 3 quads after splitting; all vertices are crosses or
+  // valence-3 corners, so no T-joint remains and regularization changes nothing. Merging them into the 6 faces is
+  // the job of the optimization (Section 5.3), not of the initial construction.
+  EXPECT_EQ(tm.stats.splitCells, 24);
+  EXPECT_EQ(tm.stats.patches, 24);
+  EXPECT_EQ(tm.stats.tJoints, 0);
+  EXPECT_EQ(tm.stats.extraordinary, 8);
+  for (const auto& p : tm.patches) {
+    EXPECT_EQ(p.length, 2);
+    EXPECT_EQ(p.width, 2);
+  }
+}
+
+TEST(TMesh, CubeOddIsValid) {
+  for (int n : {3, 5, 7}) {
+    QuadMesh qm = cubeMesh(n);
+    TMesh tm = buildInitialTMesh(qm);
+    expectValid(qm, tm);
+    EXPECT_EQ(tm.stats.extraordinary, 8) << n;
+    EXPECT_LE(tm.stats.holes, 24) << n;
+    EXPECT_LE(tm.stats.tJoints, tm.stats.tJointsBeforeRegularization) << n;
+  }
+}
+
+TEST(TMesh, CubeWithFeatureEdges) {
+  QuadMesh qm = cubeMesh(6);
+  // Mark the cube edges (sides between fine quads of different coarse faces) as features.
+  const int per = 36;
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k) {
+      int n = qm.adjacentQuad(q, k);
+      if (n >= 0 && n / per != q / per) qm.sideIsFeature(q, k) = 1;
+    }
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm, false);
+  EXPECT_EQ(tm.stats.patches, 24);
+  EXPECT_EQ(tm.stats.holes, 0);
+}
+
+TEST(TMesh, TorusWithoutSingularities) {
+  QuadMesh qm = torusMesh(4, 3, 3);
+  ASSERT_EQ(countSingular(qm), 0);
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm);
+  EXPECT_EQ(tm.stats.seeds, 0);
+  EXPECT_EQ(tm.stats.extraordinary, 0);
+  EXPECT_GE(tm.stats.patches, 4); // a face is never glued to itself
+  // Euler characteristic of the T-mesh as a cell complex: V - E + F = 0 on a torus.
+  EXPECT_EQ(tm.stats.vertices - tm.stats.edges + tm.stats.patches, 0);
+}
+
+TEST(TMesh, RectangleIsOnePatch) {
+  QuadMesh qm = planarMesh({{0, 0}, {1, 0}, {2, 0}, {0, 1}, {1, 1}, {2, 1}}, 4);
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm);
+  ASSERT_EQ(tm.stats.patches, 1);
+  const auto& p = tm.patches[0];
+  EXPECT_EQ(std::min(p.length, p.width), 8);
+  EXPECT_EQ(std::max(p.length, p.width), 12);
+  EXPECT_DOUBLE_EQ(p.aspect, 1.5);
+  EXPECT_EQ(p.boundaryLoop.size(), 4u);
+  EXPECT_EQ(tm.stats.vertices, 4);
+  EXPECT_EQ(tm.stats.vertices - tm.stats.edges + tm.stats.patches, 1);
+}
+
+TEST(TMesh, LShapeSplitsAtTheConcaveCorner) {
+  QuadMesh qm = planarMesh({{0, 0}, {1, 0}, {0, 1}}, 5);
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm);
+  EXPECT_EQ(tm.stats.seeds, 1);
+  EXPECT_EQ(tm.stats.expectedSplitCells, 3);
+  EXPECT_EQ(tm.stats.patches, 3);
+  EXPECT_EQ(tm.stats.tJoints, 0);
+}
+
+TEST(TMesh, FeatureLinesAreNeverCrossed) {
+  QuadMesh qm = planarMesh({{0, 0}, {1, 0}, {2, 0}, {0, 1}, {1, 1}, {2, 1}}, 4); // 12 x 8 fine quads
+  // Feature along x = 5 over the full height and along y = 4 for x in [0, 5]: quads are identified by their centre.
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k) {
+      Eigen::Vector3d a = qm.V.row(qm.Q(q, k)), b = qm.V.row(qm.Q(q, (k + 1) % 4));
+      Eigen::Vector3d m = 0.5 * (a + b) * 4.0; // fine units
+      if (std::abs(a.x() - b.x()) < 1e-9 && std::abs(m.x() - 5) < 1e-9) qm.sideIsFeature(q, k) = 1;
+      if (std::abs(a.y() - b.y()) < 1e-9 && std::abs(m.y() - 4) < 1e-9 && m.x() < 5) qm.sideIsFeature(q, k) = 1;
+    }
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm, false);   // validateTMesh rejects feature sides inside patches
+  EXPECT_EQ(tm.stats.holes, 3); // the three regions cut out by the features
+  EXPECT_EQ(tm.stats.patches, 3);
+}
+
+TEST(TMesh, ValenceFiveDisk) {
+  QuadMesh qm = fiveGridsMesh(4);
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm);
+  EXPECT_EQ(tm.stats.extraordinary, 1);
+  EXPECT_EQ(tm.stats.expectedSplitCells, 5);
+  EXPECT_EQ(tm.stats.holes, 0);
+  EXPECT_EQ(tm.stats.patches, 5);
+}
+
+TEST(TMesh, IcosahedronQuadSplit) {
+  for (int n : {2, 3}) {
+    QuadMesh qm = icosahedronMesh(n);
+    ASSERT_EQ(countSingular(qm), 32);
+    TMesh tm = buildInitialTMesh(qm);
+    expectValid(qm, tm);
+    EXPECT_EQ(tm.stats.extraordinary, 32);
+    EXPECT_EQ(tm.stats.expectedSplitCells, 12 * 5 + 20 * 3);
+    EXPECT_LE(tm.stats.holes, 120);
+    if (tm.stats.holes == 0) EXPECT_EQ(tm.stats.splitCells, 120) << n;
+    EXPECT_EQ(tm.stats.vertices - tm.stats.edges + tm.stats.patches, 2) << n;
+  }
+}
+
+TEST(TMesh, AttachedSetsAndMoves) {
+  QuadMesh qm = planarMesh({{0, 0}, {1, 0}}, 3); // 6 x 3 fine quads
+  PatchLayout L(qm);
+  std::vector<int> left, right;
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    (q < 9 ? left : right).push_back(q); // coarse square 0 is quads 0..8
+  LayoutFace r;
+  r.kind = FaceKind::Rect;
+  const int a = L.addFace(r, left), b = L.addFace(r, right);
+  ASSERT_TRUE(L.validateAll());
+  // Right side of quad 2 (local (2, 0), side 1 = +u) is on the line between the faces.
+  FineEdge e{2, 1};
+  ASSERT_TRUE(L.isTBoundary(e.quad, e.side));
+  EdgeSet A = L.attachedSet(e, false);
+  EXPECT_EQ(A.edges.size(), 3u);
+  EXPECT_FALSE(A.closed);
+  EXPECT_EQ(L.maxMoveDistance(A, 10), 2); // b keeps one column
+  EXPECT_EQ(L.faces()[b].size, 9);        // maxMoveDistance leaves the layout unchanged
+  EXPECT_TRUE(L.moveEdgeSet(A, 2));
+  EXPECT_EQ(L.faces()[a].size, 15);
+  EXPECT_EQ(L.faces()[b].size, 3);
+  EXPECT_TRUE(L.validateAll());
+  EXPECT_FALSE(L.moveEdgeSet(A, 1)); // would collapse b
+  EXPECT_EQ(L.faces()[b].size, 3);
+  // A hole in front of the left face, with a feature on the line x = 4 across it: the left face can grow to the
+  // feature (one step) but never sweep over it.
+  QuadMesh qf = qm;
+  for (int j = 0; j < 3; ++j) {
+    qf.sideIsFeature(9 + 3 * j, 1) = 1;
+    qf.sideIsFeature(10 + 3 * j, 3) = 1;
+  }
+  PatchLayout L2(qf);
+  L2.addFace(r, left);
+  EdgeSet B = L2.attachedSet({2, 1}, false);
+  ASSERT_EQ(B.edges.size(), 3u);
+  EXPECT_EQ(L2.maxMoveDistance(B, 10), 1);
+  EXPECT_FALSE(L2.moveEdgeSet(B, 2));
+  EXPECT_EQ(L2.faces()[0].size, 9);
+  EXPECT_TRUE(L2.moveEdgeSet(B, 1));
+  EXPECT_EQ(L2.faces()[0].size, 12);
+}
+
+TEST(TMesh, RegularAttachmentContinuesThroughCrosses) {
+  QuadMesh qm = planarMesh({{0, 0}, {1, 0}, {0, 1}, {1, 1}}, 2); // four 2 x 2 squares meeting at a cross
+  PatchLayout L(qm);
+  LayoutFace r;
+  r.kind = FaceKind::Rect;
+  for (int c = 0; c < 4; ++c) {
+    std::vector<int> qs;
+    for (int i = 0; i < 4; ++i)
+      qs.push_back(4 * c + i);
+    L.addFace(r, qs);
+  }
+  ASSERT_TRUE(L.validateAll());
+  FineEdge e{1, 1};                                    // right side of quad 1 of square (0, 0): on the line x = 2
+  EXPECT_EQ(L.attachedSet(e, false).edges.size(), 2u); // stops at the cross
+  EXPECT_EQ(L.attachedSet(e, true).edges.size(), 4u);  // continues through the regular vertex
+  EXPECT_EQ(L.countTJoints(), 0);
+  TMesh tm = tmeshFromLayout(L);
+  EXPECT_EQ(validateTMesh(qm, tm), "");
+  EXPECT_EQ(tm.stats.patches, 4);
+  // Union-find version on the T-mesh: the same distinction.
+  int p = tm.quadPatch[1].patch;
+  int side = -1;
+  for (int k = 0; k < 4; ++k)
+    for (int eid : tm.patches[p].sides[k])
+      for (auto f : tm.edges[eid].fineEdges)
+        if ((f.quad == 1 && f.side == 1) || (f.quad == qm.adjacentQuad(1, 1) && f.side == qm.adjacentSide(1, 1)))
+          side = k;
+  ASSERT_GE(side, 0);
+  EXPECT_EQ(attachedTEdges(qm, tm, p, side, false).size(), 2u);
+  EXPECT_EQ(attachedTEdges(qm, tm, p, side, true).size(), 4u);
+}
+
+TEST(TMesh, RegularizationRemovesOppositeStemTJoints) {
+  QuadMesh qm = planarMesh({{0, 0}}, 6); // 6 x 6 fine quads, quad (i, j) = 6 j + i
+  PatchLayout L(qm);
+  LayoutFace r;
+  r.kind = FaceKind::Rect;
+  std::vector<int> f[4];
+  for (int j = 0; j < 6; ++j)
+    for (int i = 0; i < 6; ++i) {
+      int id = j < 3 ? (i < 4 ? 0 : 1) : (i < 2 ? 2 : 3); // stems at x = 4 below and x = 2 above
+      f[id].push_back(6 * j + i);
+    }
+  for (auto& qs : f)
+    L.addFace(r, qs);
+  ASSERT_TRUE(L.validateAll());
+  EXPECT_EQ(L.countTJoints(), 2);
+  EXPECT_EQ(regularizeLayout(L), 1);
+  EXPECT_EQ(L.countTJoints(), 0);
+  std::string why;
+  EXPECT_TRUE(L.validateAll(&why)) << why;
+  TMesh tm = tmeshFromLayout(L);
+  EXPECT_EQ(validateTMesh(qm, tm), "");
+  for (const auto& p : tm.patches)
+    EXPECT_EQ(p.length * p.width, 9);
+}
+
+TEST(TMesh, TriangleMapAndWriters) {
+  QuadMesh qm = cubeMesh(4);
+  TMesh tm = buildInitialTMesh(qm);
+  TrianglePatchMap map = mapTrianglesToPatches(qm, tm);
+  ASSERT_EQ(map.patch.size(), qm.triangleQuad.size());
+  for (int f = 0; f < map.patch.size(); ++f) {
+    const int q = qm.triangleQuad[f];
+    EXPECT_EQ(map.patch[f], tm.quadPatch[q].patch);
+    const auto& P = tm.patches[map.patch[f]];
+    for (int k = 0; k < 3; ++k) {
+      const double s = map.st(3 * f + k, 0), t = map.st(3 * f + k, 1);
+      EXPECT_GE(s, 0);
+      EXPECT_LE(s, P.length);
+      EXPECT_GE(t, 0);
+      EXPECT_LE(t, P.width);
+    }
+    // Corner 0 of both triangles is quad corner 0: its (s, t) is the patch-local position of that quad corner.
+    const auto& a = tm.quadPatch[q];
+    const int cs[4] = {0, 1, 1, 0}, ct[4] = {0, 0, 1, 1};
+    const int kk = ((0 - a.rotation) % 4 + 4) % 4;
+    EXPECT_DOUBLE_EQ(map.st(3 * f, 0), a.s + cs[kk]);
+    EXPECT_DOUBLE_EQ(map.st(3 * f, 1), a.t + ct[kk]);
+  }
+  const auto dir = std::filesystem::temp_directory_path() / "tmesh_test_writers";
+  std::filesystem::create_directories(dir);
+  writePatchesObj(qm, tm, (dir / "patches.obj").string());
+  writeTMeshObj(tm, (dir / "tmesh.obj").string());
+  int groups = 0, faces = 0, tfaces = 0, tverts = 0;
+  std::string line;
+  std::ifstream in((dir / "patches.obj").string());
+  while (std::getline(in, line)) {
+    groups += line.rfind("g patch_", 0) == 0;
+    faces += line.rfind("f ", 0) == 0;
+  }
+  std::ifstream in2((dir / "tmesh.obj").string());
+  while (std::getline(in2, line)) {
+    tverts += line.rfind("v ", 0) == 0;
+    tfaces += line.rfind("f ", 0) == 0;
+  }
+  EXPECT_EQ(groups, tm.stats.patches);
+  EXPECT_EQ(faces, qm.Q.rows());
+  EXPECT_EQ(tverts, tm.stats.vertices);
+  EXPECT_EQ(tfaces, tm.stats.patches);
+  auto j = tmeshJson(tm);
+  EXPECT_EQ(j["patches"].size(), size_t(tm.stats.patches));
+  EXPECT_EQ(j["vertices"].size(), size_t(tm.stats.vertices));
+  EXPECT_EQ(j["patches"][0]["L"].get<int>() * j["patches"][0]["W"].get<int>(), int(j["patches"][0]["quads"].size()));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TMesh, RotatedChartsAndCloseSingularities) {
+  {
+    QuadMesh qm = rotateCorners(cubeMesh(4), 7);
+    TMesh tm = buildInitialTMesh(qm);
+    expectValid(qm, tm);
+    EXPECT_EQ(tm.stats.patches, 24);
+    EXPECT_EQ(tm.stats.tJoints, 0);
+  }
+  for (unsigned seed : {1u, 2u, 3u}) {
+    for (const QuadMesh& base : {cubeMesh(5), icosahedronMesh(3), planarMesh({{0, 0}, {1, 0}, {0, 1}}, 3),
+                                 fiveGridsMesh(3), torusMesh(4, 3, 2)}) {
+      QuadMesh qm = rotateCorners(base, seed);
+      TMesh tm = buildInitialTMesh(qm);
+      expectValid(qm, tm);
+    }
+  }
+  // Singularities one fine edge apart: the one-rings overlap, the later seed is left to the hole filling.
+  QuadMesh qm = icosahedronMesh(1);
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm);
+  EXPECT_GT(tm.stats.seedsSkipped, 0);
+  EXPECT_EQ(tm.stats.extraordinary, 32);
+}
+
+TEST(TMesh, HolesFromBlockedCellsAreClosedOrFilled) {
+  // Cube 6 x 6 x 6 with two short feature segments on face 0 (quads 6 j + i) on the line y = 1: over column 2 and
+  // column 3. They stop the cells of the corners (0, 0) and (6, 0) at x = 2 and x = 4, which leaves hole regions
+  // between them (on face 0 and across the cube edge), split by the features.
+  QuadMesh qm = cubeMesh(6);
+  for (int i : {2, 3}) {
+    qm.sideIsFeature(i, 2) = 1;     // top of (i, 0)
+    qm.sideIsFeature(6 + i, 0) = 1; // bottom of (i, 1)
+  }
+  TMesh tm = buildInitialTMesh(qm);
+  expectValid(qm, tm, false);
+  // Two holes (2 x 2 on face 0 and 2 x 4 across the cube edge); both are closed by moving the attached sets of two
+  // opposite sides, so the count of quads stays sum (4 - quarter index) = 24.
+  EXPECT_EQ(tm.stats.holes, 2);
+  EXPECT_EQ(tm.stats.holesClosed, 2);
+  EXPECT_EQ(tm.stats.additionalCells, 0);
+  EXPECT_EQ(tm.stats.patches, 24);
+  EXPECT_EQ(tm.stats.extraordinary, 8);
+  // Without hole closing every hole becomes an additional cell.
+  TMeshOptions noClose;
+  noClose.closeHoles = false;
+  TMesh tm2 = buildInitialTMesh(qm, noClose);
+  expectValid(qm, tm2, false);
+  EXPECT_EQ(tm2.stats.holesClosed, 0);
+  EXPECT_EQ(tm2.stats.additionalCells, 2);
+  EXPECT_EQ(tm2.stats.patches, 26);
+}
+
+TEST(TMesh, SharedMeshesThroughThePipeline) {
+  if (!std::filesystem::is_directory(TMESH_SHARED_MESHES))
+    GTEST_SKIP() << "shared meshes not found at " << TMESH_SHARED_MESHES;
+  for (const std::string name : {"cube.obj", "torus.obj", "cylinder_open.obj", "sphere.obj", "holes3.obj"}) {
+    SCOPED_TRACE(name);
+    RowMatrixXd V;
+    std::vector<std::vector<int>> polys;
+    readMeshFile(std::string(TMESH_SHARED_MESHES) + "/" + name, V, polys);
+    PipelineOptions opt;
+    opt.until = Stage::Param;
+    LayoutResult r;
+    try {
+      r = runPipeline(V, trianglesFromPolygons(polys, false), opt);
+    } catch (const AlgorithmFailure& e) {
+      ADD_FAILURE() << "upstream stage failed on " << name << " (not the T-mesh stage): " << e.what();
+      continue;
+    }
+    ASSERT_TRUE(r.quads.has_value());
+    const QuadMesh& qm = *r.quads;
+    TMesh tm = buildInitialTMesh(qm);
+    expectValid(qm, tm, r.mesh.stats.sharpEdges == 0);
+    // The patches, edges and vertices form a cell complex of the surface.
+    EXPECT_EQ(tm.stats.vertices - tm.stats.edges + tm.stats.patches, r.mesh.stats.eulerCharacteristic);
+    TrianglePatchMap map = mapTrianglesToPatches(qm, tm);
+    EXPECT_EQ(map.patch.size(), r.mesh.numFaces());
+    if (std::getenv("TMESH_TEST_VERBOSE")) std::cerr << name << " quads " << qm.Q.rows() << "\n";
+  }
+}
