@@ -227,9 +227,11 @@ nlohmann::ordered_json layoutJson(const LayoutResult& result) {
   }
   if (result.tmesh) {
     auto t = tmeshJson(*result.tmesh);
+    nlohmann::ordered_json tm = nlohmann::ordered_json::object();
     for (auto it = t.begin(); it != t.end(); ++it)
-      if (it.key() != "stats") j[it.key()] = it.value();
-    j["tmesh_stats"] = t.contains("stats") ? t["stats"] : nlohmann::ordered_json::object();
+      if (it.key() != "patches") tm[it.key()] = it.value();
+    j["tmesh"] = tm;
+    j["patches"] = t.contains("patches") ? t["patches"] : nlohmann::ordered_json::array();
   }
   if (result.trianglePatches) {
     // Per input triangle (caller's numbering): patch holding its centroid and its corners' patch-local (s, t).
