@@ -134,6 +134,12 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["seam_residual"] = seamResidual(result.mesh, *result.param);
     stats["fine_quads"] = result.quads->Q.rows();
     stats["quad_singularities"] = result.quads->singularVertices.size();
+    stats["quad_dropped_cells"] = result.quads->droppedCells;
+    stats["quad_defect_vertices"] = result.quads->defectVertices;
+    if (result.quads->droppedCells > 0)
+      result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->droppedCells) +
+                                " grid cells around " + std::to_string(result.quads->defectVertices) +
+                                " parametrization defects were left as holes");
   }
 
   if (int(until) >= int(Stage::TMesh)) {

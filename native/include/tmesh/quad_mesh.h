@@ -27,12 +27,20 @@ struct QuadMesh {
   RowMatrixXi adjacentSide;      ///< #Q by 4: side index of this side in the adjacent quad, -1 on the boundary
   RowMatrixXi sideIsFeature;     ///< #Q by 4: 1 if side k lies on a feature curve or the boundary
   Eigen::VectorXi vertexValence; ///< #QV: number of quads around each vertex
-  std::vector<int> singularVertices;     ///< quad vertices whose valence is not 4 (interior) / 2 or 3 (boundary)
+  std::vector<int> singularVertices;     ///< quad vertices whose valence is not 4 (interior) / not 2 (boundary)
   std::vector<std::vector<int>> triangleQuads; ///< #F: quads overlapping each input triangle
   Eigen::VectorXi triangleQuad;  ///< #F: quad holding the centroid of each input triangle
   RowMatrixXd triangleCornerInQuad; ///< #F*3 by 2: corner k of triangle f (row 3 f + k) in the local frame of
                                     ///<   triangleQuad[f]: corner 0 of the quad at (0, 0), corner 1 at (1, 0),
                                     ///<   corner 3 at (0, 1); values outside [0, 1] where the triangle leaves the quad
+                                    ///<   (rows stay 0 where triangleQuad is -1)
+  int danglingIsoLines = 0;      ///< unit iso-line segments that run into the boundary; the cells they bound are
+                                 ///<   dropped (0 when every boundary curve lies on an integer iso-line, as the
+                                 ///<   parametrization guarantees)
+  int droppedCells = 0;          ///< closed or open face walks that are not quads (cells cut by a dangling iso-line
+                                 ///<   or around a parametrization defect); they are left as holes
+  int defectVertices = 0;        ///< interior vertices off the integer grid whose parametric angle is not 360
+                                 ///<   degrees (e.g. 720: a branch point the parametrization should not produce)
 };
 
 /// Fills adjacentQuad, adjacentSide, vertexValence and singularVertices from Q alone (sides matched by their shared
@@ -41,6 +49,13 @@ struct QuadMesh {
 /// neighbours disagree on orientation.
 void computeQuadTopology(QuadMesh& quads);
 
+/// Extracts the quad mesh of the integer grid of `param` (exactly: quantized uv, integer predicates).
+/// Quad corners are the grid points; sides are the unit iso-line segments between them, traced across triangles and
+/// seams; boundaries must lie on integer iso-lines (cells they cut are dropped, see danglingIsoLines).
+/// @param[in] features  isFeatureEdge (#E, or empty: boundary edges only) sets sideIsFeature
+/// Throws InvalidInput if the parametrization is inconsistent (uv not matching the transitions, non-integer
+/// translations, a cone vertex off the integer grid) and AlgorithmFailure if a triangle is degenerate or flipped
+/// after quantization.
 QuadMesh extractQuadMesh(const Mesh& mesh, const Parametrization& param, const Features& features,
                          const ProgressCallback& progress = {});
 
