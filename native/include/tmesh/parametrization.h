@@ -20,17 +20,26 @@ struct ParametrizationOptions {
   double unitInEdgeLengths = 1.0;
   /// Maximal number of stiffening iterations (>= 0).
   int maxStiffeningIterations = 20;
+  /// Stiffening stops early after this many iterations without fewer bad triangles than the best so far (>= 1).
+  int stiffeningPatience = 3;
   /// Growth of the per-triangle weight per stiffening iteration, per unit of distortion (>= 0, dimensionless).
   double stiffeningRate = 1.0;
   /// A triangle is degenerate when its parametric area is below this fraction of its target area
   /// (h^2 * surface area); (0, 1). The default keeps triangles well above a 2^-20 quantization of (u, v).
   double minAreaRatio = 1e-4;
+  /// Feature and boundary edges are put on iso-lines when the field follows them; an edge deviating from the
+  /// nearest field direction by more than this (degrees, [0, 45]) is left free (the field did not align to it, and
+  /// forcing it would collapse triangles).
+  double maxFeatureDeviationDegrees = 15.0;
+  /// Release one edge of every feature curve that folds onto itself in the unrounded solution (see foldedFeatureEdges).
+  /// (Experimental: on casting.obj it made things worse, so it is off by default.)
+  bool releaseFoldedFeatures = false;
   /// Run the local injectivity repair on flips / degenerate triangles that stiffening leaves.
   bool localRepair = true;
   /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
   int repairRings = 3;
-  /// Maximal number of outer (epsilon) iterations of the local repair (>= 1).
-  int maxRepairIterations = 60;
+  /// Maximal number of outer (epsilon) iterations of the local repair, over all its attempts (>= 1).
+  int maxRepairIterations = 50;
 };
 
 /// The parametrization. Transition convention: for edge e with halfedges h0 = halfedge(e, 0) in face A and
@@ -56,11 +65,16 @@ struct Parametrization {
                                    ///<   faceCombing[f] * 90 degrees counter-clockwise around the face normal
   Eigen::VectorXi vertexQuarterIndex; ///< #V: index * 4 of the facet field at interior vertices (0 on the boundary)
   int cutEdges = 0;                ///< number of cut edges
-  int cutSegments = 0;             ///< independent translations left after elimination (one per cut segment)
+  int cutSegments = 0;             ///< chains of cut edges between cut-graph nodes (singular, boundary or branching)
+  int freeTranslations = 0;        ///< independent (complex) translations left after eliminating all constraints
+  int unalignedFeatureEdges = 0;   ///< feature / boundary edges left off the iso-lines (see maxFeatureDeviationDegrees)
+  int foldedFeatureEdges = 0;      ///< feature edges released because their curve folded onto itself (see the .cpp)
+  int roundingConflicts = 0;       ///< integer variables rounded away from the nearest integer to avoid a collapse
   int flipsBeforeRepair = 0;       ///< flipped triangles after the last stiffening iteration, before the repair
   int degenerateBeforeRepair = 0;  ///< degenerate (area ratio < minAreaRatio, positive) triangles before the repair
   int degenerateTriangles = 0;     ///< degenerate (but not flipped) triangles in the result
   int repairIterations = 0;        ///< outer iterations of the local repair (0 if it did not run)
+  double repairSeconds = 0;        ///< wall time of the local repair
   double integerResidual = 0;      ///< max distance to the nearest integer of: translations, singular vertex
                                    ///<   coordinates and feature / boundary iso-values
   double featureResidual = 0;      ///< max |difference| of the constant coordinate along feature / boundary edges

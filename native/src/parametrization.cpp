@@ -1,0 +1,1180 @@
+// Cut graph, combing and seamless parametrization (Myles et al. 2010, Section 4).
+//
+// Outline:
+//  1. Matchings of the facet field across every interior edge, index of every interior vertex.
+//  2. Dual spanning tree (BFS), combing along it, primal cut = interior edges the tree does not cross, pruned of
+//     dangling branches that end at regular interior vertices.
+//  3. Unknowns: one (u, v) per wedge (vertex of the cut-open disk) and one translation per cut edge. Linear
+//     constraints (transitions across cut edges, feature / boundary edges on iso-lines) are eliminated by sparse
+//     Gaussian elimination with unit pivots, so integer free values give integer dependent values, and the reduced
+//     quadratic problem stays SPD. Consecutive cut edges of one cut segment end up sharing one translation.
+//  4. Continuous solve, rounding of all integer variables at once, re-solve, stiffening, local untangling.
+#include "tmesh/parametrization.h"
+
+#include "detail/union_find.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SparseCholesky>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <climits>
+#include <cmath>
+#include <deque>
+#include <numeric>
+
+namespace tmesh {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Vec2 = Eigen::Vector2d;
+using SpMat = Eigen::SparseMatrix<double>;
+using SparseVec = std::vector<std::pair<int, double>>;
+using Clock = std::chrono::steady_clock;
+using HalfedgeHandle = TriMesh::HalfedgeHandle;
+
+constexpr double kHalfPi = 0.5 * M_PI;
+constexpr const char* kStage = "parametrization";
+
+double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+int mod4(int k) { return ((k % 4) + 4) % 4; }
+Vec3 pos(const Mesh& mesh, int v) { return mesh.V.row(v).transpose(); }
+
+/// x rotated by k quarter turns counter-clockwise around the unit normal n (x in the plane of n).
+Vec3 rotateQuarter(Vec3 x, const Vec3& n, int k) {
+  for (int i = 0; i < mod4(k); ++i) x = n.cross(x);
+  return x;
+}
+
+/// Angle from d to x, counter-clockwise around n.
+double angleAround(const Vec3& x, const Vec3& d, const Vec3& n) { return std::atan2(d.cross(x).dot(n), d.dot(x)); }
+
+/// x reduced modulo pi/2 into (-pi/4, pi/4].
+double reduceQuarter(double x) {
+  double y = x - kHalfPi * std::round(x / kHalfPi);
+  if (y <= -0.25 * M_PI) y += kHalfPi;
+  if (y > 0.25 * M_PI) y -= kHalfPi;
+  return y;
+}
+
+/// (u, v) as a complex number multiplied by i^k.
+Vec2 rotateUv(const Vec2& p, int k) {
+  switch (mod4(k)) {
+  case 0: return p;
+  case 1: return Vec2(-p.y(), p.x());
+  case 2: return -p;
+  default: return Vec2(p.y(), -p.x());
+  }
+}
+
+int cornerIndex(const Mesh& mesh, int f, int v) {
+  for (int k = 0; k < 3; ++k)
+    if (mesh.F(f, k) == v) return k;
+  TMESH_CHECK(false, "vertex " << v << " is not a corner of triangle " << f);
+  return -1;
+}
+
+double signedUvArea(const RowMatrixXd& uv, int f) {
+  Vec2 a = uv.row(3 * f).transpose(), b = uv.row(3 * f + 1).transpose(), c = uv.row(3 * f + 2).transpose();
+  Vec2 e1 = b - a, e2 = c - a;
+  return 0.5 * (e1.x() * e2.y() - e1.y() * e2.x());
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Field, matchings, cut graph.
+
+struct CutGraph {
+  std::vector<Vec3> normal;     // #F unit normals
+  std::vector<Vec3> dir;        // #F faceDir projected and normalized
+  std::vector<int> matching;    // #E: transport of dir_A across the edge ~ R^m dir_B (interior edges)
+  std::vector<int> comb;        // #F
+  std::vector<Vec3> u, v;       // #F combed frame (u = target of grad u / h, v = n x u)
+  std::vector<char> isTree;     // #E dual spanning tree edges
+  std::vector<char> isCut;      // #E
+  std::vector<int> rotation;    // #E: combed matching (uv_B = R^rotation uv_A + t); 0 off the cut
+  Eigen::VectorXi quarter;      // #V index * 4 at interior vertices
+  std::vector<char> isSingular; // #V
+};
+
+CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir) {
+  const auto& om = mesh.om;
+  const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
+  CutGraph g;
+  g.normal.resize(nf);
+  g.dir.resize(nf);
+  for (int f = 0; f < nf; ++f) {
+    Vec3 a = pos(mesh, mesh.F(f, 0)), b = pos(mesh, mesh.F(f, 1)), c = pos(mesh, mesh.F(f, 2));
+    Vec3 n = (b - a).cross(c - a);
+    TMESH_CHECK(n.norm() > 0, "triangle " << f << " has zero area");
+    n.normalize();
+    Vec3 d = faceDir.row(f).transpose();
+    TMESH_REQUIRE(d.allFinite(), "faceDir of triangle " << f << " is not finite");
+    d -= d.dot(n) * n;
+    if (d.norm() < 1e-12) d = (b - a); // no usable direction: any tangent keeps the algorithm going
+    g.normal[f] = n;
+    g.dir[f] = d.normalized();
+  }
+  // Matchings.
+  g.matching.assign(ne, 0);
+  for (int e = 0; e < ne; ++e) {
+    auto eh = om.edge_handle(e);
+    if (om.is_boundary(eh)) continue;
+    auto h0 = om.halfedge_handle(eh, 0);
+    int A = om.face_handle(h0).idx(), B = om.face_handle(om.halfedge_handle(eh, 1)).idx();
+    Vec3 d = pos(mesh, om.to_vertex_handle(h0).idx()) - pos(mesh, om.from_vertex_handle(h0).idx());
+    double ta = angleAround(g.dir[A], d, g.normal[A]), tb = angleAround(g.dir[B], d, g.normal[B]);
+    g.matching[e] = mod4(int(std::lround((ta - tb) / kHalfPi)));
+  }
+  // Index of interior vertices: (angle defect + field rotation relative to transport) / 2 pi.
+  g.quarter = Eigen::VectorXi::Zero(nv);
+  g.isSingular.assign(nv, 0);
+  for (int vi = 0; vi < nv; ++vi) {
+    auto vh = om.vertex_handle(vi);
+    if (om.is_boundary(vh) || !om.halfedge_handle(vh).is_valid()) continue;
+    double sum = 2 * M_PI;
+    for (auto h : om.voh_range(vh)) {
+      int to = om.face_handle(h).idx(), from = om.face_handle(om.opposite_halfedge_handle(h)).idx();
+      Vec3 p = pos(mesh, vi);
+      Vec3 d = pos(mesh, om.to_vertex_handle(h).idx()) - p;
+      Vec3 d2 = pos(mesh, om.from_vertex_handle(om.prev_halfedge_handle(h)).idx()) - p;
+      sum -= std::atan2(d.cross(d2).norm(), d.dot(d2)); // corner angle of face(h) at v
+      sum += reduceQuarter(angleAround(g.dir[to], d, g.normal[to]) - angleAround(g.dir[from], d, g.normal[from]));
+    }
+    double q = 4 * sum / (2 * M_PI);
+    int r = int(std::lround(q));
+    TMESH_CHECK(std::abs(q - r) < 1e-6, "field index at vertex " << vi << " is not a quarter integer (" << q << ")");
+    g.quarter[vi] = r;
+    g.isSingular[vi] = r != 0;
+  }
+  // Dual spanning tree by BFS, combing along it.
+  g.comb.assign(nf, INT_MIN);
+  g.isTree.assign(ne, 0);
+  std::deque<int> queue{0};
+  g.comb[0] = 0;
+  int visited = 1;
+  while (!queue.empty()) {
+    int f = queue.front();
+    queue.pop_front();
+    for (auto h : om.fh_range(om.face_handle(f))) {
+      auto oh = om.opposite_halfedge_handle(h);
+      if (om.is_boundary(oh)) continue;
+      int other = om.face_handle(oh).idx();
+      if (g.comb[other] != INT_MIN) continue;
+      auto eh = om.edge_handle(h);
+      int e = eh.idx();
+      g.isTree[e] = 1;
+      bool fIsA = om.halfedge_handle(eh, 0) == h;
+      g.comb[other] = mod4(fIsA ? g.comb[f] + g.matching[e] : g.comb[f] - g.matching[e]);
+      ++visited;
+      queue.push_back(other);
+    }
+  }
+  TMESH_REQUIRE(visited == nf, "the parametrization needs an edge-connected mesh (" << visited << " of " << nf
+                                                                                    << " triangles reached)");
+  g.u.resize(nf);
+  g.v.resize(nf);
+  for (int f = 0; f < nf; ++f) {
+    g.u[f] = rotateQuarter(g.dir[f], g.normal[f], g.comb[f]);
+    g.v[f] = g.normal[f].cross(g.u[f]);
+  }
+  // Primal cut, pruned.
+  g.isCut.assign(ne, 0);
+  std::vector<int> degree(nv, 0);
+  for (int e = 0; e < ne; ++e) {
+    auto eh = om.edge_handle(e);
+    if (om.is_boundary(eh) || g.isTree[e]) continue;
+    g.isCut[e] = 1;
+    ++degree[om.from_vertex_handle(om.halfedge_handle(eh, 0)).idx()];
+    ++degree[om.to_vertex_handle(om.halfedge_handle(eh, 0)).idx()];
+  }
+  auto prunable = [&](int vi) { return degree[vi] == 1 && !g.isSingular[vi] && !om.is_boundary(om.vertex_handle(vi)); };
+  std::vector<int> stack;
+  for (int vi = 0; vi < nv; ++vi)
+    if (prunable(vi)) stack.push_back(vi);
+  while (!stack.empty()) {
+    int vi = stack.back();
+    stack.pop_back();
+    if (!prunable(vi)) continue;
+    for (auto h : om.voh_range(om.vertex_handle(vi))) {
+      int e = om.edge_handle(h).idx();
+      if (!g.isCut[e]) continue;
+      g.isCut[e] = 0;
+      --degree[vi];
+      int other = om.to_vertex_handle(h).idx();
+      --degree[other];
+      if (prunable(other)) stack.push_back(other);
+      break;
+    }
+  }
+  g.rotation.assign(ne, 0);
+  for (int e = 0; e < ne; ++e) {
+    auto eh = om.edge_handle(e);
+    if (om.is_boundary(eh)) continue;
+    int A = om.face_handle(om.halfedge_handle(eh, 0)).idx(), B = om.face_handle(om.halfedge_handle(eh, 1)).idx();
+    int m = mod4(g.matching[e] + g.comb[A] - g.comb[B]);
+    TMESH_CHECK(!g.isTree[e] || m == 0, "combing left matching " << m << " on dual-tree edge " << e);
+    if (g.isCut[e]) g.rotation[e] = m;
+    else
+      TMESH_CHECK(m == 0, "non-zero matching " << m << " on edge " << e << " off the cut (a singularity was missed)");
+  }
+  return g;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Sparse Gaussian elimination of homogeneous linear constraints.
+//
+// Every eliminated variable keeps its definition in terms of free variables only. Pivots are chosen with
+// coefficient +-1 where possible (then by variable priority), so with integer constraint coefficients every
+// definition has integer coefficients and integer free values give integer dependent values.
+
+class Eliminator {
+public:
+  explicit Eliminator(std::vector<int> priority)
+      : prio_(std::move(priority)), n_(int(prio_.size())), elim_(n_, 0), def_(n_), users_(n_), acc_(n_, 0.0),
+        inAcc_(n_, 0) {}
+
+  /// Adds the constraint sum c_j x_j = 0; returns the eliminated variable or -1 if the row was redundant.
+  int addRow(const SparseVec& row) {
+    for (auto [j, c] : row) {
+      if (elim_[j])
+        for (auto [k, a] : def_[j]) add(k, c * a);
+      else
+        add(j, c);
+    }
+    SparseVec r = take();
+    if (r.empty()) {
+      ++redundant_;
+      return -1;
+    }
+    int best = -1, bestPrio = INT_MAX;
+    bool bestUnit = false;
+    double bestAbs = 0, bestC = 0;
+    for (auto [j, c] : r) {
+      double a = std::abs(c);
+      bool unit = std::abs(a - 1) < 1e-9;
+      bool better = best < 0 || (unit && !bestUnit) ||
+                    (unit == bestUnit && (prio_[j] < bestPrio || (prio_[j] == bestPrio && a > bestAbs)));
+      if (better) best = j, bestPrio = prio_[j], bestUnit = unit, bestAbs = a, bestC = c;
+    }
+    if (!bestUnit) ++nonUnitPivots_;
+    SparseVec d;
+    d.reserve(r.size() - 1);
+    for (auto [j, c] : r)
+      if (j != best) d.emplace_back(j, -c / bestC);
+    // Substitute the new definition into the definitions that use `best`.
+    std::vector<int> users;
+    users.swap(users_[best]);
+    for (int u : users) {
+      auto& du = def_[u];
+      auto it = std::find_if(du.begin(), du.end(), [&](const auto& p) { return p.first == best; });
+      if (it == du.end()) continue; // stale or duplicate entry
+      double a = it->second;
+      du.erase(it);
+      for (auto [k, c] : du) add(k, c);
+      for (auto [k, c] : d) {
+        if (!inAcc_[k]) users_[k].push_back(u);
+        add(k, a * c);
+      }
+      du = take();
+    }
+    for (auto [k, c] : d) users_[k].push_back(best);
+    def_[best] = std::move(d);
+    elim_[best] = 1;
+    return best;
+  }
+
+  bool eliminated(int j) const { return elim_[j]; }
+  const SparseVec& definition(int j) const { return def_[j]; }
+  /// The variable as a combination of free variables.
+  SparseVec expression(int j) const { return elim_[j] ? def_[j] : SparseVec{{j, 1.0}}; }
+  int numVariables() const { return n_; }
+  int redundantRows() const { return redundant_; }
+  int nonUnitPivots() const { return nonUnitPivots_; }
+
+private:
+  void add(int k, double c) {
+    if (!inAcc_[k]) {
+      inAcc_[k] = 1;
+      touched_.push_back(k);
+    }
+    acc_[k] += c;
+  }
+  SparseVec take() {
+    std::sort(touched_.begin(), touched_.end());
+    SparseVec r;
+    r.reserve(touched_.size());
+    for (int k : touched_) {
+      if (std::abs(acc_[k]) > 1e-12) r.emplace_back(k, acc_[k]);
+      acc_[k] = 0;
+      inAcc_[k] = 0;
+    }
+    touched_.clear();
+    return r;
+  }
+
+  std::vector<int> prio_;
+  int n_;
+  std::vector<char> elim_;
+  std::vector<SparseVec> def_;
+  std::vector<std::vector<int>> users_;
+  std::vector<double> acc_;
+  std::vector<char> inAcc_;
+  std::vector<int> touched_;
+  int redundant_ = 0, nonUnitPivots_ = 0;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// Reduced quadratic problem.
+
+struct Problem {
+  int nf = 0;
+  double h = 1;
+  std::vector<double> area;            // #F surface area
+  std::vector<std::array<Vec2, 3>> gradPhi; // #F hat-function gradients in the combed frame (u, v)
+  std::vector<int> cornerWedge;        // #F*3
+  std::vector<SparseVec> wedgeExpr;    // 2 * #W: wedge component in free-variable indices
+  int nFree = 0;
+};
+
+/// The unweighted gradient operator restricted to the unknowns: row 4 f + 2 c + d is d/dx_d of component c on f.
+struct Assembly {
+  SpMat B;                  // 4F by #unknowns
+  Eigen::VectorXd c0;       // 4F: contribution of fixed variables
+  std::vector<int> column;  // free variable -> column or -1 if fixed
+  std::vector<int> unknown; // column -> free variable
+};
+
+Assembly assemble(const Problem& P, const std::vector<char>& fixed, const Eigen::VectorXd& value) {
+  Assembly a;
+  a.column.assign(P.nFree, -1);
+  for (int j = 0; j < P.nFree; ++j)
+    if (!fixed[j]) {
+      a.column[j] = int(a.unknown.size());
+      a.unknown.push_back(j);
+    }
+  a.c0 = Eigen::VectorXd::Zero(4 * P.nf);
+  std::vector<Eigen::Triplet<double>> T;
+  T.reserve(size_t(P.nf) * 4 * 3 * 2);
+  for (int f = 0; f < P.nf; ++f)
+    for (int k = 0; k < 3; ++k) {
+      int w = P.cornerWedge[3 * f + k];
+      for (int c = 0; c < 2; ++c)
+        for (auto [j, coef] : P.wedgeExpr[2 * w + c])
+          for (int d = 0; d < 2; ++d) {
+            int row = 4 * f + 2 * c + d;
+            double g = P.gradPhi[f][k][d] * coef;
+            if (a.column[j] >= 0) T.emplace_back(row, a.column[j], g);
+            else a.c0[row] += g * value[j];
+          }
+    }
+  a.B.resize(4 * P.nf, int(a.unknown.size()));
+  a.B.setFromTriplets(T.begin(), T.end());
+  return a;
+}
+
+Eigen::VectorXd targets(const Problem& P) {
+  Eigen::VectorXd t = Eigen::VectorXd::Zero(4 * P.nf);
+  for (int f = 0; f < P.nf; ++f) t[4 * f] = t[4 * f + 3] = P.h;
+  return t;
+}
+
+/// Weighted least squares on the unknowns; keeps the symbolic factorization between calls with the same pattern.
+class WeightedSolver {
+public:
+  WeightedSolver(const Problem& P, const Assembly& a) : P_(P), a_(a), Bt_(a.B.transpose()), target_(targets(P)) {}
+
+  Eigen::VectorXd solve(const std::vector<double>& weight) {
+    Eigen::VectorXd D(4 * P_.nf);
+    for (int f = 0; f < P_.nf; ++f) D.segment<4>(4 * f).setConstant(weight[f] * P_.area[f]);
+    SpMat BtD = Bt_ * D.asDiagonal();
+    SpMat H = BtD * a_.B;
+    Eigen::VectorXd rhs = BtD * (target_ - a_.c0);
+    bool samePattern = analyzed_ && H.nonZeros() == patternNnz_ && size_t(H.outerSize()) + 1 == patternOuter_.size() &&
+                       std::equal(patternOuter_.begin(), patternOuter_.end(), H.outerIndexPtr());
+    if (!samePattern) {
+      llt_.analyzePattern(H);
+      TMESH_CHECK(llt_.info() == Eigen::Success, "parametrization: symbolic Cholesky analysis failed");
+      analyzed_ = true;
+      patternNnz_ = H.nonZeros();
+      patternOuter_.assign(H.outerIndexPtr(), H.outerIndexPtr() + H.outerSize() + 1);
+    }
+    llt_.factorize(H);
+    TMESH_CHECK(llt_.info() == Eigen::Success,
+                "parametrization: Cholesky factorization failed (the reduced system is not positive definite)");
+    Eigen::VectorXd x = llt_.solve(rhs);
+    TMESH_CHECK(llt_.info() == Eigen::Success && x.allFinite(), "parametrization: sparse solve failed");
+    return x;
+  }
+
+private:
+  const Problem& P_;
+  const Assembly& a_;
+  SpMat Bt_;
+  Eigen::VectorXd target_;
+  Eigen::SimplicialLLT<SpMat> llt_; // faster than CHOLMOD supernodal with the reference BLAS
+  bool analyzed_ = false;
+  Eigen::Index patternNnz_ = 0;
+  std::vector<int> patternOuter_;
+};
+
+/// Free-variable values from unknown values.
+Eigen::VectorXd freeValues(const Assembly& a, const Eigen::VectorXd& x, Eigen::VectorXd value) {
+  for (size_t c = 0; c < a.unknown.size(); ++c) value[a.unknown[c]] = x[c];
+  return value;
+}
+
+/// Jacobians (in units of h, combed frame) of every triangle: row f = (du/dx, du/dy, dv/dx, dv/dy) / h.
+RowMatrixXd jacobians(const Problem& P, const Assembly& a, const Eigen::VectorXd& x) {
+  Eigen::VectorXd g = (a.B * x + a.c0) / P.h;
+  RowMatrixXd J(P.nf, 4);
+  for (int f = 0; f < P.nf; ++f) J.row(f) = g.segment<4>(4 * f).transpose();
+  return J;
+}
+
+double det2(const Eigen::Ref<const Eigen::RowVector4d>& j) { return j[0] * j[3] - j[1] * j[2]; }
+
+double energyOf(const Problem& P, const Assembly& a, const Eigen::VectorXd& x) {
+  Eigen::VectorXd r = a.B * x + a.c0 - targets(P);
+  double e = 0, total = 0;
+  for (int f = 0; f < P.nf; ++f) {
+    e += P.area[f] * r.segment<4>(4 * f).squaredNorm();
+    total += P.area[f];
+  }
+  return e / (P.h * P.h * total);
+}
+
+/// Finds sectors around vertices, bounded by two iso-constrained feature edges, whose parametric angle closes to 0
+/// in the solution `wedgeUv`, and marks one bounding edge of each (the one deviating more from the field) in
+/// `dropIso`. Returns the number of edges marked.
+template <class Iso, class WedgeUv>
+int releaseFoldedFeatureEdges(const Mesh& mesh, const std::vector<Iso>& iso, std::vector<char>& dropIso,
+                              const WedgeUv& wedgeUv, const std::vector<int>& cornerWedge) {
+  const auto& om = mesh.om;
+  std::vector<double> deviation(mesh.numEdges(), -1);
+  std::vector<int> count(mesh.numVertices(), 0);
+  for (const auto& c : iso) {
+    deviation[c.edge] = c.deviation;
+    ++count[c.p];
+    ++count[c.q];
+  }
+  auto cornerAngle = [&](HalfedgeHandle h) { // parametric angle of face(h) at from(h)
+    int f = om.face_handle(h).idx(), k = cornerIndex(mesh, f, om.from_vertex_handle(h).idx());
+    Vec2 p = wedgeUv(cornerWedge[3 * f + k]), a = wedgeUv(cornerWedge[3 * f + (k + 1) % 3]),
+         b = wedgeUv(cornerWedge[3 * f + (k + 2) % 3]);
+    Vec2 da = a - p, db = b - p;
+    return std::atan2(da.x() * db.y() - da.y() * db.x(), da.dot(db));
+  };
+  int released = 0;
+  for (int vi = 0; vi < mesh.numVertices(); ++vi) {
+    if (count[vi] < 2) continue;
+    auto vh = om.vertex_handle(vi);
+    // Start at a constrained outgoing halfedge with a face on its left.
+    HalfedgeHandle start;
+    for (auto h : om.voh_range(vh))
+      if (!om.is_boundary(h) && deviation[om.edge_handle(h).idx()] >= 0 && !dropIso[om.edge_handle(h).idx()]) {
+        start = h;
+        break;
+      }
+    if (!start.is_valid()) continue;
+    HalfedgeHandle h = start;
+    double sum = 0;
+    int sectorStart = om.edge_handle(start).idx(), guard = 0;
+    auto constrained = [&](int e) { return e >= 0 && deviation[e] >= 0 && !dropIso[e]; };
+    do {
+      sum += cornerAngle(h);
+      HalfedgeHandle next = om.opposite_halfedge_handle(om.prev_halfedge_handle(h));
+      int en = om.edge_handle(next).idx();
+      if (om.is_boundary(next)) {
+        // The sector ends at the boundary; continue after the boundary gap.
+        for (auto hb : om.voh_range(vh))
+          if (om.is_boundary(om.opposite_halfedge_handle(hb)) && !om.is_boundary(hb)) next = hb;
+        sum = 0;
+        sectorStart = om.edge_handle(next).idx();
+        if (next == start) break;
+      } else if (constrained(en)) {
+        if (sum < 0.25 * M_PI && constrained(sectorStart)) {
+          int worse = deviation[sectorStart] > deviation[en] ? sectorStart : en;
+          dropIso[worse] = 1;
+          ++released;
+        }
+        sum = 0;
+        sectorStart = en;
+      }
+      h = next;
+    } while (h != start && ++guard < 1000);
+  }
+  return released;
+}
+
+/// Rounds every roundable free variable to an integer, all at once but in order of confidence (closest to an
+/// integer first): the nearest integer unless that makes a triangle whose corners are then fully determined collapse
+/// to a line or flip, in which case the other neighbouring integer is tried. Returns the number of variables whose
+/// nearest integer was rejected.
+int roundWithoutCollapse(const Problem& P, const std::vector<char>& roundable, Eigen::VectorXd& value,
+                         std::vector<char>& fixed) {
+  const int nwc = int(P.wedgeExpr.size());
+  std::vector<std::vector<int>> usedBy(P.nFree);
+  for (int wc = 0; wc < nwc; ++wc)
+    for (auto [j, c] : P.wedgeExpr[wc])
+      if (roundable[j]) usedBy[j].push_back(wc);
+  std::vector<std::vector<int>> wedgeFaces(nwc / 2);
+  for (int c = 0; c < 3 * P.nf; ++c) wedgeFaces[P.cornerWedge[c]].push_back(c / 3);
+  auto determined = [&](int wc, double& v) {
+    v = 0;
+    for (auto [j, c] : P.wedgeExpr[wc]) {
+      if (!fixed[j]) return false;
+      v += c * value[j];
+    }
+    return true;
+  };
+  auto collapses = [&](int f) {
+    double uv[3][2];
+    bool all[2] = {true, true};
+    for (int k = 0; k < 3; ++k)
+      for (int c = 0; c < 2; ++c) all[c] = determined(2 * P.cornerWedge[3 * f + k] + c, uv[k][c]) && all[c];
+    for (int c = 0; c < 2; ++c)
+      if (all[c] && std::abs(uv[0][c] - uv[1][c]) < 1e-9 && std::abs(uv[0][c] - uv[2][c]) < 1e-9) return true;
+    // Two corners fully determined at the same point: the edge between them collapses.
+    bool point[3];
+    for (int k = 0; k < 3; ++k)
+      point[k] = determined(2 * P.cornerWedge[3 * f + k], uv[k][0]) && determined(2 * P.cornerWedge[3 * f + k] + 1, uv[k][1]);
+    for (int k = 0; k < 3; ++k) {
+      int l = (k + 1) % 3;
+      if (point[k] && point[l] && std::abs(uv[k][0] - uv[l][0]) < 1e-9 && std::abs(uv[k][1] - uv[l][1]) < 1e-9)
+        return true;
+    }
+    if (all[0] && all[1]) {
+      double area = (uv[1][0] - uv[0][0]) * (uv[2][1] - uv[0][1]) - (uv[1][1] - uv[0][1]) * (uv[2][0] - uv[0][0]);
+      if (area <= 0) return true;
+    }
+    return false;
+  };
+  std::vector<int> order;
+  for (int i = 0; i < P.nFree; ++i)
+    if (roundable[i]) order.push_back(i);
+  auto gap = [&](int i) { return std::abs(value[i] - std::round(value[i])); };
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return gap(a) < gap(b); });
+  std::vector<int> faces;
+  int conflicts = 0;
+  for (int i : order) {
+    double x = value[i], nearest = std::round(x);
+    double other = x < nearest ? nearest - 1 : nearest + 1;
+    faces.clear();
+    for (int wc : usedBy[i])
+      for (int f : wedgeFaces[wc / 2]) faces.push_back(f);
+    std::sort(faces.begin(), faces.end());
+    faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+    fixed[i] = 1;
+    bool done = false;
+    for (double candidate : {nearest, other, 2 * nearest - other, 2 * other - nearest}) {
+      value[i] = candidate;
+      if (std::none_of(faces.begin(), faces.end(), collapses)) {
+        done = true;
+        if (candidate != nearest) ++conflicts;
+        break;
+      }
+    }
+    if (!done) value[i] = nearest; // no better choice: stiffening and the repair deal with it
+  }
+  return conflicts;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Local untangling (Garanzha et al. 2021): minimize sum area * f_eps(J) over the unknowns near bad triangles.
+
+struct Untangler {
+  const Problem& P;
+  const Assembly& a;
+  SpMat Bcol;                          // = a.B (column access)
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Brow;
+  std::vector<int> opt;                // optimized columns
+  std::vector<int> faces;              // energy faces
+  double eps = 1;
+  static constexpr double lambda = 0.5;
+
+  Untangler(const Problem& P_, const Assembly& a_) : P(P_), a(a_), Bcol(a_.B), Brow(a_.B) {}
+
+  static double chi(double D, double e) { return 0.5 * (D + std::sqrt(e * e + D * D)); }
+  static double chiPrime(double D, double e) { return 0.5 * (1 + D / std::sqrt(e * e + D * D)); }
+
+  /// Energy and gradient (w.r.t. the optimized columns) at the full unknown vector x.
+  double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* grad, double* minDet) const {
+    double E = 0, md = INFINITY;
+    if (grad) grad->setZero(opt.size());
+    for (int f : faces) {
+      Eigen::Vector4d J;
+      for (int r = 0; r < 4; ++r) {
+        double s = a.c0[4 * f + r];
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Brow, 4 * f + r); it; ++it)
+          s += it.value() * x[it.col()];
+        J[r] = s / P.h;
+      }
+      double D = J[0] * J[3] - J[1] * J[2];
+      md = std::min(md, D);
+      double tr = J.squaredNorm(), c = chi(D, eps), cp = chiPrime(D, eps);
+      double f1 = tr / c, f2 = (D * D + 1) / c;
+      const double wf = P.area[f] * P.h * P.h; // target parametric area: O(1) per triangle at any mesh scale
+      E += wf * ((1 - lambda) * f1 + lambda * f2);
+      if (grad) {
+        Eigen::Vector4d cof(J[3], -J[2], -J[1], J[0]);
+        double dD = (1 - lambda) * (-tr * cp / (c * c)) + lambda * (2 * D / c - (D * D + 1) * cp / (c * c));
+        Eigen::Vector4d dJ = (1 - lambda) * 2 * J / c + dD * cof;
+        dJ *= wf / P.h;
+        for (int r = 0; r < 4; ++r)
+          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Brow, 4 * f + r); it; ++it) {
+            int li = localIndex[it.col()];
+            if (li >= 0) (*grad)[li] += dJ[r] * it.value();
+          }
+      }
+    }
+    if (minDet) *minDet = md;
+    return E;
+  }
+
+  std::vector<int> localIndex; // column -> index in opt or -1
+
+  /// L-BFGS on the optimized columns at fixed eps.
+  void minimize(Eigen::VectorXd& x, int maxIter) const {
+    const int m = 7;
+    const int n = int(opt.size());
+    std::vector<Eigen::VectorXd> S, Y;
+    Eigen::VectorXd g, gNew;
+    double E = evaluate(x, &g, nullptr);
+    for (int it = 0; it < maxIter; ++it) {
+      Eigen::VectorXd q = -g;
+      std::vector<double> alpha(S.size());
+      for (int i = int(S.size()) - 1; i >= 0; --i) {
+        alpha[i] = S[i].dot(q) / Y[i].dot(S[i]);
+        q -= alpha[i] * Y[i];
+      }
+      if (!S.empty()) q *= S.back().dot(Y.back()) / Y.back().squaredNorm();
+      for (size_t i = 0; i < S.size(); ++i) {
+        double beta = Y[i].dot(q) / Y[i].dot(S[i]);
+        q += (alpha[i] - beta) * S[i];
+      }
+      if (q.dot(g) >= 0) q = -g; // not a descent direction: fall back to steepest descent
+      double step = S.empty() ? std::min(1.0, 0.1 / std::max(1e-30, q.cwiseAbs().maxCoeff())) : 1.0;
+      Eigen::VectorXd xNew = x;
+      double ENew = E;
+      bool accepted = false;
+      for (int ls = 0; ls < 40; ++ls) {
+        for (int i = 0; i < n; ++i) xNew[opt[i]] = x[opt[i]] + step * q[i];
+        ENew = evaluate(xNew, nullptr, nullptr);
+        if (std::isfinite(ENew) && ENew <= E + 1e-4 * step * q.dot(g)) {
+          accepted = true;
+          break;
+        }
+        step *= 0.5;
+      }
+      if (!accepted) break;
+      evaluate(xNew, &gNew, nullptr);
+      Eigen::VectorXd s(n), y = gNew - g;
+      for (int i = 0; i < n; ++i) s[i] = xNew[opt[i]] - x[opt[i]];
+      x = xNew;
+      double dE = E - ENew;
+      E = ENew;
+      g = gNew;
+      if (s.dot(y) > 1e-14) {
+        S.push_back(s);
+        Y.push_back(y);
+        if (int(S.size()) > m) S.erase(S.begin()), Y.erase(Y.begin());
+      }
+      if (dE < 1e-10 * std::abs(E) || g.norm() < 1e-12 * std::abs(E)) break;
+    }
+  }
+};
+
+/// Local repair of the triangles with det J < minDet; returns the outer iterations run.
+int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::VectorXd& x, double minDet, int rings,
+             int maxOuter, const ProgressCallback& progress) {
+  RowMatrixXd J = jacobians(P, a, x);
+  std::vector<char> inRegion(P.nf, 0);
+  std::vector<int> front;
+  for (int f = 0; f < P.nf; ++f)
+    if (det2(J.row(f)) < minDet) inRegion[f] = 1, front.push_back(f);
+  if (front.empty()) return 0;
+  const auto& om = mesh.om;
+  for (int r = 0; r < rings; ++r) {
+    std::vector<int> next;
+    for (int f : front)
+      for (int k = 0; k < 3; ++k)
+        for (auto fh : om.vf_range(om.vertex_handle(mesh.F(f, k)))) {
+          int g = fh.idx();
+          if (!inRegion[g]) inRegion[g] = 1, next.push_back(g);
+        }
+    front.swap(next);
+  }
+  Untangler U(P, a);
+  U.localIndex.assign(a.unknown.size(), -1);
+  for (int f = 0; f < P.nf; ++f) {
+    if (!inRegion[f]) continue;
+    for (int r = 0; r < 4; ++r)
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(U.Brow, 4 * f + r); it; ++it)
+        if (U.localIndex[it.col()] < 0) {
+          U.localIndex[it.col()] = int(U.opt.size());
+          U.opt.push_back(int(it.col()));
+        }
+  }
+  if (U.opt.empty()) return 0;
+  std::vector<char> isEnergyFace(P.nf, 0);
+  for (int c : U.opt)
+    for (SpMat::InnerIterator it(U.Bcol, c); it; ++it) isEnergyFace[it.row() / 4] = 1;
+  for (int f = 0; f < P.nf; ++f)
+    if (isEnergyFace[f]) U.faces.push_back(f);
+
+  double md;
+  U.eps = 1.0;
+  U.evaluate(x, nullptr, &md);
+  if (md < 0) U.eps = std::max(1e-3, 2 * std::abs(md));
+  int outer = 0, bestBad = INT_MAX, sinceBest = 0;
+  for (; outer < maxOuter; ++outer) {
+    reportProgress(progress, kStage, 0.9 + 0.1 * outer / maxOuter);
+    double Eprev = U.evaluate(x, nullptr, nullptr);
+    U.minimize(x, 100);
+    double E = U.evaluate(x, nullptr, &md);
+    if (md >= minDet) {
+      ++outer;
+      break;
+    }
+    int bad = 0;
+    for (int f : U.faces) {
+      Eigen::Vector4d Jf = (U.Brow.middleRows(4 * f, 4) * x + a.c0.segment<4>(4 * f)) / P.h;
+      bad += Jf[0] * Jf[3] - Jf[1] * Jf[2] < minDet;
+    }
+    if (bad < bestBad) bestBad = bad, sinceBest = 0;
+    else if (++sinceBest >= 10) { // no progress: the configuration is locked by the integer constraints
+      ++outer;
+      break;
+    }
+    double sigma = std::max(1 - E / Eprev, 0.1);
+    double mu = (1 - sigma) * Untangler::chi(md, U.eps);
+    U.eps = md < mu ? 2 * std::sqrt(mu * (mu - md)) : 1e-10;
+    U.eps = std::max(U.eps, 1e-12);
+  }
+  return outer;
+}
+
+} // namespace
+
+// ---------------------------------------------------------------------------------------------------------------
+
+int countFlippedTriangles(const Mesh& mesh, const RowMatrixXd& uv) {
+  TMESH_REQUIRE(uv.rows() == 3 * mesh.numFaces() && uv.cols() == 2,
+                "uv must be #F*3 by 2 (" << 3 * mesh.numFaces() << " by 2), got " << uv.rows() << " by " << uv.cols());
+  int n = 0;
+  for (int f = 0; f < mesh.numFaces(); ++f)
+    if (!(signedUvArea(uv, f) > 0)) ++n;
+  return n;
+}
+
+double seamResidual(const Mesh& mesh, const Parametrization& param) {
+  const auto& om = mesh.om;
+  const auto& uv = param.uv;
+  TMESH_REQUIRE(uv.rows() == 3 * mesh.numFaces() && uv.cols() == 2, "uv must be #F*3 by 2");
+  TMESH_REQUIRE(int(param.edgeRotation.size()) == mesh.numEdges() && param.edgeTranslation.rows() == mesh.numEdges(),
+                "edgeRotation / edgeTranslation must have one entry per edge");
+  if (uv.rows() == 0) return 0;
+  double extent = (uv.colwise().maxCoeff() - uv.colwise().minCoeff()).maxCoeff();
+  double worst = 0;
+  for (int e = 0; e < mesh.numEdges(); ++e) {
+    auto eh = om.edge_handle(e);
+    if (om.is_boundary(eh)) continue;
+    auto h0 = om.halfedge_handle(eh, 0);
+    int A = om.face_handle(h0).idx(), B = om.face_handle(om.halfedge_handle(eh, 1)).idx();
+    Vec2 t = param.edgeTranslation.row(e).transpose();
+    for (int p : {om.from_vertex_handle(h0).idx(), om.to_vertex_handle(h0).idx()}) {
+      Vec2 a = uv.row(3 * A + cornerIndex(mesh, A, p)).transpose();
+      Vec2 b = uv.row(3 * B + cornerIndex(mesh, B, p)).transpose();
+      worst = std::max(worst, (b - rotateUv(a, param.edgeRotation[e]) - t).norm());
+    }
+  }
+  return worst / std::max(extent, 1e-300);
+}
+
+Parametrization computeParametrization(const Mesh& mesh, const Features& features, const CrossField& field,
+                                       const ParametrizationOptions& options, const ProgressCallback& progress) {
+  const auto t0 = Clock::now();
+  const auto& om = mesh.om;
+  const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
+  TMESH_REQUIRE(options.unitInEdgeLengths > 0 && std::isfinite(options.unitInEdgeLengths),
+                "unitInEdgeLengths must be positive, got " << options.unitInEdgeLengths);
+  TMESH_REQUIRE(options.maxStiffeningIterations >= 0,
+                "maxStiffeningIterations must be >= 0, got " << options.maxStiffeningIterations);
+  TMESH_REQUIRE(options.stiffeningPatience >= 1, "stiffeningPatience must be >= 1, got " << options.stiffeningPatience);
+  TMESH_REQUIRE(options.stiffeningRate >= 0, "stiffeningRate must be >= 0, got " << options.stiffeningRate);
+  TMESH_REQUIRE(options.minAreaRatio > 0 && options.minAreaRatio < 1,
+                "minAreaRatio must be in (0, 1), got " << options.minAreaRatio);
+  TMESH_REQUIRE(options.repairRings >= 1, "repairRings must be >= 1, got " << options.repairRings);
+  TMESH_REQUIRE(options.maxRepairIterations >= 1, "maxRepairIterations must be >= 1");
+  TMESH_REQUIRE(field.faceDir.rows() == nf && field.faceDir.cols() == 3,
+                "CrossField::faceDir must be #F by 3 (" << nf << " by 3), got " << field.faceDir.rows() << " by "
+                                                        << field.faceDir.cols());
+  TMESH_REQUIRE(features.isFeatureEdge.empty() || int(features.isFeatureEdge.size()) == ne,
+                "Features::isFeatureEdge must have one entry per edge (" << ne << "), got "
+                                                                         << features.isFeatureEdge.size());
+  TMESH_REQUIRE(nf > 0, "the mesh has no triangles");
+  reportProgress(progress, kStage, 0.0);
+
+  Parametrization out;
+  out.scale = 1.0 / (options.unitInEdgeLengths * mesh.stats.meanEdgeLength);
+  TMESH_REQUIRE(std::isfinite(out.scale) && out.scale > 0, "mean edge length must be positive");
+
+  // 1-2. Cut graph and combing.
+  CutGraph cg = buildCutGraph(mesh, field.faceDir);
+  out.faceCombing = cg.comb;
+  out.vertexQuarterIndex = cg.quarter;
+  out.isCutEdge = cg.isCut;
+  out.edgeRotation = cg.rotation;
+  for (int vi = 0; vi < nv; ++vi)
+    if (cg.isSingular[vi]) out.singularVertices.push_back(vi);
+  for (int e = 0; e < ne; ++e) out.cutEdges += cg.isCut[e];
+  {
+    // Segments = cut edges - interior chain vertices (cut degree 2, regular, interior).
+    std::vector<int> cutDegree(nv, 0);
+    for (int e = 0; e < ne; ++e)
+      if (cg.isCut[e]) {
+        auto h = om.halfedge_handle(om.edge_handle(e), 0);
+        ++cutDegree[om.from_vertex_handle(h).idx()];
+        ++cutDegree[om.to_vertex_handle(h).idx()];
+      }
+    int chain = 0;
+    for (int vi = 0; vi < nv; ++vi)
+      chain += cutDegree[vi] == 2 && !cg.isSingular[vi] && !om.is_boundary(om.vertex_handle(vi));
+    out.cutSegments = out.cutEdges - chain;
+  }
+  reportProgress(progress, kStage, 0.1);
+
+  // 3. Wedges: corners joined across edges that are neither cut nor boundary.
+  detail::UnionFind uf(3 * size_t(nf));
+  for (int e = 0; e < ne; ++e) {
+    auto eh = om.edge_handle(e);
+    if (om.is_boundary(eh) || cg.isCut[e]) continue;
+    auto h0 = om.halfedge_handle(eh, 0);
+    int A = om.face_handle(h0).idx(), B = om.face_handle(om.halfedge_handle(eh, 1)).idx();
+    for (int p : {om.from_vertex_handle(h0).idx(), om.to_vertex_handle(h0).idx()})
+      uf.unite(3 * A + cornerIndex(mesh, A, p), 3 * B + cornerIndex(mesh, B, p));
+  }
+  std::vector<int> cornerWedge(3 * size_t(nf), -1), rootWedge(3 * size_t(nf), -1), wedgeVertex;
+  for (int c = 0; c < 3 * nf; ++c) {
+    int r = uf.find(c);
+    if (rootWedge[r] < 0) {
+      rootWedge[r] = int(wedgeVertex.size());
+      wedgeVertex.push_back(mesh.F(c / 3, c % 3));
+    }
+    cornerWedge[c] = rootWedge[r];
+  }
+  const int nw = int(wedgeVertex.size());
+  {
+    int eulerCut = nw - (ne + out.cutEdges) + nf;
+    TMESH_CHECK(eulerCut == 1, "the cut mesh is not a disk (Euler characteristic " << eulerCut << ")");
+  }
+  auto wedgeOf = [&](int f, int vi) { return cornerWedge[3 * f + cornerIndex(mesh, f, vi)]; };
+
+  // Variables: 2 per wedge, then 2 per cut edge (translation).
+  std::vector<int> cutIndex(ne, -1), cutEdgeList;
+  for (int e = 0; e < ne; ++e)
+    if (cg.isCut[e]) {
+      cutIndex[e] = int(cutEdgeList.size());
+      cutEdgeList.push_back(e);
+    }
+  const int nVar = 2 * nw + 2 * int(cutEdgeList.size());
+  auto wedgeVar = [&](int w, int c) { return 2 * w + c; };
+  auto transVar = [&](int e, int c) { return 2 * nw + 2 * cutIndex[e] + c; };
+  std::vector<int> priority(nVar, 1);
+  std::vector<char> isInteger(nVar, 1);
+  for (int w = 0; w < nw; ++w) {
+    bool sing = cg.isSingular[wedgeVertex[w]];
+    for (int c = 0; c < 2; ++c) {
+      priority[wedgeVar(w, c)] = sing ? 2 : 0;
+      isInteger[wedgeVar(w, c)] = sing;
+    }
+  }
+  // Pass 0 solves once with every aligned feature edge on an iso-line; if that folds a feature curve back onto itself
+  // (a sector between two constrained edges at a vertex closes to angle 0, e.g. an acute feature corner that the
+  // field does not resolve with a singularity), pass 1 releases one edge of each folded sector.
+  std::vector<char> dropIso(ne, 0);
+  for (int pass = 0;; ++pass) {
+  out.warnings.clear();
+  out.unalignedFeatureEdges = 0;
+  Eliminator elim(priority);
+  // Transitions: w_B - i^r w_A - t_e = 0 at both endpoints.
+  for (int e : cutEdgeList) {
+    auto eh = om.edge_handle(e);
+    auto h0 = om.halfedge_handle(eh, 0);
+    int A = om.face_handle(h0).idx(), B = om.face_handle(om.halfedge_handle(eh, 1)).idx();
+    int r = cg.rotation[e];
+    for (int p : {om.from_vertex_handle(h0).idx(), om.to_vertex_handle(h0).idx()}) {
+      int wa = wedgeOf(A, p), wb = wedgeOf(B, p);
+      // Re(i^r (x + i y)) and Im(...) as (component, sign).
+      static const int reComp[4] = {0, 1, 0, 1}, imComp[4] = {1, 0, 1, 0};
+      static const double reSign[4] = {1, -1, -1, 1}, imSign[4] = {1, 1, -1, -1};
+      elim.addRow({{wedgeVar(wb, 0), 1.0}, {wedgeVar(wa, reComp[r]), -reSign[r]}, {transVar(e, 0), -1.0}});
+      elim.addRow({{wedgeVar(wb, 1), 1.0}, {wedgeVar(wa, imComp[r]), -imSign[r]}, {transVar(e, 1), -1.0}});
+    }
+  }
+  // Feature and boundary edges on iso-lines.
+  struct IsoConstraint {
+    int face, p, q, comp, edge;
+    double deviation;
+  };
+  std::vector<IsoConstraint> iso;
+  if (!features.isFeatureEdge.empty())
+    for (int e = 0; e < ne; ++e) {
+      if (!features.isFeatureEdge[e]) continue;
+      auto eh = om.edge_handle(e);
+      auto h = om.halfedge_handle(eh, 0);
+      if (om.is_boundary(h)) h = om.halfedge_handle(eh, 1);
+      int f = om.face_handle(h).idx();
+      int p = om.from_vertex_handle(h).idx(), q = om.to_vertex_handle(h).idx();
+      Vec3 d = pos(mesh, q) - pos(mesh, p);
+      int comp = std::abs(d.dot(cg.u[f])) >= std::abs(d.dot(cg.v[f])) ? 1 : 0; // along u: v is constant
+      // Deviation of the edge from the field axis it follows, on both sides.
+      double deviation = 0;
+      for (int s = 0; s < 2; ++s) {
+        auto hs = om.halfedge_handle(eh, s);
+        if (om.is_boundary(hs)) continue;
+        int g = om.face_handle(hs).idx();
+        double a = std::atan2(std::abs(d.dot(cg.v[g])), std::abs(d.dot(cg.u[g])));
+        deviation = std::max(deviation, std::min(a, kHalfPi - a));
+      }
+      if (deviation > options.maxFeatureDeviationDegrees * M_PI / 180) {
+        ++out.unalignedFeatureEdges;
+        continue;
+      }
+      if (dropIso[e]) continue;
+      iso.push_back({f, p, q, comp, e, deviation});
+      elim.addRow({{wedgeVar(wedgeOf(f, p), comp), 1.0}, {wedgeVar(wedgeOf(f, q), comp), -1.0}});
+    }
+  if (out.unalignedFeatureEdges > 0)
+    out.warnings.push_back(std::to_string(out.unalignedFeatureEdges) +
+                           " feature / boundary edges deviate from the field by more than maxFeatureDeviationDegrees "
+                           "and are not constrained to iso-lines");
+  reportProgress(progress, kStage, 0.2);
+
+  // Free variables.
+  std::vector<int> freeIndex(nVar, -1), freeVar;
+  for (int j = 0; j < nVar; ++j)
+    if (!elim.eliminated(j)) {
+      freeIndex[j] = int(freeVar.size());
+      freeVar.push_back(j);
+    }
+  const int nFree = int(freeVar.size());
+  auto toFree = [&](const SparseVec& expr) {
+    SparseVec r;
+    r.reserve(expr.size());
+    for (auto [j, c] : expr) r.emplace_back(freeIndex[j], c);
+    return r;
+  };
+  Problem P;
+  P.nf = nf;
+  P.h = out.scale;
+  P.nFree = nFree;
+  P.cornerWedge = cornerWedge;
+  P.wedgeExpr.resize(2 * nw);
+  for (int w = 0; w < nw; ++w)
+    for (int c = 0; c < 2; ++c) P.wedgeExpr[2 * w + c] = toFree(elim.expression(wedgeVar(w, c)));
+  P.area.resize(nf);
+  P.gradPhi.resize(nf);
+  for (int f = 0; f < nf; ++f) {
+    Vec3 x0 = pos(mesh, mesh.F(f, 0));
+    std::array<Vec2, 3> p;
+    for (int k = 0; k < 3; ++k) {
+      Vec3 d = pos(mesh, mesh.F(f, k)) - x0;
+      p[k] = Vec2(d.dot(cg.u[f]), d.dot(cg.v[f]));
+    }
+    double A2 = (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();
+    TMESH_CHECK(A2 > 0, "triangle " << f << " has no positive area in its tangent frame");
+    auto perp = [](const Vec2& a) { return Vec2(-a.y(), a.x()); };
+    P.gradPhi[f][0] = perp(p[2] - p[1]) / A2;
+    P.gradPhi[f][1] = perp(p[0] - p[2]) / A2;
+    P.gradPhi[f][2] = perp(p[1] - p[0]) / A2;
+    P.area[f] = 0.5 * A2;
+  }
+  // Roundable: free integer variables and the free variables that set feature / boundary iso-values.
+  std::vector<char> roundable(nFree, 0);
+  for (int i = 0; i < nFree; ++i) roundable[i] = isInteger[freeVar[i]];
+  for (const auto& c : iso)
+    for (auto [j, coef] : elim.expression(wedgeVar(wedgeOf(c.face, c.p), c.comp))) roundable[freeIndex[j]] = 1;
+  for (int i = 0; i < nFree; ++i)
+    if (freeVar[i] >= 2 * nw) ++out.freeTranslations;
+  out.freeTranslations /= 2;
+
+  // Null space of the energy: global translations. Component of free variable i for translations (1,0), (0,1).
+  auto nullComponent = [&](int i) -> Vec2 {
+    int j = freeVar[i];
+    if (j < 2 * nw) return j % 2 == 0 ? Vec2(1, 0) : Vec2(0, 1);
+    int e = cutEdgeList[(j - 2 * nw) / 2], c = (j - 2 * nw) % 2;
+    Vec2 a = Vec2(1, 0) - rotateUv(Vec2(1, 0), cg.rotation[e]);
+    Vec2 b = Vec2(0, 1) - rotateUv(Vec2(0, 1), cg.rotation[e]);
+    return Vec2(a[c], b[c]);
+  };
+  // Gauge vertex: a wedge with both components free, continuous and not roundable.
+  int gauge = -1;
+  for (int w = 0; w < nw && gauge < 0; ++w) {
+    int a = wedgeVar(w, 0), b = wedgeVar(w, 1);
+    if (!elim.eliminated(a) && !elim.eliminated(b) && !isInteger[a] && !roundable[freeIndex[a]] &&
+        !roundable[freeIndex[b]])
+      gauge = w;
+  }
+  TMESH_CHECK(gauge >= 0, "no free vertex to fix the translation gauge");
+  const int gaugeU = freeIndex[wedgeVar(gauge, 0)], gaugeV = freeIndex[wedgeVar(gauge, 1)];
+
+  // 4a. Continuous solve (gauge vertex at the origin).
+  std::vector<double> weight(nf, 1.0);
+  Eigen::VectorXd value = Eigen::VectorXd::Zero(nFree);
+  std::vector<char> fixed(nFree, 0);
+  fixed[gaugeU] = fixed[gaugeV] = 1;
+  {
+    auto ts = Clock::now();
+    Assembly a = assemble(P, fixed, value);
+    WeightedSolver solver(P, a);
+    Eigen::VectorXd x = solver.solve(weight);
+    value = freeValues(a, x, value);
+    out.continuousEnergy = energyOf(P, a, x);
+    out.iterationSeconds.push_back(secondsSince(ts));
+  }
+  reportProgress(progress, kStage, 0.4);
+  if (pass == 0 && !iso.empty() && options.releaseFoldedFeatures) {
+    out.foldedFeatureEdges = releaseFoldedFeatureEdges(mesh, iso, dropIso, [&](int w) {
+      Vec2 r;
+      for (int c = 0; c < 2; ++c) {
+        r[c] = 0;
+        for (auto [k, coef] : elim.expression(wedgeVar(w, c))) r[c] += coef * value[freeIndex[k]];
+      }
+      return r;
+    }, cornerWedge);
+    if (out.foldedFeatureEdges > 0) continue;
+  }
+
+  // 4b. Modest rounding, all at once; the gauge keeps only the translations the integers leave free.
+  std::fill(fixed.begin(), fixed.end(), 0);
+  out.roundingConflicts = roundWithoutCollapse(P, roundable, value, fixed);
+  Eigen::Matrix2d gram = Eigen::Matrix2d::Zero();
+  for (int i = 0; i < nFree; ++i)
+    if (roundable[i]) {
+      Vec2 n = nullComponent(i);
+      gram += n * n.transpose();
+    }
+  {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(gram);
+    Eigen::Vector2d lam = es.eigenvalues();
+    double tr = std::max(lam[1], 0.0);
+    if (tr < 1e-9) {
+      fixed[gaugeU] = fixed[gaugeV] = 1;
+    } else if (lam[0] < 1e-9 * tr) {
+      Vec2 alpha = es.eigenvectors().col(0);
+      fixed[std::abs(alpha[0]) >= std::abs(alpha[1]) ? gaugeU : gaugeV] = 1;
+    }
+  }
+  Assembly a = assemble(P, fixed, value);
+  WeightedSolver solver(P, a);
+  Eigen::VectorXd x;
+  const double minDet = options.minAreaRatio;
+  auto countBad = [&](const Eigen::VectorXd& xs, int& flipped, int& degenerate) {
+    RowMatrixXd J = jacobians(P, a, xs);
+    flipped = degenerate = 0;
+    for (int f = 0; f < nf; ++f) {
+      double d = det2(J.row(f));
+      if (d <= 0) ++flipped;
+      else if (d < minDet) ++degenerate;
+    }
+    return J;
+  };
+  int flipped = 0, degenerate = 0, bestBad = INT_MAX, sinceBest = 0;
+  Eigen::VectorXd bestX;
+  for (int iter = 0;; ++iter) {
+    auto ts = Clock::now();
+    x = solver.solve(weight);
+    out.iterationSeconds.push_back(secondsSince(ts));
+    RowMatrixXd J = countBad(x, flipped, degenerate);
+    if (flipped + degenerate < bestBad) {
+      bestBad = flipped + degenerate;
+      bestX = x;
+      sinceBest = 0;
+    } else {
+      ++sinceBest;
+    }
+    // Stop when clean, at the cap, or when stiffening stopped helping (the repair takes over from the best).
+    if (bestBad == 0 || iter >= options.maxStiffeningIterations || sinceBest >= options.stiffeningPatience) {
+      x = bestX;
+      countBad(x, flipped, degenerate);
+      break;
+    }
+    reportProgress(progress, kStage, 0.4 + 0.5 * (iter + 1) / (options.maxStiffeningIterations + 1));
+    // 4c. Stiffening: weights grow with the distortion |J - I|.
+    ++out.stiffeningIterations;
+    for (int f = 0; f < nf; ++f) {
+      double d = det2(J.row(f));
+      Eigen::RowVector4d dev = J.row(f) - Eigen::RowVector4d(1, 0, 0, 1);
+      double distortion = d < minDet ? 5.0 : std::min(5.0, dev.norm());
+      weight[f] += options.stiffeningRate * distortion;
+    }
+  }
+  out.flipsBeforeRepair = flipped;
+  out.degenerateBeforeRepair = degenerate;
+  if ((flipped > 0 || degenerate > 0) && options.localRepair) {
+    auto tr = Clock::now();
+    const Eigen::VectorXd beforeRepair = x;
+    const int badBefore = flipped + degenerate;
+    // Grow the neighbourhood when the flips cannot be resolved inside it.
+    for (int attempt = 0, rings = options.repairRings; attempt < 3 && flipped + degenerate > 0; ++attempt, rings *= 2) {
+      int budget = options.maxRepairIterations - out.repairIterations;
+      if (budget <= 0) break;
+      out.repairIterations += untangle(mesh, P, a, x, minDet, rings, budget, progress);
+      countBad(x, flipped, degenerate);
+    }
+    if (flipped + degenerate > badBefore) { // an unfinished repair can make things worse: keep the better map
+      x = beforeRepair;
+      countBad(x, flipped, degenerate);
+    }
+    out.repairSeconds = secondsSince(tr);
+  }
+  out.finalEnergy = energyOf(P, a, x);
+  value = freeValues(a, x, value);
+
+  // 5. Output.
+  auto evalVar = [&](int j) {
+    double s = 0;
+    for (auto [k, c] : elim.expression(j)) s += c * value[freeIndex[k]];
+    return s;
+  };
+  std::vector<Vec2> wedgeUv(nw);
+  for (int w = 0; w < nw; ++w) wedgeUv[w] = Vec2(evalVar(wedgeVar(w, 0)), evalVar(wedgeVar(w, 1)));
+  out.uv.resize(3 * nf, 2);
+  for (int c = 0; c < 3 * nf; ++c) out.uv.row(c) = wedgeUv[cornerWedge[c]].transpose();
+  out.edgeTranslation = RowMatrixXd::Zero(ne, 2);
+  auto fracDist = [](double s) { return std::abs(s - std::round(s)); };
+  for (int e : cutEdgeList) {
+    for (int c = 0; c < 2; ++c) {
+      double t = evalVar(transVar(e, c));
+      out.integerResidual = std::max(out.integerResidual, fracDist(t));
+      out.edgeTranslation(e, c) = std::round(t); // exact integers; the residual above says how far they were
+    }
+  }
+  for (int w = 0; w < nw; ++w)
+    if (cg.isSingular[wedgeVertex[w]])
+      out.integerResidual = std::max({out.integerResidual, fracDist(wedgeUv[w].x()), fracDist(wedgeUv[w].y())});
+  for (const auto& c : iso) {
+    double a0 = wedgeUv[wedgeOf(c.face, c.p)][c.comp], a1 = wedgeUv[wedgeOf(c.face, c.q)][c.comp];
+    out.integerResidual = std::max(out.integerResidual, fracDist(a0));
+    out.featureResidual = std::max(out.featureResidual, std::abs(a0 - a1));
+  }
+  out.flippedTriangles = countFlippedTriangles(mesh, out.uv);
+  out.degenerateTriangles = degenerate;
+  if (out.integerResidual > 1e-6)
+    out.warnings.push_back("integer variables are off the integers by up to " + std::to_string(out.integerResidual));
+  if (out.flippedTriangles > 0)
+    out.warnings.push_back(std::to_string(out.flippedTriangles) + " triangles remain flipped");
+  if (out.degenerateTriangles > 0)
+    out.warnings.push_back(std::to_string(out.degenerateTriangles) + " triangles remain nearly degenerate");
+  if (out.foldedFeatureEdges > 0)
+    out.warnings.push_back(std::to_string(out.foldedFeatureEdges) +
+                           " feature edges were released from their iso-lines because the curve folded onto itself");
+  out.totalSeconds = secondsSince(t0);
+  reportProgress(progress, kStage, 1.0);
+  return out;
+  } // pass
+}
+
+} // namespace tmesh
