@@ -117,6 +117,7 @@ CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir) {
   }
   // Matchings.
   g.matching.assign(ne, 0);
+  std::vector<double> edgeDelta(ne, 0.0);
   for (int e = 0; e < ne; ++e) {
     auto eh = om.edge_handle(e);
     if (om.is_boundary(eh)) continue;
@@ -124,7 +125,12 @@ CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir) {
     int A = om.face_handle(h0).idx(), B = om.face_handle(om.halfedge_handle(eh, 1)).idx();
     Vec3 d = pos(mesh, om.to_vertex_handle(h0).idx()) - pos(mesh, om.from_vertex_handle(h0).idx());
     double ta = angleAround(g.dir[A], d, g.normal[A]), tb = angleAround(g.dir[B], d, g.normal[B]);
-    g.matching[e] = mod4(int(std::lround((ta - tb) / kHalfPi)));
+    const long m = std::lround((ta - tb) / kHalfPi);
+    g.matching[e] = mod4(int(m));
+    // The field's rotation across the edge relative to transport, from the same rounding as the matching, so that
+    // the vertex indices below agree with the matchings exactly (a field 45 degrees off across an edge, e.g. at a
+    // chamfer, is a rounding tie that two separate roundings could resolve differently).
+    edgeDelta[e] = (ta - tb) - double(m) * kHalfPi;
   }
   // Index of interior vertices: (angle defect + field rotation relative to transport) / 2 pi.
   g.quarter = Eigen::VectorXi::Zero(nv);
@@ -139,7 +145,9 @@ CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir) {
       Vec3 d = pos(mesh, om.to_vertex_handle(h).idx()) - p;
       Vec3 d2 = pos(mesh, om.from_vertex_handle(om.prev_halfedge_handle(h)).idx()) - p;
       sum -= std::atan2(d.cross(d2).norm(), d.dot(d2)); // corner angle of face(h) at v
-      sum += reduceQuarter(angleAround(g.dir[to], d, g.normal[to]) - angleAround(g.dir[from], d, g.normal[from]));
+      (void)to, (void)from;
+      const auto eh = om.edge_handle(h);
+      sum += om.halfedge_handle(eh, 0) == h ? edgeDelta[eh.idx()] : -edgeDelta[eh.idx()];
     }
     double q = 4 * sum / (2 * M_PI);
     int r = int(std::lround(q));

@@ -124,14 +124,42 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
   if (int(until) >= int(Stage::Param)) {
     StageTimer timer(seconds, "param");
     result.param = computeParametrization(result.mesh, *result.features, *result.field, options.param, progress);
-    result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
-    timer.stop();
-    result.stagesRun.push_back(Stage::Param);
-    stats["flipped_triangles"] = result.param->flippedTriangles;
-    stats["stiffening_iterations"] = result.param->stiffeningIterations;
-    const auto& it = result.param->iterationSeconds;
+    const Parametrization& param = *result.param;
+    stats["flipped_triangles"] = param.flippedTriangles;
+    stats["stiffening_iterations"] = param.stiffeningIterations;
+    const auto& it = param.iterationSeconds;
     if (!it.empty()) stats["seconds_per_iteration"] = std::accumulate(it.begin(), it.end(), 0.0) / double(it.size());
-    stats["seam_residual"] = seamResidual(result.mesh, *result.param);
+    stats["seam_residual"] = seamResidual(result.mesh, param);
+    const int flipped = countFlippedTriangles(result.mesh, param.uv);
+    if (flipped > 0) {
+      int first = 0;
+      for (int f = 0; f < result.mesh.numFaces(); ++f) {
+        Eigen::Vector2d a = param.uv.row(3 * f), b = param.uv.row(3 * f + 1), c = param.uv.row(3 * f + 2);
+        Eigen::Vector2d ab = b - a, ac = c - a;
+        if (ab.x() * ac.y() - ab.y() * ac.x() <= 0) {
+          first = f;
+          break;
+        }
+      }
+      const Eigen::RowVector3d centre = (result.mesh.V.row(result.mesh.F(first, 0)) +
+                                         result.mesh.V.row(result.mesh.F(first, 1)) +
+                                         result.mesh.V.row(result.mesh.F(first, 2))) / 3.0;
+      std::ostringstream os;
+      os << "parametrization: " << flipped << " triangles are flipped or degenerate (first: triangle "
+         << result.mesh.faceOrigin[first] << " near (" << centre(0) << ", " << centre(1) << ", " << centre(2)
+         << ")); the fine quad mesh needs a fold-free parametrization";
+      if (int(until) > int(Stage::Param)) throw AlgorithmFailure(os.str());
+      result.warnings.push_back(os.str() + ": no quads extracted");
+      timer.stop();
+      result.stagesRun.push_back(Stage::Param);
+    } else {
+      result.quads = extractQuadMesh(result.mesh, param, *result.features, progress);
+      timer.stop();
+      result.stagesRun.push_back(Stage::Param);
+    }
+  }
+
+  if (result.quads) {
     stats["fine_quads"] = result.quads->Q.rows();
     stats["quad_singularities"] = result.quads->singularVertices.size();
     stats["quad_dropped_cells"] = result.quads->droppedCells;
