@@ -8,7 +8,10 @@
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -170,6 +173,16 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   for (int i = 0; i < nv; ++i)
     TMESH_REQUIRE(Vin.row(i).allFinite(), "vertex " << i << " has a non-finite coordinate "
                                                     << vecString(Vin.row(i).transpose()));
+  // Geometry code squares lengths up to four times (products of cross products): beyond |x| ~ 1e38 that overflows
+  // and below ~1e-38 it underflows, silently changing results. Within these bounds every stage is scale invariant.
+  {
+    const double maxAbs = Vin.cwiseAbs().maxCoeff();
+    const double diag = (Vin.colwise().maxCoeff() - Vin.colwise().minCoeff()).norm();
+    TMESH_REQUIRE(maxAbs <= 1e36, "coordinates are too large (largest magnitude " << maxAbs
+                                                                                  << " > 1e36): rescale the mesh");
+    TMESH_REQUIRE(diag >= 1e-30 || diag == 0, "the mesh is too small (bounding-box diagonal " << diag
+                                                                                           << " < 1e-30): rescale it");
+  }
   for (int f = 0; f < Fin.rows(); ++f)
     for (int k = 0; k < 3; ++k)
       TMESH_REQUIRE(Fin(f, k) >= 0 && Fin(f, k) < nv, "triangle " << f << " references vertex " << Fin(f, k)
@@ -383,6 +396,7 @@ double dihedralAngle(const Mesh& mesh, int edge) {
   Vec3 n0 = normal(h0), n1 = normal(h1);
   double l0 = n0.norm(), l1 = n1.norm();
   if (l0 == 0 || l1 == 0) return 0.0;
+  n0 /= l0, n1 /= l1; // unit normals: the cross product of unnormalized ones overflows at large scales
   return std::atan2(n0.cross(n1).norm(), n0.dot(n1));
 }
 
@@ -484,7 +498,8 @@ void readOff(const std::string& path, std::vector<Eigen::Vector3d>& points, std:
   TMESH_REQUIRE(in && nv >= 0 && nf >= 0, "cannot read '" << path << "': malformed counts line");
   TMESH_REQUIRE(nv < (1L << 31) && nf < (1L << 31), "cannot read '" << path << "': counts are too large");
   const bool normals = header.find('N') != std::string::npos, colors = header[0] == 'C';
-  points.resize(nv);
+  // The counts are not trusted for allocation: a few bytes can claim 2^31 vertices. Grow as lines are read.
+  points.assign(size_t(std::min(nv, 1L << 16)), Eigen::Vector3d::Zero());
   for (long i = 0; i < nv; ++i) {
     skipComments();
     std::string line;
@@ -494,10 +509,11 @@ void readOff(const std::string& path, std::vector<Eigen::Vector3d>& points, std:
     ls >> x >> y >> z;
     TMESH_REQUIRE(!ls.fail(), "cannot read '" << path << "': vertex " << i << " of " << nv
                                               << " is missing or malformed (truncated file?)");
+    if (i >= long(points.size())) points.resize(std::min<size_t>(size_t(nv), 2 * points.size() + 1));
     points[i] = Eigen::Vector3d(x, y, z);
     (void)normals, (void)colors;
   }
-  faces.resize(nf);
+  faces.assign(size_t(std::min(nf, 1L << 16)), {});
   for (long f = 0; f < nf; ++f) {
     skipComments();
     std::string line;
@@ -507,16 +523,145 @@ void readOff(const std::string& path, std::vector<Eigen::Vector3d>& points, std:
     ls >> n;
     TMESH_REQUIRE(!ls.fail() && n >= 0 && n < 1000000,
                   "cannot read '" << path << "': face " << f << " of " << nf << " is missing or malformed (truncated file?)");
-    faces[f].resize(n);
+    if (f >= long(faces.size())) faces.resize(std::min<size_t>(size_t(nf), 2 * faces.size() + 1));
+    faces[f].assign(size_t(std::min(n, 64L)), 0);
     for (long k = 0; k < n; ++k) {
       long v = -1;
       ls >> v;
       TMESH_REQUIRE(!ls.fail(), "cannot read '" << path << "': face " << f << " has fewer than " << n << " indices");
       TMESH_REQUIRE(v >= 0 && v < nv, "cannot read '" << path << "': face " << f << " references vertex " << v
                                                       << ", but the file has " << nv << " vertices");
+      if (k >= long(faces[f].size())) faces[f].resize(size_t(k) + 1);
       faces[f][k] = int(v);
     }
   }
+}
+
+/// Strict OBJ reader (v and f lines; everything else is ignored). OpenMesh's OBJ reader silently skips a vertex line
+/// it cannot parse ("v 0 nan 0", "v 1 0"), which shifts the index of every later vertex, and drops faces with
+/// malformed indices; here both are errors naming the line, and non-finite coordinates reach buildMesh's check.
+void readObj(const std::string& path, std::vector<Eigen::Vector3d>& points, std::vector<std::vector<int>>& faces) {
+  std::ifstream in(path, std::ios::binary);
+  TMESH_REQUIRE(in, "cannot read '" << path << "': cannot open the file");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  size_t pos = 0;
+  long lineNo = 0;
+  std::string line;
+  auto isSpace = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; };
+  while (pos < text.size()) {
+    // one logical line (a trailing backslash continues it)
+    line.clear();
+    const long firstLine = lineNo + 1;
+    for (;;) {
+      size_t end = text.find('\n', pos);
+      if (end == std::string::npos) end = text.size();
+      ++lineNo;
+      size_t stop = end;
+      while (stop > pos && isSpace(text[stop - 1])) --stop;
+      bool continued = stop > pos && text[stop - 1] == '\\';
+      line.append(text, pos, continued ? stop - 1 - pos : stop - pos);
+      pos = end + 1;
+      if (!continued || pos >= text.size()) break;
+      line.push_back(' ');
+    }
+    TMESH_REQUIRE(line.find('\0') == std::string::npos,
+                  "cannot read '" << path << "': line " << firstLine << " contains a NUL byte (not a text OBJ file)");
+    size_t i = 0;
+    while (i < line.size() && isSpace(line[i])) ++i;
+    if (i + 1 >= line.size() || !isSpace(line[i + 1]) || (line[i] != 'v' && line[i] != 'f')) continue;
+    const char kind = line[i];
+    const char* p = line.c_str() + i + 1;
+    if (kind == 'v') {
+      double xyz[3];
+      for (double& x : xyz) {
+        while (isSpace(*p)) ++p;
+        char* end = nullptr;
+        x = std::strtod(p, &end); // accepts nan / inf; out-of-range values become +-inf (rejected by buildMesh)
+        TMESH_REQUIRE(end != p && (*end == 0 || isSpace(*end)),
+                      "cannot read '" << path << "': line " << firstLine << ": vertex " << points.size()
+                                      << " needs three numeric coordinates, got '" << line.substr(i, 60) << "'");
+        p = end;
+      }
+      points.emplace_back(xyz[0], xyz[1], xyz[2]);
+    } else {
+      std::vector<int> face;
+      for (;;) {
+        while (isSpace(*p)) ++p;
+        if (*p == 0) break;
+        char* end = nullptr;
+        errno = 0;
+        long v = std::strtol(p, &end, 10);
+        TMESH_REQUIRE(end != p && errno == 0 && (*end == 0 || *end == '/' || isSpace(*end)),
+                      "cannot read '" << path << "': line " << firstLine << ": malformed face corner in '"
+                                      << line.substr(i, 60) << "'");
+        TMESH_REQUIRE(v != 0, "cannot read '" << path << "': line " << firstLine
+                                              << ": vertex index 0 (OBJ indices start at 1, or count back from -1)");
+        const long nvSoFar = long(points.size());
+        long index = v > 0 ? v - 1 : nvSoFar + v;
+        TMESH_REQUIRE(index >= 0 && index < (1L << 31) - 1,
+                      "cannot read '" << path << "': line " << firstLine << ": vertex index " << v
+                                      << " is out of range (" << nvSoFar << " vertices so far)");
+        face.push_back(int(index));
+        p = end;
+        while (*p != 0 && !isSpace(*p)) ++p; // texture / normal indices are ignored
+      }
+      faces.push_back(std::move(face));
+    }
+  }
+}
+
+/// Checks what OpenMesh's PLY and binary STL readers trust: a PLY header without end_header makes OpenMesh's reader
+/// allocate without bound (tens of GB for a three-line file), and element counts are used before any data is read.
+/// Element counts larger than the bytes after the header, and binary STL triangle counts that do not match the file
+/// size, are reported as truncated files.
+void precheckPlyOrStl(const std::string& path, const std::string& ext) {
+  std::ifstream in(path, std::ios::binary);
+  TMESH_REQUIRE(in, "cannot read '" << path << "': cannot open the file");
+  in.seekg(0, std::ios::end);
+  const long long size = in.tellg();
+  in.seekg(0);
+  if (ext == ".stl") {
+    char head[84] = {};
+    in.read(head, 84);
+    if (std::string(head, std::min<long long>(size, 5)) == "solid") return; // ASCII (or a binary one that says so)
+    TMESH_REQUIRE(size >= 84, "cannot read '" << path << "': too short for a binary STL file (" << size
+                                              << " bytes, the header alone has 84)");
+    uint32_t n = 0;
+    std::memcpy(&n, head + 80, 4);
+    TMESH_REQUIRE(84 + 50 * (long long)n == size, "cannot read '" << path << "': the binary STL header claims " << n
+                                                                  << " triangles (" << 84 + 50 * (long long)n
+                                                                  << " bytes) but the file has " << size
+                                                                  << " bytes (truncated or not an STL file)");
+    return;
+  }
+  std::string line;
+  std::getline(in, line);
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  TMESH_REQUIRE(line == "ply", "cannot read '" << path << "': not a PLY file (the first line is not 'ply')");
+  bool ended = false;
+  std::vector<std::pair<std::string, long long>> elements;
+  while (!ended && std::getline(in, line)) {
+    TMESH_REQUIRE(in.tellg() < (1 << 20) || in.tellg() < 0,
+                  "cannot read '" << path << "': no end_header in the first MiB (not a PLY file?)");
+    std::istringstream ls(line);
+    std::string word;
+    ls >> word;
+    if (word == "end_header") ended = true;
+    else if (word == "element") {
+      std::string name;
+      long long count = -1;
+      ls >> name >> count;
+      TMESH_REQUIRE(!ls.fail() && count >= 0, "cannot read '" << path << "': malformed PLY element line '"
+                                                              << line.substr(0, 60) << "'");
+      elements.emplace_back(name, count);
+    }
+  }
+  TMESH_REQUIRE(ended, "cannot read '" << path << "': the PLY header has no end_header line (truncated file?)");
+  const long long rest = size - (long long)in.tellg();
+  for (const auto& [name, count] : elements)
+    TMESH_REQUIRE(count <= rest, "cannot read '" << path << "': the header claims " << count << " " << name
+                                                 << " elements, but only " << rest
+                                                 << " bytes follow it (truncated file?)");
 }
 
 } // namespace
@@ -533,12 +678,18 @@ void readMeshFile(const std::string& path, RowMatrixXd& V, std::vector<std::vect
   SoupImporter importer;
   if (ext == ".off") {
     readOff(path, importer.points, importer.faces);
+  } else if (ext == ".obj") {
+    readObj(path, importer.points, importer.faces);
   } else {
+    precheckPlyOrStl(path, ext);
     OpenMesh::IO::Options opt;
     bool ok = OpenMesh::IO::IOManager().read(path, importer, opt);
     TMESH_REQUIRE(ok, "cannot read '" << path << "': the file is malformed or truncated");
   }
   TMESH_REQUIRE(!importer.points.empty(), "cannot read '" << path << "': the file contains no vertices");
+  // OpenMesh's ASCII STL reader drops an incomplete last facet silently; with none complete, say so.
+  TMESH_REQUIRE(ext != ".stl" || !importer.faces.empty(),
+                "cannot read '" << path << "': the STL file contains no complete facet (truncated file?)");
   const int nv = int(importer.points.size());
   V.resize(nv, 3);
   for (int i = 0; i < nv; ++i) V.row(i) = importer.points[i].transpose();

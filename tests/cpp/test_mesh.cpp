@@ -74,7 +74,9 @@ TEST(MeshValidation, InconsistentOrientationIsRejected) {
 }
 
 TEST(MeshValidation, MoebiusStripIsRejectedAsNonOrientable) {
-  auto [V, F] = tmesh::testing::moebiusStrip(12);
+  const auto mesh_VF = tmesh::testing::moebiusStrip(12);
+  const RowMatrixXd& V = mesh_VF.first;
+  const RowMatrixXi& F = mesh_VF.second;
   expectInvalid([&] { buildMesh(V, F); }, "non-orientable");
 }
 
@@ -148,7 +150,9 @@ TEST(MeshRepair, ZeroAreaTriangleIsFlippedAwayOrRejected) {
 }
 
 TEST(MeshStats, ClosedAndOpenAndMultiComponent) {
-  auto [V, F] = tmesh::testing::cubeMesh(3);
+  const auto mesh_VF = tmesh::testing::cubeMesh(3);
+  const RowMatrixXd& V = mesh_VF.first;
+  const RowMatrixXi& F = mesh_VF.second;
   Mesh cube = buildMesh(V, F);
   EXPECT_EQ(cube.stats.eulerCharacteristic, 2);
   EXPECT_EQ(cube.stats.genus, 0);
@@ -156,7 +160,9 @@ TEST(MeshStats, ClosedAndOpenAndMultiComponent) {
   EXPECT_EQ(cube.stats.components, 1);
   EXPECT_EQ(cube.stats.sharpEdges, 12 * 3);
 
-  auto [TV, TF] = tmesh::testing::torusMesh(20, 12);
+  const auto mesh_TVTF = tmesh::testing::torusMesh(20, 12);
+  const RowMatrixXd& TV = mesh_TVTF.first;
+  const RowMatrixXi& TF = mesh_TVTF.second;
   Mesh torus = buildMesh(TV, TF);
   EXPECT_EQ(torus.stats.eulerCharacteristic, 0);
   EXPECT_EQ(torus.stats.genus, 1);

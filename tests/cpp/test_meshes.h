@@ -9,7 +9,9 @@
 #include <functional>
 #include <map>
 #include <string>
+#include <tuple>
 #include <utility>
+#include <vector>
 
 namespace tmesh::testing {
 
@@ -159,6 +161,80 @@ inline MeshArrays moebiusStrip(int n) {
     F.row(2 * i) << a, c, b;
     F.row(2 * i + 1) << b, c, d;
   }
+  return {V, F};
+}
+
+/// Closed surface of a union of unit voxels (cells (i, j, k) with 0 <= i < nx, 0 <= j < ny, 0 <= k < nz for which
+/// `filled` is true): every face between a filled and an empty cell, as two triangles, outward-oriented, vertices
+/// merged on the integer lattice. The caller avoids voxels touching only along an edge or at a corner (non-manifold).
+inline MeshArrays voxelSurface(int nx, int ny, int nz, const std::function<bool(int, int, int)>& filled) {
+  auto in = [&](int i, int j, int k) {
+    return i >= 0 && j >= 0 && k >= 0 && i < nx && j < ny && k < nz && filled(i, j, k);
+  };
+  std::map<std::tuple<int, int, int>, int> index;
+  std::vector<Eigen::Vector3d> pts;
+  auto vertex = [&](int x, int y, int z) {
+    auto key = std::make_tuple(x, y, z);
+    auto it = index.find(key);
+    if (it != index.end()) return it->second;
+    pts.emplace_back(x, y, z);
+    return index[key] = int(pts.size()) - 1;
+  };
+  std::vector<Eigen::Vector3i> tris;
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j)
+      for (int k = 0; k < nz; ++k) {
+        if (!in(i, j, k)) continue;
+        for (int axis = 0; axis < 3; ++axis)
+          for (int sign = 0; sign < 2; ++sign) {
+            int c[3] = {i, j, k};
+            c[axis] += sign ? 1 : -1;
+            if (in(c[0], c[1], c[2])) continue;
+            // the face's four corners, counter-clockwise seen from outside (normal = +/- axis)
+            int u = (axis + 1) % 3, v = (axis + 2) % 3;
+            int base[3] = {i, j, k};
+            base[axis] += sign;
+            auto corner = [&](int du, int dv) {
+              int p[3] = {base[0], base[1], base[2]};
+              p[u] += du;
+              p[v] += dv;
+              return vertex(p[0], p[1], p[2]);
+            };
+            int a = corner(0, 0), b = corner(1, 0), cc = corner(1, 1), d = corner(0, 1);
+            if (sign) {
+              tris.emplace_back(a, b, cc);
+              tris.emplace_back(a, cc, d);
+            } else {
+              tris.emplace_back(a, cc, b);
+              tris.emplace_back(a, d, cc);
+            }
+          }
+      }
+  RowMatrixXd V(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i].transpose();
+  RowMatrixXi F(tris.size(), 3);
+  for (size_t i = 0; i < tris.size(); ++i) F.row(i) = tris[i].transpose();
+  return {V, F};
+}
+
+/// Closed genus-`holes` surface: a slab (2 * holes + 1) x 3 x 1 voxels with a square hole through every other
+/// column of the middle row.
+inline MeshArrays holedSlab(int holes) {
+  return voxelSurface(2 * holes + 1, 3, 1, [](int i, int j, int) { return !(j == 1 && i % 2 == 1); });
+}
+
+/// Planar grid of nx x ny unit squares split into triangles (z = 0), one boundary loop with four corners.
+inline MeshArrays gridPlate(int nx, int ny) {
+  RowMatrixXd V((nx + 1) * (ny + 1), 3);
+  for (int j = 0; j <= ny; ++j)
+    for (int i = 0; i <= nx; ++i) V.row(j * (nx + 1) + i) << i, j, 0;
+  RowMatrixXi F(2 * nx * ny, 3);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      int a = j * (nx + 1) + i, b = a + 1, c = a + nx + 2, d = a + nx + 1;
+      F.row(2 * (j * nx + i)) << a, b, c;
+      F.row(2 * (j * nx + i) + 1) << a, c, d;
+    }
   return {V, F};
 }
 

@@ -36,7 +36,9 @@ fs::path writeObj(const std::string& name, const std::string& text) {
 } // namespace
 
 TEST(Pipeline, InfoStageReportsIndependentlyComputedCounts) {
-  auto [V, F] = tmesh::testing::torusMesh(24, 16);
+  const auto mesh_VF = tmesh::testing::torusMesh(24, 16);
+  const RowMatrixXd& V = mesh_VF.first;
+  const RowMatrixXi& F = mesh_VF.second;
   PipelineOptions options;
   options.until = Stage::Info;
   LayoutResult r = runPipeline(V, F, options);
@@ -52,7 +54,9 @@ TEST(Pipeline, InfoStageReportsIndependentlyComputedCounts) {
 }
 
 TEST(Pipeline, FieldStageAddsItsKeys) {
-  auto [V, F] = tmesh::testing::cubeMesh(6);
+  const auto mesh_VF = tmesh::testing::cubeMesh(6);
+  const RowMatrixXd& V = mesh_VF.first;
+  const RowMatrixXi& F = mesh_VF.second;
   LayoutResult r = runPipeline(V, F);
   EXPECT_TRUE(r.stats.contains("feature_edges"));
   EXPECT_TRUE(r.stats.contains("singularities"));
@@ -64,7 +68,9 @@ TEST(Pipeline, FieldStageAddsItsKeys) {
 TEST(Pipeline, UnknownOrUnimplementedStagesAreInputErrors) {
   tmesh::testing::expectInvalid([] { parseStage("fit"); }, "unknown stage 'fit'");
   if (lastImplementedStage() < Stage::Optimize) {
-    auto [V, F] = tmesh::testing::cubeMesh(2);
+    const auto mesh_VF = tmesh::testing::cubeMesh(2);
+  const RowMatrixXd& V = mesh_VF.first;
+  const RowMatrixXi& F = mesh_VF.second;
     PipelineOptions options;
     options.until = Stage::Optimize;
     tmesh::testing::expectInvalid([&] { runPipeline(V, F, options); }, "not implemented");
@@ -72,14 +78,18 @@ TEST(Pipeline, UnknownOrUnimplementedStagesAreInputErrors) {
 }
 
 TEST(Pipeline, CancelThrowsCancelled) {
-  auto [V, F] = tmesh::testing::cubeMesh(4);
+  const auto mesh_VF = tmesh::testing::cubeMesh(4);
+  const RowMatrixXd& V = mesh_VF.first;
+  const RowMatrixXi& F = mesh_VF.second;
   int calls = 0;
   ProgressCallback cancelAtSecondCall = [&](std::string_view, double) { return ++calls < 2; };
   EXPECT_THROW(runPipeline(V, F, {}, RowMatrixXi(0, 2), cancelAtSecondCall), Cancelled);
 }
 
 TEST(Pipeline, UserFeatureEdgesMustBeMeshEdges) {
-  auto [V, F] = tmesh::testing::cubeMesh(2);
+  const auto mesh_VF = tmesh::testing::cubeMesh(2);
+  const RowMatrixXd& V = mesh_VF.first;
+  const RowMatrixXi& F = mesh_VF.second;
   RowMatrixXi E(1, 2);
   E << 0, int(V.rows()) + 5;
   tmesh::testing::expectInvalid([&] { runPipeline(V, F, {}, E); }, "out of range");
@@ -106,7 +116,9 @@ TEST(Cli, ExitCodesDistinguishBadInputFromSuccess) {
 }
 
 TEST(Cli, LayoutWritesJsonWithStats) {
-  auto [V, F] = tmesh::testing::cubeMesh(4);
+  const auto mesh_VF = tmesh::testing::cubeMesh(4);
+  const RowMatrixXd& V = mesh_VF.first;
+  const RowMatrixXi& F = mesh_VF.second;
   std::ostringstream obj;
   for (int i = 0; i < V.rows(); ++i) obj << "v " << V(i, 0) << " " << V(i, 1) << " " << V(i, 2) << "\n";
   for (int f = 0; f < F.rows(); ++f) obj << "f " << F(f, 0) + 1 << " " << F(f, 1) + 1 << " " << F(f, 2) + 1 << "\n";
