@@ -815,6 +815,9 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
                 "minAreaRatio must be in (0, 1), got " << options.minAreaRatio);
   TMESH_REQUIRE(options.repairRings >= 1, "repairRings must be >= 1, got " << options.repairRings);
   TMESH_REQUIRE(options.maxRepairIterations >= 1, "maxRepairIterations must be >= 1");
+  TMESH_REQUIRE(options.maxReleasePasses >= 0 && options.maxReleasePasses <= 5,
+                "maxReleasePasses must be in [0, 5], got " << options.maxReleasePasses);
+  TMESH_REQUIRE(options.releaseRings >= 0, "releaseRings must be >= 0, got " << options.releaseRings);
   TMESH_REQUIRE(field.faceDir.rows() == nf && field.faceDir.cols() == 3,
                 "CrossField::faceDir must be #F by 3 (" << nf << " by 3), got " << field.faceDir.rows() << " by "
                                                         << field.faceDir.cols());
@@ -902,9 +905,17 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   // (a sector between two constrained edges at a vertex closes to angle 0, e.g. an acute feature corner that the
   // field does not resolve with a singularity), pass 1 releases one edge of each folded sector.
   std::vector<char> dropIso(ne, 0);
+  // Release passes (maxReleasePasses): the best result so far, and its number of bad triangles.
+  Parametrization bestOut;
+  int bestOutBad = INT_MAX, releasePass = 0, released = 0;
   for (int pass = 0;; ++pass) {
   out.warnings.clear();
   out.unalignedFeatureEdges = 0;
+  out.stiffeningIterations = 0;
+  out.repairIterations = 0;
+  out.repairSeconds = 0;
+  out.integerResidual = out.featureResidual = 0;
+  out.iterationSeconds.clear();
   Eliminator elim(priority);
   // Transitions: w_B - i^r w_A - t_e = 0 at both endpoints.
   for (int e : cutEdgeList) {
@@ -1179,6 +1190,43 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   if (out.foldedFeatureEdges > 0)
     out.warnings.push_back(std::to_string(out.foldedFeatureEdges) +
                            " feature edges were released from their iso-lines because the curve folded onto itself");
+  out.releasePasses = releasePass;
+  out.releasedFeatureEdges = released;
+  out.isReleasedFeatureEdge = dropIso;
+  if (released > 0)
+    out.warnings.push_back(std::to_string(released) +
+                           " feature / boundary edges were released from their iso-lines around flipped triangles");
+  const int bad = out.flippedTriangles + out.degenerateTriangles;
+  if (bad < bestOutBad) {
+    bestOutBad = bad;
+    bestOut = out;
+  }
+  if (bad > 0 && releasePass < options.maxReleasePasses) {
+    // Release the iso-lines of feature edges near the surviving bad triangles and solve again.
+    RowMatrixXd J = jacobians(P, a, x);
+    std::vector<char> near(nv, 0);
+    std::vector<int> frontV;
+    for (int f = 0; f < nf; ++f)
+      if (det2(J.row(f)) < minDet)
+        for (int k = 0; k < 3; ++k)
+          if (!near[mesh.F(f, k)]) near[mesh.F(f, k)] = 1, frontV.push_back(mesh.F(f, k));
+    for (int r = 0; r < options.releaseRings + releasePass; ++r) {
+      std::vector<int> next;
+      for (int vi : frontV)
+        for (auto vh : om.vv_range(om.vertex_handle(vi)))
+          if (!near[vh.idx()]) near[vh.idx()] = 1, next.push_back(vh.idx());
+      frontV.swap(next);
+    }
+    int newly = 0;
+    for (const auto& c : iso)
+      if ((near[c.p] || near[c.q]) && !dropIso[c.edge]) dropIso[c.edge] = 1, ++newly;
+    ++releasePass;
+    if (newly > 0) {
+      released += newly;
+      continue;
+    }
+  }
+  out = std::move(bestOut);
   out.totalSeconds = secondsSince(t0);
   reportProgress(progress, kStage, 1.0);
   return out;

@@ -30,7 +30,7 @@ def _make(kind):
             sys.path.insert(0, SCRIPTS_DIR)
         import make_sample
 
-        obj = make_sample.make_sample(cell=0.08)
+        obj = make_sample.make_sample()  # the default sample, as setup.sh runs it
         helpers.make_active(obj)
         return obj
     raise AssertionError(kind)

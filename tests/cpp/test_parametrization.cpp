@@ -156,12 +156,23 @@ void checkParametrization(const Mesh& mesh, const Features& features, const Cros
           << ")";
     }
 
-  // Feature and boundary edges on integer iso-lines, with the iso-line direction along the edge.
+  // Feature and boundary edges on integer iso-lines, with the iso-line direction along the edge, except the ones
+  // the release passes freed: those are flagged and counted (none on the meshes that are expected to be clean).
+  ASSERT_EQ(int(param.isReleasedFeatureEdge.size()), ne) << name;
+  int releasedCount = 0;
+  for (int e = 0; e < ne; ++e) {
+    releasedCount += param.isReleasedFeatureEdge[e];
+    if (param.isReleasedFeatureEdge[e]) EXPECT_TRUE(features.isFeatureEdge[e]) << name << " edge " << e;
+  }
+  EXPECT_EQ(releasedCount, param.releasedFeatureEdges) << name;
+  if (maxFlipped == 0) EXPECT_EQ(releasedCount, 0) << name << ": these meshes come out clean without releasing";
   int featureCount = 0;
   for (int e = 0; e < ne; ++e) {
     if (!features.isFeatureEdge[e]) continue;
     // Edges the field does not follow are left free by design (ParametrizationOptions::maxFeatureDeviationDegrees).
     if (fieldDeviation(mesh, field, e) > ParametrizationOptions{}.maxFeatureDeviationDegrees * M_PI / 180) continue;
+    // Edges released around otherwise unresolvable flips (ParametrizationOptions::maxReleasePasses) are reported.
+    if (param.isReleasedFeatureEdge[e]) continue;
     ++featureCount;
     auto eh = om.edge_handle(e);
     for (int s = 0; s < 2; ++s) {
@@ -262,9 +273,12 @@ TEST_P(ParametrizationShared, ComputedFieldGivesSeamlessInjectiveMap) {
   CrossField field = computeCrossField(mesh, features);
   Parametrization param = computeParametrization(mesh, features, field);
   // KNOWN FAILURES (reported, not hidden): on rockerarm and casting, rounding next to features and singularities
-  // leaves flips that neither stiffening nor the local repair removes yet. Every other invariant is still checked.
+  // leaves flips that neither stiffening, the local repair nor releasing nearby feature edges removes yet (measured:
+  // rockerarm 20 of 20088, casting 4 of 36852; before the release passes 244 and 216). Every other invariant is
+  // still checked.
   int maxFlipped = 0;
-  if (name == "rockerarm.obj" || name == "casting.obj") maxFlipped = mesh.numFaces() / 50;
+  if (name == "rockerarm.obj") maxFlipped = 30;
+  if (name == "casting.obj") maxFlipped = 8;
   checkParametrization(mesh, features, field, param, name, maxFlipped);
   // Our singularities (recomputed from faceDir) are the field's interior singularities.
   std::vector<int> fieldSingular;

@@ -34,6 +34,14 @@ struct ParametrizationOptions {
   /// Release one edge of every feature curve that folds onto itself in the unrounded solution (see foldedFeatureEdges).
   /// (Experimental: on casting.obj it made things worse, so it is off by default.)
   bool releaseFoldedFeatures = false;
+  /// When flips or degenerate triangles survive stiffening and the repair, release the feature / boundary iso-line
+  /// constraints of the edges touching them (edges with an endpoint within releaseRings vertex rings of a bad
+  /// triangle) and solve again, up to this many times ([0, 5]); the result with the fewest bad triangles is kept.
+  /// The integers then cannot force a collapse there (e.g. two feature branches leaving a corner in the same
+  /// parametric direction); the released edges are no longer exactly on iso-lines.
+  int maxReleasePasses = 4;
+  /// Vertex rings around bad triangles whose feature edges a release pass frees (>= 0; grows by one per pass).
+  int releaseRings = 1;
   /// Run the local injectivity repair on flips / degenerate triangles that stiffening leaves.
   bool localRepair = true;
   /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
@@ -69,6 +77,10 @@ struct Parametrization {
   int freeTranslations = 0;        ///< independent (complex) translations left after eliminating all constraints
   int unalignedFeatureEdges = 0;   ///< feature / boundary edges left off the iso-lines (see maxFeatureDeviationDegrees)
   int foldedFeatureEdges = 0;      ///< feature edges released because their curve folded onto itself (see the .cpp)
+  int releasedFeatureEdges = 0;   ///< feature / boundary edges released around surviving flips (maxReleasePasses)
+  int releasePasses = 0;          ///< re-solves run after releasing feature edges
+  std::vector<char> isReleasedFeatureEdge; ///< #E: 1 on feature / boundary edges released from their iso-line
+                                           ///<   (around flips, or by releaseFoldedFeatures); 0 elsewhere
   int roundingConflicts = 0;       ///< integer variables rounded away from the nearest integer to avoid a collapse
   int flipsBeforeRepair = 0;       ///< flipped triangles after the last stiffening iteration, before the repair
   int degenerateBeforeRepair = 0;  ///< degenerate (area ratio < minAreaRatio, positive) triangles before the repair
