@@ -1,4 +1,5 @@
 // Tests for the vertex-based cross-field and the facet-field singularities (paper Section 4).
+#include "test_meshes.h"
 #include "tmesh/cross_field.h"
 
 #include <gtest/gtest.h>
@@ -33,38 +34,8 @@ bool loadShared(const std::string& name, Mesh& mesh) {
 
 /// Icosphere: icosahedron subdivided `levels` times, projected to the unit sphere.
 Mesh makeIcosphere(int levels) {
-  const double t = (1 + std::sqrt(5.0)) / 2;
-  std::vector<Vec3> P = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-                         {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
-  std::vector<std::array<int, 3>> T = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11},
-                                       {1, 5, 9}, {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-                                       {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8}, {3, 8, 9},
-                                       {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
-  for (auto& p : P) p.normalize();
-  for (int l = 0; l < levels; ++l) {
-    std::map<std::pair<int, int>, int> mid;
-    auto midpoint = [&](int a, int b) {
-      auto key = std::minmax(a, b);
-      auto it = mid.find(key);
-      if (it != mid.end()) return it->second;
-      P.push_back((P[a] + P[b]).normalized());
-      return mid[key] = int(P.size()) - 1;
-    };
-    std::vector<std::array<int, 3>> T2;
-    for (auto& f : T) {
-      int a = midpoint(f[0], f[1]), b = midpoint(f[1], f[2]), c = midpoint(f[2], f[0]);
-      T2.push_back({f[0], a, c});
-      T2.push_back({f[1], b, a});
-      T2.push_back({f[2], c, b});
-      T2.push_back({a, b, c});
-    }
-    T.swap(T2);
-  }
-  RowMatrixXd V(P.size(), 3);
-  RowMatrixXi F(T.size(), 3);
-  for (size_t i = 0; i < P.size(); ++i) V.row(i) = P[i].transpose();
-  for (size_t i = 0; i < T.size(); ++i) F.row(i) << T[i][0], T[i][1], T[i][2];
-  return buildMesh(V, F);
+  const auto arrays = tmesh::testing::icosphere(levels);
+  return buildMesh(arrays.first, arrays.second);
 }
 
 /// Grid of n x m quads on a (u, v) parameter domain, mapped by `map`; wraps in u and/or v.
