@@ -767,14 +767,16 @@ int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Vecto
 
 // ---------------------------------------------------------------------------------------------------------------
 
-int countFlippedTriangles(const Mesh& mesh, const RowMatrixXd& uv) {
+std::vector<int> flippedTriangles(const Mesh& mesh, const RowMatrixXd& uv) {
   TMESH_REQUIRE(uv.rows() == 3 * mesh.numFaces() && uv.cols() == 2,
                 "uv must be #F*3 by 2 (" << 3 * mesh.numFaces() << " by 2), got " << uv.rows() << " by " << uv.cols());
-  int n = 0;
+  std::vector<int> out;
   for (int f = 0; f < mesh.numFaces(); ++f)
-    if (!(signedUvArea(uv, f) > 0)) ++n;
-  return n;
+    if (!(signedUvArea(uv, f) > 0)) out.push_back(f);
+  return out;
 }
+
+int countFlippedTriangles(const Mesh& mesh, const RowMatrixXd& uv) { return int(flippedTriangles(mesh, uv).size()); }
 
 double seamResidual(const Mesh& mesh, const Parametrization& param) {
   const auto& om = mesh.om;

@@ -130,17 +130,10 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     const auto& it = param.iterationSeconds;
     if (!it.empty()) stats["seconds_per_iteration"] = std::accumulate(it.begin(), it.end(), 0.0) / double(it.size());
     stats["seam_residual"] = seamResidual(result.mesh, param);
-    const int flipped = countFlippedTriangles(result.mesh, param.uv);
+    const std::vector<int> flippedList = flippedTriangles(result.mesh, param.uv);
+    const int flipped = int(flippedList.size());
     if (flipped > 0) {
-      int first = 0;
-      for (int f = 0; f < result.mesh.numFaces(); ++f) {
-        Eigen::Vector2d a = param.uv.row(3 * f), b = param.uv.row(3 * f + 1), c = param.uv.row(3 * f + 2);
-        Eigen::Vector2d ab = b - a, ac = c - a;
-        if (ab.x() * ac.y() - ab.y() * ac.x() <= 0) {
-          first = f;
-          break;
-        }
-      }
+      const int first = flippedList.front();
       const Eigen::RowVector3d centre = (result.mesh.V.row(result.mesh.F(first, 0)) +
                                          result.mesh.V.row(result.mesh.F(first, 1)) +
                                          result.mesh.V.row(result.mesh.F(first, 2))) / 3.0;

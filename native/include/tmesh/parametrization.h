@@ -109,4 +109,7 @@ double seamResidual(const Mesh& mesh, const Parametrization& param);
 /// Number of triangles whose parametric signed area is <= 0.
 int countFlippedTriangles(const Mesh& mesh, const RowMatrixXd& uv);
 
+/// The triangles counted by countFlippedTriangles, in increasing order.
+std::vector<int> flippedTriangles(const Mesh& mesh, const RowMatrixXd& uv);
+
 } // namespace tmesh
