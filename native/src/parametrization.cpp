@@ -95,9 +95,75 @@ struct CutGraph {
   std::vector<int> rotation;    // #E: combed matching (uv_B = R^rotation uv_A + t); 0 off the cut
   Eigen::VectorXi quarter;      // #V index * 4 at interior vertices
   std::vector<char> isSingular; // #V
+  std::vector<std::array<int, 2>> merges; // (kept, removed) singular vertex pairs (mergeCloseSingularities)
 };
 
-CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir) {
+/// Singularities of the facet field one or two edges apart (typically a +-1/4 dipole on scan noise next to a feature,
+/// or two -1/4 cones on neighbouring vertices) cannot both sit at distinct integer points of a one-edge grid without a
+/// fold. Moves the index of the second onto the first by changing the matchings along the path between them (the
+/// intermediate vertex of a two-edge path gets +q and -q and stays regular): a dipole cancels, two -1/4 cones become
+/// one -1/2 cone. Paths avoid feature and boundary edges (there the matching also fixes which side of the feature is
+/// which iso-line direction). Appends (kept, removed) pairs to `merges`.
+void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatureEdge, std::vector<int>& matching,
+                             Eigen::VectorXi& quarter, std::vector<char>& isSingular,
+                             std::vector<std::array<int, 2>>& merges) {
+  const auto& om = mesh.om;
+  const int nv = mesh.numVertices();
+  auto usable = [&](OpenMesh::SmartHalfedgeHandle h) {
+    int e = h.edge().idx();
+    return !om.is_boundary(h.edge()) && (isFeatureEdge.empty() || !isFeatureEdge[e]);
+  };
+  auto interior = [&](int v) { return !om.is_boundary(om.vertex_handle(v)); };
+  // Result of moving b's index onto a: allowed for valences 3..6 at a.
+  auto acceptable = [&](int a, int b) {
+    if (a == b || !isSingular[a] || !isSingular[b] || std::abs(quarter[b]) != 1) return false;
+    int q = quarter[a] + quarter[b];
+    return q >= -2 && q <= 1;
+  };
+  // Transfers d = quarter[to] onto `from` across edge (from, to) given by halfedge h (from -> to).
+  auto transfer = [&](OpenMesh::SmartHalfedgeHandle h, int d) {
+    int e = h.edge().idx();
+    bool forward = om.halfedge_handle(h.edge(), 0) == h; // halfedge(e, 0) runs from `from` to `to`
+    // matching + 1 on halfedge(e, 0) from P to Q: quarter[P] - 1, quarter[Q] + 1.
+    matching[e] = mod4(matching[e] + (forward ? -d : d));
+    quarter[h.from().idx()] += d;
+    quarter[h.to().idx()] -= d;
+  };
+  for (int pass = 1; pass <= 2; ++pass)
+    for (int a = 0; a < nv; ++a) {
+      if (!isSingular[a] || !interior(a)) continue;
+      for (auto h : om.voh_range(om.vertex_handle(a))) {
+        if (!isSingular[a]) break;
+        if (!usable(h)) continue;
+        int c = h.to().idx();
+        if (!interior(c)) continue;
+        int b = -1;
+        if (pass == 1) {
+          if (!acceptable(a, c)) continue;
+          b = c;
+          transfer(h, quarter[c]);
+        } else {
+          if (isSingular[c]) continue;
+          OpenMesh::SmartHalfedgeHandle h2;
+          for (auto g : om.voh_range(h.to()))
+            if (usable(g) && interior(g.to().idx()) && g.to().idx() != a && acceptable(a, g.to().idx()) &&
+                quarter[a] * quarter[g.to().idx()] < 0) { // two edges apart: only dipoles cancel
+              b = g.to().idx(), h2 = g;
+              break;
+            }
+          if (b < 0) continue;
+          const int d = quarter[b];
+          transfer(h2, d); // b -> c
+          transfer(h, d);  // c -> a
+        }
+        for (int v : {a, b, c}) isSingular[v] = quarter[v] != 0;
+        merges.push_back({a, b});
+      }
+    }
+}
+
+CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir, const std::vector<char>& isFeatureEdge,
+                       bool mergeClose) {
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
   CutGraph g;
@@ -155,6 +221,7 @@ CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir) {
     g.quarter[vi] = r;
     g.isSingular[vi] = r != 0;
   }
+  if (mergeClose) mergeCloseSingularities(mesh, isFeatureEdge, g.matching, g.quarter, g.isSingular, g.merges);
   // Dual spanning tree by BFS, combing along it.
   g.comb.assign(nf, INT_MIN);
   g.isTree.assign(ne, 0);
@@ -778,6 +845,29 @@ std::vector<int> flippedTriangles(const Mesh& mesh, const RowMatrixXd& uv) {
 
 int countFlippedTriangles(const Mesh& mesh, const RowMatrixXd& uv) { return int(flippedTriangles(mesh, uv).size()); }
 
+std::vector<int> angleDefectVertices(const Mesh& mesh, const RowMatrixXd& uv, const Eigen::VectorXi& quarterIndex) {
+  const int nv = mesh.numVertices(), nf = mesh.numFaces();
+  TMESH_REQUIRE(uv.rows() == 3 * nf && uv.cols() == 2,
+                "uv must be #F*3 by 2 (" << 3 * nf << " by 2), got " << uv.rows() << " by " << uv.cols());
+  TMESH_REQUIRE(quarterIndex.size() == nv, "quarterIndex must have one entry per vertex (" << nv << "), got "
+                                                                                           << quarterIndex.size());
+  std::vector<double> sum(nv, 0.0);
+  for (int f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) {
+      Vec2 a = uv.row(3 * f + k), b = uv.row(3 * f + (k + 1) % 3), c = uv.row(3 * f + (k + 2) % 3);
+      Vec2 x = b - a, y = c - a;
+      sum[mesh.F(f, k)] += std::atan2(x.x() * y.y() - x.y() * y.x(), x.dot(y));
+    }
+  std::vector<int> out;
+  for (int v = 0; v < nv; ++v) {
+    if (mesh.om.is_boundary(mesh.om.vertex_handle(v))) continue;
+    const double expected = (4 - quarterIndex[v]) * kHalfPi;
+    // Winding errors are whole turns; half a quarter separates them from rounding noise.
+    if (std::abs(sum[v] - expected) > 0.5 * kHalfPi) out.push_back(v);
+  }
+  return out;
+}
+
 double seamResidual(const Mesh& mesh, const Parametrization& param) {
   const auto& om = mesh.om;
   const auto& uv = param.uv;
@@ -834,7 +924,8 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   TMESH_REQUIRE(std::isfinite(out.scale) && out.scale > 0, "mean edge length must be positive");
 
   // 1-2. Cut graph and combing.
-  CutGraph cg = buildCutGraph(mesh, field.faceDir);
+  CutGraph cg = buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, options.mergeCloseSingularities);
+  out.singularityMerges = cg.merges;
   out.faceCombing = cg.comb;
   out.vertexQuarterIndex = cg.quarter;
   out.isCutEdge = cg.isCut;
@@ -1183,12 +1274,17 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   }
   out.flippedTriangles = countFlippedTriangles(mesh, out.uv);
   out.degenerateTriangles = degenerate;
+  const std::vector<int> defects = angleDefectVertices(mesh, out.uv, out.vertexQuarterIndex);
+  out.angleDefectVertices = int(defects.size());
   if (out.integerResidual > 1e-6)
     out.warnings.push_back("integer variables are off the integers by up to " + std::to_string(out.integerResidual));
   if (out.flippedTriangles > 0)
     out.warnings.push_back(std::to_string(out.flippedTriangles) + " triangles remain flipped");
   if (out.degenerateTriangles > 0)
     out.warnings.push_back(std::to_string(out.degenerateTriangles) + " triangles remain nearly degenerate");
+  if (out.angleDefectVertices > 0)
+    out.warnings.push_back(std::to_string(out.angleDefectVertices) +
+                           " vertices have a parametric angle sum other than their cone angle (folds around them)");
   if (out.foldedFeatureEdges > 0)
     out.warnings.push_back(std::to_string(out.foldedFeatureEdges) +
                            " feature edges were released from their iso-lines because the curve folded onto itself");
@@ -1198,7 +1294,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   if (released > 0)
     out.warnings.push_back(std::to_string(released) +
                            " feature / boundary edges were released from their iso-lines around flipped triangles");
-  const int bad = out.flippedTriangles + out.degenerateTriangles;
+  const int bad = out.flippedTriangles + out.degenerateTriangles + out.angleDefectVertices;
   if (bad < bestOutBad) {
     bestOutBad = bad;
     bestOut = out;
@@ -1212,7 +1308,12 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
       if (det2(J.row(f)) < minDet)
         for (int k = 0; k < 3; ++k)
           if (!near[mesh.F(f, k)]) near[mesh.F(f, k)] = 1, frontV.push_back(mesh.F(f, k));
-    for (int r = 0; r < options.releaseRings + releasePass; ++r) {
+    for (int vi : defects)
+      for (auto vh : om.vv_range(om.vertex_handle(vi)))
+        if (!near[vh.idx()]) near[vh.idx()] = 1, frontV.push_back(vh.idx());
+    // The constraints that force a fold can sit several rings away (a feature curve bounding the region around a
+    // cone), so the neighbourhood doubles with every pass.
+    for (int r = 0; r < (options.releaseRings << releasePass); ++r) {
       std::vector<int> next;
       for (int vi : frontV)
         for (auto vh : om.vv_range(om.vertex_handle(vi)))
@@ -1229,6 +1330,9 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
     }
   }
   out = std::move(bestOut);
+  if (!out.singularityMerges.empty())
+    out.warnings.push_back(std::to_string(out.singularityMerges.size()) +
+                           " pairs of field singularities one or two edges apart were merged or cancelled");
   out.totalSeconds = secondsSince(t0);
   reportProgress(progress, kStage, 1.0);
   return out;

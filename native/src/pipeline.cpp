@@ -130,6 +130,10 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     const auto& it = param.iterationSeconds;
     if (!it.empty()) stats["seconds_per_iteration"] = std::accumulate(it.begin(), it.end(), 0.0) / double(it.size());
     stats["seam_residual"] = seamResidual(result.mesh, param);
+    stats["param_fold_vertices"] = param.angleDefectVertices;
+    stats["param_singularities"] = param.singularVertices.size();
+    stats["singularity_merges"] = param.singularityMerges.size();
+    stats["released_feature_edges"] = param.releasedFeatureEdges;
     const std::vector<int> flippedList = flippedTriangles(result.mesh, param.uv);
     const int flipped = int(flippedList.size());
     if (flipped > 0) {

@@ -10,6 +10,7 @@
 #include "tmesh/features.h"
 #include "tmesh/mesh.h"
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -40,8 +41,13 @@ struct ParametrizationOptions {
   /// The integers then cannot force a collapse there (e.g. two feature branches leaving a corner in the same
   /// parametric direction); the released edges are no longer exactly on iso-lines.
   int maxReleasePasses = 4;
-  /// Vertex rings around bad triangles whose feature edges a release pass frees (>= 0; grows by one per pass).
+  /// Vertex rings around bad triangles and fold vertices whose feature edges a release pass frees (>= 0; doubles
+  /// with every pass).
   int releaseRings = 1;
+  /// Merge singularities of the field that are one edge apart (a +-1/4 dipole cancels, two -1/4 become one -1/2)
+  /// and cancel dipoles two edges apart, by changing the matchings between them: such pairs cannot sit at distinct
+  /// integer points without folding the map. Paths avoid feature and boundary edges.
+  bool mergeCloseSingularities = true;
   /// Run the local injectivity repair on flips / degenerate triangles that stiffening leaves.
   bool localRepair = true;
   /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
@@ -61,6 +67,8 @@ struct Parametrization {
   std::vector<char> isCutEdge;     ///< #E: 1 on the cut graph (interior edges only; the cut mesh is a disk)
   std::vector<int> edgeRotation;   ///< #E: k in {0, 1, 2, 3}
   RowMatrixXd edgeTranslation;     ///< #E by 2: integer-valued translations
+  std::vector<std::array<int, 2>> singularityMerges; ///< (kept, removed) field singularities merged or cancelled
+                                   ///<   (mergeCloseSingularities): the removed one's index moved onto the kept one
   std::vector<int> singularVertices; ///< mesh vertices that are cone points of the parametrization (interior
                                      ///<   vertices with non-zero field index; all at integer (u, v)), sorted
   double scale = 1;                ///< h: parametric units per unit of surface length
@@ -78,13 +86,15 @@ struct Parametrization {
   int unalignedFeatureEdges = 0;   ///< feature / boundary edges left off the iso-lines (see maxFeatureDeviationDegrees)
   int foldedFeatureEdges = 0;      ///< feature edges released because their curve folded onto itself (see the .cpp)
   int releasedFeatureEdges = 0;   ///< feature / boundary edges released around surviving flips (maxReleasePasses)
-  int releasePasses = 0;          ///< re-solves run after releasing feature edges
+  int releasePasses = 0;           ///< re-solves run after releasing feature edges
   std::vector<char> isReleasedFeatureEdge; ///< #E: 1 on feature / boundary edges released from their iso-line
                                            ///<   (around flips, or by releaseFoldedFeatures); 0 elsewhere
   int roundingConflicts = 0;       ///< integer variables rounded away from the nearest integer to avoid a collapse
   int flipsBeforeRepair = 0;       ///< flipped triangles after the last stiffening iteration, before the repair
   int degenerateBeforeRepair = 0;  ///< degenerate (area ratio < minAreaRatio, positive) triangles before the repair
   int degenerateTriangles = 0;     ///< degenerate (but not flipped) triangles in the result
+  int angleDefectVertices = 0;     ///< interior vertices whose parametric angle sum is not their cone angle
+                                   ///<   (4 - quarter index) * 90 degrees: folds that no flipped triangle shows
   int repairIterations = 0;        ///< outer iterations of the local repair (0 if it did not run)
   double repairSeconds = 0;        ///< wall time of the local repair
   double integerResidual = 0;      ///< max distance to the nearest integer of: translations, singular vertex
@@ -111,5 +121,10 @@ int countFlippedTriangles(const Mesh& mesh, const RowMatrixXd& uv);
 
 /// The triangles counted by countFlippedTriangles, in increasing order.
 std::vector<int> flippedTriangles(const Mesh& mesh, const RowMatrixXd& uv);
+
+/// Interior vertices whose parametric angle sum (over their corners in uv) differs from the cone angle
+/// (4 - quarterIndex[v]) * 90 degrees by whole turns: branch points of a map whose triangles may all be positive
+/// (a locally injective map has none). In increasing order.
+std::vector<int> angleDefectVertices(const Mesh& mesh, const RowMatrixXd& uv, const Eigen::VectorXi& quarterIndex);
 
 } // namespace tmesh
