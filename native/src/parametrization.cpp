@@ -103,9 +103,10 @@ struct CutGraph {
 /// fold. Moves the index of the second onto the first by changing the matchings along the path between them (the
 /// intermediate vertex of a two-edge path gets +q and -q and stays regular): a dipole cancels, two -1/4 cones become
 /// one -1/2 cone. Paths avoid feature and boundary edges (there the matching also fixes which side of the feature is
-/// which iso-line direction). Appends (kept, removed) pairs to `merges`.
-void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatureEdge, std::vector<int>& matching,
-                             Eigen::VectorXi& quarter, std::vector<char>& isSingular,
+/// which iso-line direction). With `ontoFeatures`, first moves every +-1/4 cone that is one edge from a feature curve
+/// onto the curve. Appends (kept, removed) pairs to `merges`.
+void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatureEdge, bool ontoFeatures,
+                             std::vector<int>& matching, Eigen::VectorXi& quarter, std::vector<char>& isSingular,
                              std::vector<std::array<int, 2>>& merges) {
   const auto& om = mesh.om;
   const int nv = mesh.numVertices();
@@ -129,6 +130,28 @@ void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatur
     quarter[h.from().idx()] += d;
     quarter[h.to().idx()] -= d;
   };
+  if (ontoFeatures) {
+    // A +-1/4 cone one (non-feature) edge from a feature curve: its rounded integer position and the curve's integer
+    // iso-value leave no room between them (the ring folds into a 90-degree cone). Move the index onto the curve.
+    std::vector<int> fdeg(nv, 0);
+    for (int e = 0; e < mesh.numEdges(); ++e)
+      if (!isFeatureEdge.empty() && isFeatureEdge[e]) {
+        auto h = om.halfedge_handle(om.edge_handle(e), 0);
+        ++fdeg[om.from_vertex_handle(h).idx()], ++fdeg[om.to_vertex_handle(h).idx()];
+      }
+    for (int c = 0; c < nv; ++c) {
+      if (!isSingular[c] || !interior(c) || fdeg[c] > 0 || std::abs(quarter[c]) != 1) continue;
+      for (auto h : om.voh_range(om.vertex_handle(c))) {
+        int f = h.to().idx();
+        if (!usable(h) || !interior(f) || fdeg[f] == 0 || isSingular[f]) continue;
+        transfer(h.opp(), quarter[c]); // c -> f
+        isSingular[c] = quarter[c] != 0;
+        isSingular[f] = quarter[f] != 0;
+        merges.push_back({f, c});
+        break;
+      }
+    }
+  }
   for (int pass = 1; pass <= 2; ++pass)
     for (int a = 0; a < nv; ++a) {
       if (!isSingular[a] || !interior(a)) continue;
@@ -163,7 +186,7 @@ void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatur
 }
 
 CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir, const std::vector<char>& isFeatureEdge,
-                       bool mergeClose) {
+                       bool mergeClose, bool ontoFeatures) {
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
   CutGraph g;
@@ -221,7 +244,8 @@ CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir, const std::
     g.quarter[vi] = r;
     g.isSingular[vi] = r != 0;
   }
-  if (mergeClose) mergeCloseSingularities(mesh, isFeatureEdge, g.matching, g.quarter, g.isSingular, g.merges);
+  if (mergeClose || ontoFeatures)
+    mergeCloseSingularities(mesh, isFeatureEdge, ontoFeatures, g.matching, g.quarter, g.isSingular, g.merges);
   // Dual spanning tree by BFS, combing along it.
   g.comb.assign(nf, INT_MIN);
   g.isTree.assign(ne, 0);
@@ -892,8 +916,11 @@ double seamResidual(const Mesh& mesh, const Parametrization& param) {
   return worst / std::max(extent, 1e-300);
 }
 
-Parametrization computeParametrization(const Mesh& mesh, const Features& features, const CrossField& field,
-                                       const ParametrizationOptions& options, const ProgressCallback& progress) {
+namespace {
+
+Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& features, const CrossField& field,
+                                           const ParametrizationOptions& options, const ProgressCallback& progress,
+                                           bool ontoFeatures) {
   const auto t0 = Clock::now();
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
@@ -924,7 +951,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   TMESH_REQUIRE(std::isfinite(out.scale) && out.scale > 0, "mean edge length must be positive");
 
   // 1-2. Cut graph and combing.
-  CutGraph cg = buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, options.mergeCloseSingularities);
+  CutGraph cg = buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, options.mergeCloseSingularities, ontoFeatures);
   out.singularityMerges = cg.merges;
   out.faceCombing = cg.comb;
   out.vertexQuarterIndex = cg.quarter;
@@ -1337,6 +1364,28 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   reportProgress(progress, kStage, 1.0);
   return out;
   } // pass
+}
+
+} // namespace
+
+Parametrization computeParametrization(const Mesh& mesh, const Features& features, const CrossField& field,
+                                       const ParametrizationOptions& options, const ProgressCallback& progress) {
+  const auto t0 = Clock::now();
+  Parametrization best = computeParametrizationOnce(mesh, features, field, options, progress, false);
+  auto flips = [](const Parametrization& p) { return p.flippedTriangles + p.degenerateTriangles; };
+  if ((flips(best) > 0 || best.angleDefectVertices > 0) && options.moveConesOntoFeatures &&
+      !features.isFeatureEdge.empty()) {
+    Parametrization second = computeParametrizationOnce(mesh, features, field, options, progress, true);
+    if (std::make_pair(flips(second), second.angleDefectVertices) <
+        std::make_pair(flips(best), best.angleDefectVertices)) {
+      second.conesMovedOntoFeatures = true;
+      best = std::move(second);
+      best.warnings.push_back("cones next to feature curves were moved onto them (a second solve; the first left "
+                              "folds)");
+    }
+  }
+  best.totalSeconds = secondsSince(t0);
+  return best;
 }
 
 } // namespace tmesh

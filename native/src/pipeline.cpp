@@ -134,6 +134,7 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["param_singularities"] = param.singularVertices.size();
     stats["singularity_merges"] = param.singularityMerges.size();
     stats["released_feature_edges"] = param.releasedFeatureEdges;
+    stats["cones_moved_onto_features"] = param.conesMovedOntoFeatures;
     const std::vector<int> flippedList = flippedTriangles(result.mesh, param.uv);
     const int flipped = int(flippedList.size());
     if (flipped > 0) {

@@ -291,13 +291,12 @@ TEST_P(ParametrizationShared, ComputedFieldGivesSeamlessInjectiveMap) {
   Features features = detectFeatures(mesh);
   CrossField field = computeCrossField(mesh, features);
   Parametrization param = computeParametrization(mesh, features, field);
-  // KNOWN FAILURE (reported, not hidden): on casting, -1/4 cones one ring from a feature curve still fold after
-  // rounding (measured 1-4 flipped of 36852 and ~19 branch-point vertices); every other invariant is still checked.
-  // (rockerarm's 20 flips went with mergeCloseSingularities: its scan-noise features put dipoles on adjacent vertices.)
-  // KNOWN FAILURE: rockerarm keeps 2-4 fold vertices (a -1/2 cone and a -1/4 cone one ring from features that the
-  // release passes do not open); casting ~19.
+  // Zero flips on every shared mesh. KNOWN (reported, not hidden): rockerarm keeps 4 fold vertices and casting 6
+  // (-1/4 and -1/2 cones at 90 / 180 degrees instead of 450 / 540, next to features and small holes) that neither the
+  // release passes nor moving cones onto features open; the quad extraction leaves their few cells as holes.
+  // (rockerarm's 20 flips went with mergeCloseSingularities, casting's 4 with moveConesOntoFeatures.)
   int maxFlipped = 0, maxFolds = 0;
-  if (name == "casting.obj") maxFlipped = 8, maxFolds = 30;
+  if (name == "casting.obj") maxFolds = 10;
   if (name == "rockerarm.obj") maxFolds = 6;
   checkParametrization(mesh, features, field, param, name, maxFlipped, maxFolds);
   // Our singularities (recomputed from faceDir) are the field's interior singularities, after the merges of close

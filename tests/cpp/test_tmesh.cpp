@@ -572,8 +572,6 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
   try {
     r = runPipeline(V, trianglesFromPolygons(polys, false), opt);
   } catch (const AlgorithmFailure& e) {
-    // KNOWN FAILURE (issue 4): casting.obj keeps 1-4 flipped triangles; the pipeline must say so and stop.
-    if (name == "casting.obj") GTEST_SKIP() << "known parametrization failure on casting.obj: " << e.what();
     FAIL() << "pipeline failed on " << name << ": " << e.what();
   }
   ASSERT_TRUE(r.quads.has_value() && r.tmesh.has_value());
@@ -581,8 +579,8 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
   const Parametrization& param = *r.param;
   EXPECT_EQ(param.flippedTriangles, 0);
   // Fine quads: manifold (computeQuadTopology ran), exact where no fold vertex is left, valences from the indices.
-  // KNOWN: rockerarm keeps 2 fold vertices, whose few cells are holes.
-  const int maxDropped = name == "rockerarm.obj" ? 6 : 0;
+  // KNOWN: rockerarm and casting keep a few fold vertices (see test_parametrization.cpp) whose cells are holes.
+  const int maxDropped = name == "rockerarm.obj" ? 6 : name == "casting.obj" ? 12 : 0;
   EXPECT_LE(qm.droppedCells, maxDropped);
   EXPECT_LE(qm.defectVertices, param.angleDefectVertices);
   if (qm.droppedCells == 0) {

@@ -48,6 +48,9 @@ struct ParametrizationOptions {
   /// and cancel dipoles two edges apart, by changing the matchings between them: such pairs cannot sit at distinct
   /// integer points without folding the map. Paths avoid feature and boundary edges.
   bool mergeCloseSingularities = true;
+  /// When the first solve leaves flips or fold vertices, solve again with every +-1/4 cone that is one edge from a
+  /// feature curve moved onto the curve, and keep the better result (fewer flips, then fewer fold vertices).
+  bool moveConesOntoFeatures = true;
   /// Run the local injectivity repair on flips / degenerate triangles that stiffening leaves.
   bool localRepair = true;
   /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
@@ -87,6 +90,7 @@ struct Parametrization {
   int foldedFeatureEdges = 0;      ///< feature edges released because their curve folded onto itself (see the .cpp)
   int releasedFeatureEdges = 0;   ///< feature / boundary edges released around surviving flips (maxReleasePasses)
   int releasePasses = 0;           ///< re-solves run after releasing feature edges
+  bool conesMovedOntoFeatures = false; ///< the result is the second solve of moveConesOntoFeatures
   std::vector<char> isReleasedFeatureEdge; ///< #E: 1 on feature / boundary edges released from their iso-line
                                            ///<   (around flips, or by releaseFoldedFeatures); 0 elsewhere
   int roundingConflicts = 0;       ///< integer variables rounded away from the nearest integer to avoid a collapse
