@@ -106,7 +106,7 @@ struct CutGraph {
 /// which iso-line direction). With `ontoFeatures`, first moves every +-1/4 cone that is one edge from a feature curve
 /// onto the curve. Appends (kept, removed) pairs to `merges`.
 void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatureEdge, bool ontoFeatures,
-                             std::vector<int>& matching, Eigen::VectorXi& quarter, std::vector<char>& isSingular,
+                             const std::vector<std::array<int, 2>>& moves, std::vector<int>& matching, Eigen::VectorXi& quarter, std::vector<char>& isSingular,
                              std::vector<std::array<int, 2>>& merges) {
   const auto& om = mesh.om;
   const int nv = mesh.numVertices();
@@ -130,6 +130,16 @@ void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatur
     quarter[h.from().idx()] += d;
     quarter[h.to().idx()] -= d;
   };
+  // Requested moves (cone, neighbour): a cone that folded into a 90-degree vertex next to a 720-degree one.
+  for (auto [c, n] : moves) {
+    if (!isSingular[c] || isSingular[n] || std::abs(quarter[c]) != 1 || !interior(c) || !interior(n)) continue;
+    auto h = om.find_halfedge(om.vertex_handle(n), om.vertex_handle(c));
+    if (!h.is_valid() || !usable(OpenMesh::make_smart(h, om))) continue;
+    transfer(OpenMesh::make_smart(h, om), quarter[c]); // c -> n
+    isSingular[c] = quarter[c] != 0;
+    isSingular[n] = quarter[n] != 0;
+    merges.push_back({n, c});
+  }
   if (ontoFeatures) {
     // A +-1/4 cone one (non-feature) edge from a feature curve: its rounded integer position and the curve's integer
     // iso-value leave no room between them (the ring folds into a 90-degree cone). Move the index onto the curve.
@@ -186,7 +196,7 @@ void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatur
 }
 
 CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir, const std::vector<char>& isFeatureEdge,
-                       bool mergeClose, bool ontoFeatures) {
+                       bool mergeClose, bool ontoFeatures, const std::vector<std::array<int, 2>>& moves) {
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
   CutGraph g;
@@ -244,8 +254,8 @@ CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir, const std::
     g.quarter[vi] = r;
     g.isSingular[vi] = r != 0;
   }
-  if (mergeClose || ontoFeatures)
-    mergeCloseSingularities(mesh, isFeatureEdge, ontoFeatures, g.matching, g.quarter, g.isSingular, g.merges);
+  if (mergeClose || ontoFeatures || !moves.empty())
+    mergeCloseSingularities(mesh, isFeatureEdge, ontoFeatures, moves, g.matching, g.quarter, g.isSingular, g.merges);
   // Dual spanning tree by BFS, combing along it.
   g.comb.assign(nf, INT_MIN);
   g.isTree.assign(ne, 0);
@@ -920,7 +930,7 @@ namespace {
 
 Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& features, const CrossField& field,
                                            const ParametrizationOptions& options, const ProgressCallback& progress,
-                                           bool ontoFeatures) {
+                                           bool ontoFeatures, const std::vector<std::array<int, 2>>& moves) {
   const auto t0 = Clock::now();
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
@@ -934,6 +944,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
                 "minAreaRatio must be in (0, 1), got " << options.minAreaRatio);
   TMESH_REQUIRE(options.repairRings >= 1, "repairRings must be >= 1, got " << options.repairRings);
   TMESH_REQUIRE(options.maxRepairIterations >= 1, "maxRepairIterations must be >= 1");
+  TMESH_REQUIRE(options.maxFoldMovePasses >= 0 && options.maxFoldMovePasses <= 5,
+                "maxFoldMovePasses must be in [0, 5], got " << options.maxFoldMovePasses);
   TMESH_REQUIRE(options.maxReleasePasses >= 0 && options.maxReleasePasses <= 5,
                 "maxReleasePasses must be in [0, 5], got " << options.maxReleasePasses);
   TMESH_REQUIRE(options.releaseRings >= 0, "releaseRings must be >= 0, got " << options.releaseRings);
@@ -951,7 +963,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   TMESH_REQUIRE(std::isfinite(out.scale) && out.scale > 0, "mean edge length must be positive");
 
   // 1-2. Cut graph and combing.
-  CutGraph cg = buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, options.mergeCloseSingularities, ontoFeatures);
+  CutGraph cg =
+      buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, options.mergeCloseSingularities, ontoFeatures, moves);
   out.singularityMerges = cg.merges;
   out.faceCombing = cg.comb;
   out.vertexQuarterIndex = cg.quarter;
@@ -1371,18 +1384,48 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
 Parametrization computeParametrization(const Mesh& mesh, const Features& features, const CrossField& field,
                                        const ParametrizationOptions& options, const ProgressCallback& progress) {
   const auto t0 = Clock::now();
-  Parametrization best = computeParametrizationOnce(mesh, features, field, options, progress, false);
-  auto flips = [](const Parametrization& p) { return p.flippedTriangles + p.degenerateTriangles; };
-  if ((flips(best) > 0 || best.angleDefectVertices > 0) && options.moveConesOntoFeatures &&
-      !features.isFeatureEdge.empty()) {
-    Parametrization second = computeParametrizationOnce(mesh, features, field, options, progress, true);
-    if (std::make_pair(flips(second), second.angleDefectVertices) <
-        std::make_pair(flips(best), best.angleDefectVertices)) {
+  const auto& om = mesh.om;
+  auto key = [](const Parametrization& p) {
+    return std::make_pair(p.flippedTriangles + p.degenerateTriangles, p.angleDefectVertices);
+  };
+  Parametrization best = computeParametrizationOnce(mesh, features, field, options, progress, false, {});
+  bool onto = false;
+  if (key(best) != std::make_pair(0, 0) && options.moveConesOntoFeatures && !features.isFeatureEdge.empty()) {
+    Parametrization second = computeParametrizationOnce(mesh, features, field, options, progress, true, {});
+    if (key(second) < key(best)) {
+      onto = true;
       second.conesMovedOntoFeatures = true;
       best = std::move(second);
       best.warnings.push_back("cones next to feature curves were moved onto them (a second solve; the first left "
                               "folds)");
     }
+  }
+  // Cones folded into a 90-degree vertex next to a 720-degree one: move each onto that neighbour and solve again.
+  std::vector<std::array<int, 2>> moves;
+  Parametrization current = best; // the moves accumulate from the latest result, the best one is kept
+  for (int pass = 0; pass < options.maxFoldMovePasses && current.angleDefectVertices > 0; ++pass) {
+    const std::vector<int> folds = angleDefectVertices(mesh, current.uv, current.vertexQuarterIndex);
+    std::vector<char> isFold(mesh.numVertices(), 0);
+    for (int v : folds) isFold[v] = 1;
+    const size_t before = moves.size();
+    for (int c : folds) {
+      if (current.vertexQuarterIndex[c] == 0) continue;
+      for (auto n : om.vv_range(om.vertex_handle(c)))
+        if (isFold[n.idx()] && current.vertexQuarterIndex[n.idx()] == 0) {
+          moves.push_back({c, n.idx()});
+          break;
+        }
+    }
+    if (moves.size() == before) break;
+    current = computeParametrizationOnce(mesh, features, field, options, progress, onto, moves);
+    current.conesMovedOntoFeatures = onto;
+    current.foldMoves = int(moves.size());
+    if (key(current) < key(best)) {
+      best = current;
+      best.warnings.push_back(std::to_string(moves.size()) +
+                              " folded cones were moved onto their 720-degree neighbour and solved again");
+    }
+    if (key(current) > key(best)) break; // worse than the best: stop
   }
   best.totalSeconds = secondsSince(t0);
   return best;

@@ -135,6 +135,7 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["singularity_merges"] = param.singularityMerges.size();
     stats["released_feature_edges"] = param.releasedFeatureEdges;
     stats["cones_moved_onto_features"] = param.conesMovedOntoFeatures;
+    stats["fold_moves"] = param.foldMoves;
     const std::vector<int> flippedList = flippedTriangles(result.mesh, param.uv);
     const int flipped = int(flippedList.size());
     if (flipped > 0) {

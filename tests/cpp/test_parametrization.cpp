@@ -291,13 +291,13 @@ TEST_P(ParametrizationShared, ComputedFieldGivesSeamlessInjectiveMap) {
   Features features = detectFeatures(mesh);
   CrossField field = computeCrossField(mesh, features);
   Parametrization param = computeParametrization(mesh, features, field);
-  // Zero flips on every shared mesh. KNOWN (reported, not hidden): rockerarm keeps 4 fold vertices and casting 6
-  // (-1/4 and -1/2 cones at 90 / 180 degrees instead of 450 / 540, next to features and small holes) that neither the
-  // release passes nor moving cones onto features open; the quad extraction leaves their few cells as holes.
-  // (rockerarm's 20 flips went with mergeCloseSingularities, casting's 4 with moveConesOntoFeatures.)
+  // Zero flips on every shared mesh. KNOWN (reported, not hidden): casting keeps 6 fold vertices (-1/4 cones realized
+  // with 90 instead of 450 degrees next to a 720-degree vertex, around its small holes) that neither the release
+  // passes, moving cones onto features nor moving them onto the fold neighbour open; the quad extraction leaves their
+  // few cells as holes. (rockerarm's 20 flips went with mergeCloseSingularities and its last 4 fold vertices with
+  // maxFoldMovePasses; casting's 4 flips with moveConesOntoFeatures.)
   int maxFlipped = 0, maxFolds = 0;
   if (name == "casting.obj") maxFolds = 10;
-  if (name == "rockerarm.obj") maxFolds = 6;
   checkParametrization(mesh, features, field, param, name, maxFlipped, maxFolds);
   // Our singularities (recomputed from faceDir) are the field's interior singularities, after the merges of close
   // pairs; merges only ever happen one or two edges apart and never lose index.

@@ -579,8 +579,8 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
   const Parametrization& param = *r.param;
   EXPECT_EQ(param.flippedTriangles, 0);
   // Fine quads: manifold (computeQuadTopology ran), exact where no fold vertex is left, valences from the indices.
-  // KNOWN: rockerarm and casting keep a few fold vertices (see test_parametrization.cpp) whose cells are holes.
-  const int maxDropped = name == "rockerarm.obj" ? 6 : name == "casting.obj" ? 12 : 0;
+  // KNOWN: casting keeps a few fold vertices (see test_parametrization.cpp) whose cells are holes.
+  const int maxDropped = name == "casting.obj" ? 12 : 0;
   EXPECT_LE(qm.droppedCells, maxDropped);
   EXPECT_LE(qm.defectVertices, param.angleDefectVertices);
   if (qm.droppedCells == 0) {

@@ -51,6 +51,9 @@ struct ParametrizationOptions {
   /// When the first solve leaves flips or fold vertices, solve again with every +-1/4 cone that is one edge from a
   /// feature curve moved onto the curve, and keep the better result (fewer flips, then fewer fold vertices).
   bool moveConesOntoFeatures = true;
+  /// Fold vertices left after that: a cone realized with 90 degrees next to a vertex of 720 degrees is moved onto that
+  /// neighbour and everything is solved again, up to this many times ([0, 5]); kept only when it has fewer folds.
+  int maxFoldMovePasses = 2;
   /// Run the local injectivity repair on flips / degenerate triangles that stiffening leaves.
   bool localRepair = true;
   /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
@@ -91,6 +94,7 @@ struct Parametrization {
   int releasedFeatureEdges = 0;   ///< feature / boundary edges released around surviving flips (maxReleasePasses)
   int releasePasses = 0;           ///< re-solves run after releasing feature edges
   bool conesMovedOntoFeatures = false; ///< the result is the second solve of moveConesOntoFeatures
+  int foldMoves = 0;               ///< cones moved onto a fold neighbour (maxFoldMovePasses) in the result
   std::vector<char> isReleasedFeatureEdge; ///< #E: 1 on feature / boundary edges released from their iso-line
                                            ///<   (around flips, or by releaseFoldedFeatures); 0 elsewhere
   int roundingConflicts = 0;       ///< integer variables rounded away from the nearest integer to avoid a collapse
