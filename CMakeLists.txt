@@ -12,12 +12,13 @@ list(PREPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 
 option(TMESH_BUILD_PYTHON "Build the pybind11 module for Blender's Python" ON)
 option(TMESH_BUILD_TESTS "Build the GoogleTest suite" ON)
-option(TMESH_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(TMESH_SANITIZE "Build with AddressSanitizer, LeakSanitizer and UBSan (scripts/asan.sh)" OFF)
 option(TMESH_BUILD_FUZZERS "Build libFuzzer targets from native/fuzz/ (needs clang and libclang-rt-14-dev)" OFF)
 
 if(TMESH_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # leak is implied by address on Linux x86_64; spelled out so the intent survives other platforms.
+  add_compile_options(-fsanitize=address,undefined,leak -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined,leak)
 endif()
 
 # Dependencies: Debian packages only.
@@ -73,7 +74,9 @@ if(TMESH_BUILD_TESTS)
   target_compile_definitions(tmesh_tests PRIVATE
     TMESH_SHARED_MESHES="${CMAKE_CURRENT_SOURCE_DIR}/../shared/meshes"
     TMESH_CLI_PATH="$<TARGET_FILE:tmesh_cli>")
-  gtest_discover_tests(tmesh_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # Per-test timeout in seconds (scripts/asan.sh raises it: the sanitized build is several times slower).
+  set(TMESH_TEST_TIMEOUT 600 CACHE STRING "ctest timeout of each C++ test, in seconds")
+  gtest_discover_tests(tmesh_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT ${TMESH_TEST_TIMEOUT})
 endif()
 
 # ---- fuzz targets (separate command: scripts/fuzz.sh; not part of the test command) ----

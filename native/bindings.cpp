@@ -174,7 +174,11 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("unit_in_edge_lengths", &ParametrizationOptions::unitInEdgeLengths)
       .def_readwrite("max_stiffening_iterations", &ParametrizationOptions::maxStiffeningIterations)
       .def_readwrite("stiffening_rate", &ParametrizationOptions::stiffeningRate)
-      .def_readwrite("local_repair", &ParametrizationOptions::localRepair);
+      .def_readwrite("local_repair", &ParametrizationOptions::localRepair)
+      .def_readwrite("max_release_passes", &ParametrizationOptions::maxReleasePasses)
+      .def_readwrite("merge_close_singularities", &ParametrizationOptions::mergeCloseSingularities)
+      .def_readwrite("move_cones_onto_features", &ParametrizationOptions::moveConesOntoFeatures)
+      .def_readwrite("max_fold_move_passes", &ParametrizationOptions::maxFoldMovePasses);
 
   py::class_<TMeshOptions>(m, "TMeshOptions")
       .def(py::init<>())

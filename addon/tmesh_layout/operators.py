@@ -1,6 +1,8 @@
 """The operator ``object.tmesh_layout``: modal with a worker thread when invoked from the UI, synchronous when
 executed from scripts (same job code, see job.py)."""
 
+import traceback
+
 import bpy
 
 from . import job as job_mod
@@ -57,6 +59,15 @@ def _report_failure(report, exc):
     return {"CANCELLED"}
 
 
+def _report_internal_failure(report, exc):
+    """An exception that is not a user-facing failure (a bug, or one raised by a progress callback). Blender treats an
+    exception escaping execute/modal as FINISHED and pushes an (empty) undo step; report it and cancel instead."""
+    traceback.print_exception(type(exc), exc, exc.__traceback__)
+    report({"ERROR"}, "T-mesh layout failed with an internal error: %s: %s (traceback on the console)"
+           % (type(exc).__name__, exc))
+    return {"CANCELLED"}
+
+
 def _report_success(report, result, res):
     for warning in result.get(job_mod.PROP_WARNINGS, "").splitlines():
         report({"WARNING"}, warning)
@@ -97,7 +108,10 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        return execute_layout(context, self.report)
+        try:
+            return execute_layout(context, self.report)
+        except Exception as exc:  # noqa: BLE001 (see _report_internal_failure)
+            return _report_internal_failure(self.report, exc)
 
     def invoke(self, context, event):
         if context.window is None:  # no window (background): run synchronously
@@ -106,6 +120,8 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
             self._job = job_mod.prepare_job(context, context.active_object, _settings_values(context))
         except _error_types() as exc:
             return _report_failure(self.report, exc)
+        except Exception as exc:  # noqa: BLE001
+            return _report_internal_failure(self.report, exc)
         wm = context.window_manager
         self._source_name = context.active_object.name
         self._timer = wm.event_timer_add(0.1, window=context.window)
@@ -121,6 +137,8 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
         try:
             ret = self._step(context, event)
             return ret
+        except Exception as exc:  # noqa: BLE001 (e.g. re-raised from the worker by take_result)
+            return _report_internal_failure(self.report, exc)
         finally:
             if "RUNNING_MODAL" not in ret:  # finished, failed or raised: always close timer and progress bar
                 self._cleanup(context)

@@ -22,6 +22,7 @@
 #include <climits>
 #include <cmath>
 #include <deque>
+#include <tuple>
 #include <numeric>
 
 namespace tmesh {
@@ -1385,13 +1386,25 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
                                        const ParametrizationOptions& options, const ProgressCallback& progress) {
   const auto t0 = Clock::now();
   const auto& om = mesh.om;
+  // Order of results: integral first, then fewer flipped / degenerate triangles, then fewer fold vertices.
   auto key = [](const Parametrization& p) {
-    return std::make_pair(p.flippedTriangles + p.degenerateTriangles, p.angleDefectVertices);
+    return std::make_tuple(p.integerResidual > 1e-6 ? 1 : 0, p.flippedTriangles + p.degenerateTriangles,
+                           p.angleDefectVertices);
   };
-  Parametrization best = computeParametrizationOnce(mesh, features, field, options, progress, false, {});
+  const auto clean = std::make_tuple(0, 0, 0);
+  ParametrizationOptions opt = options;
+  Parametrization best = computeParametrizationOnce(mesh, features, field, opt, progress, false, {});
+  if (best.integerResidual > 1e-6 && opt.mergeCloseSingularities) {
+    // KNOWN: on some meshes (a small sample part) the merges leave cone coordinates that no rounded variable fixes
+    // (half-integers after the solve); solve without merging then.
+    opt.mergeCloseSingularities = false;
+    Parametrization plain = computeParametrizationOnce(mesh, features, field, opt, progress, false, {});
+    if (key(plain) < key(best)) best = std::move(plain);
+    else opt.mergeCloseSingularities = true;
+  }
   bool onto = false;
-  if (key(best) != std::make_pair(0, 0) && options.moveConesOntoFeatures && !features.isFeatureEdge.empty()) {
-    Parametrization second = computeParametrizationOnce(mesh, features, field, options, progress, true, {});
+  if (key(best) != clean && opt.moveConesOntoFeatures && !features.isFeatureEdge.empty()) {
+    Parametrization second = computeParametrizationOnce(mesh, features, field, opt, progress, true, {});
     if (key(second) < key(best)) {
       onto = true;
       second.conesMovedOntoFeatures = true;
@@ -1403,7 +1416,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   // Cones folded into a 90-degree vertex next to a 720-degree one: move each onto that neighbour and solve again.
   std::vector<std::array<int, 2>> moves;
   Parametrization current = best; // the moves accumulate from the latest result, the best one is kept
-  for (int pass = 0; pass < options.maxFoldMovePasses && current.angleDefectVertices > 0; ++pass) {
+  for (int pass = 0; pass < opt.maxFoldMovePasses && current.angleDefectVertices > 0; ++pass) {
     const std::vector<int> folds = angleDefectVertices(mesh, current.uv, current.vertexQuarterIndex);
     std::vector<char> isFold(mesh.numVertices(), 0);
     for (int v : folds) isFold[v] = 1;
@@ -1417,7 +1430,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
         }
     }
     if (moves.size() == before) break;
-    current = computeParametrizationOnce(mesh, features, field, options, progress, onto, moves);
+    current = computeParametrizationOnce(mesh, features, field, opt, progress, onto, moves);
     current.conesMovedOntoFeatures = onto;
     current.foldMoves = int(moves.size());
     if (key(current) < key(best)) {

@@ -1,4 +1,5 @@
 #include "tmesh/pipeline.h"
+#include "tmesh/limits.h"
 
 #include <sys/resource.h>
 
@@ -107,6 +108,7 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
   stats["genus"] = ms.genus;
   stats["sharp_edges"] = ms.sharpEdges;
   reportProgress(progress, "info", 1.0);
+  if (int(until) >= int(Stage::Param)) checkResolution(result.mesh, options.param); // refuse absurd resolutions
 
   if (int(until) >= int(Stage::Field)) {
     RowMatrixXi userEdges = mapUserEdges(result.mesh, userFeatureEdges, int(V.rows()));
