@@ -1402,44 +1402,52 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
     if (key(plain) < key(best)) best = std::move(plain);
     else opt.mergeCloseSingularities = true;
   }
-  bool onto = false;
-  if (key(best) != clean && opt.moveConesOntoFeatures && !features.isFeatureEdge.empty()) {
+  bool onto = false, triedOnto = false;
+  // A second solve with cones next to feature curves moved onto them; kept if better.
+  auto tryOnto = [&]() {
+    triedOnto = true;
+    if (!opt.moveConesOntoFeatures || features.isFeatureEdge.empty()) return false;
     Parametrization second = computeParametrizationOnce(mesh, features, field, opt, progress, true, {});
-    if (key(second) < key(best)) {
-      onto = true;
-      second.conesMovedOntoFeatures = true;
-      best = std::move(second);
-      best.warnings.push_back("cones next to feature curves were moved onto them (a second solve; the first left "
-                              "folds)");
-    }
-  }
+    if (!(key(second) < key(best))) return false;
+    onto = true;
+    second.conesMovedOntoFeatures = true;
+    best = std::move(second);
+    best.warnings.push_back("cones next to feature curves were moved onto them (a second solve; the first left folds)");
+    return true;
+  };
   // Cones folded into a 90-degree vertex next to a 720-degree one: move each onto that neighbour and solve again.
-  std::vector<std::array<int, 2>> moves;
-  Parametrization current = best; // the moves accumulate from the latest result, the best one is kept
-  for (int pass = 0; pass < opt.maxFoldMovePasses && current.angleDefectVertices > 0; ++pass) {
-    const std::vector<int> folds = angleDefectVertices(mesh, current.uv, current.vertexQuarterIndex);
-    std::vector<char> isFold(mesh.numVertices(), 0);
-    for (int v : folds) isFold[v] = 1;
-    const size_t before = moves.size();
-    for (int c : folds) {
-      if (current.vertexQuarterIndex[c] == 0) continue;
-      for (auto n : om.vv_range(om.vertex_handle(c)))
-        if (isFold[n.idx()] && current.vertexQuarterIndex[n.idx()] == 0) {
-          moves.push_back({c, n.idx()});
-          break;
-        }
+  auto tryFoldMoves = [&]() {
+    std::vector<std::array<int, 2>> moves;
+    Parametrization current = best; // the moves accumulate from the latest result, the best one is kept
+    for (int pass = 0; pass < opt.maxFoldMovePasses && current.angleDefectVertices > 0; ++pass) {
+      const std::vector<int> folds = angleDefectVertices(mesh, current.uv, current.vertexQuarterIndex);
+      std::vector<char> isFold(mesh.numVertices(), 0);
+      for (int v : folds) isFold[v] = 1;
+      const size_t before = moves.size();
+      for (int c : folds) {
+        if (current.vertexQuarterIndex[c] == 0) continue;
+        for (auto n : om.vv_range(om.vertex_handle(c)))
+          if (isFold[n.idx()] && current.vertexQuarterIndex[n.idx()] == 0) {
+            moves.push_back({c, n.idx()});
+            break;
+          }
+      }
+      if (moves.size() == before) break;
+      current = computeParametrizationOnce(mesh, features, field, opt, progress, onto, moves);
+      current.conesMovedOntoFeatures = onto;
+      current.foldMoves = int(moves.size());
+      if (key(current) < key(best)) {
+        best = current;
+        best.warnings.push_back(std::to_string(moves.size()) +
+                                " folded cones were moved onto their 720-degree neighbour and solved again");
+      }
+      if (key(current) > key(best)) break; // worse than the best: stop
     }
-    if (moves.size() == before) break;
-    current = computeParametrizationOnce(mesh, features, field, opt, progress, onto, moves);
-    current.conesMovedOntoFeatures = onto;
-    current.foldMoves = int(moves.size());
-    if (key(current) < key(best)) {
-      best = current;
-      best.warnings.push_back(std::to_string(moves.size()) +
-                              " folded cones were moved onto their 720-degree neighbour and solved again");
-    }
-    if (key(current) > key(best)) break; // worse than the best: stop
-  }
+  };
+  // Flips: cones next to features first. Fold vertices alone: the cheaper targeted moves first.
+  if (std::get<1>(key(best)) > 0) tryOnto();
+  if (key(best) != clean) tryFoldMoves();
+  if (key(best) != clean && !triedOnto && tryOnto()) tryFoldMoves();
   best.totalSeconds = secondsSince(t0);
   return best;
 }
