@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <iostream>
 #include <random>
 #include <sstream>
 
@@ -508,3 +509,38 @@ TEST(RobustnessShared, PerturbedSharedMeshesKeepPoincareHopf) {
     }
   }
 }
+
+/// Hard meshes through the whole pipeline: every shared mesh with 0.1% vertex noise and a region retriangulated by
+/// flips must either give a valid T-mesh with zero flipped triangles or fail with an AlgorithmFailure that names the
+/// problem (never another exception, a crash or a hang: ctest's timeout catches the last).
+class RobustnessSharedPipeline : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RobustnessSharedPipeline, PerturbedMeshGivesValidTMeshOrClearFailure) {
+  if (!tmesh::testing::sharedMeshesAvailable()) GTEST_SKIP() << "shared meshes folder not found: " TMESH_SHARED_MESHES;
+  const std::string name = GetParam();
+  std::mt19937 rng(777);
+  Mesh m = tmesh::testing::loadShared(name);
+  const RowMatrixXi F = flipRegion(m, rng, 400);
+  const RowMatrixXd V = jitter(m, rng);
+  LayoutResult r;
+  try {
+    r = runPipeline(V, F);
+  } catch (const AlgorithmFailure& e) {
+    const std::string what = e.what();
+    EXPECT_FALSE(what.empty());
+    std::cerr << "[robustness] " << name << " (perturbed): clear failure: " << what << "\n";
+    return;
+  }
+  ASSERT_TRUE(r.param && r.quads && r.tmesh) << name;
+  EXPECT_EQ(countFlippedTriangles(r.mesh, r.param->uv), 0) << name;
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "") << name;
+  std::cerr << "[robustness] " << name << " (perturbed): " << r.tmesh->patches.size() << " patches, "
+            << r.param->angleDefectVertices << " fold vertices, " << r.quads->droppedCells << " dropped cells\n";
+}
+
+INSTANTIATE_TEST_SUITE_P(Robustness, RobustnessSharedPipeline,
+                         ::testing::Values("cube.obj", "torus.obj", "cylinder_open.obj", "sphere.obj", "fandisk.obj",
+                                           "rockerarm.obj", "sculpt.obj", "holes3.obj", "joint.obj", "casting.obj"),
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           return info.param.substr(0, info.param.find('.'));
+                         });
