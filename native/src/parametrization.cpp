@@ -51,14 +51,6 @@ Vec3 rotateQuarter(Vec3 x, const Vec3& n, int k) {
 /// Angle from d to x, counter-clockwise around n.
 double angleAround(const Vec3& x, const Vec3& d, const Vec3& n) { return std::atan2(d.cross(x).dot(n), d.dot(x)); }
 
-/// x reduced modulo pi/2 into (-pi/4, pi/4].
-double reduceQuarter(double x) {
-  double y = x - kHalfPi * std::round(x / kHalfPi);
-  if (y <= -0.25 * M_PI) y += kHalfPi;
-  if (y > 0.25 * M_PI) y -= kHalfPi;
-  return y;
-}
-
 /// (u, v) as a complex number multiplied by i^k.
 Vec2 rotateUv(const Vec2& p, int k) {
   switch (mod4(k)) {
