@@ -123,34 +123,34 @@ void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatur
     quarter[h.from().idx()] += d;
     quarter[h.to().idx()] -= d;
   };
+  // Moves the whole index of h.to() onto h.from() and records the pair.
+  auto moveOnto = [&](OpenMesh::SmartHalfedgeHandle h) {
+    const int kept = h.from().idx(), removed = h.to().idx();
+    transfer(h, quarter[removed]);
+    isSingular[kept] = quarter[kept] != 0;
+    isSingular[removed] = quarter[removed] != 0;
+    merges.push_back({kept, removed});
+  };
   // Requested moves (cone, neighbour): a cone that folded into a 90-degree vertex next to a 720-degree one.
   for (auto [c, n] : moves) {
     if (!isSingular[c] || isSingular[n] || std::abs(quarter[c]) != 1 || !interior(c) || !interior(n)) continue;
-    auto h = om.find_halfedge(om.vertex_handle(n), om.vertex_handle(c));
-    if (!h.is_valid() || !usable(OpenMesh::make_smart(h, om))) continue;
-    transfer(OpenMesh::make_smart(h, om), quarter[c]); // c -> n
-    isSingular[c] = quarter[c] != 0;
-    isSingular[n] = quarter[n] != 0;
-    merges.push_back({n, c});
+    auto h = OpenMesh::make_smart(om.find_halfedge(om.vertex_handle(n), om.vertex_handle(c)), om);
+    if (h.is_valid() && usable(h)) moveOnto(h); // c -> n
   }
   if (ontoFeatures) {
     // A +-1/4 cone one (non-feature) edge from a feature curve: its rounded integer position and the curve's integer
     // iso-value leave no room between them (the ring folds into a 90-degree cone). Move the index onto the curve.
-    std::vector<int> fdeg(nv, 0);
-    for (int e = 0; e < mesh.numEdges(); ++e)
-      if (!isFeatureEdge.empty() && isFeatureEdge[e]) {
-        auto h = om.halfedge_handle(om.edge_handle(e), 0);
-        ++fdeg[om.from_vertex_handle(h).idx()], ++fdeg[om.to_vertex_handle(h).idx()];
-      }
+    auto onFeature = [&](int v) {
+      for (auto h : om.voh_range(om.vertex_handle(v)))
+        if (!usable(h)) return true; // a feature or boundary edge
+      return false;
+    };
     for (int c = 0; c < nv; ++c) {
-      if (!isSingular[c] || !interior(c) || fdeg[c] > 0 || std::abs(quarter[c]) != 1) continue;
+      if (!isSingular[c] || !interior(c) || onFeature(c) || std::abs(quarter[c]) != 1) continue;
       for (auto h : om.voh_range(om.vertex_handle(c))) {
         int f = h.to().idx();
-        if (!usable(h) || !interior(f) || fdeg[f] == 0 || isSingular[f]) continue;
-        transfer(h.opp(), quarter[c]); // c -> f
-        isSingular[c] = quarter[c] != 0;
-        isSingular[f] = quarter[f] != 0;
-        merges.push_back({f, c});
+        if (!usable(h) || !interior(f) || !onFeature(f) || isSingular[f]) continue;
+        moveOnto(h.opp()); // c -> f
         break;
       }
     }
@@ -163,25 +163,24 @@ void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatur
         if (!usable(h)) continue;
         int c = h.to().idx();
         if (!interior(c)) continue;
-        int b = -1;
         if (pass == 1) {
-          if (!acceptable(a, c)) continue;
-          b = c;
-          transfer(h, quarter[c]);
-        } else {
-          if (isSingular[c]) continue;
-          OpenMesh::SmartHalfedgeHandle h2;
-          for (auto g : om.voh_range(h.to()))
-            if (usable(g) && interior(g.to().idx()) && g.to().idx() != a && acceptable(a, g.to().idx()) &&
-                quarter[a] * quarter[g.to().idx()] < 0) { // two edges apart: only dipoles cancel
-              b = g.to().idx(), h2 = g;
-              break;
-            }
-          if (b < 0) continue;
-          const int d = quarter[b];
-          transfer(h2, d); // b -> c
-          transfer(h, d);  // c -> a
+          if (acceptable(a, c)) moveOnto(h);
+          continue;
         }
+        // Two edges apart, through the regular vertex c: only dipoles cancel.
+        if (isSingular[c]) continue;
+        int b = -1;
+        OpenMesh::SmartHalfedgeHandle h2;
+        for (auto g : om.voh_range(h.to()))
+          if (usable(g) && interior(g.to().idx()) && g.to().idx() != a && acceptable(a, g.to().idx()) &&
+              quarter[a] * quarter[g.to().idx()] < 0) {
+            b = g.to().idx(), h2 = g;
+            break;
+          }
+        if (b < 0) continue;
+        const int d = quarter[b];
+        transfer(h2, d); // b -> c
+        transfer(h, d);  // c -> a
         for (int v : {a, b, c}) isSingular[v] = quarter[v] != 0;
         merges.push_back({a, b});
       }
