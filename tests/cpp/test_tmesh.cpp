@@ -589,7 +589,14 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
       for (int k = 0; k < 4; ++k) boundarySides += qm.adjacentQuad(q, k) < 0;
     const long edges = (4L * qm.Q.rows() + boundarySides) / 2;
     EXPECT_EQ(qm.V.rows() - edges + qm.Q.rows(), r.mesh.stats.eulerCharacteristic) << "quad mesh Euler characteristic";
-    EXPECT_EQ(qm.singularVertices.size() >= param.singularVertices.size(), true);
+    EXPECT_GE(qm.singularVertices.size(), param.singularVertices.size());
+    if (r.mesh.stats.boundaryLoops == 0) {
+      // Closed surfaces: the irregular quad vertices are exactly the cones, valence 4 - 4 * index.
+      std::multiset<int> valences, expected;
+      for (int v : qm.singularVertices) valences.insert(qm.vertexValence[v]);
+      for (int v : param.singularVertices) expected.insert(4 - param.vertexQuarterIndex[v]);
+      EXPECT_EQ(valences, expected);
+    }
   }
   double quadArea = 0;
   for (int q = 0; q < qm.Q.rows(); ++q) {
@@ -597,12 +604,7 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
                        d = qm.V.row(qm.Q(q, 3));
     quadArea += 0.5 * ((b - a).cross(c - a).norm() + (c - a).cross(d - a).norm());
   }
-  double triArea = 0;
-  for (int f = 0; f < r.mesh.numFaces(); ++f) {
-    Eigen::RowVector3d a = r.mesh.V.row(r.mesh.F(f, 0)), b = r.mesh.V.row(r.mesh.F(f, 1)),
-                       c = r.mesh.V.row(r.mesh.F(f, 2));
-    triArea += 0.5 * (b - a).cross(c - a).norm();
-  }
+  const double triArea = r.mesh.stats.area;
   // Flat quads between points on a curved surface: a few percent below the surface area on these meshes.
   EXPECT_NEAR(quadArea / triArea, 1.0, 0.05) << "quad area " << quadArea << " vs surface " << triArea;
   const TMesh& tm = *r.tmesh;
