@@ -77,6 +77,15 @@ def object_from_pydata(name, verts, faces):
     return obj
 
 
+def non_manifold_fin(name):
+    """Three triangles sharing the edge (0, 1): the smallest non-manifold input, as a new active object."""
+    verts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1)]
+    faces = [(0, 1, 2), (1, 0, 3), (0, 1, 4)]
+    obj = object_from_pydata(name, verts, faces)
+    assert topology(obj.data)["nonmanifold_edges"] == 1
+    return obj
+
+
 def make_active(obj):
     for o in bpy.context.view_layer.objects:
         o.select_set(False)

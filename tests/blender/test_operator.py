@@ -118,20 +118,12 @@ def test_rerun_replaces_the_previous_result(scene):
     assert first_mesh not in bpy.data.meshes or bpy.data.meshes[first_mesh].users > 0
 
 
-def _non_manifold_object():
-    verts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1)]
-    faces = [(0, 1, 2), (1, 0, 3), (0, 1, 4)]  # edge (0, 1) is shared by three triangles
-    obj = helpers.object_from_pydata("fin", verts, faces)
-    assert helpers.topology(obj.data)["nonmanifold_edges"] == 1
-    return obj
-
-
 @pytest.mark.parametrize("make", ["non_manifold", "empty", "loose_edges_only"])
 def test_bad_input_reports_error_and_leaves_scene_unchanged(scene, make):
     from tmesh_layout import operators
 
     if make == "non_manifold":
-        _non_manifold_object()
+        helpers.non_manifold_fin("fin")
     elif make == "empty":
         helpers.object_from_pydata("empty", [], [])
     else:
@@ -154,7 +146,7 @@ def test_bad_input_reports_error_and_leaves_scene_unchanged(scene, make):
 def test_non_manifold_message_names_the_edge(scene):
     from tmesh_layout import operators
 
-    _non_manifold_object()
+    helpers.non_manifold_fin("fin")
     reports = helpers.Reports()
     assert operators.execute_layout(bpy.context, reports) == {"CANCELLED"}
     assert "non-manifold" in reports.of("ERROR")[0]

@@ -100,14 +100,6 @@ def _source():
     return obj
 
 
-def _non_manifold_source():
-    verts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1)]
-    faces = [(0, 1, 2), (1, 0, 3), (0, 1, 4)]  # edge (0, 1) is shared by three triangles
-    obj = helpers.object_from_pydata("safety_fin", verts, faces)
-    assert helpers.topology(obj.data)["nonmanifold_edges"] == 1
-    return obj
-
-
 def _push_undo_marker(source_name):
     """Undo steps "base" and "marker" (see the module docstring); the source stays the active object."""
     bpy.ops.ed.undo_push(message="tmesh test: base")
@@ -171,7 +163,7 @@ def _expect_failure_leaves_everything(name, match, expect_error=True):
 
 
 def test_non_manifold_input_leaves_scene_source_and_undo_stack(scene):
-    obj = _non_manifold_source()
+    obj = helpers.non_manifold_fin("safety_fin")
     _expect_failure_leaves_everything(obj.name, "non-manifold edge")
 
 
