@@ -40,6 +40,18 @@ inline Mesh loadShared(const std::string& name, const MeshOptions& options = {})
   return buildMesh(V, trianglesFromPolygons(polys, false), options);
 }
 
+/// The shared meshes that the per-mesh suites instantiate: a fixed list, so those tests exist (and skip with a message)
+/// when the folder is absent.
+inline std::vector<std::string> sharedMeshParams() {
+  return {"cube.obj",   "torus.obj",  "cylinder_open.obj", "sphere.obj", "fandisk.obj",
+          "rockerarm.obj", "sculpt.obj", "holes3.obj",       "joint.obj",  "casting.obj"};
+}
+
+/// Test name of a sharedMeshParams() instance: the file name without its extension.
+inline std::string sharedMeshTestName(const ::testing::TestParamInfo<std::string>& info) {
+  return info.param.substr(0, info.param.find('.'));
+}
+
 /// The names of the shared meshes (all .obj files in the folder), sorted.
 inline std::vector<std::string> sharedMeshNames() {
   std::vector<std::string> names;

@@ -321,9 +321,5 @@ TEST_P(ParametrizationShared, ComputedFieldGivesSeamlessInjectiveMap) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationShared,
-                         ::testing::Values("cube.obj", "torus.obj", "cylinder_open.obj", "sphere.obj", "fandisk.obj",
-                                           "rockerarm.obj", "sculpt.obj", "holes3.obj", "joint.obj", "casting.obj"),
-                         [](const auto& info) {
-                           std::string n = info.param;
-                           return n.substr(0, n.find('.'));
-                         });
+                         ::testing::ValuesIn(tmesh::testing::sharedMeshParams()),
+                         tmesh::testing::sharedMeshTestName);

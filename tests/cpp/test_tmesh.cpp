@@ -617,8 +617,5 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
 }
 
 INSTANTIATE_TEST_SUITE_P(TMesh, TMeshShared,
-                         ::testing::Values("cube.obj", "torus.obj", "cylinder_open.obj", "sphere.obj", "fandisk.obj",
-                                           "rockerarm.obj", "sculpt.obj", "holes3.obj", "joint.obj", "casting.obj"),
-                         [](const ::testing::TestParamInfo<std::string>& info) {
-                           return info.param.substr(0, info.param.find('.'));
-                         });
+                         ::testing::ValuesIn(tmesh::testing::sharedMeshParams()),
+                         tmesh::testing::sharedMeshTestName);
