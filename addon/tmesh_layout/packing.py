@@ -97,12 +97,19 @@ def _shelves(sizes, order, shelf_width, gap):
 def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):
     """Per-corner UVs of the packed patch layout.
 
+    The patches are unions of fine quads, not of input triangles, so a triangle that straddles a patch border has
+    corners a little outside its patch's rectangle [0, L] x [0, W]. Each patch's UV island is therefore its rectangle
+    grown to the bounding box of its triangles' corners, and the islands (not the bare rectangles) are packed: every
+    corner keeps its exact patch-local (s, t), so every UV triangle is the parametrization's triangle moved by a
+    translation, a quarter rotation and the common scale, and keeps its positive orientation (no flipped or
+    collapsed UV triangles), and the islands stay disjoint.
+
     @param corner_patch_uv  #T*3 by 2 patch-local (s, t) per triangle corner (row 3*t + k).
     @param triangle_patch   #T patch id per triangle, -1 for none (those corners get UV (0, 0)).
     @param patch_sizes      #P by 2 parametric (length, width) of each patch.
     @param normalized_st    False (the native convention) if (s, t) are in parametric units, [0, L] x [0, W];
                             True if they are in [0, 1] and still need scaling by the patch size.
-    @return #T*3 by 2 float64 UVs in [0, 1]^2; corners outside their patch's rectangle are clamped onto it.
+    @return #T*3 by 2 float64 UVs in [0, 1]^2; non-finite (s, t) (dropped triangles) are put at the patch's (0, 0).
     """
     corner_patch_uv = np.asarray(corner_patch_uv, dtype=np.float64).reshape(-1, 2)
     triangle_patch = np.asarray(triangle_patch).reshape(-1)
@@ -113,7 +120,6 @@ def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normal
         )
     if triangle_patch.size and int(triangle_patch.max(initial=-1)) >= patch_sizes.shape[0]:
         raise ValueError("triangle_patch refers to patch %d but there are %d patches" % (triangle_patch.max(), patch_sizes.shape[0]))
-    offsets, scale = pack_rectangles(patch_sizes, padding)
     sizes = _sanitized(patch_sizes) if patch_sizes.shape[0] else patch_sizes
     corner_patch = np.repeat(triangle_patch, 3)
     valid = corner_patch >= 0
@@ -122,9 +128,14 @@ def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normal
     st = np.where(np.isfinite(corner_patch_uv[valid]), corner_patch_uv[valid], 0.0)
     if normalized_st:
         st = st * sizes[pid]
-    # Triangles straddle patch borders (the patches are unions of fine quads, not of triangles), so some
-    # corners lie a little outside their patch's rectangle: clamp them onto it, which keeps every patch
-    # inside its own packed rectangle.
-    st = np.clip(st, 0.0, sizes[pid])
-    out[valid] = offsets[pid] + st * scale
+    # Island of each patch: its rectangle united with the bounding box of its corners.
+    lo = np.zeros_like(sizes)
+    hi = sizes.copy()
+    if pid.size:
+        np.minimum.at(lo, pid, st)
+        np.maximum.at(hi, pid, st)
+    offsets, scale = pack_rectangles(hi - lo, padding)
+    out[valid] = offsets[pid] + (st - lo[pid]) * scale
     return out
+
+

@@ -110,13 +110,23 @@ def test_all_stages_and_write_back(scene, kind):
         me.uv_layers[mesh_io.UV_PATCHES].data.foreach_get("uv", uv)
         uv = uv.reshape(-1, 2)
         assert uv.min() >= -1e-6 and uv.max() <= 1 + 1e-6
-        # Each corner inside its patch's packed rectangle.
-        offsets, scale = packing.pack_rectangles(res.patch_sizes)
+        # The packed layout of the native patch-local corners, every UV triangle positive, disjoint islands.
+        expected_uv = packing.patch_uvs(res.corner_patch_uv, tri_patch, res.patch_sizes)
+        assert np.allclose(uv, expected_uv, atol=1e-5)
+        a, b, c = expected_uv[0::3], expected_uv[1::3], expected_uv[2::3]
+        signed = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        assert np.all(signed[tri_patch >= 0] > 0), "flipped or collapsed TMesh Patches UV triangles"
         corner_patch = np.repeat(tri_patch, 3)
         ok = corner_patch >= 0
-        lo = offsets[corner_patch[ok]]
-        hi = lo + res.patch_sizes[corner_patch[ok]] * scale
-        assert np.all(uv[ok] >= lo - 1e-5) and np.all(uv[ok] <= hi + 1e-5)
+        lo = np.full((n_patches, 2), np.inf)
+        hi = np.full((n_patches, 2), -np.inf)
+        np.minimum.at(lo, corner_patch[ok], expected_uv[ok])
+        np.maximum.at(hi, corner_patch[ok], expected_uv[ok])
+        used = np.isfinite(lo[:, 0])
+        lo, hi = lo[used], hi[used]
+        for i in range(len(lo)):
+            overlap = np.minimum(hi[i], hi[i + 1 :]) - np.maximum(lo[i], lo[i + 1 :])
+            assert not np.any((overlap[:, 0] > 1e-9) & (overlap[:, 1] > 1e-9)), "UV islands overlap"
         assert stats["patches"] == n_patches
         written.append("triangle_patch")
     quads = getattr(res, "quads", None)

@@ -102,12 +102,59 @@ def test_patch_uvs_map_corners_into_their_rectangle():
     st_units[0] = np.nan
     uv2 = packing.patch_uvs(st_units, tri_patch, sizes)
     assert np.allclose(uv2[1:], uv[1:]) and np.allclose(uv2[0], offsets[0])
-    # Corners outside the rectangle (triangles straddling a patch border) are clamped onto it.
+    # A corner outside the rectangle (a triangle straddling a patch border) is not clamped: the patch's island grows
+    # to hold it, and the other patches keep their exact (s, t) offsets within their islands.
     st_out = st_units.copy()
     st_out[3] = (-0.4, 1.3)
     uv3 = packing.patch_uvs(st_out, tri_patch, sizes)
-    assert np.allclose(uv3[3], offsets[0] + np.array([0.0, 1.0]) * scale)
+    islands = sizes.copy()
+    islands[0] = (2.4, 1.3)
+    offsets3, scale3 = packing.pack_rectangles(islands)
+    assert np.allclose(uv3[3], offsets3[0] + np.array([0.0, 1.3]) * scale3)
+    assert np.allclose(uv3[5], offsets3[0] + (np.array([2.0, 1.0]) + [0.4, 0.0]) * scale3)
     with pytest.raises(ValueError):
         packing.patch_uvs(st[:-1], tri_patch, sizes)
     with pytest.raises(ValueError):
         packing.patch_uvs(st, np.array([0, 0, 1, 3, -1]), sizes)
+
+
+def _signed_areas(uv):
+    a, b, c = uv[0::3], uv[1::3], uv[2::3]
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_patch_uvs_straddling_triangles_keep_orientation_and_islands_stay_disjoint(seed):
+    # A grid of patches cut by random positive triangles that overhang their patch by up to one unit, the way input
+    # triangles straddle fine-quad patch borders: no UV triangle may flip or collapse, no two islands may overlap.
+    rng = np.random.default_rng(seed)
+    sizes = np.column_stack([rng.integers(1, 8, 40), rng.integers(1, 8, 40)]).astype(float)
+    n_tri = 2000
+    tri_patch = rng.integers(0, 40, n_tri)
+    base = rng.uniform(0.0, 1.0, (n_tri, 2)) * sizes[tri_patch]
+    edges = rng.uniform(-0.9, 0.9, (n_tri, 2, 2))
+    st = np.empty((3 * n_tri, 2))
+    st[0::3] = base
+    st[1::3] = base + edges[:, 0]
+    st[2::3] = base + edges[:, 1]
+    area = _signed_areas(st)
+    st[1::3][area < 0], st[2::3][area < 0] = st[2::3][area < 0].copy(), st[1::3][area < 0].copy()
+    keep = np.abs(_signed_areas(st)) > 1e-3
+    assert keep.sum() > 1000
+    st = st.reshape(n_tri, 3, 2)[keep].reshape(-1, 2)
+    tri_patch = tri_patch[keep]
+    uv = packing.patch_uvs(st, tri_patch, sizes, padding=0.005)
+    assert np.all(uv >= 0.0) and np.all(uv <= 1.0)
+    src, dst = _signed_areas(st), _signed_areas(uv)
+    assert np.all(dst > 0), "%d UV triangles flipped or collapsed" % int(np.sum(dst <= 0))
+    # Uniform scale: every triangle's UV area is the same multiple of its patch-space area.
+    ratio = dst / src
+    assert np.allclose(ratio, ratio[0], rtol=1e-9)
+    # Islands: bounding boxes of each patch's corners (and its rectangle) are disjoint.
+    corner_patch = np.repeat(tri_patch, 3)
+    lo = np.full((40, 2), np.inf)
+    hi = np.full((40, 2), -np.inf)
+    np.minimum.at(lo, corner_patch, uv)
+    np.maximum.at(hi, corner_patch, uv)
+    used = np.isfinite(lo[:, 0])
+    _assert_disjoint_inside(lo[used], hi[used], 0.004)  # the packer meets its padding to 1e-3 relative
