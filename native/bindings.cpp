@@ -178,7 +178,9 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("max_release_passes", &ParametrizationOptions::maxReleasePasses)
       .def_readwrite("merge_close_singularities", &ParametrizationOptions::mergeCloseSingularities)
       .def_readwrite("move_cones_onto_features", &ParametrizationOptions::moveConesOntoFeatures)
-      .def_readwrite("max_fold_move_passes", &ParametrizationOptions::maxFoldMovePasses);
+      .def_readwrite("cone_feature_distance", &ParametrizationOptions::coneFeatureDistance)
+      .def_readwrite("max_fold_move_passes", &ParametrizationOptions::maxFoldMovePasses)
+      .def_readwrite("unfold_rings", &ParametrizationOptions::unfoldRings);
 
   py::class_<TMeshOptions>(m, "TMeshOptions")
       .def(py::init<>())

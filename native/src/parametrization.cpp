@@ -8,7 +8,8 @@
 //     constraints (transitions across cut edges, feature / boundary edges on iso-lines) are eliminated by sparse
 //     Gaussian elimination with unit pivots, so integer free values give integer dependent values, and the reduced
 //     quadratic problem stays SPD. Consecutive cut edges of one cut segment end up sharing one translation.
-//  4. Continuous solve, rounding of all integer variables at once, re-solve, stiffening, local untangling.
+//  4. Continuous solve, rounding of all integer variables at once, re-solve, stiffening, local untangling, and a new
+//     layout of the disks around cones that fold into a branch point (unfoldCone).
 #include "tmesh/parametrization.h"
 
 #include "detail/union_find.h"
@@ -21,9 +22,12 @@
 #include <chrono>
 #include <climits>
 #include <cmath>
+#include <complex>
 #include <deque>
+#include <functional>
 #include <tuple>
 #include <numeric>
+#include <optional>
 
 namespace tmesh {
 namespace {
@@ -89,6 +93,7 @@ struct CutGraph {
   Eigen::VectorXi quarter;      // #V index * 4 at interior vertices
   std::vector<char> isSingular; // #V
   std::vector<std::array<int, 2>> merges; // (kept, removed) singular vertex pairs (mergeCloseSingularities)
+  std::vector<std::array<int, 2>> featureMoves; // (feature vertex, cone) moved onto feature curves
 };
 
 /// Singularities of the facet field one or two edges apart (typically a +-1/4 dipole on scan noise next to a feature,
@@ -96,11 +101,13 @@ struct CutGraph {
 /// fold. Moves the index of the second onto the first by changing the matchings along the path between them (the
 /// intermediate vertex of a two-edge path gets +q and -q and stays regular): a dipole cancels, two -1/4 cones become
 /// one -1/2 cone. Paths avoid feature and boundary edges (there the matching also fixes which side of the feature is
-/// which iso-line direction). With `ontoFeatures`, first moves every +-1/4 cone that is one edge from a feature curve
-/// onto the curve. Appends (kept, removed) pairs to `merges`.
-void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatureEdge, bool ontoFeatures,
+/// which iso-line direction). Order: with `onto` < 0 every +-1/4 cone that is one edge from a feature curve is moved
+/// onto the curve, with `onto` > 0 every +-1/4 cone that a path of at most `onto` length (through non-feature edges and
+/// regular interior vertices) joins to a feature curve ((feature vertex, cone) appended to `featureMoves`); then the
+/// requested (cone, neighbour) `moves`; then the merges. Appends (kept, removed) pairs of the last two to `merges`.
+void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatureEdge, double onto,
                              const std::vector<std::array<int, 2>>& moves, std::vector<int>& matching, Eigen::VectorXi& quarter, std::vector<char>& isSingular,
-                             std::vector<std::array<int, 2>>& merges) {
+                             std::vector<std::array<int, 2>>& merges, std::vector<std::array<int, 2>>& featureMoves) {
   const auto& om = mesh.om;
   const int nv = mesh.numVertices();
   auto usable = [&](OpenMesh::SmartHalfedgeHandle h) {
@@ -131,29 +138,75 @@ void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatur
     isSingular[removed] = quarter[removed] != 0;
     merges.push_back({kept, removed});
   };
-  // Requested moves (cone, neighbour): a cone that folded into a 90-degree vertex next to a 720-degree one.
-  for (auto [c, n] : moves) {
-    if (!isSingular[c] || isSingular[n] || std::abs(quarter[c]) != 1 || !interior(c) || !interior(n)) continue;
-    auto h = OpenMesh::make_smart(om.find_halfedge(om.vertex_handle(n), om.vertex_handle(c)), om);
-    if (h.is_valid() && usable(h)) moveOnto(h); // c -> n
-  }
-  if (ontoFeatures) {
+  auto onFeature = [&](int v) {
+    for (auto h : om.voh_range(om.vertex_handle(v)))
+      if (!usable(h)) return true; // a feature or boundary edge
+    return false;
+  };
+  if (onto > 0) {
+    // A +-1/4 cone near a feature curve: the curve's iso-line pulls the cone out of its one-ring in the least-squares
+    // map (even before rounding) and the ring folds into a 90-degree cone. Move the index onto the curve along the path
+    // with the fewest edges (breadth first; its length is bounded by `onto`), one edge at a time.
+    std::vector<double> dist(nv, INFINITY);
+    std::vector<OpenMesh::SmartHalfedgeHandle> via(nv);
+    std::vector<int> touched;
+    for (int c = 0; c < nv; ++c) {
+      if (!isSingular[c] || !interior(c) || onFeature(c) || std::abs(quarter[c]) != 1) continue;
+      for (int v : touched) dist[v] = INFINITY;
+      touched.assign(1, c);
+      dist[c] = 0;
+      // Breadth first (fewest edges; the first feature vertex reached), paths no longer than `onto`.
+      std::deque<int> queue{c};
+      int target = -1;
+      while (!queue.empty() && target < 0) {
+        const int v = queue.front();
+        queue.pop_front();
+        for (auto h : om.voh_range(om.vertex_handle(v))) {
+          const int w = h.to().idx();
+          if (!usable(h) || !interior(w) || isSingular[w] || !std::isinf(dist[w])) continue;
+          const double dw = dist[v] + (pos(mesh, w) - pos(mesh, v)).norm();
+          if (dw > onto) continue;
+          touched.push_back(w);
+          dist[w] = dw;
+          via[w] = h;
+          if (onFeature(w)) {
+            target = w;
+            break;
+          }
+          queue.push_back(w);
+        }
+      }
+      if (target < 0) continue;
+      std::vector<OpenMesh::SmartHalfedgeHandle> path;
+      for (int v = target; v != c; v = via[v].from().idx()) path.push_back(via[v]);
+      const int q = quarter[c];
+      for (auto it = path.rbegin(); it != path.rend(); ++it) transfer(it->opp(), q); // q moves from -> to
+      for (auto h : path) isSingular[h.from().idx()] = quarter[h.from().idx()] != 0;
+      isSingular[target] = quarter[target] != 0;
+      featureMoves.push_back({target, c});
+    }
+  } else if (onto < 0) {
     // A +-1/4 cone one (non-feature) edge from a feature curve: its rounded integer position and the curve's integer
     // iso-value leave no room between them (the ring folds into a 90-degree cone). Move the index onto the curve.
-    auto onFeature = [&](int v) {
-      for (auto h : om.voh_range(om.vertex_handle(v)))
-        if (!usable(h)) return true; // a feature or boundary edge
-      return false;
-    };
     for (int c = 0; c < nv; ++c) {
       if (!isSingular[c] || !interior(c) || onFeature(c) || std::abs(quarter[c]) != 1) continue;
       for (auto h : om.voh_range(om.vertex_handle(c))) {
         int f = h.to().idx();
         if (!usable(h) || !interior(f) || !onFeature(f) || isSingular[f]) continue;
-        moveOnto(h.opp()); // c -> f
+        transfer(h.opp(), quarter[c]); // c -> f
+        isSingular[c] = false;
+        isSingular[f] = quarter[f] != 0;
+        featureMoves.push_back({f, c});
         break;
       }
     }
+  }
+  // Requested moves (cone, neighbour): a cone that folded into a 90-degree vertex next to a 720-degree one (found in a
+  // result that had the same moves onto features, so they come after those).
+  for (auto [c, n] : moves) {
+    if (!isSingular[c] || isSingular[n] || std::abs(quarter[c]) != 1 || !interior(c) || !interior(n)) continue;
+    auto h = OpenMesh::make_smart(om.find_halfedge(om.vertex_handle(n), om.vertex_handle(c)), om);
+    if (h.is_valid() && usable(h)) moveOnto(h); // c -> n
   }
   for (int pass = 1; pass <= 2; ++pass)
     for (int a = 0; a < nv; ++a) {
@@ -188,7 +241,7 @@ void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatur
 }
 
 CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir, const std::vector<char>& isFeatureEdge,
-                       bool mergeClose, bool ontoFeatures, const std::vector<std::array<int, 2>>& moves) {
+                       bool mergeClose, double onto, const std::vector<std::array<int, 2>>& moves) {
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
   CutGraph g;
@@ -246,8 +299,9 @@ CutGraph buildCutGraph(const Mesh& mesh, const RowMatrixXd& faceDir, const std::
     g.quarter[vi] = r;
     g.isSingular[vi] = r != 0;
   }
-  if (mergeClose || ontoFeatures || !moves.empty())
-    mergeCloseSingularities(mesh, isFeatureEdge, ontoFeatures, moves, g.matching, g.quarter, g.isSingular, g.merges);
+  if (mergeClose || onto != 0 || !moves.empty())
+    mergeCloseSingularities(mesh, isFeatureEdge, onto, moves, g.matching, g.quarter, g.isSingular, g.merges,
+                            g.featureMoves);
   // Dual spanning tree by BFS, combing along it.
   g.comb.assign(nf, INT_MIN);
   g.isTree.assign(ne, 0);
@@ -786,16 +840,22 @@ struct Untangler {
   }
 };
 
-/// Local repair of the triangles with det J < minDet; returns the outer iterations run.
+/// Local repair of the triangles with det J < minDet; returns the outer iterations run. The region also holds the
+/// triangles around `seedVertices`; `eps0` > 0 replaces the initial epsilon (small: the barrier keeps the topology of
+/// the start), and `folds` (if set) counts the fold vertices of a candidate: the repair is done only without them.
 int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::VectorXd& x, double minDet, int rings,
-             int maxOuter, const ProgressCallback& progress) {
+             int maxOuter, const ProgressCallback& progress, const std::vector<int>& seedVertices = {},
+             double eps0 = 0, const std::function<int(const Eigen::VectorXd&)>& folds = {}) {
   RowMatrixXd J = jacobians(P, a, x);
   std::vector<char> inRegion(P.nf, 0);
   std::vector<int> front;
+  const auto& om = mesh.om;
   for (int f = 0; f < P.nf; ++f)
     if (det2(J.row(f)) < minDet) inRegion[f] = 1, front.push_back(f);
+  for (int v : seedVertices)
+    for (auto fh : om.vf_range(om.vertex_handle(v)))
+      if (!inRegion[fh.idx()]) inRegion[fh.idx()] = 1, front.push_back(fh.idx());
   if (front.empty()) return 0;
-  const auto& om = mesh.om;
   for (int r = 0; r < rings; ++r) {
     std::vector<int> next;
     for (int f : front)
@@ -828,17 +888,19 @@ int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Vecto
   U.eps = 1.0;
   U.evaluate(x, nullptr, &md);
   if (md < 0) U.eps = std::max(1e-3, 2 * std::abs(md));
+  if (eps0 > 0) U.eps = eps0;
   int outer = 0, bestBad = INT_MAX, sinceBest = 0;
   for (; outer < maxOuter; ++outer) {
     reportProgress(progress, kStage, 0.9 + 0.1 * outer / maxOuter);
     double Eprev = U.evaluate(x, nullptr, nullptr);
     U.minimize(x, 100);
     double E = U.evaluate(x, nullptr, &md);
-    if (md >= minDet) {
+    const int nFolds = folds ? folds(x) : 0;
+    if (md >= minDet && nFolds == 0) {
       ++outer;
       break;
     }
-    int bad = 0;
+    int bad = nFolds;
     for (int f : U.faces) {
       Eigen::Vector4d Jf = (U.Brow.middleRows(4 * f, 4) * x + a.c0.segment<4>(4 * f)) / P.h;
       bad += Jf[0] * Jf[3] - Jf[1] * Jf[2] < minDet;
@@ -854,6 +916,359 @@ int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Vecto
     U.eps = std::max(U.eps, 1e-12);
   }
   return outer;
+}
+
+/// Corner (u, v) of the map with unknowns x; `value` holds the fixed free variables.
+RowMatrixXd cornerUvOf(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, Eigen::VectorXd value) {
+  value = freeValues(a, x, std::move(value));
+  RowMatrixXd uv(3 * P.nf, 2);
+  for (int c = 0; c < 3 * P.nf; ++c)
+    for (int d = 0; d < 2; ++d) {
+      double s = 0;
+      for (auto [j, coef] : P.wedgeExpr[2 * P.cornerWedge[c] + d]) s += coef * value[j];
+      uv(c, d) = s;
+    }
+  return uv;
+}
+
+int badTriangles(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, double minDet) {
+  RowMatrixXd J = jacobians(P, a, x);
+  int bad = 0;
+  for (int f = 0; f < P.nf; ++f) bad += det2(J.row(f)) < minDet;
+  return bad;
+}
+
+/// The quarter turn k for which rotateUv(from, k) is closest to `to` (charts of neighbouring triangles differ by one).
+int quarterBetween(const Vec2& from, const Vec2& to) {
+  int best = 0;
+  double bestErr = INFINITY;
+  for (int k = 0; k < 4; ++k) {
+    double err = (rotateUv(from, k) - to).norm();
+    if (err < bestErr) bestErr = err, best = k;
+  }
+  return best;
+}
+
+/// Lays out again the disk around the fold cone c (a cone whose triangles are all positive but whose angle sum is off
+/// by whole turns, next to a regular vertex `isFold` marks with the opposite error). A branch point cannot be removed
+/// by a deformation that keeps the triangles positive, so the interior is re-initialized: in the smallest disk of
+/// 2..maxRings vertex rings around c (and its folded neighbours) whose boundary winds around c by the cone angle,
+/// the interior is embedded by Tutte's method in the plane of w = z^(2 pi / cone angle) (z around c, the boundary on
+/// the unit circle at its angles around c, made monotone), a Moebius map of the disk takes c to w = 0, and the radii
+/// are stretched to the boundary's; then the untangler smooths the result with a small epsilon, so that the barrier
+/// keeps this unbranched start. Triangles touching another cone stay out of the disk (the transitions around that cone
+/// would move c's image). Kept only with fewer bad triangles, or as many and fewer fold vertices. Returns whether kept.
+bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::VectorXd& x,
+                const Eigen::VectorXd& value, const Eigen::VectorXi& quarter, const std::vector<char>& isFold, int c,
+                int maxRings, double minDet, const ProgressCallback& progress) {
+  const auto& om = mesh.om;
+  const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
+  const double coneAngle = (4 - quarter[c]) * kHalfPi, kappa = 2 * M_PI / coneAngle;
+  const Eigen::VectorXd before = x;
+  auto foldCount = [&](const Eigen::VectorXd& xs) {
+    return int(angleDefectVertices(mesh, cornerUvOf(P, a, xs, value), quarter).size());
+  };
+  const auto key0 = std::make_pair(badTriangles(P, a, x, minDet), foldCount(x));
+  const RowMatrixXd uv = cornerUvOf(P, a, x, value);
+  auto corner = [&](int f, int v) -> Vec2 { return uv.row(3 * f + cornerIndex(mesh, f, v)).transpose(); };
+  for (int R = 2; R <= maxRings; ++R) {
+    // Disk: vertices within R rings of c and its folded regular neighbours; triangles with all corners in it.
+    std::vector<int> ring(nv, -1), front{c};
+    ring[c] = 0;
+    for (auto vh : om.vv_range(om.vertex_handle(c)))
+      if (isFold[vh.idx()] && quarter[vh.idx()] == 0) ring[vh.idx()] = 0, front.push_back(vh.idx());
+    for (int r = 0; r < R; ++r) {
+      std::vector<int> next;
+      for (int vi : front)
+        for (auto vh : om.vv_range(om.vertex_handle(vi)))
+          if (ring[vh.idx()] < 0) ring[vh.idx()] = r + 1, next.push_back(vh.idx());
+      front.swap(next);
+    }
+    std::vector<char> inDisk(nf, 0);
+    int diskFaces = 0;
+    for (int f = 0; f < nf; ++f) {
+      bool all = true, atC = false, otherCone = false;
+      for (int k = 0; k < 3; ++k) {
+        const int v = mesh.F(f, k);
+        all = all && ring[v] >= 0;
+        atC = atC || v == c;
+        otherCone = otherCone || (v != c && quarter[v] != 0);
+      }
+      inDisk[f] = all && (atC || !otherCone);
+      diskFaces += inDisk[f];
+    }
+    // Boundary loop (one, simple) and the Euler characteristic of a disk.
+    std::vector<int> nextOf(nv, -1);
+    std::vector<HalfedgeHandle> hOf(nv);
+    std::vector<char> vSeen(nv, 0), eSeen(ne, 0);
+    bool simple = true;
+    int nV = 0, nE = 0, nb = 0;
+    for (int f = 0; f < nf; ++f) {
+      if (!inDisk[f]) continue;
+      for (auto h : om.fh_range(om.face_handle(f))) {
+        const int v = om.from_vertex_handle(h).idx(), e = om.edge_handle(h).idx();
+        if (!vSeen[v]) vSeen[v] = 1, ++nV;
+        if (!eSeen[e]) eSeen[e] = 1, ++nE;
+        auto oh = om.opposite_halfedge_handle(h);
+        if (!om.is_boundary(oh) && inDisk[om.face_handle(oh).idx()]) continue;
+        if (nextOf[v] >= 0) simple = false;
+        nextOf[v] = om.to_vertex_handle(h).idx();
+        hOf[v] = h;
+        ++nb;
+      }
+    }
+    if (!simple || nV - nE + diskFaces != 1 || nextOf[c] >= 0 || !vSeen[c]) continue;
+    // Seam: a shortest path from c to the boundary.
+    std::vector<int> parent(nv, -2);
+    std::deque<int> vq{c};
+    parent[c] = -1;
+    int b0 = -1;
+    while (!vq.empty() && b0 < 0) {
+      const int v = vq.front();
+      vq.pop_front();
+      for (auto vh : om.voh_range(om.vertex_handle(v))) {
+        const int u = vh.to().idx();
+        if (!vSeen[u] || parent[u] != -2 || om.is_boundary(vh) || !inDisk[vh.face().idx()]) continue;
+        parent[u] = v;
+        if (nextOf[u] >= 0) {
+          b0 = u;
+          break;
+        }
+        vq.push_back(u);
+      }
+    }
+    if (b0 < 0) continue;
+    std::vector<char> seam(ne, 0);
+    for (int v = b0; parent[v] >= 0; v = parent[v])
+      seam[om.edge_handle(om.find_halfedge(om.vertex_handle(v), om.vertex_handle(parent[v]))).idx()] = 1;
+    // Unfold the disk cut along the seam from the boundary triangle after b0: chart rotation (uv_f - c_f is the
+    // reference vector rotated by alpha_f quarters) and c's image c_f in every triangle's chart.
+    const int f0 = om.face_handle(hOf[b0]).idx();
+    std::vector<int> alpha(nf, 0), order{f0};
+    std::vector<Vec2> cAt(nf);
+    std::vector<char> reached(nf, 0);
+    {
+      // c's image in f0's chart: walk from a triangle at c to f0 across shared edges (no other cone in the disk).
+      std::vector<Vec2> img(nf);
+      std::vector<char> done(nf, 0);
+      int start = -1;
+      for (auto fh : om.vf_range(om.vertex_handle(c)))
+        if (inDisk[fh.idx()]) start = fh.idx();
+      img[start] = corner(start, c);
+      done[start] = 1;
+      std::deque<int> fq{start};
+      while (!fq.empty() && !done[f0]) {
+        const int f = fq.front();
+        fq.pop_front();
+        for (auto h : om.fh_range(om.face_handle(f))) {
+          auto oh = om.opposite_halfedge_handle(h);
+          if (om.is_boundary(oh)) continue;
+          const int g = om.face_handle(oh).idx();
+          if (!inDisk[g] || done[g]) continue;
+          const int p0 = om.from_vertex_handle(h).idx(), p1 = om.to_vertex_handle(h).idx();
+          const int k = quarterBetween(corner(f, p1) - corner(f, p0), corner(g, p1) - corner(g, p0));
+          img[g] = corner(g, p0) + rotateUv(img[f] - corner(f, p0), k);
+          done[g] = 1;
+          fq.push_back(g);
+        }
+      }
+      cAt[f0] = img[f0];
+    }
+    reached[f0] = 1;
+    for (size_t i = 0; i < order.size(); ++i) {
+      const int f = order[i];
+      for (auto h : om.fh_range(om.face_handle(f))) {
+        auto oh = om.opposite_halfedge_handle(h);
+        if (om.is_boundary(oh) || seam[om.edge_handle(h).idx()]) continue;
+        const int g = om.face_handle(oh).idx();
+        if (!inDisk[g] || reached[g]) continue;
+        const int p0 = om.from_vertex_handle(h).idx(), p1 = om.to_vertex_handle(h).idx();
+        const int k = quarterBetween(corner(f, p1) - corner(f, p0), corner(g, p1) - corner(g, p0));
+        alpha[g] = mod4(alpha[f] + k);
+        cAt[g] = corner(g, p0) + rotateUv(cAt[f] - corner(f, p0), k);
+        reached[g] = 1;
+        order.push_back(g);
+      }
+    }
+    if (int(order.size()) != diskFaces) continue;
+    auto ref = [&](int f, int v) { return rotateUv(corner(f, v) - cAt[f], -alpha[f]); };
+    // Angles of the boundary around c, lifted along the loop from b0; the loop must wind by the cone angle.
+    std::vector<double> theta(nv, 0), rho(nv, 0);
+    std::vector<int> loop{b0};
+    double total = 0;
+    {
+      const Vec2 z0 = ref(f0, b0);
+      theta[b0] = 0;
+      rho[b0] = z0.norm();
+      for (int v = b0; int(loop.size()) <= nb;) {
+        const int f = om.face_handle(hOf[v]).idx(), u = nextOf[v];
+        const Vec2 za = ref(f, v), zb = ref(f, u);
+        const double step = std::atan2(za.x() * zb.y() - za.y() * zb.x(), za.dot(zb));
+        if (u == b0) {
+          total = theta[v] + step;
+          break;
+        }
+        theta[u] = theta[v] + step;
+        rho[u] = zb.norm();
+        loop.push_back(u);
+        v = u;
+      }
+    }
+    if (int(loop.size()) != nb || std::abs(total - coneAngle) > 1e-6) continue;
+    const double theta0 = std::atan2(ref(f0, b0).y(), ref(f0, b0).x());
+    {
+      // Monotone angles for the layout (a boundary that turns back is laid out as if it did not).
+      std::vector<double> inc(loop.size());
+      double sum = 0;
+      for (size_t i = 0; i < loop.size(); ++i) {
+        const double next = i + 1 < loop.size() ? theta[loop[i + 1]] : total;
+        inc[i] = std::max(next - theta[loop[i]], 0.02);
+        sum += inc[i];
+      }
+      double t = 0;
+      for (size_t i = 0; i < loop.size(); ++i) theta[loop[i]] = t, t += inc[i] * total / sum;
+    }
+    std::vector<char> onBoundary(nv, 0);
+    for (int v : loop) onBoundary[v] = 1;
+    std::vector<int> inner;
+    for (int v = 0; v < nv; ++v)
+      if (vSeen[v] && !onBoundary[v]) inner.push_back(v);
+    // Tutte in the w-plane, boundary on the unit circle; then c to 0 by a Moebius map and the boundary back to its
+    // angles by a monotone reparametrization of the angle.
+    std::vector<Vec2> w(nv, Vec2::Zero());
+    for (int v : loop) w[v] = Vec2(std::cos(kappa * theta[v]), std::sin(kappa * theta[v]));
+    for (int it = 0; it < 3000; ++it)
+      for (int v : inner) {
+        Vec2 s = Vec2::Zero();
+        int n = 0;
+        for (auto vh : om.vv_range(om.vertex_handle(v))) s += w[vh.idx()], ++n;
+        w[v] = s / n;
+      }
+    const std::complex<double> A(w[c].x(), w[c].y());
+    std::vector<std::pair<double, double>> angleMap; // Moebius angle -> target angle, both from b0
+    for (int v = 0; v < nv; ++v)
+      if (vSeen[v]) {
+        const std::complex<double> z(w[v].x(), w[v].y()), m = (z - A) / (1.0 - std::conj(A) * z);
+        w[v] = Vec2(m.real(), m.imag());
+      }
+    const double a0 = std::atan2(w[b0].y(), w[b0].x());
+    auto fromB0 = [&](const Vec2& p) {
+      double t = std::atan2(p.y(), p.x()) - a0;
+      return t - 2 * M_PI * std::floor(t / (2 * M_PI));
+    };
+    for (int v : loop) angleMap.push_back({fromB0(w[v]), kappa * theta[v]});
+    std::sort(angleMap.begin(), angleMap.end());
+    angleMap.push_back({2 * M_PI, 2 * M_PI});
+    bool increasing = angleMap[0].second == 0;
+    for (size_t i = 1; i < angleMap.size(); ++i) increasing = increasing && angleMap[i].second > angleMap[i - 1].second;
+    if (!increasing) continue;
+    auto remap = [&](double t) {
+      auto it = std::lower_bound(angleMap.begin(), angleMap.end(), std::make_pair(t, -HUGE_VAL));
+      if (it == angleMap.begin()) return it->second;
+      const auto& [t1, s1] = *it;
+      const auto& [t0, s0] = *(it - 1);
+      return s0 + (s1 - s0) * (t - t0) / std::max(1e-12, t1 - t0);
+    };
+    for (int v : inner)
+      if (v != c) {
+        const double r = w[v].norm(), t = remap(fromB0(w[v]));
+        w[v] = r * Vec2(std::cos(t), std::sin(t));
+      }
+    w[c] = Vec2::Zero();
+    for (int v : loop) w[v] = Vec2(std::cos(kappa * theta[v]), std::sin(kappa * theta[v]));
+    // Boundary radius as a function of the (monotone) angle around c.
+    std::vector<std::pair<double, double>> radius;
+    for (int v : loop) radius.push_back({theta[v], rho[v]});
+    radius.push_back({coneAngle, rho[b0]});
+    auto radiusAt = [&](double t) {
+      auto it = std::lower_bound(radius.begin(), radius.end(), std::make_pair(t, -HUGE_VAL));
+      if (it == radius.begin()) return it->second;
+      if (it == radius.end()) return radius.back().second;
+      const auto& [t1, r1] = *it;
+      const auto& [t0, r0] = *(it - 1);
+      return r0 + (r1 - r0) * (t - t0) / std::max(1e-12, t1 - t0);
+    };
+    // Lift arg w per triangle corner along the unfolding (the seam separates the two lifts of its vertices), then
+    // z = |w|^(1 / kappa) * radius, at angle lift / kappa around c, in each triangle's chart.
+    std::vector<std::array<double, 3>> lift(nf);
+    std::vector<std::array<char, 3>> has(nf, {0, 0, 0});
+    has[f0][cornerIndex(mesh, f0, b0)] = 1;
+    lift[f0][cornerIndex(mesh, f0, b0)] = 0;
+    auto argW = [&](int v) { return std::atan2(w[v].y(), w[v].x()); };
+    bool lifted = true;
+    for (int f : order) {
+      for (auto h : om.fh_range(om.face_handle(f))) {
+        auto oh = om.opposite_halfedge_handle(h);
+        if (om.is_boundary(oh) || seam[om.edge_handle(h).idx()]) continue;
+        const int g = om.face_handle(oh).idx();
+        if (!inDisk[g]) continue;
+        for (int k = 0; k < 3; ++k)
+          for (int j = 0; j < 3; ++j)
+            if (!has[f][k] && mesh.F(g, j) == mesh.F(f, k) && has[g][j]) lift[f][k] = lift[g][j], has[f][k] = 1;
+      }
+      for (int rep = 0; rep < 2; ++rep)
+        for (int k = 0; k < 3; ++k) {
+          const int v = mesh.F(f, k);
+          if (has[f][k] || v == c) continue;
+          for (int j = 0; j < 3; ++j) {
+            const int u = mesh.F(f, j);
+            if (j == k || u == c || !has[f][j]) continue;
+            lift[f][k] = lift[f][j] + std::remainder(argW(v) - argW(u), 2 * M_PI);
+            has[f][k] = 1;
+            break;
+          }
+        }
+      for (int k = 0; k < 3; ++k) lifted = lifted && (has[f][k] || mesh.F(f, k) == c);
+    }
+    if (!lifted) continue;
+    for (int f : order)
+      for (int k = 0; k < 3; ++k) {
+        const int v = mesh.F(f, k);
+        if (v == c || onBoundary[v]) continue;
+        const double t = lift[f][k] / kappa;
+        const double r = std::pow(w[v].norm(), 1 / kappa) * radiusAt(std::clamp(t, 0.0, coneAngle));
+        const Vec2 p = cAt[f] + rotateUv(r * Vec2(std::cos(t + theta0), std::sin(t + theta0)), alpha[f]);
+        const int wedge = P.cornerWedge[3 * f + k];
+        for (int d = 0; d < 2; ++d) {
+          const auto& expr = P.wedgeExpr[2 * wedge + d];
+          if (expr.size() == 1 && expr[0].second == 1.0 && a.column[expr[0].first] >= 0) x[a.column[expr[0].first]] = p[d];
+        }
+      }
+    // Fold vertices of the disk (angle sums over the triangles around its vertices only).
+    std::vector<int> around;
+    for (int f = 0; f < nf; ++f)
+      for (int k = 0; k < 3; ++k)
+        if (vSeen[mesh.F(f, k)]) {
+          around.push_back(f);
+          break;
+        }
+    auto diskFolds = [&](const Eigen::VectorXd& xs) {
+      const Eigen::VectorXd val = freeValues(a, xs, value);
+      std::vector<double> sum(nv, 0.0);
+      for (int f : around) {
+        Vec2 p[3];
+        for (int k = 0; k < 3; ++k)
+          for (int d = 0; d < 2; ++d) {
+            p[k][d] = 0;
+            for (auto [j, coef] : P.wedgeExpr[2 * P.cornerWedge[3 * f + k] + d]) p[k][d] += coef * val[j];
+          }
+        for (int k = 0; k < 3; ++k) {
+          const Vec2 e1 = p[(k + 1) % 3] - p[k], e2 = p[(k + 2) % 3] - p[k];
+          sum[mesh.F(f, k)] += std::atan2(e1.x() * e2.y() - e1.y() * e2.x(), e1.dot(e2));
+        }
+      }
+      int n = 0;
+      for (int v = 0; v < nv; ++v)
+        if (vSeen[v] && !om.is_boundary(om.vertex_handle(v)))
+          n += std::abs(sum[v] - (4 - quarter[v]) * kHalfPi) > 0.5 * kHalfPi;
+      return n;
+    };
+    untangle(mesh, P, a, x, minDet, 0, 60, progress, inner, 0.01, diskFolds);
+    if (std::make_pair(badTriangles(P, a, x, minDet), foldCount(x)) < key0) return true;
+    x = before;
+    break; // the smallest disk that winds by the cone angle decides
+  }
+  return false;
 }
 
 } // namespace
@@ -922,7 +1337,7 @@ namespace {
 
 Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& features, const CrossField& field,
                                            const ParametrizationOptions& options, const ProgressCallback& progress,
-                                           bool ontoFeatures, const std::vector<std::array<int, 2>>& moves) {
+                                           double onto, const std::vector<std::array<int, 2>>& moves) {
   const auto t0 = Clock::now();
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
@@ -941,6 +1356,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   TMESH_REQUIRE(options.maxReleasePasses >= 0 && options.maxReleasePasses <= 5,
                 "maxReleasePasses must be in [0, 5], got " << options.maxReleasePasses);
   TMESH_REQUIRE(options.releaseRings >= 0, "releaseRings must be >= 0, got " << options.releaseRings);
+  TMESH_REQUIRE(options.unfoldRings >= 0 && options.unfoldRings <= 12,
+                "unfoldRings must be in [0, 12], got " << options.unfoldRings);
   TMESH_REQUIRE(field.faceDir.rows() == nf && field.faceDir.cols() == 3,
                 "CrossField::faceDir must be #F by 3 (" << nf << " by 3), got " << field.faceDir.rows() << " by "
                                                         << field.faceDir.cols());
@@ -956,8 +1373,9 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
 
   // 1-2. Cut graph and combing.
   CutGraph cg =
-      buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, options.mergeCloseSingularities, ontoFeatures, moves);
+      buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, options.mergeCloseSingularities, onto, moves);
   out.singularityMerges = cg.merges;
+  out.featureConeMoves = cg.featureMoves;
   out.faceCombing = cg.comb;
   out.vertexQuarterIndex = cg.quarter;
   out.isCutEdge = cg.isCut;
@@ -1274,6 +1692,19 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     }
     out.repairSeconds = secondsSince(tr);
   }
+  // 4d. Cones folded into a branch point (all triangles positive, see angleDefectVertices): lay their disks out again.
+  // Only on an otherwise clean map: around flips the release passes below change the constraints first.
+  out.unfoldedCones = 0;
+  if (options.unfoldRings >= 2 && flipped + degenerate == 0) {
+    const std::vector<int> folds = angleDefectVertices(mesh, cornerUvOf(P, a, x, value), cg.quarter);
+    std::vector<char> isFold(nv, 0);
+    for (int v : folds) isFold[v] = 1;
+    for (int c : folds)
+      if (cg.quarter[c] != 0 &&
+          unfoldCone(mesh, P, a, x, value, cg.quarter, isFold, c, options.unfoldRings, minDet, progress))
+        ++out.unfoldedCones;
+    if (out.unfoldedCones > 0) countBad(x, flipped, degenerate);
+  }
   out.finalEnergy = energyOf(P, a, x);
   value = freeValues(a, x, value);
 
@@ -1384,21 +1815,37 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   };
   const auto clean = std::make_tuple(0, 0, 0);
   ParametrizationOptions opt = options;
-  Parametrization best = computeParametrizationOnce(mesh, features, field, opt, progress, false, {});
+  TMESH_REQUIRE(opt.coneFeatureDistance >= 0 && std::isfinite(opt.coneFeatureDistance),
+                "coneFeatureDistance must be >= 0, got " << opt.coneFeatureDistance);
+  const bool haveFeatures = std::any_of(features.isFeatureEdge.begin(), features.isFeatureEdge.end(),
+                                        [](char c) { return c != 0; });
+  // First: every +-1/4 cone within coneFeatureDistance of a feature curve moved onto it. Clean results end here.
+  const double far = opt.coneFeatureDistance * mesh.stats.diagonal;
+  std::optional<Parametrization> moved;
+  if (opt.moveConesOntoFeatures && haveFeatures && far > 0) {
+    moved = computeParametrizationOnce(mesh, features, field, opt, progress, far, {});
+    moved->conesMovedOntoFeatures = !moved->featureConeMoves.empty();
+    if (key(*moved) == clean) {
+      moved->totalSeconds = secondsSince(t0);
+      return std::move(*moved);
+    }
+  }
+  // Otherwise the cones stay where the field put them, and the fallbacks below run.
+  Parametrization best = computeParametrizationOnce(mesh, features, field, opt, progress, 0.0, {});
   if (best.integerResidual > 1e-6 && opt.mergeCloseSingularities) {
     // KNOWN: on some meshes (a small sample part) the merges leave cone coordinates that no rounded variable fixes
     // (half-integers after the solve); solve without merging then.
     opt.mergeCloseSingularities = false;
-    Parametrization plain = computeParametrizationOnce(mesh, features, field, opt, progress, false, {});
+    Parametrization plain = computeParametrizationOnce(mesh, features, field, opt, progress, 0.0, {});
     if (key(plain) < key(best)) best = std::move(plain);
     else opt.mergeCloseSingularities = true;
   }
   bool onto = false, triedOnto = false;
-  // A second solve with cones next to feature curves moved onto them; kept if better.
+  // A second solve with cones one edge from feature curves moved onto them; kept if better.
   auto tryOnto = [&]() {
     triedOnto = true;
-    if (!opt.moveConesOntoFeatures || features.isFeatureEdge.empty()) return false;
-    Parametrization second = computeParametrizationOnce(mesh, features, field, opt, progress, true, {});
+    if (!opt.moveConesOntoFeatures || !haveFeatures) return false;
+    Parametrization second = computeParametrizationOnce(mesh, features, field, opt, progress, -1.0, {});
     if (!(key(second) < key(best))) return false;
     onto = true;
     second.conesMovedOntoFeatures = true;
@@ -1424,7 +1871,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
           }
       }
       if (moves.size() == before) break;
-      current = computeParametrizationOnce(mesh, features, field, opt, progress, onto, moves);
+      current = computeParametrizationOnce(mesh, features, field, opt, progress, onto ? -1.0 : 0.0, moves);
       current.conesMovedOntoFeatures = onto;
       current.foldMoves = int(moves.size());
       if (key(current) < key(best)) {
@@ -1439,6 +1886,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   if (std::get<1>(key(best)) > 0) tryOnto();
   if (key(best) != clean) tryFoldMoves();
   if (key(best) != clean && !triedOnto && tryOnto()) tryFoldMoves();
+  if (moved && key(*moved) < key(best)) best = std::move(*moved);
   best.totalSeconds = secondsSince(t0);
   return best;
 }

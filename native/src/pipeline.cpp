@@ -137,7 +137,9 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["singularity_merges"] = param.singularityMerges.size();
     stats["released_feature_edges"] = param.releasedFeatureEdges;
     stats["cones_moved_onto_features"] = param.conesMovedOntoFeatures;
+    stats["feature_cone_moves"] = param.featureConeMoves.size();
     stats["fold_moves"] = param.foldMoves;
+    stats["unfolded_cones"] = param.unfoldedCones;
     const std::vector<int> flippedList = flippedTriangles(result.mesh, param.uv);
     const int flipped = int(flippedList.size());
     if (flipped > 0) {

@@ -145,7 +145,13 @@ void checkParametrization(const Mesh& mesh, const Features& features, const Cros
 
   // Singular vertices: at integer (u, v) in every incident triangle; they are the non-zero-index vertices.
   Eigen::VectorXi q = facetFieldQuarterIndices(mesh, field.faceDir);
-  // Close pairs merged by mergeCloseSingularities: the removed one's index moved onto the kept one.
+  // Cones moved onto feature curves, then close pairs merged by mergeCloseSingularities: the removed one's index
+  // moved onto the kept one.
+  for (const auto& [target, cone] : param.featureConeMoves) {
+    ASSERT_NE(q[cone], 0) << name << ": moved vertex " << cone << " was not singular";
+    q[target] += q[cone];
+    q[cone] = 0;
+  }
   for (const auto& m : param.singularityMerges) {
     ASSERT_NE(q[m[1]], 0) << name << ": merged vertex " << m[1] << " was not singular";
     q[m[0]] += q[m[1]];
@@ -291,19 +297,25 @@ TEST_P(ParametrizationShared, ComputedFieldGivesSeamlessInjectiveMap) {
   Features features = detectFeatures(mesh);
   CrossField field = computeCrossField(mesh, features);
   Parametrization param = computeParametrization(mesh, features, field);
-  // Zero flips on every shared mesh. KNOWN (reported, not hidden): casting keeps 6 fold vertices (-1/4 cones realized
-  // with 90 instead of 450 degrees next to a 720-degree vertex, around its small holes) that neither the release
-  // passes, moving cones onto features nor moving them onto the fold neighbour open; the quad extraction leaves their
-  // few cells as holes. (rockerarm's 20 flips went with mergeCloseSingularities and its last 4 fold vertices with
-  // maxFoldMovePasses; casting's 4 flips with moveConesOntoFeatures.)
-  int maxFlipped = 0, maxFolds = 0;
-  if (name == "casting.obj") maxFolds = 10;
-  checkParametrization(mesh, features, field, param, name, maxFlipped, maxFolds);
-  // Our singularities (recomputed from faceDir) are the field's interior singularities, after the merges of close
-  // pairs; merges only ever happen one or two edges apart and never lose index.
+  // Zero flips and zero fold vertices on every shared mesh. (rockerarm's 20 flips went with mergeCloseSingularities and
+  // its last 4 fold vertices with maxFoldMovePasses; casting's 4 flips with moveConesOntoFeatures, and its 6 fold
+  // vertices, -1/4 cones realized with 90 instead of 450 degrees next to a 720-degree vertex around its small holes,
+  // already folded in the continuous solve, with unfoldRings.)
+  checkParametrization(mesh, features, field, param, name);
+  // Our singularities (recomputed from faceDir) are the field's interior singularities, after the moves of cones onto
+  // nearby feature curves and then the merges of close pairs; merges only ever happen one or two edges apart, and
+  // nothing loses index.
   Eigen::VectorXi fieldQ = Eigen::VectorXi::Zero(mesh.numVertices());
   for (const auto& s : field.singularities)
     if (!mesh.om.is_boundary(mesh.om.vertex_handle(s.vertex))) fieldQ[s.vertex] = s.quarterIndex;
+  const double reach = ParametrizationOptions{}.coneFeatureDistance * mesh.stats.diagonal;
+  for (const auto& [target, cone] : param.featureConeMoves) {
+    EXPECT_GT(features.featureDegree[target], 0) << name << ": cone " << cone << " moved to " << target;
+    EXPECT_EQ(std::abs(fieldQ[cone]), 1) << name << ": moved cone " << cone;
+    EXPECT_LE((mesh.V.row(target) - mesh.V.row(cone)).norm(), reach + 1e-12) << name << ": cone " << cone;
+    fieldQ[target] += fieldQ[cone];
+    fieldQ[cone] = 0;
+  }
   for (const auto& m : param.singularityMerges) {
     bool close = false;
     for (auto w : mesh.om.vv_range(mesh.om.vertex_handle(m[0])))
@@ -323,3 +335,46 @@ TEST_P(ParametrizationShared, ComputedFieldGivesSeamlessInjectiveMap) {
 INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationShared,
                          ::testing::ValuesIn(tmesh::testing::sharedMeshParams()),
                          tmesh::testing::sharedMeshTestName);
+
+/// Resolution: fandisk subdivided 1-to-4 (58k triangles, the same surface and features). The feature iso-lines pull
+/// nearby cones out of their one-rings at every resolution; with the cones moved onto the curves the first solve is
+/// clean here too, with every feature edge on its iso-line (before, the release passes left 4 fold vertices, since the
+/// edges they must free lie twice as many rings away).
+TEST(ParametrizationScaling, FandiskSubdividedOnceIsFoldFreeWithEveryFeatureAligned) {
+  REQUIRE_SHARED();
+  RowMatrixXd V0;
+  std::vector<std::vector<int>> polys;
+  readMeshFile(tmesh::testing::sharedMeshPath("fandisk.obj"), V0, polys);
+  const RowMatrixXi F0 = trianglesFromPolygons(polys, false);
+  std::vector<Eigen::RowVector3d> pts;
+  for (int i = 0; i < V0.rows(); ++i) pts.push_back(V0.row(i));
+  std::map<std::pair<int, int>, int> mid;
+  auto midpoint = [&](int a, int b) {
+    auto key = std::minmax(a, b);
+    auto it = mid.find(key);
+    if (it != mid.end()) return it->second;
+    pts.push_back(0.5 * (pts[a] + pts[b]));
+    return mid[key] = int(pts.size()) - 1;
+  };
+  RowMatrixXi F(4 * F0.rows(), 3);
+  for (int f = 0; f < F0.rows(); ++f) {
+    const int x = F0(f, 0), y = F0(f, 1), z = F0(f, 2);
+    const int a = midpoint(x, y), b = midpoint(y, z), c = midpoint(z, x);
+    F.row(4 * f) << x, a, c;
+    F.row(4 * f + 1) << y, b, a;
+    F.row(4 * f + 2) << z, c, b;
+    F.row(4 * f + 3) << a, b, c;
+  }
+  RowMatrixXd V(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i];
+  Mesh mesh = buildMesh(V, F);
+  ASSERT_EQ(mesh.numFaces(), 4 * 14454);
+  Features features = detectFeatures(mesh);
+  CrossField field = computeCrossField(mesh, features);
+  Parametrization param = computeParametrization(mesh, features, field);
+  checkParametrization(mesh, features, field, param, "fandisk subdivided");
+  EXPECT_EQ(param.releasedFeatureEdges, 0);
+  EXPECT_TRUE(param.conesMovedOntoFeatures);
+  EXPECT_FALSE(param.featureConeMoves.empty());
+  EXPECT_EQ(param.vertexQuarterIndex.sum(), 4 * mesh.stats.eulerCharacteristic);
+}

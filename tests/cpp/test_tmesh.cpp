@@ -578,10 +578,9 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
   const QuadMesh& qm = *r.quads;
   const Parametrization& param = *r.param;
   EXPECT_EQ(param.flippedTriangles, 0);
-  // Fine quads: manifold (computeQuadTopology ran), exact where no fold vertex is left, valences from the indices.
-  // KNOWN: casting keeps a few fold vertices (see test_parametrization.cpp) whose cells are holes.
-  const int maxDropped = name == "casting.obj" ? 12 : 0;
-  EXPECT_LE(qm.droppedCells, maxDropped);
+  // Fine quads: manifold (computeQuadTopology ran), exact (no fold vertex is left on a shared mesh), valences from the
+  // indices.
+  EXPECT_EQ(qm.droppedCells, 0);
   EXPECT_LE(qm.defectVertices, param.angleDefectVertices);
   if (qm.droppedCells == 0) {
     int boundarySides = 0;

@@ -48,12 +48,23 @@ struct ParametrizationOptions {
   /// and cancel dipoles two edges apart, by changing the matchings between them: such pairs cannot sit at distinct
   /// integer points without folding the map. Paths avoid feature and boundary edges.
   bool mergeCloseSingularities = true;
-  /// When the first solve leaves flips or fold vertices, solve again with every +-1/4 cone that is one edge from a
-  /// feature curve moved onto the curve, and keep the better result (fewer flips, then fewer fold vertices).
+  /// Move +-1/4 cones onto nearby feature curves. First solve: every such cone whose shortest path to a feature curve
+  /// (through non-feature edges and regular vertices) is at most coneFeatureDistance long is moved along it onto the
+  /// curve; a clean result (integral, no flips, no fold vertices) is final. Otherwise the cones stay where the field
+  /// put them and the fallbacks run, among them a solve with only the cones one edge from a curve moved onto it; the
+  /// best result of all is kept. (A feature iso-line pulls a nearby cone out of its one-ring in the least-squares map,
+  /// even before rounding, and the ring folds into a 90-degree cone next to a 720-degree vertex.)
   bool moveConesOntoFeatures = true;
+  /// Length bound of those paths, as a fraction of the bounding-box diagonal (>= 0; 0 = only the one-edge fallback).
+  double coneFeatureDistance = 0.2;
   /// Fold vertices left after that: a cone realized with 90 degrees next to a vertex of 720 degrees is moved onto that
   /// neighbour and everything is solved again, up to this many times ([0, 5]); kept only when it has fewer folds.
   int maxFoldMovePasses = 2;
+  /// Fold vertices left after the repair (a cone realized with its angle off by whole turns, all triangles positive):
+  /// the disk around each such cone is laid out again without the branch point, in the smallest of 2..unfoldRings
+  /// vertex rings whose boundary winds around the cone by its cone angle, and smoothed by the untangler; kept when it
+  /// leaves fewer bad triangles, or as many and fewer fold vertices ([0, 12]; 0 or 1 = off).
+  int unfoldRings = 6;
   /// Run the local injectivity repair on flips / degenerate triangles that stiffening leaves.
   bool localRepair = true;
   /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
@@ -93,7 +104,9 @@ struct Parametrization {
   int foldedFeatureEdges = 0;      ///< feature edges released because their curve folded onto itself (see the .cpp)
   int releasedFeatureEdges = 0;   ///< feature / boundary edges released around surviving flips (maxReleasePasses)
   int releasePasses = 0;           ///< re-solves run after releasing feature edges
-  bool conesMovedOntoFeatures = false; ///< the result is the second solve of moveConesOntoFeatures
+  bool conesMovedOntoFeatures = false; ///< cones were moved onto feature curves in the result (moveConesOntoFeatures)
+  std::vector<std::array<int, 2>> featureConeMoves; ///< (feature vertex, cone): the field cone's index moved onto
+                                   ///<   that vertex of a feature curve (moveConesOntoFeatures); applied before the merges
   int foldMoves = 0;               ///< cones moved onto a fold neighbour (maxFoldMovePasses) in the result
   std::vector<char> isReleasedFeatureEdge; ///< #E: 1 on feature / boundary edges released from their iso-line
                                            ///<   (around flips, or by releaseFoldedFeatures); 0 elsewhere
@@ -104,6 +117,7 @@ struct Parametrization {
   int angleDefectVertices = 0;     ///< interior vertices whose parametric angle sum is not their cone angle
                                    ///<   (4 - quarter index) * 90 degrees: folds that no flipped triangle shows
   int repairIterations = 0;        ///< outer iterations of the local repair (0 if it did not run)
+  int unfoldedCones = 0;           ///< fold cones whose disk was laid out again (unfoldRings)
   double repairSeconds = 0;        ///< wall time of the local repair
   double integerResidual = 0;      ///< max distance to the nearest integer of: translations, singular vertex
                                    ///<   coordinates and feature / boundary iso-values
