@@ -604,8 +604,9 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
     quadArea += 0.5 * ((b - a).cross(c - a).norm() + (c - a).cross(d - a).norm());
   }
   const double triArea = r.mesh.stats.area;
-  // Flat quads between points on a curved surface: a few percent below the surface area on these meshes.
-  EXPECT_NEAR(quadArea / triArea, 1.0, 0.05) << "quad area " << quadArea << " vs surface " << triArea;
+  // Flat quads between points on the surface (chords of a curved surface): below its area, by 0.83% at most on
+  // these meshes (rockerarm; fandisk 0.06%, torus 0.59%). Issue 4 asks for 1%.
+  EXPECT_NEAR(quadArea / triArea, 1.0, 0.01) << "quad area " << quadArea << " vs surface " << triArea;
   const TMesh& tm = *r.tmesh;
   expectValid(qm, tm, r.mesh.stats.sharpEdges == 0);
   // The patches, edges and vertices form a cell complex of the surface.
