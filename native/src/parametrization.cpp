@@ -1819,15 +1819,23 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
                 "coneFeatureDistance must be >= 0, got " << opt.coneFeatureDistance);
   const bool haveFeatures = std::any_of(features.isFeatureEdge.begin(), features.isFeatureEdge.end(),
                                         [](char c) { return c != 0; });
-  // First: every +-1/4 cone within coneFeatureDistance of a feature curve moved onto it. Clean results end here.
-  const double far = opt.coneFeatureDistance * mesh.stats.diagonal;
+  // First: every +-1/4 cone within coneFeatureDistance of a feature curve moved onto it, then within half that
+  // distance; each a single solve (no release passes: the point is a clean map with every feature on its iso-line).
+  // The first clean result ends here. (Which cones must move is not monotone in the distance: fandisk subdivided
+  // once is clean at 0.2 but not at 0.1, twice at 0.1 but not at 0.15 or 0.2.)
   std::optional<Parametrization> moved;
-  if (opt.moveConesOntoFeatures && haveFeatures && far > 0) {
-    moved = computeParametrizationOnce(mesh, features, field, opt, progress, far, {});
-    moved->conesMovedOntoFeatures = !moved->featureConeMoves.empty();
-    if (key(*moved) == clean) {
-      moved->totalSeconds = secondsSince(t0);
-      return std::move(*moved);
+  if (opt.moveConesOntoFeatures && haveFeatures && opt.coneFeatureDistance > 0) {
+    ParametrizationOptions single = opt;
+    single.maxReleasePasses = 0;
+    for (double fraction : {1.0, 0.5}) {
+      Parametrization p = computeParametrizationOnce(mesh, features, field, single, progress,
+                                                     fraction * opt.coneFeatureDistance * mesh.stats.diagonal, {});
+      p.conesMovedOntoFeatures = !p.featureConeMoves.empty();
+      if (key(p) == clean) {
+        p.totalSeconds = secondsSince(t0);
+        return p;
+      }
+      if (!moved || key(p) < key(*moved)) moved = std::move(p);
     }
   }
   // Otherwise the cones stay where the field put them, and the fallbacks below run.

@@ -336,45 +336,58 @@ INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationShared,
                          ::testing::ValuesIn(tmesh::testing::sharedMeshParams()),
                          tmesh::testing::sharedMeshTestName);
 
-/// Resolution: fandisk subdivided 1-to-4 (58k triangles, the same surface and features). The feature iso-lines pull
-/// nearby cones out of their one-rings at every resolution; with the cones moved onto the curves the first solve is
-/// clean here too, with every feature edge on its iso-line (before, the release passes left 4 fold vertices, since the
-/// edges they must free lie twice as many rings away).
-TEST(ParametrizationScaling, FandiskSubdividedOnceIsFoldFreeWithEveryFeatureAligned) {
+/// Resolution: fandisk subdivided 1-to-4 once (58k triangles), the same surface and features. The feature iso-lines
+/// pull nearby cones out of their one-rings at every resolution; with the cones moved onto the curves the map is clean
+/// with every feature edge on its iso-line (before, the release passes left 4 fold vertices, since the edges they
+/// must free lie twice as many rings away, and took 16 s). KNOWN: subdivided twice (231k) the outcome depends on the
+/// vertex order (clean in 42 s with the benchmark's numbering, 6 fold vertices after 290 s of fallbacks with this
+/// one), so that size is not a test here; the benchmark's scaling section reports it.
+class ParametrizationScaling : public ::testing::TestWithParam<int> {};
+
+TEST_P(ParametrizationScaling, SubdividedFandiskIsFoldFreeWithEveryFeatureAligned) {
   REQUIRE_SHARED();
   RowMatrixXd V0;
   std::vector<std::vector<int>> polys;
   readMeshFile(tmesh::testing::sharedMeshPath("fandisk.obj"), V0, polys);
-  const RowMatrixXi F0 = trianglesFromPolygons(polys, false);
+  RowMatrixXi F = trianglesFromPolygons(polys, false);
   std::vector<Eigen::RowVector3d> pts;
   for (int i = 0; i < V0.rows(); ++i) pts.push_back(V0.row(i));
-  std::map<std::pair<int, int>, int> mid;
-  auto midpoint = [&](int a, int b) {
-    auto key = std::minmax(a, b);
-    auto it = mid.find(key);
-    if (it != mid.end()) return it->second;
-    pts.push_back(0.5 * (pts[a] + pts[b]));
-    return mid[key] = int(pts.size()) - 1;
-  };
-  RowMatrixXi F(4 * F0.rows(), 3);
-  for (int f = 0; f < F0.rows(); ++f) {
-    const int x = F0(f, 0), y = F0(f, 1), z = F0(f, 2);
-    const int a = midpoint(x, y), b = midpoint(y, z), c = midpoint(z, x);
-    F.row(4 * f) << x, a, c;
-    F.row(4 * f + 1) << y, b, a;
-    F.row(4 * f + 2) << z, c, b;
-    F.row(4 * f + 3) << a, b, c;
+  for (int level = 0; level < GetParam(); ++level) {
+    std::map<std::pair<int, int>, int> mid;
+    auto midpoint = [&](int a, int b) {
+      auto key = std::minmax(a, b);
+      auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      pts.push_back(0.5 * (pts[a] + pts[b]));
+      return mid[key] = int(pts.size()) - 1;
+    };
+    RowMatrixXi next(4 * F.rows(), 3);
+    for (int f = 0; f < F.rows(); ++f) {
+      const int x = F(f, 0), y = F(f, 1), z = F(f, 2);
+      const int a = midpoint(x, y), b = midpoint(y, z), c = midpoint(z, x);
+      next.row(4 * f) << x, a, c;
+      next.row(4 * f + 1) << y, b, a;
+      next.row(4 * f + 2) << z, c, b;
+      next.row(4 * f + 3) << a, b, c;
+    }
+    F = std::move(next);
   }
   RowMatrixXd V(pts.size(), 3);
   for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i];
   Mesh mesh = buildMesh(V, F);
-  ASSERT_EQ(mesh.numFaces(), 4 * 14454);
+  ASSERT_EQ(mesh.numFaces(), 14454 << (2 * GetParam()));
   Features features = detectFeatures(mesh);
   CrossField field = computeCrossField(mesh, features);
   Parametrization param = computeParametrization(mesh, features, field);
-  checkParametrization(mesh, features, field, param, "fandisk subdivided");
-  EXPECT_EQ(param.releasedFeatureEdges, 0);
-  EXPECT_TRUE(param.conesMovedOntoFeatures);
-  EXPECT_FALSE(param.featureConeMoves.empty());
-  EXPECT_EQ(param.vertexQuarterIndex.sum(), 4 * mesh.stats.eulerCharacteristic);
+  const std::string name = "fandisk subdivided " + std::to_string(GetParam()) + "x";
+  checkParametrization(mesh, features, field, param, name);
+  EXPECT_EQ(param.releasedFeatureEdges, 0) << name;
+  EXPECT_TRUE(param.conesMovedOntoFeatures) << name;
+  EXPECT_FALSE(param.featureConeMoves.empty()) << name;
+  EXPECT_EQ(param.vertexQuarterIndex.sum(), 4 * mesh.stats.eulerCharacteristic) << name;
 }
+
+INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationScaling, ::testing::Values(1),
+                         [](const ::testing::TestParamInfo<int>& info) {
+                           return "level" + std::to_string(info.param);
+                         });
