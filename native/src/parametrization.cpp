@@ -78,6 +78,18 @@ double signedUvArea(const RowMatrixXd& uv, int f) {
   return 0.5 * (e1.x() * e2.y() - e1.y() * e2.x());
 }
 
+/// Adds the parametric corner angles of triangle f, corners p[0..2] in (u, v), to the angle sums of its vertices.
+void addCornerAngles(const Mesh& mesh, int f, const std::array<Vec2, 3>& p, std::vector<double>& sum) {
+  for (int k = 0; k < 3; ++k) {
+    const Vec2 x = p[(k + 1) % 3] - p[k], y = p[(k + 2) % 3] - p[k];
+    sum[mesh.F(f, k)] += std::atan2(x.x() * y.y() - x.y() * y.x(), x.dot(y));
+  }
+}
+
+/// Whether an interior vertex with parametric angle sum `sum` is a fold for its quarter index: winding errors are
+/// whole turns, so half a quarter separates them from rounding noise.
+bool isAngleDefect(double sum, int quarterIndex) { return std::abs(sum - (4 - quarterIndex) * kHalfPi) > 0.5 * kHalfPi; }
+
 // ---------------------------------------------------------------------------------------------------------------
 // Field, matchings, cut graph.
 
@@ -931,11 +943,23 @@ RowMatrixXd cornerUvOf(const Problem& P, const Assembly& a, const Eigen::VectorX
   return uv;
 }
 
-int badTriangles(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, double minDet) {
+/// Counts flipped (det J <= 0) and degenerate (0 < det J < minDet) triangles of the map x; returns the Jacobians.
+RowMatrixXd countBadTriangles(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, double minDet,
+                              int& flipped, int& degenerate) {
   RowMatrixXd J = jacobians(P, a, x);
-  int bad = 0;
-  for (int f = 0; f < P.nf; ++f) bad += det2(J.row(f)) < minDet;
-  return bad;
+  flipped = degenerate = 0;
+  for (int f = 0; f < P.nf; ++f) {
+    const double d = det2(J.row(f));
+    if (d <= 0) ++flipped;
+    else if (d < minDet) ++degenerate;
+  }
+  return J;
+}
+
+int badTriangles(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, double minDet) {
+  int flipped = 0, degenerate = 0;
+  countBadTriangles(P, a, x, minDet, flipped, degenerate);
+  return flipped + degenerate;
 }
 
 /// The quarter turn k for which rotateUv(from, k) is closest to `to` (charts of neighbouring triangles differ by one).
@@ -1246,21 +1270,17 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
       const Eigen::VectorXd val = freeValues(a, xs, value);
       std::vector<double> sum(nv, 0.0);
       for (int f : around) {
-        Vec2 p[3];
+        std::array<Vec2, 3> p;
         for (int k = 0; k < 3; ++k)
           for (int d = 0; d < 2; ++d) {
             p[k][d] = 0;
             for (auto [j, coef] : P.wedgeExpr[2 * P.cornerWedge[3 * f + k] + d]) p[k][d] += coef * val[j];
           }
-        for (int k = 0; k < 3; ++k) {
-          const Vec2 e1 = p[(k + 1) % 3] - p[k], e2 = p[(k + 2) % 3] - p[k];
-          sum[mesh.F(f, k)] += std::atan2(e1.x() * e2.y() - e1.y() * e2.x(), e1.dot(e2));
-        }
+        addCornerAngles(mesh, f, p, sum);
       }
       int n = 0;
       for (int v = 0; v < nv; ++v)
-        if (vSeen[v] && !om.is_boundary(om.vertex_handle(v)))
-          n += std::abs(sum[v] - (4 - quarter[v]) * kHalfPi) > 0.5 * kHalfPi;
+        n += vSeen[v] && !om.is_boundary(om.vertex_handle(v)) && isAngleDefect(sum[v], quarter[v]);
       return n;
     };
     untangle(mesh, P, a, x, minDet, 0, 60, progress, inner, 0.01, diskFolds);
@@ -1294,18 +1314,11 @@ std::vector<int> angleDefectVertices(const Mesh& mesh, const RowMatrixXd& uv, co
                                                                                            << quarterIndex.size());
   std::vector<double> sum(nv, 0.0);
   for (int f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) {
-      Vec2 a = uv.row(3 * f + k), b = uv.row(3 * f + (k + 1) % 3), c = uv.row(3 * f + (k + 2) % 3);
-      Vec2 x = b - a, y = c - a;
-      sum[mesh.F(f, k)] += std::atan2(x.x() * y.y() - x.y() * y.x(), x.dot(y));
-    }
+    addCornerAngles(mesh, f, {uv.row(3 * f).transpose(), uv.row(3 * f + 1).transpose(), uv.row(3 * f + 2).transpose()},
+                    sum);
   std::vector<int> out;
-  for (int v = 0; v < nv; ++v) {
-    if (mesh.om.is_boundary(mesh.om.vertex_handle(v))) continue;
-    const double expected = (4 - quarterIndex[v]) * kHalfPi;
-    // Winding errors are whole turns; half a quarter separates them from rounding noise.
-    if (std::abs(sum[v] - expected) > 0.5 * kHalfPi) out.push_back(v);
-  }
+  for (int v = 0; v < nv; ++v)
+    if (!mesh.om.is_boundary(mesh.om.vertex_handle(v)) && isAngleDefect(sum[v], quarterIndex[v])) out.push_back(v);
   return out;
 }
 
@@ -1634,14 +1647,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   Eigen::VectorXd x;
   const double minDet = options.minAreaRatio;
   auto countBad = [&](const Eigen::VectorXd& xs, int& flipped, int& degenerate) {
-    RowMatrixXd J = jacobians(P, a, xs);
-    flipped = degenerate = 0;
-    for (int f = 0; f < nf; ++f) {
-      double d = det2(J.row(f));
-      if (d <= 0) ++flipped;
-      else if (d < minDet) ++degenerate;
-    }
-    return J;
+    return countBadTriangles(P, a, xs, minDet, flipped, degenerate);
   };
   int flipped = 0, degenerate = 0, bestBad = INT_MAX, sinceBest = 0;
   Eigen::VectorXd bestX;

@@ -8,6 +8,7 @@ import importlib.util
 import os
 import sys
 
+import numpy as np
 import pytest
 
 TESTS = os.path.dirname(os.path.abspath(__file__))
@@ -90,3 +91,21 @@ if IN_BLENDER:
             addon.register()
         bpy.context.scene.tmesh_layout.until = PLUMBING_UNTIL
         return bpy.context.scene
+
+
+def signed_areas(uv):
+    """Signed areas of the triangles of a #T*3 by 2 corner array (rows 3 t, 3 t + 1, 3 t + 2), doubled."""
+    a, b, c = uv[0::3], uv[1::3], uv[2::3]
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+
+
+def assert_disjoint_inside(lo, hi, padding):
+    """Boxes [lo_i, hi_i] lie inside the square [padding, 1 - padding]^2 and no two overlap (O(n^2), for tests)."""
+    eps = 1e-9
+    assert np.all(lo >= padding - eps) and np.all(hi <= 1.0 - padding + eps), "rectangles leave the padded square"
+    n = lo.shape[0]
+    for i in range(n):
+        overlap_x = np.minimum(hi[i, 0], hi[i + 1 :, 0]) - np.maximum(lo[i, 0], lo[i + 1 :, 0])
+        overlap_y = np.minimum(hi[i, 1], hi[i + 1 :, 1]) - np.maximum(lo[i, 1], lo[i + 1 :, 1])
+        bad = (overlap_x > eps) & (overlap_y > eps)
+        assert not bad.any(), "rectangle %d overlaps %d" % (i, i + 1 + int(np.argmax(bad)))

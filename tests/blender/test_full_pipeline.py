@@ -12,7 +12,7 @@ import pytest
 bpy = pytest.importorskip("bpy", reason="needs Blender: run tests/run_blender_tests.py")
 
 import helpers  # noqa: E402
-from conftest import SCRIPTS_DIR, shared_mesh  # noqa: E402
+from conftest import SCRIPTS_DIR, assert_disjoint_inside, shared_mesh, signed_areas  # noqa: E402
 
 
 def expected_scale(vertices):
@@ -113,8 +113,7 @@ def test_all_stages_and_write_back(scene, kind):
         # The packed layout of the native patch-local corners, every UV triangle positive, disjoint islands.
         expected_uv = packing.patch_uvs(res.corner_patch_uv, tri_patch, res.patch_sizes)
         assert np.allclose(uv, expected_uv, atol=1e-5)
-        a, b, c = expected_uv[0::3], expected_uv[1::3], expected_uv[2::3]
-        signed = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        signed = signed_areas(expected_uv)
         assert np.all(signed[tri_patch >= 0] > 0), "flipped or collapsed TMesh Patches UV triangles"
         corner_patch = np.repeat(tri_patch, 3)
         ok = corner_patch >= 0
@@ -123,10 +122,7 @@ def test_all_stages_and_write_back(scene, kind):
         np.minimum.at(lo, corner_patch[ok], expected_uv[ok])
         np.maximum.at(hi, corner_patch[ok], expected_uv[ok])
         used = np.isfinite(lo[:, 0])
-        lo, hi = lo[used], hi[used]
-        for i in range(len(lo)):
-            overlap = np.minimum(hi[i], hi[i + 1 :]) - np.maximum(lo[i], lo[i + 1 :])
-            assert not np.any((overlap[:, 0] > 1e-9) & (overlap[:, 1] > 1e-9)), "UV islands overlap"
+        assert_disjoint_inside(lo[used], hi[used], 0.0)  # the UV islands
         assert stats["patches"] == n_patches
         written.append("triangle_patch")
     quads = getattr(res, "quads", None)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import load_plain_module
+from conftest import assert_disjoint_inside, load_plain_module, signed_areas
 
 packing = load_plain_module("packing")
 
@@ -13,24 +13,13 @@ def _boxes(offsets, sizes, scale):
     return lo, lo + np.asarray(sizes) * scale
 
 
-def _assert_disjoint_inside(lo, hi, padding):
-    eps = 1e-9
-    assert np.all(lo >= padding - eps) and np.all(hi <= 1.0 - padding + eps), "rectangles leave the padded square"
-    n = lo.shape[0]
-    for i in range(n):  # O(n^2) is fine for the few hundred rectangles of a test
-        overlap_x = np.minimum(hi[i, 0], hi[i + 1 :, 0]) - np.maximum(lo[i, 0], lo[i + 1 :, 0])
-        overlap_y = np.minimum(hi[i, 1], hi[i + 1 :, 1]) - np.maximum(lo[i, 1], lo[i + 1 :, 1])
-        bad = (overlap_x > eps) & (overlap_y > eps)
-        assert not bad.any(), "rectangle %d overlaps %d" % (i, i + 1 + int(np.argmax(bad)))
-
-
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_random_rectangles_disjoint_inside_unit_square(seed):
     rng = np.random.default_rng(seed)
     sizes = np.column_stack([rng.uniform(0.1, 5.0, 300), rng.uniform(0.1, 5.0, 300)])
     offsets, scale = packing.pack_rectangles(sizes, padding=0.005)
     lo, hi = _boxes(offsets, sizes, scale)
-    _assert_disjoint_inside(lo, hi, 0.0)
+    assert_disjoint_inside(lo, hi, 0.0)
     # Reasonable density: the squarest of the tried shelf layouts covers a good part of the square.
     covered = float(np.sum(sizes[:, 0] * sizes[:, 1])) * scale**2
     assert covered > 0.45, "packing too sparse: %.2f of the square covered" % covered
@@ -40,7 +29,7 @@ def test_padding_separates_rectangles():
     sizes = np.ones((16, 2))
     offsets, scale = packing.pack_rectangles(sizes, padding=0.02)
     lo, hi = _boxes(offsets, sizes, scale)
-    _assert_disjoint_inside(lo, hi, 0.02 * 0.99)
+    assert_disjoint_inside(lo, hi, 0.02 * 0.99)
     # 16 unit squares with gaps: 4 x 4 grid, each gap about 0.02 of the square.
     xs = np.unique(np.round(lo[:, 0], 9))
     assert len(xs) == 4
@@ -69,7 +58,7 @@ def test_empty_and_degenerate_sizes():
     offsets, scale = packing.pack_rectangles(sizes)
     assert np.all(np.isfinite(offsets)) and np.isfinite(scale) and scale > 0
     sane = packing._sanitized(sizes)
-    _assert_disjoint_inside(*_boxes(offsets, sane, scale), 0.0)
+    assert_disjoint_inside(*_boxes(offsets, sane, scale), 0.0)
     with pytest.raises(ValueError):
         packing.pack_rectangles(sizes, padding=0.5)
 
@@ -118,11 +107,6 @@ def test_patch_uvs_map_corners_into_their_rectangle():
         packing.patch_uvs(st, np.array([0, 0, 1, 3, -1]), sizes)
 
 
-def _signed_areas(uv):
-    a, b, c = uv[0::3], uv[1::3], uv[2::3]
-    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 def test_patch_uvs_straddling_triangles_keep_orientation_and_islands_stay_disjoint(seed):
     # A grid of patches cut by random positive triangles that overhang their patch by up to one unit, the way input
@@ -137,15 +121,15 @@ def test_patch_uvs_straddling_triangles_keep_orientation_and_islands_stay_disjoi
     st[0::3] = base
     st[1::3] = base + edges[:, 0]
     st[2::3] = base + edges[:, 1]
-    area = _signed_areas(st)
+    area = signed_areas(st)
     st[1::3][area < 0], st[2::3][area < 0] = st[2::3][area < 0].copy(), st[1::3][area < 0].copy()
-    keep = np.abs(_signed_areas(st)) > 1e-3
+    keep = np.abs(signed_areas(st)) > 1e-3
     assert keep.sum() > 1000
     st = st.reshape(n_tri, 3, 2)[keep].reshape(-1, 2)
     tri_patch = tri_patch[keep]
     uv = packing.patch_uvs(st, tri_patch, sizes, padding=0.005)
     assert np.all(uv >= 0.0) and np.all(uv <= 1.0)
-    src, dst = _signed_areas(st), _signed_areas(uv)
+    src, dst = signed_areas(st), signed_areas(uv)
     assert np.all(dst > 0), "%d UV triangles flipped or collapsed" % int(np.sum(dst <= 0))
     # Uniform scale: every triangle's UV area is the same multiple of its patch-space area.
     ratio = dst / src
@@ -157,4 +141,4 @@ def test_patch_uvs_straddling_triangles_keep_orientation_and_islands_stay_disjoi
     np.minimum.at(lo, corner_patch, uv)
     np.maximum.at(hi, corner_patch, uv)
     used = np.isfinite(lo[:, 0])
-    _assert_disjoint_inside(lo[used], hi[used], 0.004)  # the packer meets its padding to 1e-3 relative
+    assert_disjoint_inside(lo[used], hi[used], 0.004)  # the packer meets its padding to 1e-3 relative
