@@ -14,6 +14,7 @@ What it does, per OBJ file in --meshes (default: ../shared/meshes next to the re
      (VARIANTS below), otherwise they are listed as "not implemented".
   2. runs Blender's QuadriFlow on the same mesh with the target face count = our fine quad count (or F / 2 while
      there is none) and = our patch count (when there is one), timed the same way; checks that the result changed.
+     Each QuadriFlow run is its own Blender process (--quadriflow-worker) stopped after --quadriflow-timeout s.
   3. compares UV layouts for texturing: Smart UV Project, angle-based Unwrap with seams on sharp edges, and our
      "TMesh Patches" layout (packed patch rectangles, as the add-on writes it) and "TMesh Param" (the global
      parametrization) when the native result has them.
@@ -666,38 +667,83 @@ def remove_object(bpy, obj):
         bpy.data.meshes.remove(me)
 
 
-def run_quadriflow(bpy, base, target, repeat, sharp):
-    """Median wall/CPU time of QuadriFlow on copies of `base`; returns a record."""
-    times, cpus, faces, verts, changed, all_quads = [], [], [], [], [], []
+def quadriflow_once(bpy, base, target, sharp):
+    """One QuadriFlow remesh of a copy of `base` in this Blender process; returns a record of that run."""
     n_in = len(base.data.polygons)
+    c = copy_object(bpy, base, base.name + "_qf")
+    make_active(bpy, c)
+    cpu0 = time.process_time()
+    t0 = time.perf_counter()
+    status = bpy.ops.object.quadriflow_remesh(
+        target_faces=int(target), seed=0, use_preserve_sharp=sharp, use_preserve_boundary=True
+    )
+    seconds = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0
+    me = c.data
+    nf = len(me.polygons)
+    sizes = np.empty(nf, dtype=np.int32)
+    me.polygons.foreach_get("loop_total", sizes)
+    rec = {"seconds": seconds, "cpu_seconds": cpu, "faces": nf, "vertices": len(me.vertices),
+           "changed": "FINISHED" in status and (nf != n_in or bool(np.all(sizes == 4))),
+           "all_quads": bool(nf and np.all(sizes == 4))}
+    remove_object(bpy, c)
+    return rec
+
+
+def quadriflow_worker_main(bpy, argv):
+    """Internal: one QuadriFlow run in its own Blender process (the parent applies a timeout: QuadriFlow can hang,
+    e.g. fandisk at 5468 target faces ran 15 minutes without finishing). Writes the record to --json."""
+    p = argparse.ArgumentParser(prog="benchmark.py --quadriflow-worker")
+    p.add_argument("--quadriflow-worker", action="store_true")
+    p.add_argument("--mesh", required=True)
+    p.add_argument("--target", type=int, required=True)
+    p.add_argument("--sharp", type=int, default=1)
+    p.add_argument("--json", required=True)
+    args = p.parse_args(argv)
+    out = {}
+    try:
+        bpy.ops.wm.read_homefile(use_empty=True)
+        V, F = read_obj(args.mesh)
+        base = build_object(bpy, os.path.splitext(os.path.basename(args.mesh))[0], V, F)
+        out = quadriflow_once(bpy, base, args.target, bool(args.sharp))
+    except BaseException as e:
+        out["error"] = "%s: %s" % (type(e).__name__, str(e).strip().splitlines()[0] if str(e).strip() else "")
+    with open(args.json, "w") as f:
+        json.dump(out, f)
+
+
+def run_quadriflow(bpy, mesh, tmpdir, target, repeat, sharp, timeout):
+    """Median wall/CPU time of QuadriFlow on `mesh`, each run in a fresh Blender process (same Blender, same
+    operator and arguments, timed around the operator call only) so that a run that hangs is stopped after
+    `timeout` seconds instead of stopping the benchmark. Returns a record ("error" when no run finished)."""
+    runs = []
     for i in range(repeat):
-        c = copy_object(bpy, base, base.name + "_qf")
-        make_active(bpy, c)
-        cpu0 = time.process_time()
-        t0 = time.perf_counter()
-        status = bpy.ops.object.quadriflow_remesh(
-            target_faces=int(target), seed=0, use_preserve_sharp=sharp, use_preserve_boundary=True
-        )
-        times.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - cpu0)
-        me = c.data
-        nf = len(me.polygons)
-        sizes = np.empty(nf, dtype=np.int32)
-        me.polygons.foreach_get("loop_total", sizes)
-        faces.append(nf)
-        verts.append(len(me.vertices))
-        changed.append("FINISHED" in status and (nf != n_in or bool(np.all(sizes == 4))))
-        all_quads.append(bool(nf and np.all(sizes == 4)))
-        remove_object(bpy, c)
+        json_path = os.path.join(tmpdir, "qf_%s_%d_%d.json" % (os.path.splitext(os.path.basename(mesh))[0],
+                                                              target, i))
+        cmd = [bpy.app.binary_path, "--background", "--factory-startup", "--python-exit-code", "1",
+               "--python", os.path.abspath(__file__), "--", "--quadriflow-worker", "--mesh", mesh,
+               "--target", str(int(target)), "--sharp", "1" if sharp else "0", "--json", json_path]
+        try:
+            subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return {"target": int(target), "error": "did not finish in %d s (run %d; stopped)" % (timeout, i + 1)}
+        if not os.path.exists(json_path):
+            return {"target": int(target), "error": "Blender worker wrote no result (run %d)" % (i + 1)}
+        with open(json_path) as f:
+            rec = json.load(f)
+        if "error" in rec:
+            return {"target": int(target), "error": rec["error"]}
+        runs.append(rec)
     return {
         "target": int(target),
-        "seconds": statistics.median(times),
-        "cpu_seconds": statistics.median(cpus),
-        "faces": int(statistics.median(faces)),
-        "vertices": int(statistics.median(verts)),
-        "changed": all(changed),
-        "all_quads": all(all_quads),
+        "seconds": statistics.median(r["seconds"] for r in runs),
+        "cpu_seconds": statistics.median(r["cpu_seconds"] for r in runs),
+        "faces": int(statistics.median(r["faces"] for r in runs)),
+        "vertices": int(statistics.median(r["vertices"] for r in runs)),
+        "changed": all(r["changed"] for r in runs),
+        "all_quads": all(r["all_quads"] for r in runs),
         "runs": repeat,
+        "process": "one Blender process per run, timeout %d s" % timeout,
     }
 
 
@@ -874,6 +920,8 @@ def parse_args(argv):
                    help="run QuadriFlow without use_preserve_sharp")
     p.add_argument("--sharp-angle", type=float, default=35.0, help="degrees, for the seams of the angle-based unwrap")
     p.add_argument("--timeout", type=int, default=3600, help="seconds per pipeline run")
+    p.add_argument("--quadriflow-timeout", type=int, default=600,
+                   help="seconds per QuadriFlow run (each runs in its own Blender process)")
     p.add_argument("--memory-limit-gb", type=float, default=12.0,
                    help="address-space limit of each pipeline run (0 = none)")
     args = p.parse_args(argv)
@@ -1012,11 +1060,15 @@ def benchmark_mesh(bpy, args, mesh, tmpdir, variants_available, packing):
                                             "error": "skipped: target above --quadriflow-max-faces %d"
                                             % args.quadriflow_max_faces})
                 continue
-            qf = run_quadriflow(bpy, base, target, args.repeat, args.quadriflow_sharp)
+            qf = run_quadriflow(bpy, mesh, tmpdir, target, args.repeat, args.quadriflow_sharp,
+                                args.quadriflow_timeout)
             qf["label"] = label
             entry["quadriflow"].append(qf)
-            log("  QuadriFlow %s=%d: %d faces in %.2f s (changed: %s)" % (
-                label, target, qf["faces"], qf["seconds"], qf["changed"]))
+            if "error" in qf:
+                log("  QuadriFlow %s=%d: %s" % (label, target, qf["error"]))
+            else:
+                log("  QuadriFlow %s=%d: %d faces in %.2f s (changed: %s)" % (
+                    label, target, qf["faces"], qf["seconds"], qf["changed"]))
 
     entry["uv"] = []
     if not args.skip_uv:
@@ -1484,6 +1536,11 @@ def main():
     if "--worker" in sys.argv[1:]:
         return worker_main(sys.argv[1:])
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    if "--quadriflow-worker" in argv:
+        import bpy
+
+        quadriflow_worker_main(bpy, argv)
+        return 0
     blender_main(argv)
     return 0
 
