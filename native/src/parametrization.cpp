@@ -1833,14 +1833,20 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   if (opt.moveConesOntoFeatures && haveFeatures && opt.coneFeatureDistance > 0) {
     ParametrizationOptions single = opt;
     single.maxReleasePasses = 0;
+    std::vector<std::array<int, 2>> previousMoves;
     for (double fraction : {1.0, 0.5}) {
-      Parametrization p = computeParametrizationOnce(mesh, features, field, single, progress,
-                                                     fraction * opt.coneFeatureDistance * mesh.stats.diagonal, {});
+      const double onto = fraction * opt.coneFeatureDistance * mesh.stats.diagonal;
+      // The same cones moved at the half distance (casting: all 69 paths are shorter) would repeat the same solve.
+      if (fraction < 1 && buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, opt.mergeCloseSingularities, onto,
+                                        {}).featureMoves == previousMoves)
+        break;
+      Parametrization p = computeParametrizationOnce(mesh, features, field, single, progress, onto, {});
       p.conesMovedOntoFeatures = !p.featureConeMoves.empty();
       if (key(p) == clean) {
         p.totalSeconds = secondsSince(t0);
         return p;
       }
+      previousMoves = p.featureConeMoves;
       if (!moved || key(p) < key(*moved)) moved = std::move(p);
     }
   }
