@@ -1687,7 +1687,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     const int badBefore = flipped + degenerate;
     // Grow the neighbourhood when the flips cannot be resolved inside it.
     for (int attempt = 0, rings = options.repairRings; attempt < 3 && flipped + degenerate > 0; ++attempt, rings *= 2) {
-      int budget = options.maxRepairIterations - out.repairIterations;
+      const int cap = int(std::max(1.0, nf / 50000.0) * options.maxRepairIterations);
+      int budget = cap - out.repairIterations;
       if (budget <= 0) break;
       out.repairIterations += untangle(mesh, P, a, x, minDet, rings, budget, progress);
       countBad(x, flipped, degenerate);

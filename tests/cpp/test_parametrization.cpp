@@ -336,12 +336,12 @@ INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationShared,
                          ::testing::ValuesIn(tmesh::testing::sharedMeshParams()),
                          tmesh::testing::sharedMeshTestName);
 
-/// Resolution: fandisk subdivided 1-to-4 once (58k triangles), the same surface and features. The feature iso-lines
-/// pull nearby cones out of their one-rings at every resolution; with the cones moved onto the curves the map is clean
-/// with every feature edge on its iso-line (before, the release passes left 4 fold vertices, since the edges they
-/// must free lie twice as many rings away, and took 16 s). KNOWN: subdivided twice (231k) the outcome depends on the
-/// vertex order (clean in 42 s with the benchmark's numbering, 6 fold vertices after 290 s of fallbacks with this
-/// one), so that size is not a test here; the benchmark's scaling section reports it.
+/// Resolution: fandisk subdivided 1-to-4 once (58k triangles) and twice (231k), the same surface and features. The
+/// feature iso-lines pull nearby cones out of their one-rings at every resolution; with the cones moved onto the curves
+/// the map is clean with every feature edge on its iso-line (before, the release passes left 4 fold vertices at 58k,
+/// since the edges they must free lie twice as many rings away, and took 16 s). At 231k the local repair needs 59
+/// outer iterations (its budget grows with the mesh size); with the old fixed budget of 50 this vertex order kept 7
+/// flips and ran 290 s of fallbacks to 6 fold vertices.
 class ParametrizationScaling : public ::testing::TestWithParam<int> {};
 
 TEST_P(ParametrizationScaling, SubdividedFandiskIsFoldFreeWithEveryFeatureAligned) {
@@ -387,7 +387,7 @@ TEST_P(ParametrizationScaling, SubdividedFandiskIsFoldFreeWithEveryFeatureAligne
   EXPECT_EQ(param.vertexQuarterIndex.sum(), 4 * mesh.stats.eulerCharacteristic) << name;
 }
 
-INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationScaling, ::testing::Values(1),
+INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationScaling, ::testing::Values(1, 2),
                          [](const ::testing::TestParamInfo<int>& info) {
                            return "level" + std::to_string(info.param);
                          });

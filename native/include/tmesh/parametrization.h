@@ -70,7 +70,9 @@ struct ParametrizationOptions {
   bool localRepair = true;
   /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
   int repairRings = 3;
-  /// Maximal number of outer (epsilon) iterations of the local repair, over all its attempts (>= 1).
+  /// Maximal number of outer (epsilon) iterations of the local repair, over all its attempts, per 50 000 triangles
+  /// (at least this many; >= 1). The same geometry at a finer resolution spreads its flips over more triangles: fandisk
+  /// subdivided twice (231k) needs 59 iterations and is clean in one solve with them, not with 50.
   int maxRepairIterations = 50;
 };
 
