@@ -118,7 +118,8 @@ struct CutGraph {
 /// regular interior vertices) joins to a feature curve ((feature vertex, cone) appended to `featureMoves`); then the
 /// requested (cone, neighbour) `moves`; then the merges. Appends (kept, removed) pairs of the last two to `merges`.
 void mergeCloseSingularities(const Mesh& mesh, const std::vector<char>& isFeatureEdge, double onto,
-                             const std::vector<std::array<int, 2>>& moves, std::vector<int>& matching, Eigen::VectorXi& quarter, std::vector<char>& isSingular,
+                             const std::vector<std::array<int, 2>>& moves, std::vector<int>& matching,
+                             Eigen::VectorXi& quarter, std::vector<char>& isSingular,
                              std::vector<std::array<int, 2>>& merges, std::vector<std::array<int, 2>>& featureMoves) {
   const auto& om = mesh.om;
   const int nv = mesh.numVertices();
@@ -1685,9 +1686,9 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     auto tr = Clock::now();
     const Eigen::VectorXd beforeRepair = x;
     const int badBefore = flipped + degenerate;
+    const int cap = int(std::max(1.0, nf / 50000.0) * options.maxRepairIterations); // budget per 50k triangles
     // Grow the neighbourhood when the flips cannot be resolved inside it.
     for (int attempt = 0, rings = options.repairRings; attempt < 3 && flipped + degenerate > 0; ++attempt, rings *= 2) {
-      const int cap = int(std::max(1.0, nf / 50000.0) * options.maxRepairIterations);
       int budget = cap - out.repairIterations;
       if (budget <= 0) break;
       out.repairIterations += untangle(mesh, P, a, x, minDet, rings, budget, progress);

@@ -51,8 +51,9 @@ struct ParametrizationOptions {
   /// Move +-1/4 cones onto nearby feature curves. First solves: every such cone that a path (through non-feature edges
   /// and regular vertices, fewest edges first) of at most coneFeatureDistance, then half of it (skipped when that
   /// moves the same cones), joins to a feature curve is moved along it onto the curve, without release passes; the
-  /// first clean result (integral, no flips, no fold vertices) is final. Otherwise the cones stay where the field put them and the fallbacks run, among them a
-  /// solve with only the cones one edge from a curve moved onto it; the best result of all is kept. (A feature
+  /// first clean result (integral, no flips, no fold vertices) is final. Otherwise the cones stay where the field put
+  /// them and the fallbacks run, among them a solve with only the cones one edge from a curve moved onto it; the best
+  /// result of all is kept. (A feature
   /// iso-line pulls a nearby cone out of its one-ring in the least-squares map, even before rounding, and the ring
   /// folds into a 90-degree cone next to a 720-degree vertex.)
   bool moveConesOntoFeatures = true;
