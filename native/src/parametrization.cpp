@@ -547,27 +547,69 @@ Eigen::VectorXd targets(const Problem& P) {
   return t;
 }
 
-/// Weighted least squares on the unknowns; keeps the symbolic factorization between calls with the same pattern.
+/// Weighted least squares on the unknowns: H = B^T D B with D = weight * area per triangle. The pattern of H and the
+/// slot of every product term are built once, so a stiffening iteration only scatters the new weights into H and
+/// refactors numerically (the symbolic analysis is done once per solver).
 class WeightedSolver {
 public:
-  WeightedSolver(const Problem& P, const Assembly& a) : P_(P), a_(a), Bt_(a.B.transpose()), target_(targets(P)) {}
+  WeightedSolver(const Problem& P, const Assembly& a) : P_(P), a_(a), target_(targets(P)) {
+    // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
+    Brow_ = a.B;
+    const int n = int(a.B.cols());
+    // Lower-triangle pattern (row >= col) of the sum of the per-row outer products.
+    std::vector<std::vector<int>> rowsOfCol(n);
+    for (int r = 0; r < Brow_.rows(); ++r)
+      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
+        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
+          if (q.col() >= p.col()) rowsOfCol[p.col()].push_back(int(q.col()));
+    H_.resize(n, n);
+    std::vector<int> outer(n + 1, 0);
+    for (int c = 0; c < n; ++c) {
+      auto& rows = rowsOfCol[c];
+      std::sort(rows.begin(), rows.end());
+      rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+      outer[c + 1] = outer[c] + int(rows.size());
+    }
+    H_.reserve(Eigen::VectorXi::Map(outer.data() + 1, n) - Eigen::VectorXi::Map(outer.data(), n));
+    for (int c = 0; c < n; ++c)
+      for (int r : rowsOfCol[c]) H_.insert(r, c) = 0.0;
+    H_.makeCompressed();
+    rowsOfCol.clear();
+    rowsOfCol.shrink_to_fit();
+    // Slot (index into H's values) of every product term, in the order solve() visits them.
+    const int* outerPtr = H_.outerIndexPtr();
+    const int* innerPtr = H_.innerIndexPtr();
+    for (int r = 0; r < Brow_.rows(); ++r)
+      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
+        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
+          if (q.col() >= p.col()) {
+            const int* b = innerPtr + outerPtr[p.col()];
+            const int* e = innerPtr + outerPtr[p.col() + 1];
+            slot_.push_back(int(std::lower_bound(b, e, int(q.col())) - innerPtr));
+          }
+    llt_.analyzePattern(H_);
+    TMESH_CHECK(llt_.info() == Eigen::Success, "parametrization: symbolic Cholesky analysis failed");
+  }
 
   Eigen::VectorXd solve(const std::vector<double>& weight) {
     Eigen::VectorXd D(4 * P_.nf);
     for (int f = 0; f < P_.nf; ++f) D.segment<4>(4 * f).setConstant(weight[f] * P_.area[f]);
-    SpMat BtD = Bt_ * D.asDiagonal();
-    SpMat H = BtD * a_.B;
-    Eigen::VectorXd rhs = BtD * (target_ - a_.c0);
-    bool samePattern = analyzed_ && H.nonZeros() == patternNnz_ && size_t(H.outerSize()) + 1 == patternOuter_.size() &&
-                       std::equal(patternOuter_.begin(), patternOuter_.end(), H.outerIndexPtr());
-    if (!samePattern) {
-      llt_.analyzePattern(H);
-      TMESH_CHECK(llt_.info() == Eigen::Success, "parametrization: symbolic Cholesky analysis failed");
-      analyzed_ = true;
-      patternNnz_ = H.nonZeros();
-      patternOuter_.assign(H.outerIndexPtr(), H.outerIndexPtr() + H.outerSize() + 1);
+    double* value = H_.valuePtr();
+    std::fill(value, value + H_.nonZeros(), 0.0);
+    // Terms are multiplied and summed in the order of the sparse product (B^T D) B, so the result does not depend on
+    // this assembly (the rounding and repair decisions downstream are sensitive to the last bit).
+    const Eigen::VectorXd residual = target_ - a_.c0;
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(H_.cols());
+    size_t k = 0;
+    for (int r = 0; r < Brow_.rows(); ++r) {
+      const double d = D[r];
+      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p) {
+        rhs[p.col()] += p.value() * d * residual[r];
+        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
+          if (q.col() >= p.col()) value[slot_[k++]] += q.value() * d * p.value();
+      }
     }
-    llt_.factorize(H);
+    llt_.factorize(H_);
     TMESH_CHECK(llt_.info() == Eigen::Success,
                 "parametrization: Cholesky factorization failed (the reduced system is not positive definite)");
     Eigen::VectorXd x = llt_.solve(rhs);
@@ -576,14 +618,14 @@ public:
   }
 
 private:
+  using RowSpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
   const Problem& P_;
   const Assembly& a_;
-  SpMat Bt_;
+  RowSpMat Brow_;
   Eigen::VectorXd target_;
-  Eigen::SimplicialLLT<SpMat> llt_; // faster than CHOLMOD supernodal with the reference BLAS
-  bool analyzed_ = false;
-  Eigen::Index patternNnz_ = 0;
-  std::vector<int> patternOuter_;
+  SpMat H_;               // lower triangle
+  std::vector<int> slot_; // per product term (row of B, entry pair with col(q) >= col(p)): index into H_'s values
+  Eigen::SimplicialLLT<SpMat, Eigen::Lower> llt_; // faster than CHOLMOD supernodal with the reference BLAS
 };
 
 /// Free-variable values from unknown values.
