@@ -29,9 +29,10 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+find_library(AMD_LIBRARY amd REQUIRED) # SuiteSparse's AMD ordering (libsuitesparse-dev, like CHOLMOD)
 add_library(tmesh_cholmod INTERFACE)
 target_include_directories(tmesh_cholmod INTERFACE "${CHOLMOD_INCLUDE_DIR}")
-target_link_libraries(tmesh_cholmod INTERFACE "${CHOLMOD_LIBRARY}")
+target_link_libraries(tmesh_cholmod INTERFACE "${CHOLMOD_LIBRARY}" "${AMD_LIBRARY}")
 
 # ---- native library: one source per pipeline stage ----
 file(GLOB TMESH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/native/src/*.cpp"
@@ -70,6 +71,7 @@ if(TMESH_BUILD_TESTS)
   file(GLOB TMESH_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp/*.cpp")
   add_executable(tmesh_tests ${TMESH_TEST_SOURCES})
   target_link_libraries(tmesh_tests PRIVATE tmesh GTest::gtest_main)
+  target_include_directories(tmesh_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/native/src") # detail/ helpers
   add_dependencies(tmesh_tests tmesh_cli)
   target_compile_definitions(tmesh_tests PRIVATE
     TMESH_SHARED_MESHES="${CMAKE_CURRENT_SOURCE_DIR}/../shared/meshes"

@@ -1,5 +1,6 @@
 #include "tmesh/cross_field.h"
 
+#include "detail/sparse_cholesky.h"
 #include "detail/union_find.h"
 
 #include <Eigen/SparseCholesky>
@@ -428,12 +429,12 @@ CrossField computeCrossField(const Mesh& mesh, const Features& features, const C
     }
     Eigen::SparseMatrix<double> K(2 * nFree, 2 * nFree);
     K.setFromTriplets(trip.begin(), trip.end());
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
-    solver.compute(K);
-    TMESH_CHECK(solver.info() == Eigen::Success, "cross field: factorization of the connection Laplacian failed");
+    // Simplicial LDL^T for small meshes, CHOLMOD supernodal from detail::kSupernodalFromUnknowns on.
+    detail::SparseCholesky<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> solver;
+    TMESH_CHECK(solver.compute(K), "cross field: factorization of the connection Laplacian failed");
     reportProgress(progress, stage, 0.5);
     Eigen::VectorXd x = solver.solve(rhs);
-    TMESH_CHECK(solver.info() == Eigen::Success && x.allFinite(), "cross field: solve failed");
+    TMESH_CHECK(x.allFinite(), "cross field: solve failed");
     if (!compRoots.empty()) {
       // Inverse power iteration on the unconstrained components (block diagonal, so they do not mix).
       Eigen::VectorXd y = Eigen::VectorXd::Zero(2 * nFree);
@@ -454,7 +455,7 @@ CrossField computeCrossField(const Mesh& mesh, const Features& features, const C
           b[2 * fv + 1] = mass[v] * y[2 * fv + 1];
         }
         y = solver.solve(b);
-        TMESH_CHECK(solver.info() == Eigen::Success && y.allFinite(), "cross field: eigen iteration failed");
+        TMESH_CHECK(y.allFinite(), "cross field: eigen iteration failed");
         std::fill(norm2.begin(), norm2.end(), 0.0);
         for (int v = 0; v < nv; ++v) {
           int fv = freeIndex[v];

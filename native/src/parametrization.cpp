@@ -12,6 +12,8 @@
 //     layout of the disks around cones that fold into a branch point (unfoldCone).
 #include "tmesh/parametrization.h"
 
+#include "detail/amd_ordering.h"
+#include "detail/sparse_cholesky.h"
 #include "detail/union_find.h"
 
 #include <Eigen/Eigenvalues>
@@ -556,29 +558,37 @@ public:
     // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
     Brow_ = a.B;
     const int n = int(a.B.cols());
-    // Lower-triangle pattern (row >= col) of the sum of the per-row outer products.
-    std::vector<std::vector<int>> rowsOfCol(n);
+    // Lower-triangle pattern (row >= col) of the sum of the per-row outer products: the terms bucketed by column
+    // (counting sort), then each column's rows sorted and made unique.
+    std::vector<int> start(n + 1, 0);
     for (int r = 0; r < Brow_.rows(); ++r)
       for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
         for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
-          if (q.col() >= p.col()) rowsOfCol[p.col()].push_back(int(q.col()));
+          if (q.col() >= p.col()) ++start[p.col() + 1];
+    for (int c = 0; c < n; ++c) start[c + 1] += start[c];
+    std::vector<int> rows(start[n]), fill(start.begin(), start.end() - 1);
+    for (int r = 0; r < Brow_.rows(); ++r)
+      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
+        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
+          if (q.col() >= p.col()) rows[fill[p.col()]++] = int(q.col());
     H_.resize(n, n);
     std::vector<int> outer(n + 1, 0);
+    int nnz = 0;
     for (int c = 0; c < n; ++c) {
-      auto& rows = rowsOfCol[c];
-      std::sort(rows.begin(), rows.end());
-      rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
-      outer[c + 1] = outer[c] + int(rows.size());
+      auto b = rows.begin() + start[c], e = rows.begin() + start[c + 1];
+      std::sort(b, e);
+      e = std::unique(b, e);
+      nnz = int(std::copy(b, e, rows.begin() + nnz) - rows.begin());
+      outer[c + 1] = nnz;
     }
-    H_.reserve(Eigen::VectorXi::Map(outer.data() + 1, n) - Eigen::VectorXi::Map(outer.data(), n));
-    for (int c = 0; c < n; ++c)
-      for (int r : rowsOfCol[c]) H_.insert(r, c) = 0.0;
-    H_.makeCompressed();
-    rowsOfCol.clear();
-    rowsOfCol.shrink_to_fit();
+    H_.resizeNonZeros(nnz);
+    std::copy(outer.begin(), outer.end(), H_.outerIndexPtr());
+    std::copy(rows.begin(), rows.begin() + nnz, H_.innerIndexPtr());
+    std::fill(H_.valuePtr(), H_.valuePtr() + nnz, 0.0);
     // Slot (index into H's values) of every product term, in the order solve() visits them.
     const int* outerPtr = H_.outerIndexPtr();
     const int* innerPtr = H_.innerIndexPtr();
+    slot_.reserve(rows.size());
     for (int r = 0; r < Brow_.rows(); ++r)
       for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
         for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
@@ -587,8 +597,7 @@ public:
             const int* e = innerPtr + outerPtr[p.col() + 1];
             slot_.push_back(int(std::lower_bound(b, e, int(q.col())) - innerPtr));
           }
-    llt_.analyzePattern(H_);
-    TMESH_CHECK(llt_.info() == Eigen::Success, "parametrization: symbolic Cholesky analysis failed");
+    TMESH_CHECK(llt_.analyzePattern(H_), "parametrization: symbolic Cholesky analysis failed");
   }
 
   Eigen::VectorXd solve(const std::vector<double>& weight) {
@@ -609,11 +618,10 @@ public:
           if (q.col() >= p.col()) value[slot_[k++]] += q.value() * d * p.value();
       }
     }
-    llt_.factorize(H_);
-    TMESH_CHECK(llt_.info() == Eigen::Success,
+    TMESH_CHECK(llt_.factorize(H_),
                 "parametrization: Cholesky factorization failed (the reduced system is not positive definite)");
     Eigen::VectorXd x = llt_.solve(rhs);
-    TMESH_CHECK(llt_.info() == Eigen::Success && x.allFinite(), "parametrization: sparse solve failed");
+    TMESH_CHECK(x.allFinite(), "parametrization: sparse solve failed");
     return x;
   }
 
@@ -625,7 +633,8 @@ private:
   Eigen::VectorXd target_;
   SpMat H_;               // lower triangle
   std::vector<int> slot_; // per product term (row of B, entry pair with col(q) >= col(p)): index into H_'s values
-  Eigen::SimplicialLLT<SpMat, Eigen::Lower> llt_; // faster than CHOLMOD supernodal with the reference BLAS
+  // Simplicial below detail::kSupernodalFromUnknowns (ordered by SuiteSparse's AMD), CHOLMOD supernodal above.
+  detail::SparseCholesky<Eigen::SimplicialLLT<SpMat, Eigen::Lower, detail::SuiteSparseAmdOrdering<int>>> llt_;
 };
 
 /// Free-variable values from unknown values.

@@ -1,0 +1,88 @@
+// The size-adaptive sparse Cholesky (detail/sparse_cholesky.h) and SuiteSparse's AMD ordering behind Eigen's
+// simplicial factorization (detail/amd_ordering.h): both paths solve a shifted grid Laplacian to round-off, choose by
+// size, and report an indefinite matrix instead of returning garbage.
+#include "detail/amd_ordering.h"
+#include "detail/sparse_cholesky.h"
+
+#include <Eigen/SparseCholesky>
+#include <gtest/gtest.h>
+
+#include <vector>
+
+namespace {
+
+using SpMat = Eigen::SparseMatrix<double>;
+using Solver = tmesh::detail::SparseCholesky<
+    Eigen::SimplicialLLT<SpMat, Eigen::Lower, tmesh::detail::SuiteSparseAmdOrdering<int>>>;
+
+/// Lower triangle of the 5-point Laplacian of an m by m grid plus `shift` on the diagonal.
+SpMat gridLaplacian(int m, double shift) {
+  std::vector<Eigen::Triplet<double>> T;
+  auto id = [m](int i, int j) { return i * m + j; };
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < m; ++j) {
+      T.emplace_back(id(i, j), id(i, j), 4.0 + shift);
+      if (i + 1 < m) T.emplace_back(id(i + 1, j), id(i, j), -1.0);
+      if (j + 1 < m) T.emplace_back(id(i, j + 1), id(i, j), -1.0);
+    }
+  SpMat A(m * m, m * m);
+  A.setFromTriplets(T.begin(), T.end());
+  return A;
+}
+
+void expectSolves(int m, bool supernodal) {
+  const SpMat A = gridLaplacian(m, 1e-3);
+  Eigen::VectorXd xTrue(A.rows());
+  for (Eigen::Index i = 0; i < xTrue.size(); ++i) xTrue[i] = std::sin(0.37 * double(i)) + 0.1 * double(i % 7);
+  const Eigen::VectorXd b = A.selfadjointView<Eigen::Lower>() * xTrue;
+  Solver s;
+  ASSERT_TRUE(s.compute(A));
+  EXPECT_EQ(s.supernodal(), supernodal) << A.rows() << " unknowns";
+  const Eigen::VectorXd x = s.solve(b);
+  ASSERT_TRUE(x.allFinite());
+  EXPECT_LT((x - xTrue).norm() / xTrue.norm(), 1e-8);
+  // A refactorization with other values on the same pattern (what a stiffening iteration does).
+  SpMat A2 = A;
+  for (int k = 0; k < A2.outerSize(); ++k)
+    for (SpMat::InnerIterator it(A2, k); it; ++it)
+      if (it.row() == it.col()) it.valueRef() += 1.0;
+  ASSERT_TRUE(s.factorize(A2));
+  const Eigen::VectorXd b2 = A2.selfadjointView<Eigen::Lower>() * xTrue;
+  EXPECT_LT((s.solve(b2) - xTrue).norm() / xTrue.norm(), 1e-8);
+}
+
+TEST(SparseCholesky, SimplicialBelowTheThreshold) { expectSolves(100, false); }
+
+TEST(SparseCholesky, SupernodalFromTheThreshold) {
+  int m = 1;
+  while (m * m < tmesh::detail::kSupernodalFromUnknowns) ++m;
+  expectSolves(m, true);
+}
+
+TEST(SparseCholesky, IndefiniteMatrixIsReported) {
+  SpMat A = gridLaplacian(30, 0.0);
+  A.coeffRef(17, 17) = -5.0;
+  Solver s;
+  EXPECT_FALSE(s.compute(A));
+  SpMat big = gridLaplacian(510, 0.0);
+  big.coeffRef(3, 3) = -5.0;
+  Solver t;
+  EXPECT_FALSE(t.compute(big));
+}
+
+TEST(SparseCholesky, AmdOrderingIsAPermutation) {
+  const SpMat L = gridLaplacian(40, 0.0);
+  const SpMat full = L.selfadjointView<Eigen::Lower>();
+  tmesh::detail::SuiteSparseAmdOrdering<int>::PermutationType perm;
+  tmesh::detail::SuiteSparseAmdOrdering<int>()(full, perm);
+  ASSERT_EQ(perm.size(), full.rows());
+  std::vector<int> seen(full.rows(), 0);
+  for (int k = 0; k < perm.size(); ++k) {
+    ASSERT_GE(perm.indices()[k], 0);
+    ASSERT_LT(perm.indices()[k], full.rows());
+    ++seen[perm.indices()[k]];
+  }
+  for (int c : seen) EXPECT_EQ(c, 1);
+}
+
+} // namespace
