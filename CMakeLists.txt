@@ -29,10 +29,9 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
-find_library(AMD_LIBRARY amd REQUIRED) # SuiteSparse's AMD ordering (libsuitesparse-dev, like CHOLMOD)
 add_library(tmesh_cholmod INTERFACE)
 target_include_directories(tmesh_cholmod INTERFACE "${CHOLMOD_INCLUDE_DIR}")
-target_link_libraries(tmesh_cholmod INTERFACE "${CHOLMOD_LIBRARY}" "${AMD_LIBRARY}")
+target_link_libraries(tmesh_cholmod INTERFACE "${CHOLMOD_LIBRARY}")
 
 # ---- native library: one source per pipeline stage ----
 file(GLOB TMESH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/native/src/*.cpp"

@@ -12,7 +12,6 @@
 //     layout of the disks around cones that fold into a branch point (unfoldCone).
 #include "tmesh/parametrization.h"
 
-#include "detail/amd_ordering.h"
 #include "detail/sparse_cholesky.h"
 #include "detail/union_find.h"
 
@@ -558,45 +557,44 @@ public:
     // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
     Brow_ = a.B;
     const int n = int(a.B.cols());
-    // Lower-triangle pattern (row >= col) of the sum of the per-row outer products: the terms bucketed by column
-    // (counting sort), then each column's rows sorted and made unique.
+    // Lower-triangle pattern (row >= col) of the sum of the per-row outer products, and the slot (index into H's
+    // values) of every product term in the order solve() visits them: the terms bucketed by column (counting sort),
+    // each column's rows made unique (marker per row) and sorted, then each term pointed at its row's entry.
     std::vector<int> start(n + 1, 0);
     for (int r = 0; r < Brow_.rows(); ++r)
       for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
         for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
           if (q.col() >= p.col()) ++start[p.col() + 1];
     for (int c = 0; c < n; ++c) start[c + 1] += start[c];
-    std::vector<int> rows(start[n]), fill(start.begin(), start.end() - 1);
-    for (int r = 0; r < Brow_.rows(); ++r)
-      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
-        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
-          if (q.col() >= p.col()) rows[fill[p.col()]++] = int(q.col());
-    H_.resize(n, n);
-    std::vector<int> outer(n + 1, 0);
-    int nnz = 0;
-    for (int c = 0; c < n; ++c) {
-      auto b = rows.begin() + start[c], e = rows.begin() + start[c + 1];
-      std::sort(b, e);
-      e = std::unique(b, e);
-      nnz = int(std::copy(b, e, rows.begin() + nnz) - rows.begin());
-      outer[c + 1] = nnz;
-    }
-    H_.resizeNonZeros(nnz);
-    std::copy(outer.begin(), outer.end(), H_.outerIndexPtr());
-    std::copy(rows.begin(), rows.begin() + nnz, H_.innerIndexPtr());
-    std::fill(H_.valuePtr(), H_.valuePtr() + nnz, 0.0);
-    // Slot (index into H's values) of every product term, in the order solve() visits them.
-    const int* outerPtr = H_.outerIndexPtr();
-    const int* innerPtr = H_.innerIndexPtr();
-    slot_.reserve(rows.size());
+    const int terms = start[n];
+    std::vector<int> rowOf(terms), termOf(terms), fill(start.begin(), start.end() - 1);
+    int term = 0;
     for (int r = 0; r < Brow_.rows(); ++r)
       for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
         for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
           if (q.col() >= p.col()) {
-            const int* b = innerPtr + outerPtr[p.col()];
-            const int* e = innerPtr + outerPtr[p.col() + 1];
-            slot_.push_back(int(std::lower_bound(b, e, int(q.col())) - innerPtr));
+            const int t = fill[p.col()]++;
+            rowOf[t] = int(q.col());
+            termOf[t] = term++;
           }
+    fill.clear();
+    std::vector<int> outer(n + 1, 0), inner, seenIn(n, -1), entryOf(n, 0);
+    inner.reserve(size_t(terms) / 2);
+    slot_.resize(terms);
+    for (int c = 0; c < n; ++c) {
+      const size_t first = inner.size();
+      for (int t = start[c]; t < start[c + 1]; ++t)
+        if (seenIn[rowOf[t]] != c) seenIn[rowOf[t]] = c, inner.push_back(rowOf[t]);
+      std::sort(inner.begin() + first, inner.end());
+      for (size_t i = first; i < inner.size(); ++i) entryOf[inner[i]] = int(i);
+      for (int t = start[c]; t < start[c + 1]; ++t) slot_[termOf[t]] = entryOf[rowOf[t]];
+      outer[c + 1] = int(inner.size());
+    }
+    H_.resize(n, n);
+    H_.resizeNonZeros(int(inner.size()));
+    std::copy(outer.begin(), outer.end(), H_.outerIndexPtr());
+    std::copy(inner.begin(), inner.end(), H_.innerIndexPtr());
+    std::fill(H_.valuePtr(), H_.valuePtr() + inner.size(), 0.0);
     TMESH_CHECK(llt_.analyzePattern(H_), "parametrization: symbolic Cholesky analysis failed");
   }
 
@@ -633,8 +631,8 @@ private:
   Eigen::VectorXd target_;
   SpMat H_;               // lower triangle
   std::vector<int> slot_; // per product term (row of B, entry pair with col(q) >= col(p)): index into H_'s values
-  // Simplicial below detail::kSupernodalFromUnknowns (ordered by SuiteSparse's AMD), CHOLMOD supernodal above.
-  detail::SparseCholesky<Eigen::SimplicialLLT<SpMat, Eigen::Lower, detail::SuiteSparseAmdOrdering<int>>> llt_;
+  // Eigen's simplicial LL^T below detail::kSupernodalFromUnknowns, CHOLMOD supernodal (METIS) from there on.
+  detail::SparseCholesky<Eigen::SimplicialLLT<SpMat, Eigen::Lower>> llt_;
 };
 
 /// Free-variable values from unknown values.

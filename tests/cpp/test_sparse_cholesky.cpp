@@ -1,7 +1,6 @@
-// The size-adaptive sparse Cholesky (detail/sparse_cholesky.h) and SuiteSparse's AMD ordering behind Eigen's
-// simplicial factorization (detail/amd_ordering.h): both paths solve a shifted grid Laplacian to round-off, choose by
-// size, and report an indefinite matrix instead of returning garbage.
-#include "detail/amd_ordering.h"
+// The size-adaptive sparse Cholesky (detail/sparse_cholesky.h): both paths (Eigen simplicial, CHOLMOD supernodal)
+// solve a shifted grid Laplacian to round-off, refactor on the same pattern, choose by size, and report an
+// indefinite matrix instead of returning garbage.
 #include "detail/sparse_cholesky.h"
 
 #include <Eigen/SparseCholesky>
@@ -12,8 +11,7 @@
 namespace {
 
 using SpMat = Eigen::SparseMatrix<double>;
-using Solver = tmesh::detail::SparseCholesky<
-    Eigen::SimplicialLLT<SpMat, Eigen::Lower, tmesh::detail::SuiteSparseAmdOrdering<int>>>;
+using Solver = tmesh::detail::SparseCholesky<Eigen::SimplicialLLT<SpMat, Eigen::Lower>>;
 
 /// Lower triangle of the 5-point Laplacian of an m by m grid plus `shift` on the diagonal.
 SpMat gridLaplacian(int m, double shift) {
@@ -68,21 +66,6 @@ TEST(SparseCholesky, IndefiniteMatrixIsReported) {
   big.coeffRef(3, 3) = -5.0;
   Solver t;
   EXPECT_FALSE(t.compute(big));
-}
-
-TEST(SparseCholesky, AmdOrderingIsAPermutation) {
-  const SpMat L = gridLaplacian(40, 0.0);
-  const SpMat full = L.selfadjointView<Eigen::Lower>();
-  tmesh::detail::SuiteSparseAmdOrdering<int>::PermutationType perm;
-  tmesh::detail::SuiteSparseAmdOrdering<int>()(full, perm);
-  ASSERT_EQ(perm.size(), full.rows());
-  std::vector<int> seen(full.rows(), 0);
-  for (int k = 0; k < perm.size(); ++k) {
-    ASSERT_GE(perm.indices()[k], 0);
-    ASSERT_LT(perm.indices()[k], full.rows());
-    ++seen[perm.indices()[k]];
-  }
-  for (int c : seen) EXPECT_EQ(c, 1);
 }
 
 } // namespace

@@ -2,10 +2,12 @@
 // Sparse symmetric positive definite solver that picks its factorization by size (internal helper).
 //
 // Measured on the parametrization systems of fandisk subdivided (per numerical refactorization, reference BLAS):
-//   unknowns   Eigen simplicial (AMD)   CHOLMOD supernodal (METIS)
-//   58k        0.09 s                   0.22 s
-//   228k       1.02 s                   0.99 s
-//   919k       ~30 s (nnz(L) 63M)       6-9 s (nnz(L) 43M)
+//   unknowns   Eigen simplicial (AMD)                  CHOLMOD supernodal (METIS)
+//   58k        0.09 s                                  0.22 s
+//   228k       1.02 s                                  0.99 s
+//   919k       18-32 s (nnz(L) 63M with SuiteSparse's   6-9 s (nnz(L) 43M)
+//              AMD; Eigen's own AMD ordering did not
+//              finish in minutes)
 // Small systems stay with the simplicial factorization (also keeps their results bit for bit); from
 // kSupernodalFromUnknowns on, CHOLMOD's supernodal LL^T with a METIS nested-dissection ordering is used. CHOLMOD uses
 // whatever BLAS the system provides (libblas3 by default; OpenBLAS if it is installed is faster still).
