@@ -565,7 +565,12 @@ public:
       for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
         for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
           if (q.col() >= p.col()) ++start[p.col() + 1];
-    for (int c = 0; c < n; ++c) start[c + 1] += start[c];
+    long long total = 0;
+    for (int c = 0; c < n; ++c) {
+      total += start[c + 1];
+      TMESH_CHECK(total <= INT_MAX, "parametrization: the normal matrix has more than 2^31 product terms");
+      start[c + 1] = int(total);
+    }
     const int terms = start[n];
     std::vector<int> rowOf(terms), termOf(terms), fill(start.begin(), start.end() - 1);
     int term = 0;
@@ -577,7 +582,7 @@ public:
             rowOf[t] = int(q.col());
             termOf[t] = term++;
           }
-    fill.clear();
+    std::vector<int>().swap(fill);
     std::vector<int> outer(n + 1, 0), inner, seenIn(n, -1), entryOf(n, 0);
     inner.reserve(size_t(terms) / 2);
     slot_.resize(terms);
