@@ -553,7 +553,7 @@ Eigen::VectorXd targets(const Problem& P) {
 /// refactors numerically (the symbolic analysis is done once per solver).
 class WeightedSolver {
 public:
-  WeightedSolver(const Problem& P, const Assembly& a) : P_(P), a_(a), target_(targets(P)) {
+  WeightedSolver(const Problem& P, const Assembly& a) : P_(P), residual_(targets(P) - a.c0) {
     // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
     Brow_ = a.B;
     const int n = int(a.B.cols());
@@ -561,10 +561,7 @@ public:
     // values) of every product term in the order solve() visits them: the terms bucketed by column (counting sort),
     // each column's rows made unique (marker per row) and sorted, then each term pointed at its row's entry.
     std::vector<int> start(n + 1, 0);
-    for (int r = 0; r < Brow_.rows(); ++r)
-      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
-        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
-          if (q.col() >= p.col()) ++start[p.col() + 1];
+    forEachTerm([&](int col, int) { ++start[col + 1]; });
     long long total = 0;
     for (int c = 0; c < n; ++c) {
       total += start[c + 1];
@@ -574,14 +571,11 @@ public:
     const int terms = start[n];
     std::vector<int> rowOf(terms), termOf(terms), fill(start.begin(), start.end() - 1);
     int term = 0;
-    for (int r = 0; r < Brow_.rows(); ++r)
-      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
-        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
-          if (q.col() >= p.col()) {
-            const int t = fill[p.col()]++;
-            rowOf[t] = int(q.col());
-            termOf[t] = term++;
-          }
+    forEachTerm([&](int col, int row) {
+      const int t = fill[col]++;
+      rowOf[t] = row;
+      termOf[t] = term++;
+    });
     std::vector<int>().swap(fill);
     std::vector<int> outer(n + 1, 0), inner, seenIn(n, -1), entryOf(n, 0);
     inner.reserve(size_t(terms) / 2);
@@ -610,13 +604,12 @@ public:
     std::fill(value, value + H_.nonZeros(), 0.0);
     // Terms are multiplied and summed in the order of the sparse product (B^T D) B, so the result does not depend on
     // this assembly (the rounding and repair decisions downstream are sensitive to the last bit).
-    const Eigen::VectorXd residual = target_ - a_.c0;
     Eigen::VectorXd rhs = Eigen::VectorXd::Zero(H_.cols());
     size_t k = 0;
     for (int r = 0; r < Brow_.rows(); ++r) {
       const double d = D[r];
       for (RowSpMat::InnerIterator p(Brow_, r); p; ++p) {
-        rhs[p.col()] += p.value() * d * residual[r];
+        rhs[p.col()] += p.value() * d * residual_[r];
         for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
           if (q.col() >= p.col()) value[slot_[k++]] += q.value() * d * p.value();
       }
@@ -630,10 +623,20 @@ public:
 
 private:
   using RowSpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+  /// f(col, row) for every product term of H's lower triangle (entry pairs of one row of B with row >= col), in the
+  /// order solve() scatters them.
+  template <typename F>
+  void forEachTerm(F&& f) const {
+    for (int r = 0; r < Brow_.rows(); ++r)
+      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
+        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
+          if (q.col() >= p.col()) f(int(p.col()), int(q.col()));
+  }
+
   const Problem& P_;
-  const Assembly& a_;
   RowSpMat Brow_;
-  Eigen::VectorXd target_;
+  Eigen::VectorXd residual_; // 4F: target gradients minus the fixed variables' contribution (constant per system)
   SpMat H_;               // lower triangle
   std::vector<int> slot_; // per product term (row of B, entry pair with col(q) >= col(p)): index into H_'s values
   // Eigen's simplicial LL^T below detail::kSupernodalFromUnknowns, CHOLMOD supernodal (METIS) from there on.

@@ -6,6 +6,7 @@
 #include <Eigen/SparseCholesky>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <vector>
 
 namespace {

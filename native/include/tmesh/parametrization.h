@@ -53,9 +53,8 @@ struct ParametrizationOptions {
   /// moves the same cones), joins to a feature curve is moved along it onto the curve, without release passes; the
   /// first clean result (integral, no flips, no fold vertices) is final. Otherwise the cones stay where the field put
   /// them and the fallbacks run, among them a solve with only the cones one edge from a curve moved onto it; the best
-  /// result of all is kept. (A feature
-  /// iso-line pulls a nearby cone out of its one-ring in the least-squares map, even before rounding, and the ring
-  /// folds into a 90-degree cone next to a 720-degree vertex.)
+  /// result of all is kept. (A feature iso-line pulls a nearby cone out of its one-ring in the least-squares map, even
+  /// before rounding, and the ring folds into a 90-degree cone next to a 720-degree vertex.)
   bool moveConesOntoFeatures = true;
   /// Length bound of those paths, as a fraction of the bounding-box diagonal (>= 0; 0 = only the one-edge fallback).
   double coneFeatureDistance = 0.2;
