@@ -29,6 +29,7 @@
 #include <tuple>
 #include <numeric>
 #include <optional>
+#include <sstream>
 
 namespace tmesh {
 namespace {
@@ -1522,6 +1523,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   // Release passes (maxReleasePasses): the best result so far, and its number of bad triangles.
   Parametrization bestOut;
   int bestOutBad = INT_MAX, releasePass = 0, released = 0;
+  int continuousBad = 0, roundedBad = -1; // of the first pass / first rounded solve, for the attempt log
   for (int pass = 0;; ++pass) {
   out.warnings.clear();
   out.unalignedFeatureEdges = 0;
@@ -1666,6 +1668,11 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     value = freeValues(a, x, value);
     out.continuousEnergy = energyOf(P, a, x);
     out.iterationSeconds.push_back(secondsSince(ts));
+    if (pass == 0) {
+      int fl = 0, dg = 0;
+      countBadTriangles(P, a, x, options.minAreaRatio, fl, dg);
+      continuousBad = fl + dg;
+    }
   }
   reportProgress(progress, kStage, 0.4);
   if (pass == 0 && !iso.empty() && options.releaseFoldedFeatures) {
@@ -1714,6 +1721,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     x = solver.solve(weight);
     out.iterationSeconds.push_back(secondsSince(ts));
     RowMatrixXd J = countBad(x, flipped, degenerate);
+    if (iter == 0 && roundedBad < 0) roundedBad = flipped + degenerate;
     if (flipped + degenerate < bestBad) {
       bestBad = flipped + degenerate;
       bestX = x;
@@ -1858,6 +1866,17 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     }
   }
   out = std::move(bestOut);
+  ParametrizationAttempt attempt;
+  attempt.passes = pass + 1;
+  attempt.continuousFlips = continuousBad;
+  attempt.flipsAfterRounding = std::max(roundedBad, 0);
+  attempt.flipsBeforeRepair = out.flipsBeforeRepair;
+  attempt.stiffeningIterations = out.stiffeningIterations;
+  attempt.flippedTriangles = out.flippedTriangles;
+  attempt.degenerateTriangles = out.degenerateTriangles;
+  attempt.angleDefectVertices = out.angleDefectVertices;
+  attempt.seconds = secondsSince(t0);
+  out.attempts = {attempt};
   if (!out.singularityMerges.empty())
     out.warnings.push_back(std::to_string(out.singularityMerges.size()) +
                            " pairs of field singularities one or two edges apart were merged or cancelled");
@@ -1879,6 +1898,18 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
                            p.angleDefectVertices);
   };
   const auto clean = std::make_tuple(0, 0, 0);
+  std::vector<ParametrizationAttempt> attempts;
+  auto solveOnce = [&](const std::string& name, const ParametrizationOptions& o, double ontoDistance,
+                       const std::vector<std::array<int, 2>>& moves) {
+    Parametrization p = computeParametrizationOnce(mesh, features, field, o, progress, ontoDistance, moves);
+    p.attempts.front().name = name;
+    attempts.push_back(p.attempts.front());
+    return p;
+  };
+  auto finish = [&](Parametrization& p) {
+    p.attempts = attempts;
+    p.totalSeconds = secondsSince(t0);
+  };
   ParametrizationOptions opt = options;
   TMESH_REQUIRE(opt.coneFeatureDistance >= 0 && std::isfinite(opt.coneFeatureDistance),
                 "coneFeatureDistance must be >= 0, got " << opt.coneFeatureDistance);
@@ -1899,10 +1930,12 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
       if (fraction < 1 && buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, opt.mergeCloseSingularities, onto,
                                         {}).featureMoves == previousMoves)
         break;
-      Parametrization p = computeParametrizationOnce(mesh, features, field, single, progress, onto, {});
+      std::ostringstream name;
+      name << "moved " << fraction * opt.coneFeatureDistance;
+      Parametrization p = solveOnce(name.str(), single, onto, {});
       p.conesMovedOntoFeatures = !p.featureConeMoves.empty();
       if (key(p) == clean) {
-        p.totalSeconds = secondsSince(t0);
+        finish(p);
         return p;
       }
       previousMoves = p.featureConeMoves;
@@ -1910,12 +1943,12 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
     }
   }
   // Otherwise the cones stay where the field put them, and the fallbacks below run.
-  Parametrization best = computeParametrizationOnce(mesh, features, field, opt, progress, 0.0, {});
+  Parametrization best = solveOnce("plain", opt, 0.0, {});
   if (best.integerResidual > 1e-6 && opt.mergeCloseSingularities) {
     // KNOWN: on some meshes (a small sample part) the merges leave cone coordinates that no rounded variable fixes
     // (half-integers after the solve); solve without merging then.
     opt.mergeCloseSingularities = false;
-    Parametrization plain = computeParametrizationOnce(mesh, features, field, opt, progress, 0.0, {});
+    Parametrization plain = solveOnce("unmerged", opt, 0.0, {});
     if (key(plain) < key(best)) best = std::move(plain);
     else opt.mergeCloseSingularities = true;
   }
@@ -1924,7 +1957,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   auto tryOnto = [&]() {
     triedOnto = true;
     if (!opt.moveConesOntoFeatures || !haveFeatures) return false;
-    Parametrization second = computeParametrizationOnce(mesh, features, field, opt, progress, -1.0, {});
+    Parametrization second = solveOnce("onto", opt, -1.0, {});
     if (!(key(second) < key(best))) return false;
     onto = true;
     second.conesMovedOntoFeatures = true;
@@ -1950,7 +1983,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
           }
       }
       if (moves.size() == before) break;
-      current = computeParametrizationOnce(mesh, features, field, opt, progress, onto ? -1.0 : 0.0, moves);
+      current = solveOnce("fold moves " + std::to_string(moves.size()), opt, onto ? -1.0 : 0.0, moves);
       current.conesMovedOntoFeatures = onto;
       current.foldMoves = int(moves.size());
       if (key(current) < key(best)) {
@@ -1966,7 +1999,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   if (key(best) != clean) tryFoldMoves();
   if (key(best) != clean && !triedOnto && tryOnto()) tryFoldMoves();
   if (moved && key(*moved) < key(best)) best = std::move(*moved);
-  best.totalSeconds = secondsSince(t0);
+  finish(best);
   return best;
 }
 

@@ -140,6 +140,19 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["feature_cone_moves"] = param.featureConeMoves.size();
     stats["fold_moves"] = param.foldMoves;
     stats["unfolded_cones"] = param.unfoldedCones;
+    nlohmann::ordered_json attempts = nlohmann::ordered_json::array();
+    for (const ParametrizationAttempt& a : param.attempts)
+      attempts.push_back({{"name", a.name},
+                          {"passes", a.passes},
+                          {"continuous_flips", a.continuousFlips},
+                          {"flips_after_rounding", a.flipsAfterRounding},
+                          {"stiffening_iterations", a.stiffeningIterations},
+                          {"flips_before_repair", a.flipsBeforeRepair},
+                          {"flipped_triangles", a.flippedTriangles},
+                          {"degenerate_triangles", a.degenerateTriangles},
+                          {"fold_vertices", a.angleDefectVertices},
+                          {"seconds", a.seconds}});
+    stats["param_attempts"] = attempts;
     const std::vector<int> flippedList = flippedTriangles(result.mesh, param.uv);
     const int flipped = int(flippedList.size());
     if (flipped > 0) {
@@ -218,6 +231,18 @@ std::string formatReport(const LayoutResult& result) {
   line("index sum:            ", "index_sum");
   line("flipped triangles:    ", "flipped_triangles");
   line("stiffening iterations:", "stiffening_iterations");
+  if (st.contains("param_attempts") && st["param_attempts"].size() > 1) {
+    os << "param attempts:       ";
+    const char* sep = "";
+    for (const auto& a : st["param_attempts"]) {
+      os << sep << a["name"].get<std::string>() << " (" << a["flips_after_rounding"].get<int>() << " -> "
+         << a["flipped_triangles"].get<int>() + a["degenerate_triangles"].get<int>() << " flips, "
+         << a["fold_vertices"].get<int>() << " folds, " << std::fixed << std::setprecision(1)
+         << a["seconds"].get<double>() << " s)";
+      sep = "; ";
+    }
+    os << std::defaultfloat << "\n";
+  }
   line("seam residual:        ", "seam_residual");
   line("fine quads:           ", "fine_quads");
   line("patches:              ", "patches");

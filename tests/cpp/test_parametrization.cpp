@@ -228,6 +228,28 @@ void checkParametrization(const Mesh& mesh, const Features& features, const Cros
                         param.iterationSeconds.size(),
               param.totalSeconds);
   for (const auto& w : param.warnings) std::printf("[param]   warning: %s\n", w.c_str());
+
+  // The attempt log: every solve of the chain, timed within the total, and the result is one of them.
+  ASSERT_FALSE(param.attempts.empty()) << name;
+  double attemptSeconds = 0;
+  bool resultLogged = false;
+  for (const auto& a : param.attempts) {
+    std::printf("[param]   attempt %-12s passes=%d continuous=%d rounded=%d stiffen=%d beforeRepair=%d -> flips=%d "
+                "degenerate=%d folds=%d %.2fs\n",
+                a.name.c_str(), a.passes, a.continuousFlips, a.flipsAfterRounding, a.stiffeningIterations,
+                a.flipsBeforeRepair, a.flippedTriangles, a.degenerateTriangles, a.angleDefectVertices, a.seconds);
+    EXPECT_FALSE(a.name.empty()) << name;
+    EXPECT_GE(a.passes, 1) << name << " " << a.name;
+    EXPECT_GE(a.continuousFlips, 0) << name << " " << a.name;
+    EXPECT_GT(a.seconds, 0) << name << " " << a.name;
+    attemptSeconds += a.seconds;
+    resultLogged = resultLogged || (a.flippedTriangles == param.flippedTriangles &&
+                                    a.degenerateTriangles == param.degenerateTriangles &&
+                                    a.angleDefectVertices == param.angleDefectVertices &&
+                                    a.stiffeningIterations == param.stiffeningIterations);
+  }
+  EXPECT_LE(attemptSeconds, param.totalSeconds + 1e-6) << name;
+  EXPECT_TRUE(resultLogged) << name << ": the result is none of the logged attempts";
 }
 
 #define REQUIRE_SHARED()                                                                                           \

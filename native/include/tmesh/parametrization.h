@@ -82,6 +82,20 @@ struct ParametrizationOptions {
 /// Off the cut rotation = 0 and translation = 0. Boundary edges have rotation 0 and translation 0.
 /// Orientation: the map is orientation-preserving, i.e. a triangle with counter-clockwise corners (outward normal)
 /// has positive signed area in (u, v).
+/// One solve of computeParametrization's chain of cone placements (see its comments in the .cpp), for diagnostics.
+struct ParametrizationAttempt {
+  std::string name;             ///< "moved <distance>", "plain", "unmerged", "onto" or "fold moves <n>"
+  int passes = 0;               ///< solves run (1 + release passes)
+  int continuousFlips = 0;      ///< flipped / degenerate triangles of the unrounded solve (first pass)
+  int flipsAfterRounding = 0;   ///< flipped / degenerate triangles of the first rounded solve (first pass)
+  int flipsBeforeRepair = 0;    ///< flipped triangles after stiffening, before the repair (kept pass)
+  int stiffeningIterations = 0; ///< stiffening iterations (kept pass)
+  int flippedTriangles = 0;     ///< flipped triangles of the attempt's result
+  int degenerateTriangles = 0;  ///< degenerate triangles of the attempt's result
+  int angleDefectVertices = 0;  ///< fold vertices of the attempt's result
+  double seconds = 0;           ///< wall time of the attempt
+};
+
 struct Parametrization {
   RowMatrixXd uv;                  ///< #F*3 by 2: (u, v) of corner k of face f at row 3 f + k, in parametric units
   std::vector<char> isCutEdge;     ///< #E: 1 on the cut graph (interior edges only; the cut mesh is a disk)
@@ -129,6 +143,7 @@ struct Parametrization {
   double finalEnergy = 0;          ///< same for the result (unit weights)
   double totalSeconds = 0;         ///< wall time of computeParametrization
   std::vector<std::string> warnings; ///< non-fatal problems (remaining flips, non-integral values, ...)
+  std::vector<ParametrizationAttempt> attempts; ///< every solve of the chain in the order run (the result is one)
 };
 
 /// Computes the cut graph, combs the field and solves energy (1) with integer translations, singularities and
