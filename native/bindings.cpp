@@ -157,6 +157,7 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("sharp_angle_degrees", &FeatureOptions::sharpAngleDegrees)
       .def_readwrite("ridge_threshold", &FeatureOptions::ridgeThreshold)
       .def_readwrite("curvature_smoothing_rings", &FeatureOptions::curvatureSmoothingRings)
+      .def_readwrite("curvature_radius", &FeatureOptions::curvatureRadius)
       .def_readwrite("min_sharp_component_edges", &FeatureOptions::minSharpComponentEdges)
       .def_readwrite("corner_angle_degrees", &FeatureOptions::cornerAngleDegrees)
       .def_readwrite("salient_anisotropy", &FeatureOptions::salientAnisotropy)

@@ -17,6 +17,7 @@ struct CommonArgs {
   bool triangulate = false;
   double sharpAngle = 35.0;
   double ridgeThreshold = tmesh::FeatureOptions{}.ridgeThreshold;
+  double curvatureRadius = tmesh::FeatureOptions{}.curvatureRadius;
   double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
   int minSharpComponent = tmesh::FeatureOptions{}.minSharpComponentEdges;
   double unit = tmesh::ParametrizationOptions{}.unitInEdgeLengths;
@@ -34,6 +35,9 @@ void addCommon(CLI::App* app, CommonArgs& args) {
       ->capture_default_str();
   app->add_option("--ridge-threshold", args.ridgeThreshold, "ridge strength threshold for salient vertices (<= 0 off)")
       ->capture_default_str();
+  app->add_option("--curvature-radius", args.curvatureRadius,
+                  "smallest scale of curvature and ridges, fraction of the bounding diagonal (0: rings only)")
+      ->capture_default_str();
   app->add_option("--salient-weight", args.salientWeight, "weight of the alignment to principal directions")
       ->capture_default_str();
   app->add_option("--min-sharp-component", args.minSharpComponent,
@@ -50,6 +54,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.mesh.sharpAngleDegrees = args.sharpAngle;
   o.features.sharpAngleDegrees = args.sharpAngle;
   o.features.ridgeThreshold = args.ridgeThreshold;
+  o.features.curvatureRadius = args.curvatureRadius;
   o.field.salientWeight = args.salientWeight;
   o.features.minSharpComponentEdges = args.minSharpComponent;
   o.param.unitInEdgeLengths = args.unit;

@@ -1,6 +1,9 @@
 #include "tmesh/features.h"
 
+#include "detail/sparse_cholesky.h"
 #include "detail/union_find.h"
+
+#include <Eigen/SparseCholesky>
 
 #include <algorithm>
 #include <cmath>
@@ -44,6 +47,8 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
                 "option sharpAngleDegrees must be in (0, 180), got " << options.sharpAngleDegrees);
   TMESH_REQUIRE(options.curvatureSmoothingRings >= 0,
                 "option curvatureSmoothingRings must be >= 0, got " << options.curvatureSmoothingRings);
+  TMESH_REQUIRE(options.curvatureRadius >= 0 && std::isfinite(options.curvatureRadius),
+                "option curvatureRadius must be >= 0, got " << options.curvatureRadius);
   TMESH_REQUIRE(options.minSharpComponentEdges >= 1,
                 "option minSharpComponentEdges must be >= 1, got " << options.minSharpComponentEdges);
   TMESH_REQUIRE(options.cornerAngleDegrees >= 0 && options.cornerAngleDegrees <= 180,
@@ -183,6 +188,47 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     }
     T.swap(S);
     reportProgress(progress, stage, 0.2 + 0.4 * (it + 1) / options.curvatureSmoothingRings);
+  }
+  // Fixed geometric scale: where the rings reach less far than curvatureRadius, minimize
+  //   sum_v area_v |T'_v - T_v|^2 + t sum_e w_e |T'_a - T'_b|^2   (e not a feature edge, w_e = cotan weight >= 0)
+  // per tensor entry, i.e. (A + t L) T' = A T: a screened Poisson smoothing of length sqrt(t).
+  const double radius = options.curvatureRadius * mesh.stats.diagonal;
+  const double reach = (options.curvatureSmoothingRings + 1) * mesh.stats.meanEdgeLength;
+  if (radius > reach) {
+    const double t = radius * radius - reach * reach;
+    std::vector<Eigen::Triplet<double>> trip;
+    trip.reserve(size_t(nv) + 3 * size_t(ne));
+    for (int v = 0; v < nv; ++v) trip.emplace_back(v, v, area[v]);
+    for (int e = 0; e < ne; ++e) {
+      if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) continue;
+      double w = 0;
+      for (int k = 0; k < 2; ++k) {
+        auto h = om.halfedge_handle(om.edge_handle(e), k);
+        if (om.is_boundary(h)) continue;
+        Vec3 apex = pos(mesh, om.to_vertex_handle(om.next_halfedge_handle(h)).idx());
+        Vec3 x = pos(mesh, om.from_vertex_handle(h).idx()) - apex, y = pos(mesh, om.to_vertex_handle(h).idx()) - apex;
+        double s = x.cross(y).norm();
+        if (s > 0) w += 0.5 * x.dot(y) / s;
+      }
+      if (w <= 0) continue;
+      auto h = om.halfedge_handle(om.edge_handle(e), 0);
+      const int a = om.from_vertex_handle(h).idx(), b = om.to_vertex_handle(h).idx();
+      trip.emplace_back(a, a, t * w);
+      trip.emplace_back(b, b, t * w);
+      trip.emplace_back(std::max(a, b), std::min(a, b), -t * w);
+    }
+    Eigen::SparseMatrix<double> M(nv, nv);
+    M.setFromTriplets(trip.begin(), trip.end());
+    detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> solver;
+    TMESH_CHECK(solver.compute(M), "features: the curvature smoothing system could not be factored");
+    Eigen::VectorXd rhs(nv);
+    for (int i = 0; i < 3; ++i)
+      for (int j = i; j < 3; ++j) {
+        for (int v = 0; v < nv; ++v) rhs[v] = area[v] * T[v](i, j);
+        const Eigen::VectorXd sol = solver.solve(rhs);
+        for (int v = 0; v < nv; ++v) T[v](i, j) = T[v](j, i) = sol[v];
+      }
+    out.curvatureSmoothingLength = std::sqrt(t);
   }
 
   // Principal curvatures and directions. The tensor's eigenvector of curvature k is perpendicular to the direction

@@ -1,6 +1,8 @@
 // Tests for feature detection: sharp/boundary/user edges, feature corners, curvature and salient ridges.
 #include "tmesh/features.h"
 
+#include "test_meshes.h"
+
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
@@ -180,6 +182,52 @@ TEST(Features, OptionsAreValidated) {
   o = {};
   o.minSharpComponentEdges = 0;
   EXPECT_THROW(detectFeatures(mesh, o), InvalidInput);
+  o = {};
+  o.curvatureRadius = -0.1;
+  EXPECT_THROW(detectFeatures(mesh, o), InvalidInput);
+  o.curvatureRadius = NAN;
+  EXPECT_THROW(detectFeatures(mesh, o), InvalidInput);
+}
+
+/// fandisk subdivided 1-to-4 (midpoint: the same faceted surface, finer triangles): the sharp edges double with every
+/// level, and with curvatureRadius 0.025 salient ridge vertices grow like points on fixed curves (about 2x per level),
+/// because the curvature is measured at a fixed fraction of the diagonal. With the ring smoothing alone (curvatureRadius 0) the creases between
+/// the coarse facets become ridges as the triangles shrink (their discrete curvature grows like 1 / edge length):
+/// 94 / 536 / 2524 salient vertices at 14k / 58k / 231k triangles, and the cross field followed them into 42
+/// singularities at 231k instead of 32.
+TEST(Features, RidgesDoNotGrowWithTheResolution) {
+  if (!std::filesystem::exists(featureMeshPath("fandisk.obj"))) GTEST_SKIP() << "no shared meshes in " TMESH_SHARED_MESHES;
+  RowMatrixXd V0;
+  std::vector<std::vector<int>> polys;
+  readMeshFile(featureMeshPath("fandisk.obj"), V0, polys);
+  const RowMatrixXi F0 = trianglesFromPolygons(polys, false);
+  std::vector<int> salient, sharp;
+  int salientRingsOnly = 0;
+  FeatureOptions fixedScale;
+  fixedScale.curvatureRadius = 0.025;
+  for (int level = 0; level <= 2; ++level) {
+    auto [V, F] = tmesh::testing::subdivideMidpoint(V0, F0, level);
+    Mesh mesh = buildMesh(V, F);
+    Features f = detectFeatures(mesh, fixedScale);
+    salient.push_back(countOf(f.isSalient));
+    sharp.push_back(f.sharpEdgeCount);
+    if (level == 0) EXPECT_EQ(f.curvatureSmoothingLength, 0.0) << "the rings reach far enough on the original";
+    else EXPECT_GT(f.curvatureSmoothingLength, 0.0) << "level " << level;
+    if (level == 2) {
+      FeatureOptions ringsOnly;
+      ringsOnly.curvatureRadius = 0;
+      salientRingsOnly = countOf(detectFeatures(mesh, ringsOnly).isSalient);
+    }
+  }
+  std::printf("[features] fandisk salient vertices per level: %d %d %d (rings only at level 2: %d)\n", salient[0],
+              salient[1], salient[2], salientRingsOnly);
+  ASSERT_GT(salient[0], 0);
+  for (int level = 1; level <= 2; ++level) {
+    EXPECT_EQ(sharp[level], 2 * sharp[level - 1]) << "level " << level;
+    EXPECT_LE(salient[level], 5 * salient[level - 1] / 2) << "level " << level;
+    EXPECT_GE(salient[level], salient[level - 1]) << "level " << level;
+  }
+  EXPECT_GT(salientRingsOnly, 4 * salient[1]) << "the failure this guards against did not show without the radius";
 }
 
 TEST(Features, CurvatureOfTorusAndSphere) {

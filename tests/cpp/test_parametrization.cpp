@@ -371,31 +371,7 @@ TEST_P(ParametrizationScaling, SubdividedFandiskIsFoldFreeWithEveryFeatureAligne
   RowMatrixXd V0;
   std::vector<std::vector<int>> polys;
   readMeshFile(tmesh::testing::sharedMeshPath("fandisk.obj"), V0, polys);
-  RowMatrixXi F = trianglesFromPolygons(polys, false);
-  std::vector<Eigen::RowVector3d> pts;
-  for (int i = 0; i < V0.rows(); ++i) pts.push_back(V0.row(i));
-  for (int level = 0; level < GetParam(); ++level) {
-    std::map<std::pair<int, int>, int> mid;
-    auto midpoint = [&](int a, int b) {
-      auto key = std::minmax(a, b);
-      auto it = mid.find(key);
-      if (it != mid.end()) return it->second;
-      pts.push_back(0.5 * (pts[a] + pts[b]));
-      return mid[key] = int(pts.size()) - 1;
-    };
-    RowMatrixXi next(4 * F.rows(), 3);
-    for (int f = 0; f < F.rows(); ++f) {
-      const int x = F(f, 0), y = F(f, 1), z = F(f, 2);
-      const int a = midpoint(x, y), b = midpoint(y, z), c = midpoint(z, x);
-      next.row(4 * f) << x, a, c;
-      next.row(4 * f + 1) << y, b, a;
-      next.row(4 * f + 2) << z, c, b;
-      next.row(4 * f + 3) << a, b, c;
-    }
-    F = std::move(next);
-  }
-  RowMatrixXd V(pts.size(), 3);
-  for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i];
+  auto [V, F] = tmesh::testing::subdivideMidpoint(V0, trianglesFromPolygons(polys, false), GetParam());
   Mesh mesh = buildMesh(V, F);
   ASSERT_EQ(mesh.numFaces(), 14454 << (2 * GetParam()));
   Features features = detectFeatures(mesh);

@@ -5,7 +5,8 @@
 ///
 /// Curvature: per-vertex normal-cycle tensor (Cohen-Steiner and Morvan 2003): the sum over edges of the signed
 /// dihedral angle times the edge length times the edge direction's outer product, divided by the vertex area,
-/// smoothed over rings of neighbours that are not separated by a feature edge. Feature edges are left out of the
+/// smoothed over rings of neighbours that are not separated by a feature edge, and on fine meshes further, to a fixed
+/// fraction of the bounding diagonal (FeatureOptions::curvatureRadius). Feature edges are left out of the
 /// tensor (they are constrained directly), so curvature describes the smooth patches between them.
 /// Everything here is invariant under rigid motions and uniform scaling (curvatures scale as 1 / length).
 ///
@@ -29,6 +30,14 @@ struct FeatureOptions {
   double ridgeThreshold = 1.0;
   /// Rings of neighbours used to smooth the curvature tensor (>= 0).
   int curvatureSmoothingRings = 2;
+  /// Smallest geometric scale of the curvature, as a fraction of the bounding diagonal (>= 0; 0: rings only). Where
+  /// the rings above reach less far, i.e. (rings + 1) * mean edge length < radius (finely tessellated meshes), the
+  /// tensor is smoothed further by a screened Poisson solve of length sqrt(radius^2 - reach^2), so that curvature and
+  /// ridges measure the surface at the same scale at every resolution: the creases between the facets of a coarse
+  /// mesh that was subdivided are not ridges. 0.025 is below the rings' reach on the shared meshes (mean edge length
+  /// 1-5% of the diagonal). Off by default for now: on fandisk subdivided twice it gives the field the coarse mesh's
+  /// 32 singularities, but the parametrization of one vertex order then ends with fold vertices (README).
+  double curvatureRadius = 0.0;
   /// Connected sets of sharp (dihedral-detected) edges with fewer edges than this (>= 1) are dropped as noise;
   /// user-marked and boundary edges are always kept. 1 keeps every sharp edge.
   int minSharpComponentEdges = 4;
@@ -58,6 +67,7 @@ struct Features {
   Eigen::VectorXd ridgeStrength;     ///< #V: strength of the ridge/valley line through the vertex (0 if none)
   RowMatrixXd salientDirection;      ///< #V by 3: on salient vertices, the principal direction the field follows
                                      ///<   (across the ridge/valley); zero rows elsewhere
+  double curvatureSmoothingLength = 0; ///< length of the fixed-scale smoothing (curvatureRadius; 0 if not needed)
   int sharpEdgeCount = 0;            ///< interior edges detected by the dihedral angle (after dropping small sets)
   int droppedSharpEdges = 0;         ///< sharp edges dropped in sets smaller than minSharpComponentEdges
   int userEdgeCount = 0;             ///< user-marked edges (distinct) that were not already sharp or boundary
