@@ -1765,18 +1765,49 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     }
     out.repairSeconds = secondsSince(tr);
   }
-  // 4d. Cones folded into a branch point (all triangles positive, see angleDefectVertices): lay their disks out again.
-  // Only on an otherwise clean map: around flips the release passes below change the constraints first.
+  // 4d. Cones folded into a branch point (see angleDefectVertices): lay their disks out again. On an otherwise clean
+  // map; or when every triangle still flipped or degenerate has a corner within unfoldRings of a fold cone (a -1/4
+  // cone moved onto a straight feature curve folds to a 90-degree angle sum, and the repair leaves a flip next to it:
+  // fandisk subdivided twice, 3 such cones), then kept only if the map is clean afterwards.
+  // Elsewhere the release passes below change the constraints first.
   out.unfoldedCones = 0;
-  if (options.unfoldRings >= 2 && flipped + degenerate == 0) {
+  if (options.unfoldRings >= 2) {
     const std::vector<int> folds = angleDefectVertices(mesh, cornerUvOf(P, a, x, value), cg.quarter);
     std::vector<char> isFold(nv, 0);
     for (int v : folds) isFold[v] = 1;
-    for (int c : folds)
-      if (cg.quarter[c] != 0 &&
-          unfoldCone(mesh, P, a, x, value, cg.quarter, isFold, c, options.unfoldRings, minDet, progress))
-        ++out.unfoldedCones;
-    if (out.unfoldedCones > 0) countBad(x, flipped, degenerate);
+    bool flipsAtFolds = flipped + degenerate == 0;
+    if (!flipsAtFolds && !folds.empty()) {
+      std::vector<char> near(nv, 0);
+      std::vector<int> front;
+      for (int c : folds)
+        if (cg.quarter[c] != 0) near[c] = 1, front.push_back(c);
+      for (int r = 0; r < options.unfoldRings && !front.empty(); ++r) {
+        std::vector<int> next;
+        for (int v : front)
+          for (auto w : om.vv_range(om.vertex_handle(v)))
+            if (!near[w.idx()]) near[w.idx()] = 1, next.push_back(w.idx());
+        front.swap(next);
+      }
+      const RowMatrixXd J = jacobians(P, a, x);
+      flipsAtFolds = true;
+      for (int f = 0; f < nf && flipsAtFolds; ++f)
+        if (det2(J.row(f)) < minDet) flipsAtFolds = near[mesh.F(f, 0)] || near[mesh.F(f, 1)] || near[mesh.F(f, 2)];
+    }
+    if (flipsAtFolds && !folds.empty()) {
+      const Eigen::VectorXd before = x;
+      const int badBefore = flipped + degenerate;
+      for (int c : folds)
+        if (cg.quarter[c] != 0 &&
+            unfoldCone(mesh, P, a, x, value, cg.quarter, isFold, c, options.unfoldRings, minDet, progress))
+          ++out.unfoldedCones;
+      if (out.unfoldedCones > 0) countBad(x, flipped, degenerate);
+      if (out.unfoldedCones > 0 && badBefore > 0 &&
+          (flipped + degenerate > 0 || !angleDefectVertices(mesh, cornerUvOf(P, a, x, value), cg.quarter).empty())) {
+        x = before; // not clean: keep the repaired map (casting's fallbacks end worse from partly unfolded maps)
+        countBad(x, flipped, degenerate);
+        out.unfoldedCones = 0;
+      }
+    }
   }
   out.finalEnergy = energyOf(P, a, x);
   value = freeValues(a, x, value);

@@ -35,9 +35,8 @@ struct FeatureOptions {
   /// tensor is smoothed further by a screened Poisson solve of length sqrt(radius^2 - reach^2), so that curvature and
   /// ridges measure the surface at the same scale at every resolution: the creases between the facets of a coarse
   /// mesh that was subdivided are not ridges. 0.025 is below the rings' reach on the shared meshes (mean edge length
-  /// 1-5% of the diagonal). Off by default for now: on fandisk subdivided twice it gives the field the coarse mesh's
-  /// 32 singularities, but the parametrization of one vertex order then ends with fold vertices (README).
-  double curvatureRadius = 0.0;
+  /// 1-5% of the diagonal), which the rings alone handle unchanged.
+  double curvatureRadius = 0.025;
   /// Connected sets of sharp (dihedral-detected) edges with fewer edges than this (>= 1) are dropped as noise;
   /// user-marked and boundary edges are always kept. 1 keeps every sharp edge.
   int minSharpComponentEdges = 4;
