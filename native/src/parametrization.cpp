@@ -1795,13 +1795,13 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     }
     if (flipsAtFolds && !folds.empty()) {
       const Eigen::VectorXd before = x;
-      const int badBefore = flipped + degenerate;
+      const int badBeforeUnfold = flipped + degenerate;
       for (int c : folds)
         if (cg.quarter[c] != 0 &&
             unfoldCone(mesh, P, a, x, value, cg.quarter, isFold, c, options.unfoldRings, minDet, progress))
           ++out.unfoldedCones;
       if (out.unfoldedCones > 0) countBad(x, flipped, degenerate);
-      if (out.unfoldedCones > 0 && badBefore > 0 &&
+      if (out.unfoldedCones > 0 && badBeforeUnfold > 0 &&
           (flipped + degenerate > 0 || !angleDefectVertices(mesh, cornerUvOf(P, a, x, value), cg.quarter).empty())) {
         x = before; // not clean: keep the repaired map (casting's fallbacks end worse from partly unfolded maps)
         countBad(x, flipped, degenerate);
