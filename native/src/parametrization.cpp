@@ -1002,6 +1002,17 @@ RowMatrixXd cornerUvOf(const Problem& P, const Assembly& a, const Eigen::VectorX
   return uv;
 }
 
+/// Marks the vertices within `rings` rings of the marked set; `front` lists the marked vertices to grow from.
+void growVertexRings(const Mesh& mesh, std::vector<char>& marked, std::vector<int> front, int rings) {
+  for (int r = 0; r < rings && !front.empty(); ++r) {
+    std::vector<int> next;
+    for (int v : front)
+      for (auto w : mesh.om.vv_range(mesh.om.vertex_handle(v)))
+        if (!marked[w.idx()]) marked[w.idx()] = 1, next.push_back(w.idx());
+    front.swap(next);
+  }
+}
+
 /// Counts flipped (det J <= 0) and degenerate (0 < det J < minDet) triangles of the map x; returns the Jacobians.
 RowMatrixXd countBadTriangles(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, double minDet,
                               int& flipped, int& degenerate) {
@@ -1781,13 +1792,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
       std::vector<int> front;
       for (int c : folds)
         if (cg.quarter[c] != 0) near[c] = 1, front.push_back(c);
-      for (int r = 0; r < options.unfoldRings && !front.empty(); ++r) {
-        std::vector<int> next;
-        for (int v : front)
-          for (auto w : om.vv_range(om.vertex_handle(v)))
-            if (!near[w.idx()]) near[w.idx()] = 1, next.push_back(w.idx());
-        front.swap(next);
-      }
+      growVertexRings(mesh, near, std::move(front), options.unfoldRings);
       const RowMatrixXd J = jacobians(P, a, x);
       flipsAtFolds = true;
       for (int f = 0; f < nf && flipsAtFolds; ++f)
@@ -1880,13 +1885,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
         if (!near[vh.idx()]) near[vh.idx()] = 1, frontV.push_back(vh.idx());
     // The constraints that force a fold can sit several rings away (a feature curve bounding the region around a
     // cone), so the neighbourhood doubles with every pass.
-    for (int r = 0; r < (options.releaseRings << releasePass); ++r) {
-      std::vector<int> next;
-      for (int vi : frontV)
-        for (auto vh : om.vv_range(om.vertex_handle(vi)))
-          if (!near[vh.idx()]) near[vh.idx()] = 1, next.push_back(vh.idx());
-      frontV.swap(next);
-    }
+    growVertexRings(mesh, near, std::move(frontV), options.releaseRings << releasePass);
     int newly = 0;
     for (const auto& c : iso)
       if ((near[c.p] || near[c.q]) && !dropIso[c.edge]) dropIso[c.edge] = 1, ++newly;

@@ -118,42 +118,6 @@ inline MeshArrays torusMesh(int nu, int nv, double R = 1.0, double r = 0.4) {
   return {V, F};
 }
 
-/// Icosphere: icosahedron with `levels` 1-to-4 splits, projected to the unit sphere.
-inline MeshArrays icosphere(int levels) {
-  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-  std::vector<Eigen::Vector3d> pts = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-                                      {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
-  std::vector<Eigen::Vector3i> tris = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
-                                       {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-                                       {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
-                                       {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
-  for (auto& p : pts) p.normalize();
-  for (int l = 0; l < levels; ++l) {
-    std::map<std::pair<int, int>, int> mid;
-    auto midpoint = [&](int a, int b) {
-      auto key = std::minmax(a, b);
-      auto it = mid.find(key);
-      if (it != mid.end()) return it->second;
-      pts.push_back((pts[a] + pts[b]).normalized());
-      return mid[key] = int(pts.size()) - 1;
-    };
-    std::vector<Eigen::Vector3i> next;
-    for (const auto& f : tris) {
-      int a = midpoint(f[0], f[1]), b = midpoint(f[1], f[2]), c = midpoint(f[2], f[0]);
-      next.emplace_back(f[0], a, c);
-      next.emplace_back(f[1], b, a);
-      next.emplace_back(f[2], c, b);
-      next.emplace_back(a, b, c);
-    }
-    tris = std::move(next);
-  }
-  RowMatrixXd V(pts.size(), 3);
-  for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i].transpose();
-  RowMatrixXi F(tris.size(), 3);
-  for (size_t i = 0; i < tris.size(); ++i) F.row(i) = tris[i].transpose();
-  return {V, F};
-}
-
 /// `levels` 1-to-4 midpoint subdivisions of a triangle mesh (the new vertices at edge midpoints: the surface and its
 /// creases stay exactly as they were, only the tessellation gets finer).
 inline MeshArrays subdivideMidpoint(const RowMatrixXd& V0, RowMatrixXi F, int levels) {
@@ -181,6 +145,24 @@ inline MeshArrays subdivideMidpoint(const RowMatrixXd& V0, RowMatrixXi F, int le
   }
   RowMatrixXd V(pts.size(), 3);
   for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i];
+  return {V, F};
+}
+
+/// Icosphere: icosahedron with `levels` 1-to-4 splits, projected to the unit sphere after each.
+inline MeshArrays icosphere(int levels) {
+  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+  RowMatrixXd V(12, 3);
+  V << -1, t, 0, 1, t, 0, -1, -t, 0, 1, -t, 0, 0, -1, t, 0, 1, t, 0, -1, -t, 0, 1, -t, t, 0, -1, t, 0, 1, -t, 0, -1,
+      -t, 0, 1;
+  RowMatrixXi F(20, 3);
+  F << 0, 11, 5, 0, 5, 1, 0, 1, 7, 0, 7, 10, 0, 10, 11, 1, 5, 9, 5, 11, 4, 11, 10, 2, 10, 7, 6, 7, 1, 8, 3, 9, 4, 3, 4,
+      2, 3, 2, 6, 3, 6, 8, 3, 8, 9, 4, 9, 5, 2, 4, 11, 6, 2, 10, 8, 6, 7, 9, 8, 1;
+  V.rowwise().normalize();
+  for (int l = 0; l < levels; ++l) {
+    const Eigen::Index before = V.rows();
+    std::tie(V, F) = subdivideMidpoint(V, F, 1);
+    V.bottomRows(V.rows() - before).rowwise().normalize(); // the new midpoints onto the sphere
+  }
   return {V, F};
 }
 
