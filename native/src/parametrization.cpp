@@ -1972,7 +1972,24 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
       if (!moved || key(p) < key(*moved)) moved = std::move(p);
     }
   }
-  // Otherwise the cones stay where the field put them, and the fallbacks below run.
+  // Otherwise the cones stay where the field put them, and the fallbacks below run. The nearest variant of the failed
+  // moves comes first: only the cones one edge from a feature curve moved onto it (with release passes). Casting ends
+  // here, clean (the plain solve before it took 5 release passes, 35 s of 57, and left 19 fold vertices); where it
+  // is not clean (rockerarm) its result waits for tryOnto below instead of being solved again.
+  const auto markOnto = [](Parametrization& p) {
+    p.conesMovedOntoFeatures = true;
+    p.warnings.push_back("cones next to feature curves were moved onto them (a second solve; the first left folds)");
+  };
+  std::optional<Parametrization> earlyOnto;
+  const bool earlyOntoMerged = opt.mergeCloseSingularities;
+  if (moved) {
+    earlyOnto = solveOnce("onto", opt, -1.0, {});
+    if (key(*earlyOnto) == clean) {
+      markOnto(*earlyOnto);
+      finish(*earlyOnto);
+      return *earlyOnto;
+    }
+  }
   Parametrization best = solveOnce("plain", opt, 0.0, {});
   if (best.integerResidual > 1e-6 && opt.mergeCloseSingularities) {
     // KNOWN: on some meshes (a small sample part) the merges leave cone coordinates that no rounded variable fixes
@@ -1987,12 +2004,14 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   auto tryOnto = [&]() {
     triedOnto = true;
     if (!opt.moveConesOntoFeatures || !haveFeatures) return false;
-    Parametrization second = solveOnce("onto", opt, -1.0, {});
+    Parametrization second = earlyOnto && opt.mergeCloseSingularities == earlyOntoMerged
+                                 ? std::move(*earlyOnto)
+                                 : solveOnce("onto", opt, -1.0, {});
+    earlyOnto.reset();
     if (!(key(second) < key(best))) return false;
     onto = true;
-    second.conesMovedOntoFeatures = true;
+    markOnto(second);
     best = std::move(second);
-    best.warnings.push_back("cones next to feature curves were moved onto them (a second solve; the first left folds)");
     return true;
   };
   // Cones folded into a 90-degree vertex next to a 720-degree one: move each onto that neighbour and solve again.

@@ -249,6 +249,13 @@ void checkParametrization(const Mesh& mesh, const Features& features, const Cros
                                     a.stiffeningIterations == param.stiffeningIterations);
   }
   EXPECT_LE(attemptSeconds, param.totalSeconds + 1e-6) << name;
+  // Each variant is solved once: the one-edge moves ("onto") tried early after failed moves are reused later, not
+  // solved again (casting and rockerarm take that path).
+  for (const char* variant : {"plain", "unmerged", "onto"})
+    EXPECT_LE(std::count_if(param.attempts.begin(), param.attempts.end(),
+                            [&](const tmesh::ParametrizationAttempt& a) { return a.name == variant; }),
+              1)
+        << name << ": " << variant << " solved more than once";
   EXPECT_TRUE(resultLogged) << name << ": the result is none of the logged attempts";
 }
 
