@@ -1981,7 +1981,6 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
     p.warnings.push_back("cones next to feature curves were moved onto them (a second solve; the first left folds)");
   };
   std::optional<Parametrization> earlyOnto;
-  const bool earlyOntoMerged = opt.mergeCloseSingularities;
   if (moved) {
     earlyOnto = solveOnce("onto", opt, -1.0, {});
     if (key(*earlyOnto) == clean) {
@@ -1996,17 +1995,19 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
     // (half-integers after the solve); solve without merging then.
     opt.mergeCloseSingularities = false;
     Parametrization plain = solveOnce("unmerged", opt, 0.0, {});
-    if (key(plain) < key(best)) best = std::move(plain);
-    else opt.mergeCloseSingularities = true;
+    if (key(plain) < key(best)) {
+      best = std::move(plain);
+      earlyOnto.reset(); // solved with the merges: tryOnto solves again without them
+    } else {
+      opt.mergeCloseSingularities = true;
+    }
   }
   bool onto = false, triedOnto = false;
   // A second solve with cones one edge from feature curves moved onto them; kept if better.
   auto tryOnto = [&]() {
     triedOnto = true;
     if (!opt.moveConesOntoFeatures || !haveFeatures) return false;
-    Parametrization second = earlyOnto && opt.mergeCloseSingularities == earlyOntoMerged
-                                 ? std::move(*earlyOnto)
-                                 : solveOnce("onto", opt, -1.0, {});
+    Parametrization second = earlyOnto ? std::move(*earlyOnto) : solveOnce("onto", opt, -1.0, {});
     earlyOnto.reset();
     if (!(key(second) < key(best))) return false;
     onto = true;

@@ -250,7 +250,7 @@ void checkParametrization(const Mesh& mesh, const Features& features, const Cros
   }
   EXPECT_LE(attemptSeconds, param.totalSeconds + 1e-6) << name;
   // Each variant is solved once: the one-edge moves ("onto") tried early after failed moves are reused later, not
-  // solved again (casting and rockerarm take that path).
+  // solved again (casting and rockerarm solve "onto" early; none of the shared meshes reaches the reuse yet).
   for (const char* variant : {"plain", "unmerged", "onto"})
     EXPECT_LE(std::count_if(param.attempts.begin(), param.attempts.end(),
                             [&](const tmesh::ParametrizationAttempt& a) { return a.name == variant; }),
