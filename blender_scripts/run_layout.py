@@ -52,6 +52,9 @@ def parse_args(argv):
     p.add_argument("--salient-weight", type=float, default=d["salient_weight"])
     p.add_argument("--param-unit", type=float, default=d["param_unit"], help="in mean edge lengths")
     p.add_argument("--max-stiffening", type=int, default=d["max_stiffening"])
+    p.add_argument("--max-aspect", type=float, default=d["max_aspect"], help="optimization: patch aspect bound (0 off)")
+    p.add_argument("--max-error", type=float, default=d["max_error"],
+                   help="optimization: patch error bound, fraction of the diagonal (0 off)")
     p.add_argument("--no-marked-sharp", dest="use_marked_sharp", action="store_false")
     p.add_argument("--marked-seams", dest="use_marked_seams", action="store_true")
     p.add_argument("--marked-creases", dest="use_marked_creases", action="store_true")
@@ -73,6 +76,7 @@ def child_argv(args, path, out_dir):
     argv = ["--input", path, "--out", out_dir, "--until", args.until, "--sharp-angle", repr(args.sharp_angle),
             "--ridge-threshold", repr(args.ridge_threshold), "--salient-weight", repr(args.salient_weight),
             "--param-unit", repr(args.param_unit), "--max-stiffening", str(args.max_stiffening),
+            "--max-aspect", repr(args.max_aspect), "--max-error", repr(args.max_error),
             "--resolution", args.resolution]
     flags = ((not args.repair, "--no-repair"), (not args.use_marked_sharp, "--no-marked-sharp"),
              (args.use_marked_seams, "--marked-seams"), (args.use_marked_creases, "--marked-creases"),
@@ -105,6 +109,8 @@ def settings_from_args(args):
             "salient_weight": args.salient_weight,
             "param_unit": args.param_unit,
             "max_stiffening": args.max_stiffening,
+            "max_aspect": args.max_aspect,
+            "max_error": args.max_error,
             "use_marked_sharp": args.use_marked_sharp,
             "use_marked_seams": args.use_marked_seams,
             "use_marked_creases": args.use_marked_creases,

@@ -188,6 +188,17 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("close_holes", &TMeshOptions::closeHoles)
       .def_readwrite("regularize", &TMeshOptions::regularize);
 
+  py::class_<OptimizationOptions>(m, "OptimizationOptions")
+      .def(py::init<>())
+      .def_readwrite("max_aspect", &OptimizationOptions::maxAspect)
+      .def_readwrite("max_error", &OptimizationOptions::maxError)
+      .def_readwrite("penalty_weight", &OptimizationOptions::penaltyWeight)
+      .def_readwrite("refine", &OptimizationOptions::refine)
+      .def_readwrite("extend", &OptimizationOptions::extend)
+      .def_readwrite("relocate", &OptimizationOptions::relocate)
+      .def_readwrite("max_move_steps", &OptimizationOptions::maxMoveSteps)
+      .def_readwrite("max_operations", &OptimizationOptions::maxOperations);
+
   py::class_<PipelineOptions>(m, "Options")
       .def(py::init<>())
       .def_readwrite("mesh", &PipelineOptions::mesh)
@@ -195,6 +206,7 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("field", &PipelineOptions::field)
       .def_readwrite("param", &PipelineOptions::param)
       .def_readwrite("tmesh", &PipelineOptions::tmesh)
+      .def_readwrite("optimize", &PipelineOptions::optimize)
       .def_property(
           "until", [](const PipelineOptions& o) { return o.until ? stageName(*o.until) : std::string(); },
           [](PipelineOptions& o, const std::string& s) {

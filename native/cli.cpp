@@ -22,6 +22,9 @@ struct CommonArgs {
   int minSharpComponent = tmesh::FeatureOptions{}.minSharpComponentEdges;
   double unit = tmesh::ParametrizationOptions{}.unitInEdgeLengths;
   int maxStiffening = tmesh::ParametrizationOptions{}.maxStiffeningIterations;
+  double maxAspect = tmesh::OptimizationOptions{}.maxAspect;
+  double maxError = tmesh::OptimizationOptions{}.maxError;
+  double penaltyWeight = tmesh::OptimizationOptions{}.penaltyWeight;
   bool quiet = false;
 };
 
@@ -45,6 +48,16 @@ void addCommon(CLI::App* app, CommonArgs& args) {
       ->capture_default_str();
   app->add_option("--unit", args.unit, "fine quad size in mean edge lengths (> 0)")->capture_default_str();
   app->add_option("--max-stiffening", args.maxStiffening, "cap on stiffening iterations")->capture_default_str();
+  app->add_option("--max-aspect", args.maxAspect,
+                  "T-mesh optimization: bound on the patch aspect ratio (penalty above it; <= 0 off)")
+      ->capture_default_str();
+  app->add_option("--max-error", args.maxError,
+                  "T-mesh optimization: bound on the patch approximation error, fraction of the bounding diagonal "
+                  "(<= 0 off)")
+      ->capture_default_str();
+  app->add_option("--penalty-weight", args.penaltyWeight,
+                  "T-mesh optimization: weight k of the bound penalties 1 + k t^3 (larger: the bounds hold closer)")
+      ->capture_default_str();
   app->add_flag("-q,--quiet", args.quiet, "print nothing but errors");
 }
 
@@ -59,6 +72,9 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.features.minSharpComponentEdges = args.minSharpComponent;
   o.param.unitInEdgeLengths = args.unit;
   o.param.maxStiffeningIterations = args.maxStiffening;
+  o.optimize.maxAspect = args.maxAspect;
+  o.optimize.maxError = args.maxError;
+  o.optimize.penaltyWeight = args.penaltyWeight;
   return o;
 }
 

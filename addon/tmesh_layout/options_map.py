@@ -20,6 +20,8 @@ DEFAULTS = {
     "salient_weight": 1.0,  # weight of salient directions in the cross-field energy (>= 0)
     "param_unit": 1.0,  # parametric unit in mean edge lengths (> 0)
     "max_stiffening": 20,  # maximum stiffening iterations of the parametrization (>= 0)
+    "max_aspect": 4.0,  # optimization: bound on the patch aspect ratio (0 = no bound, else >= 1)
+    "max_error": 0.0,  # optimization: bound on the patch approximation error, fraction of the diagonal (0 = none)
     # -- add-on options (Blender side only) --
     "use_marked_sharp": True,  # pass edges marked sharp as user features
     "use_marked_seams": False,  # pass UV seams as user features
@@ -42,6 +44,8 @@ NATIVE_KEYS = (
     "salient_weight",
     "param_unit",
     "max_stiffening",
+    "max_aspect",
+    "max_error",
 )
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
 
@@ -75,7 +79,8 @@ def normalized(values):
         if key in ("crease_threshold", "result_topology"):
             continue
         out[key] = bool(out[key])
-    for key in ("sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "crease_threshold"):
+    for key in ("sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "crease_threshold",
+                "max_aspect", "max_error"):
         try:
             out[key] = float(out[key])
         except (TypeError, ValueError):
@@ -92,6 +97,9 @@ def normalized(values):
     _check_range(out, "salient_weight", 0.0, None)
     _check_range(out, "crease_threshold", 0.0, 1.0)
     _check_range(out, "max_stiffening", 0, None)
+    _check_range(out, "max_error", 0.0, None)
+    if out["max_aspect"] != 0.0 and not out["max_aspect"] >= 1.0:
+        raise ValueError("max_aspect must be 0 (no bound) or >= 1, got %r" % out["max_aspect"])
     if not out["param_unit"] > 0.0:
         raise ValueError("param_unit must be > 0, got %r" % out["param_unit"])
     return out
@@ -113,6 +121,8 @@ _NATIVE_FIELDS = (
     ("salient_weight", "field.salient_weight"),
     ("param_unit", "param.unit_in_edge_lengths"),
     ("max_stiffening", "param.max_stiffening_iterations"),
+    ("max_aspect", "optimize.max_aspect"),
+    ("max_error", "optimize.max_error"),
 )
 
 
@@ -167,6 +177,8 @@ def format_stats(stats):
         "flipped_triangles",
         "stiffening_iterations",
         "fine_quads",
+        "initial_patches",
+        "initial_t_joints",
         "patches",
         "tmesh_vertices",
         "t_joints",

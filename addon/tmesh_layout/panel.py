@@ -27,6 +27,8 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         col.prop(settings, "salient_weight")
         col.prop(settings, "param_unit")
         col.prop(settings, "max_stiffening")
+        col.prop(settings, "max_aspect")
+        col.prop(settings, "max_error")
 
         box = layout.box()
         box.label(text="Marked Edges as Features")

@@ -13,7 +13,7 @@ UNTIL_ITEMS = (
     ("field", "Cross Field", "Features and the feature-aligned cross field (singularities)"),
     ("param", "Parametrization", "Global seamless parametrization (UV layer TMesh Param)"),
     ("tmesh", "T-Mesh", "Extract the T-mesh patch layout (patches, seams, TMesh Patches UVs)"),
-    ("optimize", "Optimize", "T-mesh with the final optimization of the patch layout"),
+    ("optimize", "Optimize", "Optimized T-mesh: larger, well-shaped patches (Section 5.3 of the paper)"),
 )
 
 
@@ -60,6 +60,22 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         default=_D["max_stiffening"],
         min=0,
         soft_max=100,
+    )
+    max_aspect: FloatProperty(
+        name="Max Aspect",
+        description="Optimization: bound on the patch aspect ratio (0: no bound)",
+        default=_D["max_aspect"],
+        min=0.0,
+        soft_max=20.0,
+    )
+    max_error: FloatProperty(
+        name="Max Error",
+        description="Optimization: bound on the patch approximation error as a fraction of the bounding diagonal "
+        "(0: no bound; 0.002 gives patches fit for a smooth surface fit)",
+        default=_D["max_error"],
+        min=0.0,
+        soft_max=0.05,
+        precision=4,
     )
     use_marked_sharp: BoolProperty(
         name="Marked Sharp", description="Use edges marked sharp as features", default=_D["use_marked_sharp"]

@@ -65,7 +65,7 @@ Stage parseStage(const std::string& name) {
   throw InvalidInput("unknown stage '" + name + "' (valid: info, field, param, tmesh, optimize)");
 }
 
-Stage lastImplementedStage() { return Stage::TMesh; }
+Stage lastImplementedStage() { return Stage::Optimize; }
 
 double peakRssMb() {
   // VmHWM is this process's own peak; getrusage's ru_maxrss is inherited across fork + exec (inside Blender it
@@ -198,6 +198,29 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["t_joints"] = result.tmesh->stats.tJoints;
     stats["initial_cells"] = result.tmesh->stats.initialCells;
     stats["holes"] = result.tmesh->stats.holes;
+    stats["initial_patches"] = result.tmesh->patches.size();
+    stats["initial_t_joints"] = result.tmesh->stats.tJoints;
+  }
+
+  if (int(until) >= int(Stage::Optimize)) {
+    StageTimer timer(seconds, "optimize");
+    OptimizationResult opt = optimizeTMesh(*result.quads, *result.tmesh, options.optimize, progress);
+    result.initialTMesh = std::move(result.tmesh);
+    result.tmesh = std::move(opt.tmesh);
+    result.optimization = opt.stats;
+    result.patchError = std::move(opt.patchError);
+    result.trianglePatches = mapTrianglesToPatches(*result.quads, *result.tmesh);
+    timer.stop();
+    result.stagesRun.push_back(Stage::Optimize);
+    const OptimizationStats& os = *result.optimization;
+    stats["patches"] = result.tmesh->patches.size();
+    stats["tmesh_vertices"] = result.tmesh->vertices.size();
+    stats["t_joints"] = result.tmesh->stats.tJoints;
+    stats["optimization"] = {{"energy_before", os.energyBefore}, {"energy_after", os.energyAfter},
+                             {"refinements", os.refinements},    {"extensions", os.extensions},
+                             {"relocations", os.relocations},    {"evaluated", os.evaluated},
+                             {"max_aspect", os.maxAspect},       {"max_error", os.maxError},
+                             {"mean_error", os.meanError}};
   }
 
   stats["peak_rss_mb"] = peakRssMb();
@@ -245,6 +268,7 @@ std::string formatReport(const LayoutResult& result) {
   }
   line("seam residual:        ", "seam_residual");
   line("fine quads:           ", "fine_quads");
+  line("initial patches:      ", "initial_patches");
   line("patches:              ", "patches");
   line("T-mesh vertices:      ", "tmesh_vertices");
   line("T-joints:             ", "t_joints");
@@ -294,6 +318,8 @@ nlohmann::ordered_json layoutJson(const LayoutResult& result) {
       if (it.key() != "patches") tm[it.key()] = it.value();
     j["tmesh"] = tm;
     j["patches"] = t.contains("patches") ? t["patches"] : nlohmann::ordered_json::array();
+    if (result.patchError.size() == j["patches"].size())
+      for (size_t p = 0; p < result.patchError.size(); ++p) j["patches"][p]["error"] = result.patchError[p];
   }
   if (result.trianglePatches) {
     // Per input triangle (caller's numbering): patch holding its centroid and its corners' patch-local (s, t).

@@ -96,6 +96,46 @@ void PatchLayout::killFace(int face) {
   faces_[face].alive = false;
 }
 
+void PatchLayout::setAnchor(int face, int q) {
+  TMESH_CHECK(face >= 0 && face < int(faces_.size()) && q >= 0 && q < numQuads() && label_[q] == face,
+              "T-mesh: quad " << q << " is not in face " << face);
+  faces_[face].anyQuad = q;
+}
+
+void PatchLayout::setRect(int face, const std::array<int, 2>& origin, int length, int width) {
+  TMESH_CHECK(face >= 0 && face < int(faces_.size()) && faces_[face].kind == FaceKind::Rect && length > 0 &&
+                  width > 0 && int64_t(length) * width == faces_[face].size && label_[origin[0]] == face,
+              "T-mesh: setRect(" << face << ") does not match the face");
+  faces_[face].origin = origin;
+  faces_[face].length = length;
+  faces_[face].width = width;
+}
+
+void PatchLayout::truncateFaces(int count) {
+  TMESH_REQUIRE(count >= 0 && count <= int(faces_.size()), "T-mesh: truncateFaces(" << count << ") out of range");
+  for (int f = count; f < int(faces_.size()); ++f)
+    TMESH_CHECK(faces_[f].size == 0, "T-mesh: dropping face " << f << " that still has " << faces_[f].size << " quads");
+  faces_.resize(count);
+}
+
+bool PatchLayout::rectGrid(int face, std::vector<std::array<int, 2>>& grid) {
+  grid.clear();
+  if (face < 0 || face >= int(faces_.size()) || faces_[face].kind != FaceKind::Rect || !validateFace(face))
+    return false;
+  const LayoutFace& F = faces_[face];
+  grid.resize(size_t(F.length) * F.width);
+  std::array<int, 2> rowStart = F.origin;
+  for (int y = 0; y < F.width; ++y) {
+    if (y > 0) step(rowStart, 1);
+    std::array<int, 2> cur = rowStart;
+    for (int x = 0; x < F.length; ++x) {
+      if (x > 0) step(cur, 0);
+      grid[size_t(y) * F.length + x] = cur;
+    }
+  }
+  return true;
+}
+
 bool PatchLayout::step(std::array<int, 2>& frame, int dir) const {
   const int exit = mod4(frame[1] + dir);
   const int nq = quads_->adjacentQuad(frame[0], exit);

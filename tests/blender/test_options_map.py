@@ -29,6 +29,8 @@ def test_defaults_match_native_defaults(native):
     if hasattr(fresh, "param"):
         assert opts.param.unit_in_edge_lengths == pytest.approx(fresh.param.unit_in_edge_lengths)
         assert opts.param.max_stiffening_iterations == fresh.param.max_stiffening_iterations
+    assert opts.optimize.max_aspect == pytest.approx(fresh.optimize.max_aspect)
+    assert opts.optimize.max_error == pytest.approx(fresh.optimize.max_error)
 
 
 def test_values_reach_native_fields(native):
@@ -40,8 +42,11 @@ def test_values_reach_native_fields(native):
         "salient_weight": 0.25,
         "param_unit": 3.0,
         "max_stiffening": 7,
+        "max_aspect": 2.5,
+        "max_error": 0.004,
     }
     opts, settings, unsupported = options_map.to_options(values, native)
+    assert opts.optimize.max_aspect == 2.5 and opts.optimize.max_error == 0.004
     assert opts.until == "field"
     assert opts.mesh.repair is False
     assert opts.mesh.sharp_angle_degrees == 50.0 and opts.features.sharp_angle_degrees == 50.0
@@ -74,6 +79,8 @@ def test_until_names(native, until):
         ({"max_stiffening": -2}, "max_stiffening"),
         ({"ridge_threshold": "abc"}, "ridge_threshold"),
         ({"crease_threshold": 1.5}, "crease_threshold"),
+        ({"max_aspect": 0.5}, "max_aspect"),
+        ({"max_error": -0.1}, "max_error"),
     ],
 )
 def test_bad_values_raise_value_error_naming_the_setting(values, message):

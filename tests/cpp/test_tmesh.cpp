@@ -1,6 +1,7 @@
 // Tests of the T-mesh stage (Myles et al. 2010, Sections 5.1, 5.2) on synthetic fine quad meshes.
 #include "tmesh/pipeline.h"
 #include "test_meshes.h"
+#include "tmesh/optimization.h"
 #include "tmesh/tmesh.h"
 
 #include <gtest/gtest.h>
@@ -557,6 +558,195 @@ TEST(TMesh, HolesFromBlockedCellsAreClosedOrFilled) {
   EXPECT_EQ(tm2.stats.patches, 26);
 }
 
+
+// ---- T-mesh optimization (Section 5.3) ----
+namespace {
+
+double boundingDiagonalOf(const QuadMesh& qm) {
+  return (qm.V.colwise().maxCoeff() - qm.V.colwise().minCoeff()).norm();
+}
+
+/// The energy of Section 5.3 recomputed from the patches (L, W, aspect, patchGeometricError), independently of the
+/// optimizer's own bookkeeping.
+double energyOf(const QuadMesh& qm, const TMesh& tm, const OptimizationOptions& o) {
+  auto pen = [&](double ratio) {
+    const double t = ratio - 1;
+    return t > 0 ? 1 + o.penaltyWeight * t * t * t : 1.0;
+  };
+  const double diag = boundingDiagonalOf(qm);
+  double e = 0;
+  for (int p = 0; p < int(tm.patches.size()); ++p) {
+    const auto& P = tm.patches[p];
+    double x = 1.0 / P.length + 1.0 / P.width;
+    if (o.maxAspect > 0) x *= pen(P.aspect / o.maxAspect);
+    if (o.maxError > 0) x *= pen(patchGeometricError(qm, tm, p, diag) / o.maxError);
+    e += x;
+  }
+  return e;
+}
+
+OptimizationResult optimizeChecked(const QuadMesh& qm, const TMesh& initial, const OptimizationOptions& o = {},
+                                   bool featureFree = true) {
+  OptimizationResult r = optimizeTMesh(qm, initial, o);
+  expectValid(qm, r.tmesh, featureFree);
+  EXPECT_NEAR(r.stats.energyBefore, energyOf(qm, initial, o), 1e-9 * r.stats.energyBefore);
+  EXPECT_NEAR(r.stats.energyAfter, energyOf(qm, r.tmesh, o), 1e-9 * r.stats.energyBefore);
+  EXPECT_LE(r.stats.energyAfter, r.stats.energyBefore);
+  EXPECT_EQ(r.stats.rejected, 0) << "the trials' checks let an invalid operation through";
+  EXPECT_EQ(r.stats.patchesBefore, int(initial.patches.size()));
+  EXPECT_EQ(r.stats.patchesAfter, int(r.tmesh.patches.size()));
+  return r;
+}
+
+} // namespace
+
+/// Marks the fine sides on the 12 edges of the unit cube as features.
+void markCubeEdges(QuadMesh& qm) {
+  auto onEdge = [](const Eigen::Vector3d& p) {
+    int n = 0;
+    for (int k = 0; k < 3; ++k) n += std::abs(p(k)) < 1e-12 || std::abs(p(k) - 1) < 1e-12;
+    return n >= 2;
+  };
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k)
+      qm.sideIsFeature(q, k) = onEdge(qm.V.row(qm.Q(q, k)).transpose()) && onEdge(qm.V.row(qm.Q(q, (k + 1) % 4)).transpose());
+}
+
+TEST(Optimize, CubeWithSharpEdgesBecomesSixFaces) {
+  for (bool rotated : {false, true}) {
+    QuadMesh qm = cubeMesh(4);
+    markCubeEdges(qm);
+    if (rotated) qm = rotateCorners(qm, 7); // charts rotated against each other: same result
+    TMesh tm = buildInitialTMesh(qm);
+    ASSERT_EQ(tm.stats.patches, 24);
+    OptimizationResult r = optimizeChecked(qm, tm, {}, false);
+    EXPECT_EQ(r.tmesh.stats.patches, 6) << "rotated " << rotated;
+    EXPECT_EQ(r.tmesh.stats.tJoints, 0);
+    EXPECT_EQ(r.tmesh.stats.extraordinary, 8);
+    for (const auto& p : r.tmesh.patches) {
+      EXPECT_EQ(p.length, 4);
+      EXPECT_EQ(p.width, 4);
+    }
+    EXPECT_EQ(r.stats.extensions, 12); // per cube face: 2 x 2 -> 2 x 4 (one vanishes), then across both (two vanish)
+    EXPECT_EQ(r.stats.refinements, 0);
+    EXPECT_NEAR(r.stats.energyAfter, 6 * 0.5, 1e-12);
+    EXPECT_EQ(r.tmesh.stats.vertices - r.tmesh.stats.edges + r.tmesh.stats.patches, 2);
+  }
+}
+
+TEST(Optimize, SmoothCubeWrapsTwoStrips) {
+  // Without sharp edges nothing stops patches at the cube's edges: the lowest energy under the aspect bound 4 is the
+  // "tennis ball", two 12 x 4 strips around three faces each (energy 2 (1/12 + 1/4) instead of 6 (1/4 + 1/4)).
+  QuadMesh qm = cubeMesh(4);
+  TMesh tm = buildInitialTMesh(qm);
+  OptimizationResult r = optimizeChecked(qm, tm);
+  EXPECT_EQ(r.tmesh.stats.patches, 2);
+  for (const auto& p : r.tmesh.patches) EXPECT_EQ(std::minmax(p.length, p.width), std::minmax(4, 12));
+  EXPECT_NEAR(r.stats.energyAfter, 2 * (1.0 / 12 + 0.25), 1e-12);
+  EXPECT_EQ(r.tmesh.stats.vertices - r.tmesh.stats.edges + r.tmesh.stats.patches, 2);
+  // With the bound at 2 the strips are not allowed (aspect 3).
+  OptimizationOptions o;
+  o.maxAspect = 2;
+  OptimizationResult r2 = optimizeChecked(qm, tm, o);
+  for (const auto& p : r2.tmesh.patches) EXPECT_LE(p.aspect, 2.0);
+  EXPECT_GT(r2.tmesh.stats.patches, 2);
+}
+
+TEST(Optimize, OddCubesStayValidAndImprove) {
+  for (int n : {3, 5}) {
+    QuadMesh qm = cubeMesh(n);
+    TMesh tm = buildInitialTMesh(qm);
+    OptimizationResult r = optimizeChecked(qm, tm);
+    EXPECT_LT(r.stats.energyAfter, r.stats.energyBefore) << n;
+    EXPECT_LT(r.tmesh.stats.patches, tm.stats.patches) << n;
+    EXPECT_EQ(r.tmesh.stats.vertices - r.tmesh.stats.edges + r.tmesh.stats.patches, 2) << n;
+  }
+}
+
+TEST(Optimize, SinglePatchIsLeftAlone) {
+  QuadMesh qm = planarMesh({{0, 0}, {1, 0}, {2, 0}, {0, 1}, {1, 1}, {2, 1}}, 4);
+  TMesh tm = buildInitialTMesh(qm);
+  OptimizationResult r = optimizeChecked(qm, tm);
+  EXPECT_EQ(r.tmesh.stats.patches, 1);
+  EXPECT_EQ(r.stats.extensions + r.stats.refinements + r.stats.relocations, 0);
+}
+
+TEST(Optimize, AspectBoundSplitsLongPatches) {
+  // A 24 x 4 strip: aspect 6. Under a bound of 2 with a strong penalty it is refined until every patch is within it.
+  std::vector<std::pair<int, int>> cells;
+  for (int i = 0; i < 6; ++i) cells.push_back({i, 0});
+  QuadMesh qm = planarMesh(cells, 4);
+  TMesh tm = buildInitialTMesh(qm);
+  ASSERT_EQ(tm.stats.patches, 1);
+  OptimizationOptions o;
+  o.maxAspect = 2;
+  OptimizationResult r = optimizeChecked(qm, tm, o);
+  EXPECT_GT(r.stats.refinements, 0);
+  for (const auto& p : r.tmesh.patches) EXPECT_LE(p.aspect, 2.0 + 1e-12);
+  // Without the bound the strip stays one patch.
+  o.maxAspect = 0;
+  EXPECT_EQ(optimizeChecked(qm, tm, o).tmesh.stats.patches, 1);
+}
+
+TEST(Optimize, FeatureLinesStayPatchBoundaries) {
+  QuadMesh qm = planarMesh({{0, 0}, {1, 0}, {2, 0}, {0, 1}, {1, 1}, {2, 1}}, 4);
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k) {
+      Eigen::Vector3d a = qm.V.row(qm.Q(q, k)), b = qm.V.row(qm.Q(q, (k + 1) % 4));
+      Eigen::Vector3d m = 0.5 * (a + b) * 4.0;
+      if (std::abs(a.x() - b.x()) < 1e-9 && std::abs(m.x() - 5) < 1e-9) qm.sideIsFeature(q, k) = 1;
+      if (std::abs(a.y() - b.y()) < 1e-9 && std::abs(m.y() - 4) < 1e-9 && m.x() < 5) qm.sideIsFeature(q, k) = 1;
+    }
+  TMesh tm = buildInitialTMesh(qm);
+  OptimizationResult r = optimizeChecked(qm, tm, {}, false); // validateTMesh rejects feature sides inside patches
+  EXPECT_GE(r.tmesh.stats.patches, 3);
+}
+
+TEST(Optimize, GeometricErrorOfFlatAndCurvedPatches) {
+  // Flat: bilinear samples of a plane lie on straight Bezier curves.
+  QuadMesh flat = planarMesh({{0, 0}, {1, 0}, {0, 1}, {1, 1}}, 4);
+  TMesh tf = buildInitialTMesh(flat);
+  ASSERT_EQ(tf.stats.patches, 1);
+  EXPECT_LT(patchGeometricError(flat, tf, 0, 1.0), 1e-12);
+  // Torus (vertices on the smooth torus): long patches around the tube are far from a cubic network; the error
+  // bound refines them.
+  QuadMesh torus = torusMesh(32, 16, 1);
+  TMesh tt = buildInitialTMesh(torus);
+  OptimizationOptions off;
+  OptimizationResult r0 = optimizeChecked(torus, tt, off);
+  const double diag = boundingDiagonalOf(torus);
+  double worst = 0;
+  for (int p = 0; p < int(r0.tmesh.patches.size()); ++p)
+    worst = std::max(worst, patchGeometricError(torus, r0.tmesh, p, diag));
+  EXPECT_GT(worst, 0.002);
+  OptimizationOptions bounded;
+  bounded.maxError = worst / 4;
+  OptimizationResult r1 = optimizeChecked(torus, tt, bounded);
+  EXPECT_GT(r1.tmesh.stats.patches, r0.tmesh.stats.patches);
+  ASSERT_EQ(r1.patchError.size(), r1.tmesh.patches.size());
+  EXPECT_LE(r1.stats.maxError, bounded.maxError * 1.1);
+
+  EXPECT_LT(r1.stats.maxError, worst);
+}
+
+TEST(Optimize, OperationsCanBeSwitchedOffAndOptionsAreChecked) {
+  QuadMesh qm = cubeMesh(4);
+  TMesh tm = buildInitialTMesh(qm);
+  OptimizationOptions none;
+  none.refine = none.extend = none.relocate = false;
+  OptimizationResult r = optimizeChecked(qm, tm, none);
+  EXPECT_EQ(r.tmesh.stats.patches, 24);
+  EXPECT_DOUBLE_EQ(r.stats.energyAfter, r.stats.energyBefore);
+  OptimizationOptions bad;
+  bad.maxAspect = 0.5;
+  tmesh::testing::expectInvalid([&] { optimizeTMesh(qm, tm, bad); }, "maxAspect");
+  bad = {};
+  bad.penaltyWeight = -1;
+  tmesh::testing::expectInvalid([&] { optimizeTMesh(qm, tm, bad); }, "penaltyWeight");
+  TMesh other = buildInitialTMesh(cubeMesh(2));
+  tmesh::testing::expectInvalid([&] { optimizeTMesh(qm, other); }, "quads");
+}
+
 /// Every shared mesh through the whole pipeline: the fine quad mesh and the initial T-mesh are valid.
 class TMeshShared : public ::testing::TestWithParam<std::string> {};
 
@@ -614,6 +804,15 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
     EXPECT_EQ(tm.stats.vertices - tm.stats.edges + tm.stats.patches, r.mesh.stats.eulerCharacteristic);
   TrianglePatchMap map = mapTrianglesToPatches(qm, tm);
   EXPECT_EQ(map.patch.size(), r.mesh.numFaces());
+
+  // The optimization (Section 5.3) on the same quads: a valid T-mesh with fewer patches and lower energy.
+  OptimizationResult o = optimizeChecked(qm, tm, {}, r.mesh.stats.sharpEdges == 0);
+  EXPECT_LE(o.tmesh.stats.patches, tm.stats.patches);
+  if (qm.droppedCells == 0)
+    EXPECT_EQ(o.tmesh.stats.vertices - o.tmesh.stats.edges + o.tmesh.stats.patches, r.mesh.stats.eulerCharacteristic);
+  std::cerr << name << ": patches " << tm.stats.patches << " -> " << o.tmesh.stats.patches << ", T-joints "
+            << tm.stats.tJoints << " -> " << o.tmesh.stats.tJoints << ", max aspect " << o.stats.maxAspect << ", "
+            << o.stats.seconds << " s\n";
 }
 
 INSTANTIATE_TEST_SUITE_P(TMesh, TMeshShared,

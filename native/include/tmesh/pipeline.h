@@ -7,6 +7,7 @@
 #include "tmesh/errors.h"
 #include "tmesh/features.h"
 #include "tmesh/mesh.h"
+#include "tmesh/optimization.h"
 #include "tmesh/parametrization.h"
 #include "tmesh/quad_mesh.h"
 #include "tmesh/tmesh.h"
@@ -36,10 +37,13 @@ struct PipelineOptions {
   CrossFieldOptions field;     ///< cross-field
   ParametrizationOptions param; ///< seamless parametrization and the fine quad mesh
   TMeshOptions tmesh;          ///< initial T-mesh
+  OptimizationOptions optimize; ///< T-mesh optimization (Section 5.3)
   std::optional<Stage> until;  ///< last stage to run; unset = every implemented stage
 };
 
-/// Everything the pipeline produced. Stage outputs are present only for the stages that ran.
+/// Everything the pipeline produced. Stage outputs are present only for the stages that ran. `tmesh` (and
+/// `trianglePatches`) always describe the last T-mesh: the initial one after the tmesh stage, the optimized one after
+/// the optimize stage.
 struct LayoutResult {
   std::vector<Stage> stagesRun;              ///< in order
   Mesh mesh;                                 ///< the validated (possibly repaired) input
@@ -47,7 +51,10 @@ struct LayoutResult {
   std::optional<CrossField> field;           ///< field stage
   std::optional<Parametrization> param;      ///< param stage
   std::optional<QuadMesh> quads;             ///< param stage: the fine quad mesh
-  std::optional<TMesh> tmesh;                ///< tmesh stage
+  std::optional<TMesh> tmesh;                ///< the final T-mesh: the optimized one if the optimize stage ran
+  std::optional<TMesh> initialTMesh;         ///< optimize stage: the initial T-mesh it started from
+  std::optional<OptimizationStats> optimization; ///< optimize stage
+  std::vector<double> patchError;            ///< optimize stage with a geometric error bound: error per patch
   std::optional<TrianglePatchMap> trianglePatches; ///< tmesh stage: patch and patch-local (s, t) per mesh triangle
   nlohmann::ordered_json stats;              ///< numbers under the documented keys (see README), "seconds" per stage
   std::vector<std::string> warnings;         ///< non-fatal problems (repairs, clamped options)

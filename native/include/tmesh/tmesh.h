@@ -89,6 +89,13 @@ public:
   void setLabel(int q, int face);
   /// Removes a face whose quads have all been relabelled.
   void killFace(int face);
+  /// Makes quad q (which must carry the label) the face's anchor, the quad its validation starts from.
+  void setAnchor(int face, int q);
+  /// Records the rectangle of a Rect face without walking it: for a face known to be valid, such as a
+  /// sub-rectangle of a valid rectangle (validateFace computes the same fields by walking).
+  void setRect(int face, const std::array<int, 2>& origin, int length, int width);
+  /// Drops the faces appended after the first `count` (each must have no quads left, e.g. after a rollback).
+  void truncateFaces(int count);
 
   /// Steps a frame in direction dir (0 +x, 1 +y, 2 -x, 3 -y); false at the boundary.
   bool step(std::array<int, 2>& frame, int dir) const;
@@ -99,6 +106,9 @@ public:
 
   /// Checks the shape of one face (see the class comment); updates the Rect frame / Cell extents.
   bool validateFace(int face);
+  /// Frames of a valid Rect face, row by row (y major, x minor) from its origin: grid[y * length + x] has +x along
+  /// the face's length. Returns false (and leaves `grid` empty) if the face is not a valid rectangle.
+  bool rectGrid(int face, std::vector<std::array<int, 2>>& grid);
   /// Checks every live face and that every quad is covered; returns false with a reason.
   bool validateAll(std::string* why = nullptr);
 
