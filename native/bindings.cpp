@@ -119,6 +119,21 @@ struct PyResult {
     if (!result->quads) return py::none();
     return toArray<int>(result->quads->Q.data(), result->quads->Q.rows(), 4);
   }
+  py::object fitControlPoints() const {
+    if (!result->fit) return py::none();
+    const RowMatrixXd& P = result->fit->controlPoints;
+    return toArray<double>(P.data(), P.rows(), 3);
+  }
+  py::object fitFaces() const {
+    if (!result->fit) return py::none();
+    return py::cast(result->fit->controlFaces);
+  }
+  py::object fitCreases() const {
+    if (!result->fit) return py::none();
+    std::vector<int> pairs;
+    for (const auto& c : result->fit->creases) pairs.push_back(c[0]), pairs.push_back(c[1]);
+    return toArray<int>(pairs.data(), py::ssize_t(result->fit->creases.size()), 2);
+  }
   py::object quadPatch() const {
     if (!result->tmesh) return py::none();
     std::vector<int> out;
@@ -199,6 +214,13 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("max_move_steps", &OptimizationOptions::maxMoveSteps)
       .def_readwrite("max_operations", &OptimizationOptions::maxOperations);
 
+  py::class_<FitOptions>(m, "FitOptions")
+      .def(py::init<>())
+      .def_readwrite("smoothing", &FitOptions::smoothing)
+      .def_readwrite("sharp_features", &FitOptions::sharpFeatures)
+      .def_readwrite("preview_level", &FitOptions::previewLevel)
+      .def_readwrite("isolation_level", &FitOptions::isolationLevel);
+
   py::class_<PipelineOptions>(m, "Options")
       .def(py::init<>())
       .def_readwrite("mesh", &PipelineOptions::mesh)
@@ -207,13 +229,14 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("param", &PipelineOptions::param)
       .def_readwrite("tmesh", &PipelineOptions::tmesh)
       .def_readwrite("optimize", &PipelineOptions::optimize)
+      .def_readwrite("fit", &PipelineOptions::fit)
       .def_property(
           "until", [](const PipelineOptions& o) { return o.until ? stageName(*o.until) : std::string(); },
           [](PipelineOptions& o, const std::string& s) {
             if (s.empty()) o.until.reset();
             else o.until = parseStage(s);
           },
-          "last stage to run: '' (all implemented), 'info', 'field', 'param', 'tmesh' or 'optimize'");
+          "last stage to run: '' (all implemented), 'info', 'field', 'param', 'tmesh', 'optimize' or 'fit'");
 
   py::class_<PyResult>(m, "Result")
       .def_property_readonly("stats", &PyResult::stats, "dict of numbers under the documented keys")
@@ -234,7 +257,13 @@ PYBIND11_MODULE(_native, m) {
       .def_property_readonly("patch_sizes", &PyResult::patchSizes, "(P, 2) parametric length, width per patch")
       .def_property_readonly("quad_vertices", &PyResult::quadVertices, "(QV, 3) fine quad mesh vertices")
       .def_property_readonly("quads", &PyResult::quadFaces, "(Q, 4) fine quad mesh faces")
-      .def_property_readonly("quad_patch", &PyResult::quadPatch, "(Q,) patch of each fine quad (tmesh stage)");
+      .def_property_readonly("quad_patch", &PyResult::quadPatch, "(Q,) patch of each fine quad (tmesh stage)")
+      .def_property_readonly("fit_control_points", &PyResult::fitControlPoints,
+                             "(TV, 3) fitted control points, one per T-mesh vertex (fit stage)")
+      .def_property_readonly("fit_faces", &PyResult::fitFaces,
+                             "control polygons (lists of control point ids), one per patch (fit stage)")
+      .def_property_readonly("fit_creases", &PyResult::fitCreases,
+                             "(K, 2) control edges that are infinitely sharp creases (fit stage)");
 
   m.def(
       "run",

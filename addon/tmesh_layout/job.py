@@ -20,6 +20,8 @@ from . import mesh_io, options_map, packing
 
 RESULT_SUFFIX = "_tmesh"
 QUADS_SUFFIX = "_tmesh_quads"
+FIT_SUFFIX = "_tmesh_fit"
+PROP_FIT_OF = "tmesh_fit_of"
 PROP_SOURCE = "tmesh_source"
 PROP_QUADS_OF = "tmesh_quads_of"
 PROP_STATS = "tmesh_stats"
@@ -172,6 +174,14 @@ def find_quad_objects(source_name):
     return [o for o in bpy.data.objects if o.get(PROP_QUADS_OF) == source_name]
 
 
+def _new_object(name, mesh, source, collection):
+    """A new object for ``mesh`` in ``collection``, placed like ``source``."""
+    obj = bpy.data.objects.new(name, mesh)
+    collection.objects.link(obj)
+    obj.matrix_world = source.matrix_world.copy()
+    return obj
+
+
 def _quad_object(res, source, collection):
     """The fine quad mesh (param stage) as an object, with the patch of each quad (tmesh stage) as INT face
     attribute tmesh_patch and seams between patches; None when the native result has no quads."""
@@ -185,9 +195,45 @@ def _quad_object(res, source, collection):
     if quad_patch is not None and len(quad_patch) == len(mesh.polygons):
         mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_PATCH, quad_patch)
         mesh_io.write_seams_between(mesh, quad_patch)
-    obj = bpy.data.objects.new(name, mesh)
-    collection.objects.link(obj)
-    obj.matrix_world = source.matrix_world.copy()
+    return _new_object(name, mesh, source, collection)
+
+
+def find_fit_objects(source_name):
+    """Fitted surface objects created from the object named ``source_name``."""
+    return [o for o in bpy.data.objects if o.get(PROP_FIT_OF) == source_name]
+
+
+def _fit_object(res, source, collection, preview_levels=2):
+    """The fitted surface (fit stage): the fitted control mesh, one polygon per patch (attribute tmesh_patch),
+    feature edges creased, under a Subdivision Surface modifier (Catmull-Clark, creases on) that shows the limit
+    surface the fit was made for; None when the native result has no fit."""
+    points = getattr(res, "fit_control_points", None)
+    faces = getattr(res, "fit_faces", None)
+    if points is None or faces is None or len(faces) == 0:
+        return None
+    name = source.name + FIT_SUFFIX
+    mesh = mesh_io.mesh_from_polygons(name, points, faces)
+    mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_PATCH, np.arange(len(faces), dtype=np.int32))
+    creases = getattr(res, "fit_creases", None)
+    if creases is not None and len(creases):
+        mesh_io.write_edge_creases(mesh, creases, 1.0)
+    obj = _new_object(name, mesh, source, collection)
+    mod = obj.modifiers.new("TMesh Fit", "SUBSURF")
+    mod.subdivision_type = "CATMULL_CLARK"
+    mod.levels = preview_levels
+    mod.render_levels = preview_levels + 1
+    if hasattr(mod, "use_creases"):
+        mod.use_creases = True
+    if hasattr(mod, "use_limit_surface"):
+        mod.use_limit_surface = True
+    if hasattr(mod, "boundary_smooth"):
+        mod.boundary_smooth = "PRESERVE_CORNERS"
+    # It lies on top of the result: hidden (eye icon) and out of renders until the user shows it.
+    obj.hide_render = True
+    try:
+        obj.hide_set(True)
+    except RuntimeError:  # not in the active view layer
+        pass
     return obj
 
 
@@ -225,24 +271,30 @@ def write_result_object(context, source, job):
     collections[0].objects.link(result)
     result.matrix_world = source.matrix_world.copy()
     quads = None
+    fit = None
     try:
         _write_arrays(result, mesh, res, settings, tri_loops, tri_poly)
         mesh.update()
         if settings["write_quads"]:
             quads = _quad_object(res, source, collections[0])
+        if settings["write_fit"]:
+            fit = _fit_object(res, source, collections[0])
     except Exception:  # do not leave a half-written result behind; the caller reports the error
-        remove_object(result)
-        if quads is not None:
-            remove_object(quads)
+        for obj in (result, quads, fit):
+            if obj is not None:
+                remove_object(obj)
         raise
 
-    for old in find_result_objects(source.name) + find_quad_objects(source.name):
+    for old in find_result_objects(source.name) + find_quad_objects(source.name) + find_fit_objects(source.name):
         remove_object(old)
     result.name = name  # free now (unless a user object has it)
     mesh.name = name
     if quads is not None:
         quads.name = quads.data.name = source.name + QUADS_SUFFIX
         quads[PROP_QUADS_OF] = source.name
+    if fit is not None:
+        fit.name = fit.data.name = source.name + FIT_SUFFIX
+        fit[PROP_FIT_OF] = source.name
 
     stats = res.stats
     result[PROP_SOURCE] = source.name

@@ -110,6 +110,53 @@ def mesh_from_faces(name, vertices, faces):
     return me
 
 
+def mesh_from_polygons(name, vertices, polygons):
+    """A new Blender mesh from #V by 3 vertices and a list of polygons (lists of vertex ids, any sizes)."""
+    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    sizes = np.array([len(p) for p in polygons], dtype=np.int32)
+    loops = np.array([v for p in polygons for v in p], dtype=np.int32)
+    me = bpy.data.meshes.new(name)
+    me.vertices.add(vertices.shape[0])
+    me.loops.add(len(loops))
+    me.polygons.add(len(sizes))
+    me.vertices.foreach_set("co", vertices.astype(np.float32).ravel())
+    me.loops.foreach_set("vertex_index", loops)
+    starts = np.zeros(len(sizes), dtype=np.int32)
+    if len(sizes) > 1:
+        starts[1:] = np.cumsum(sizes)[:-1]
+    me.polygons.foreach_set("loop_start", starts)
+    me.polygons.foreach_set("loop_total", sizes)
+    me.update(calc_edges=True)
+    return me
+
+
+def write_edge_creases(mesh, pairs, value=1.0):
+    """Sets the subdivision crease of the edges given as vertex pairs (Blender 3.x: MeshEdge.crease; 4.x: the FLOAT
+    edge attribute crease_edge). Returns how many were found."""
+    idx = EdgeLookup(mesh).find(pairs)
+    idx = idx[idx >= 0]
+    creases = np.zeros(len(mesh.edges), dtype=np.float32)
+    creases[idx] = value
+    if bpy.app.version >= (4, 0, 0):
+        attr = mesh.attributes.get("crease_edge") or mesh.attributes.new("crease_edge", "FLOAT", "EDGE")
+        attr.data.foreach_set("value", creases)
+    else:
+        mesh.edges.foreach_set("crease", creases)
+    return int(idx.shape[0])
+
+
+def read_edge_creases(mesh):
+    """Per-edge subdivision crease (the counterpart of write_edge_creases)."""
+    creases = np.zeros(len(mesh.edges), dtype=np.float32)
+    if bpy.app.version >= (4, 0, 0):
+        attr = mesh.attributes.get("crease_edge")
+        if attr is not None:
+            attr.data.foreach_get("value", creases)
+    else:
+        mesh.edges.foreach_get("crease", creases)
+    return creases
+
+
 class EdgeLookup:
     """Maps vertex pairs to edge indices of a mesh (sorted 64-bit keys + binary search)."""
 

@@ -6,7 +6,7 @@ from their command line), which keeps the operator, the scripts and the tests on
 """
 
 # Stage identifiers in pipeline order. "ALL" means "every stage the native module has" (until = "").
-STAGES = ("info", "field", "param", "tmesh", "optimize")
+STAGES = ("info", "field", "param", "tmesh", "optimize", "fit")
 UNTIL_ALL = "ALL"
 
 # Every setting with its default. Keys marked native map onto _native.Options in to_options(); the
@@ -32,6 +32,7 @@ DEFAULTS = {
     "write_uvs": True,  # UV layers "TMesh Param" and "TMesh Patches"
     "write_patches": True,  # face attribute tmesh_patch, face maps, seams between patches
     "write_quads": True,  # second object "<name>_tmesh_quads": the fine quad mesh, patch per quad
+    "write_fit": True,  # third object "<name>_tmesh_fit": fitted control mesh under a Subdivision Surface modifier
     "result_topology": "TRIANGLES",  # result mesh: "TRIANGLES" (exact, one polygon per triangle) or "POLYGONS"
 }
 RESULT_TOPOLOGIES = ("TRIANGLES", "POLYGONS")

@@ -45,6 +45,7 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         box.prop(settings, "write_features")
         box.prop(settings, "write_singularities")
         box.prop(settings, "write_uvs")
+        box.prop(settings, "write_fit")
         box.prop(settings, "write_patches")
         box.prop(settings, "write_quads")
 

@@ -14,6 +14,7 @@ UNTIL_ITEMS = (
     ("param", "Parametrization", "Global seamless parametrization (UV layer TMesh Param)"),
     ("tmesh", "T-Mesh", "Extract the T-mesh patch layout (patches, seams, TMesh Patches UVs)"),
     ("optimize", "Optimize", "Optimized T-mesh: larger, well-shaped patches (Section 5.3 of the paper)"),
+    ("fit", "Surface Fit", "Smooth subdivision surface fitted over the patches (object <name>_tmesh_fit)"),
 )
 
 
@@ -113,6 +114,12 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         name="Write Quad Mesh",
         description="Also create <name>_tmesh_quads: the fine quad mesh of the parametrization, patch per quad",
         default=_D["write_quads"],
+    )
+    write_fit: BoolProperty(
+        name="Write Fitted Surface",
+        description="Also create <name>_tmesh_fit: the fitted control mesh (one polygon per patch, feature edges "
+        "creased) under a Subdivision Surface modifier showing the fitted smooth surface",
+        default=_D["write_fit"],
     )
     result_topology: EnumProperty(
         name="Result Mesh",

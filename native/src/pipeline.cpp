@@ -13,7 +13,7 @@
 namespace tmesh {
 namespace {
 
-const char* kStageNames[] = {"info", "field", "param", "tmesh", "optimize"};
+const char* kStageNames[] = {"info", "field", "param", "tmesh", "optimize", "fit"};
 
 class StageTimer {
 public:
@@ -60,12 +60,12 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
 std::string stageName(Stage stage) { return kStageNames[int(stage)]; }
 
 Stage parseStage(const std::string& name) {
-  for (int i = 0; i <= int(Stage::Optimize); ++i)
+  for (int i = 0; i <= int(Stage::Fit); ++i)
     if (name == kStageNames[i]) return Stage(i);
-  throw InvalidInput("unknown stage '" + name + "' (valid: info, field, param, tmesh, optimize)");
+  throw InvalidInput("unknown stage '" + name + "' (valid: info, field, param, tmesh, optimize, fit)");
 }
 
-Stage lastImplementedStage() { return Stage::Optimize; }
+Stage lastImplementedStage() { return Stage::Fit; }
 
 double peakRssMb() {
   // VmHWM is this process's own peak; getrusage's ru_maxrss is inherited across fork + exec (inside Blender it
@@ -223,6 +223,18 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
                              {"mean_error", os.meanError}};
   }
 
+  if (int(until) >= int(Stage::Fit)) {
+    StageTimer timer(seconds, "fit");
+    result.fit = fitSurface(*result.quads, *result.tmesh, options.fit, progress);
+    timer.stop();
+    result.stagesRun.push_back(Stage::Fit);
+    stats["fit_l2"] = result.fit->l2;
+    stats["fit_linf"] = result.fit->linf;
+    stats["fit_control_points"] = result.fit->controlPoints.rows();
+    stats["fit_samples"] = result.fit->samples;
+    stats["fit_creases"] = result.fit->creases.size();
+  }
+
   stats["peak_rss_mb"] = peakRssMb();
   seconds["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   stats["seconds"] = seconds;
@@ -272,6 +284,8 @@ std::string formatReport(const LayoutResult& result) {
   line("patches:              ", "patches");
   line("T-mesh vertices:      ", "tmesh_vertices");
   line("T-joints:             ", "t_joints");
+  line("fit L2 / diagonal:    ", "fit_l2");
+  line("fit Linf / diagonal:  ", "fit_linf");
   if (st.contains("seconds")) {
     os << "seconds:";
     for (auto it = st["seconds"].begin(); it != st["seconds"].end(); ++it)
@@ -321,6 +335,16 @@ nlohmann::ordered_json layoutJson(const LayoutResult& result) {
     if (result.patchError.size() == j["patches"].size())
       for (size_t p = 0; p < result.patchError.size(); ++p) j["patches"][p]["error"] = result.patchError[p];
   }
+  if (result.fit) {
+    const SurfaceFit& fit = *result.fit;
+    nlohmann::ordered_json cp = nlohmann::ordered_json::array();
+    for (int v = 0; v < fit.controlPoints.rows(); ++v)
+      cp.push_back({fit.controlPoints(v, 0), fit.controlPoints(v, 1), fit.controlPoints(v, 2)});
+    nlohmann::ordered_json creases = nlohmann::ordered_json::array();
+    for (const auto& c : fit.creases) creases.push_back({c[0], c[1]});
+    j["fit"] = {{"l2", fit.l2}, {"linf", fit.linf}, {"samples", fit.samples}, {"control_points", cp},
+                {"faces", fit.controlFaces}, {"creases", creases}};
+  }
   if (result.trianglePatches) {
     // Per input triangle (caller's numbering): patch holding its centroid and its corners' patch-local (s, t).
     const auto& tp = *result.trianglePatches;
@@ -362,6 +386,38 @@ void writeParamObj(const Mesh& mesh, const Parametrization& param, const std::st
   TMESH_CHECK(out.good(), "writing " << path << " failed");
 }
 
+void writeFitObjs(const SurfaceFit& fit, const std::string& controlPath, const std::string& previewPath) {
+  {
+    std::ofstream out(controlPath);
+    TMESH_REQUIRE(out, "cannot write '" << controlPath << "'");
+    out << "# fitted control mesh: one polygon per patch (T-joints included); Catmull-Clark with the creases below\n"
+        << std::setprecision(17);
+    for (const auto& c : fit.creases) out << "# crease " << c[0] + 1 << " " << c[1] + 1 << "\n";
+    for (int v = 0; v < fit.controlPoints.rows(); ++v)
+      out << "v " << fit.controlPoints(v, 0) << " " << fit.controlPoints(v, 1) << " " << fit.controlPoints(v, 2) << "\n";
+    for (const auto& f : fit.controlFaces) {
+      out << "f";
+      for (int v : f) out << " " << v + 1;
+      out << "\n";
+    }
+    TMESH_CHECK(out.good(), "writing " << controlPath << " failed");
+  }
+  if (fit.previewQ.rows() == 0) return;
+  std::ofstream out(previewPath);
+  TMESH_REQUIRE(out, "cannot write '" << previewPath << "'");
+  out << "# fitted surface: the control mesh refined uniformly, vertices on its limit surface; g patch_N\n"
+      << std::setprecision(17);
+  for (int v = 0; v < fit.previewV.rows(); ++v)
+    out << "v " << fit.previewV(v, 0) << " " << fit.previewV(v, 1) << " " << fit.previewV(v, 2) << "\n";
+  int group = -1;
+  for (int q = 0; q < fit.previewQ.rows(); ++q) {
+    if (fit.previewPatch[q] != group) out << "g patch_" << (group = fit.previewPatch[q]) << "\n";
+    out << "f " << fit.previewQ(q, 0) + 1 << " " << fit.previewQ(q, 1) + 1 << " " << fit.previewQ(q, 2) + 1 << " "
+        << fit.previewQ(q, 3) + 1 << "\n";
+  }
+  TMESH_CHECK(out.good(), "writing " << previewPath << " failed");
+}
+
 void writeQuadsObj(const QuadMesh& quads, const std::string& path) {
   std::ofstream out(path);
   TMESH_REQUIRE(out, "cannot write '" << path << "'");
@@ -392,6 +448,7 @@ void writeLayoutFiles(const LayoutResult& result, const std::string& directory) 
     writePatchesObj(*result.quads, *result.tmesh, (dir / "patches.obj").string());
     writeTMeshObj(*result.tmesh, (dir / "tmesh.obj").string());
   }
+  if (result.fit) writeFitObjs(*result.fit, (dir / "fit_control.obj").string(), (dir / "fit.obj").string());
 }
 
 } // namespace tmesh

@@ -141,6 +141,29 @@ def test_all_stages_and_write_back(scene, kind):
         written.append("quads")
     else:
         assert quad_objects == []
+    fit_points = getattr(res, "fit_control_points", None)
+    fit_objects = job.find_fit_objects(obj.name)
+    if fit_points is not None:
+        # The fitted control mesh: one polygon per patch, creased feature edges, under a Catmull-Clark modifier.
+        assert [o.name for o in fit_objects] == [obj.name + "_tmesh_fit"]
+        fob = fit_objects[0]
+        fme = fob.data
+        assert len(fme.polygons) == len(res.fit_faces) == res.patch_sizes.shape[0]
+        assert [p.loop_total for p in fme.polygons] == [len(f) for f in res.fit_faces]
+        assert np.allclose(helpers.vertex_array(fme), fit_points, atol=1e-5 * max(1.0, expected_scale(before)))
+        creases = mesh_io.read_edge_creases(fme)
+        assert int((creases > 0.99).sum()) == len(res.fit_creases)
+        assert fob.hide_render, "the fitted surface must not cover the result in renders"
+        mods = [m for m in fob.modifiers if m.type == "SUBSURF"]
+        assert len(mods) == 1 and mods[0].subdivision_type == "CATMULL_CLARK"
+        assert 0.0 <= stats["fit_l2"] <= stats["fit_linf"] < 0.5
+        # The evaluated preview is a closed or bounded smooth surface with the source's Euler characteristic.
+        ev = fob.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
+        assert len(ev.vertices) - len(ev.edges) + len(ev.polygons) == stats["euler_characteristic"]
+        fob.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh_clear()
+        written.append("fit")
+    else:
+        assert fit_objects == []
 
     # The binding contract: a stage that ran hands its arrays over.
     missing = [a for stage, arrays in (("param", ("corner_uv",)), ("tmesh", ("triangle_patch", "corner_patch_uv",
@@ -163,4 +186,5 @@ def test_rerun_replaces_result_and_quads(scene):
     scene.tmesh_layout.until = "field"
     job.run_sync(bpy.context, obj, settings_dict(scene.tmesh_layout))
     assert job.find_quad_objects(obj.name) == [], "a stale quad mesh of an earlier run was left"
+    assert job.find_fit_objects(obj.name) == [], "a stale fitted surface of an earlier run was left"
     assert sorted(o.name for o in bpy.data.objects) == sorted([obj.name, obj.name + "_tmesh"])

@@ -61,7 +61,7 @@ def test_values_reach_native_fields(native):
     assert summary["until"] == "field" and summary["mesh.repair"] is False
 
 
-@pytest.mark.parametrize("until", ["ALL", "all", "", "info", "FIELD", "param", "tmesh", "optimize"])
+@pytest.mark.parametrize("until", ["ALL", "all", "", "info", "FIELD", "param", "tmesh", "optimize", "fit"])
 def test_until_names(native, until):
     opts, settings, _ = options_map.to_options({"until": until}, native)
     expected = "" if until.lower() in ("all", "") else until.lower()

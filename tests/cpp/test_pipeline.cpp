@@ -66,13 +66,13 @@ TEST(Pipeline, FieldStageAddsItsKeys) {
 }
 
 TEST(Pipeline, UnknownOrUnimplementedStagesAreInputErrors) {
-  tmesh::testing::expectInvalid([] { parseStage("fit"); }, "unknown stage 'fit'");
-  if (lastImplementedStage() < Stage::Optimize) {
+  tmesh::testing::expectInvalid([] { parseStage("quads"); }, "unknown stage 'quads'");
+  if (lastImplementedStage() < Stage::Fit) {
     const auto mesh_VF = tmesh::testing::cubeMesh(2);
   const RowMatrixXd& V = mesh_VF.first;
   const RowMatrixXi& F = mesh_VF.second;
     PipelineOptions options;
-    options.until = Stage::Optimize;
+    options.until = Stage::Fit;
     tmesh::testing::expectInvalid([&] { runPipeline(V, F, options); }, "not implemented");
   }
 }
@@ -133,4 +133,19 @@ TEST(Cli, LayoutWritesJsonWithStats) {
   EXPECT_EQ(j["stats"]["euler_characteristic"], 2);
   EXPECT_EQ(j["stats"]["singularities"], 8);
   EXPECT_TRUE(j["stats"]["seconds"].contains("field"));
+
+  // The whole pipeline: optimized T-mesh and fitted surface, with their files.
+  fs::remove_all(out);
+  ASSERT_EQ(runCli("layout " + in.string() + " --out " + out.string() + " --max-aspect 3 -q"), 0);
+  std::ifstream jf2(out / "layout.json");
+  auto j2 = nlohmann::json::parse(jf2);
+  EXPECT_EQ(j2["stages"].back(), "fit");
+  for (const char* key : {"initial_patches", "initial_t_joints", "patches", "optimization", "fit_l2", "fit_linf"})
+    EXPECT_TRUE(j2["stats"].contains(key)) << key;
+  EXPECT_LE(j2["stats"]["patches"].get<int>(), j2["stats"]["initial_patches"].get<int>());
+  for (const auto& p : j2["patches"]) EXPECT_LE(p["aspect"].get<double>(), 3.0 * 1.05);
+  EXPECT_EQ(j2["fit"]["control_points"].size(), j2["stats"]["tmesh_vertices"].get<size_t>());
+  EXPECT_EQ(j2["fit"]["faces"].size(), j2["stats"]["patches"].get<size_t>());
+  for (const char* file : {"patches.obj", "tmesh.obj", "fit_control.obj", "fit.obj"})
+    EXPECT_TRUE(fs::exists(out / file)) << file;
 }

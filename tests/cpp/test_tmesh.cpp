@@ -2,6 +2,7 @@
 #include "tmesh/pipeline.h"
 #include "test_meshes.h"
 #include "tmesh/optimization.h"
+#include "tmesh/surface_fit.h"
 #include "tmesh/tmesh.h"
 
 #include <gtest/gtest.h>
@@ -747,6 +748,108 @@ TEST(Optimize, OperationsCanBeSwitchedOffAndOptionsAreChecked) {
   tmesh::testing::expectInvalid([&] { optimizeTMesh(qm, other); }, "quads");
 }
 
+
+// ---- surface fit ----
+namespace {
+
+/// Euler characteristic of a quad mesh given as faces.
+long quadEuler(const RowMatrixXd& V, const RowMatrixXi& Q) {
+  std::set<std::pair<int, int>> edges;
+  for (int f = 0; f < Q.rows(); ++f)
+    for (int k = 0; k < 4; ++k) {
+      const int a = Q(f, k), b = Q(f, (k + 1) % 4);
+      edges.insert({std::min(a, b), std::max(a, b)});
+    }
+  return long(V.rows()) - long(edges.size()) + long(Q.rows());
+}
+
+void expectPreview(const SurfaceFit& fit, const TMesh& tm, int level, long euler) {
+  long expected = 0;
+  ASSERT_EQ(fit.controlFaces.size(), tm.patches.size());
+  for (const auto& face : fit.controlFaces) {
+    const long n = long(face.size());
+    expected += (n == 4 ? 4 : n) * (1L << (2 * (level - 1)));
+  }
+  EXPECT_EQ(fit.previewQ.rows(), expected);
+  EXPECT_EQ(quadEuler(fit.previewV, fit.previewQ), euler);
+  ASSERT_EQ(int(fit.previewPatch.size()), fit.previewQ.rows());
+  std::vector<int> count(tm.patches.size(), 0);
+  for (int p : fit.previewPatch) {
+    ASSERT_TRUE(p >= 0 && p < int(tm.patches.size()));
+    ++count[p];
+  }
+  for (size_t p = 0; p < count.size(); ++p) EXPECT_GT(count[p], 0) << "patch " << p;
+}
+
+} // namespace
+
+TEST(Fit, SharpCubeIsReproduced) {
+  QuadMesh qm = cubeMesh(4);
+  markCubeEdges(qm);
+  TMesh tm = optimizeTMesh(qm, buildInitialTMesh(qm)).tmesh;
+  ASSERT_EQ(tm.stats.patches, 6);
+  SurfaceFit fit = fitSurface(qm, tm);
+  EXPECT_EQ(fit.creases.size(), 12u);
+  EXPECT_EQ(fit.controlPoints.rows(), 8);
+  EXPECT_LT(fit.l2, 1e-3);
+  EXPECT_LT(fit.linf, 2e-3);
+  // Infinitely sharp edges and corners: the control points are the cube's corners (up to the small smoothing).
+  for (int v = 0; v < fit.controlPoints.rows(); ++v)
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(std::min(std::abs(fit.controlPoints(v, k)), std::abs(fit.controlPoints(v, k) - 1)), 0.0, 2e-3);
+  expectPreview(fit, tm, 2, 2);
+  // Without the creases the same control mesh is a rounded blob: much worse.
+  FitOptions smooth;
+  smooth.sharpFeatures = false;
+  SurfaceFit blob = fitSurface(qm, tm, smooth);
+  EXPECT_TRUE(blob.creases.empty());
+  EXPECT_GT(blob.l2, 10 * fit.l2);
+}
+
+TEST(Fit, FlatRectangleIsExactAndTorusIsClose) {
+  QuadMesh flat = planarMesh({{0, 0}, {1, 0}, {2, 0}, {0, 1}, {1, 1}, {2, 1}}, 4);
+  TMesh tf = buildInitialTMesh(flat);
+  FitOptions exact;
+  exact.smoothing = 0;
+  SurfaceFit ff = fitSurface(flat, tf, exact);
+  EXPECT_LT(ff.linf, 1e-9); // a bilinear plane is in the space of a corner-interpolating boundary patch
+  for (int v = 0; v < ff.previewV.rows(); ++v) EXPECT_NEAR(ff.previewV(v, 2), 0.0, 1e-12);
+  expectPreview(ff, tf, 2, 1);
+
+  QuadMesh torus = torusMesh(32, 16, 1);
+  TMesh initial = buildInitialTMesh(torus);
+  OptimizationOptions bounded;
+  bounded.maxError = 0.002;
+  TMesh tt = optimizeTMesh(torus, initial, bounded).tmesh;
+  SurfaceFit ft = fitSurface(torus, tt);
+  // Around a torus some T-mesh edges join the same two vertices: split, or the preview would not be a torus.
+  EXPECT_GT(ft.controlPoints.rows(), tt.stats.vertices);
+  expectPreview(ft, tt, 2, 0);
+  // The layout bounded by the geometric error fits better than the unbounded one (fewer, larger patches).
+  SurfaceFit coarse = fitSurface(torus, optimizeTMesh(torus, initial).tmesh);
+  std::cerr << "torus fit L2 " << ft.l2 << " (" << tt.stats.patches << " patches), unbounded layout " << coarse.l2
+            << "\n";
+  EXPECT_LT(ft.l2, coarse.l2);
+  EXPECT_LT(ft.l2, 0.04);
+  EXPECT_LT(ft.linf, 0.1);
+  // Parameter corrections only help (the best round is kept).
+  FitOptions none;
+  none.parameterCorrections = 0;
+  EXPECT_LE(ft.l2, fitSurface(torus, tt, none).l2 + 1e-15);
+}
+
+TEST(Fit, OptionsAreChecked) {
+  QuadMesh qm = cubeMesh(2);
+  TMesh tm = buildInitialTMesh(qm);
+  FitOptions bad;
+  bad.smoothing = -1;
+  tmesh::testing::expectInvalid([&] { fitSurface(qm, tm, bad); }, "smoothing");
+  bad = {};
+  bad.previewLevel = 9;
+  tmesh::testing::expectInvalid([&] { fitSurface(qm, tm, bad); }, "previewLevel");
+  tmesh::testing::expectInvalid([&] { fitSurface(cubeMesh(4), tm); }, "does not match");
+}
+
 /// Every shared mesh through the whole pipeline: the fine quad mesh and the initial T-mesh are valid.
 class TMeshShared : public ::testing::TestWithParam<std::string> {};
 
@@ -810,6 +913,13 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
   EXPECT_LE(o.tmesh.stats.patches, tm.stats.patches);
   if (qm.droppedCells == 0)
     EXPECT_EQ(o.tmesh.stats.vertices - o.tmesh.stats.edges + o.tmesh.stats.patches, r.mesh.stats.eulerCharacteristic);
+  // The surface fit over the optimized T-mesh.
+  SurfaceFit fit = fitSurface(qm, o.tmesh);
+  EXPECT_GE(fit.controlPoints.rows(), o.tmesh.stats.vertices); // plus split points where two edges join two vertices
+  EXPECT_LT(fit.l2, 0.05);
+  EXPECT_LT(fit.linf, 0.4);
+  if (qm.droppedCells == 0) expectPreview(fit, o.tmesh, 2, r.mesh.stats.eulerCharacteristic);
+  std::cerr << name << ": fit L2 " << fit.l2 << ", Linf " << fit.linf << "\n";
   std::cerr << name << ": patches " << tm.stats.patches << " -> " << o.tmesh.stats.patches << ", T-joints "
             << tm.stats.tJoints << " -> " << o.tmesh.stats.tJoints << ", max aspect " << o.stats.maxAspect << ", "
             << o.stats.seconds << " s\n";

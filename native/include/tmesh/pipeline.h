@@ -10,6 +10,7 @@
 #include "tmesh/optimization.h"
 #include "tmesh/parametrization.h"
 #include "tmesh/quad_mesh.h"
+#include "tmesh/surface_fit.h"
 #include "tmesh/tmesh.h"
 
 #include <nlohmann/json.hpp>
@@ -22,9 +23,9 @@
 namespace tmesh {
 
 /// Pipeline stages in order. `Info` is validation and statistics only.
-enum class Stage { Info = 0, Field, Param, TMesh, Optimize };
+enum class Stage { Info = 0, Field, Param, TMesh, Optimize, Fit };
 
-/// Name used on the command line and in Python ("info", "field", "param", "tmesh", "optimize").
+/// Name used on the command line and in Python ("info", "field", "param", "tmesh", "optimize", "fit").
 std::string stageName(Stage stage);
 /// Parses a stage name; throws InvalidInput listing the valid names.
 Stage parseStage(const std::string& name);
@@ -38,6 +39,7 @@ struct PipelineOptions {
   ParametrizationOptions param; ///< seamless parametrization and the fine quad mesh
   TMeshOptions tmesh;          ///< initial T-mesh
   OptimizationOptions optimize; ///< T-mesh optimization (Section 5.3)
+  FitOptions fit;              ///< surface fit over the final T-mesh
   std::optional<Stage> until;  ///< last stage to run; unset = every implemented stage
 };
 
@@ -55,6 +57,7 @@ struct LayoutResult {
   std::optional<TMesh> initialTMesh;         ///< optimize stage: the initial T-mesh it started from
   std::optional<OptimizationStats> optimization; ///< optimize stage
   std::vector<double> patchError;            ///< optimize stage with a geometric error bound: error per patch
+  std::optional<SurfaceFit> fit;             ///< fit stage
   std::optional<TrianglePatchMap> trianglePatches; ///< tmesh stage: patch and patch-local (s, t) per mesh triangle
   nlohmann::ordered_json stats;              ///< numbers under the documented keys (see README), "seconds" per stage
   std::vector<std::string> warnings;         ///< non-fatal problems (repairs, clamped options)

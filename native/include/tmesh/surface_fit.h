@@ -1,0 +1,63 @@
+#pragma once
+/// Smooth surface fit over the T-mesh (the last step of the paper's Section 7, "Fitting T-splines").
+///
+/// The control mesh is the T-mesh itself: its vertices (T-joints included) are the control points and every patch is
+/// one control polygon through its boundary loop (a quad, or an n-gon where T-joints lie on its sides). Its
+/// Catmull-Clark limit surface (OpenSubdiv: adaptive feature isolation, bicubic limit stencils) is fitted to the input
+/// surface by linear least squares: samples are the fine-quad vertices and centres, each placed on the limit surface
+/// at its patch-local (s, t) (a quad patch maps [0, L] x [0, W] onto its ptex face; an n-gon patch is split like its
+/// first Catmull-Clark step into n quads around its centre, each mapped bilinearly onto one ptex sub-face). Feature
+/// edges of the T-mesh are infinitely sharp creases and the mesh boundary is interpolated, so sharp edges stay
+/// sharp. A small umbrella (graph Laplacian) term on the control points keeps the system well posed.
+///
+/// This is not the paper's T-spline (which keeps the T-joints as T-junctions with knot intervals from the parametric
+/// lengths); it is the standard subdivision surface over the same layout, the one Blender's Subdivision Surface
+/// modifier shows for the fitted control mesh. After each solve the samples' parameters are corrected towards their
+/// closest points on the surface (Gauss-Newton within their ptex face) and the fit is solved again. Errors are
+/// measured at the samples, as the distance between each sample and the limit point it is fitted to, relative to
+/// the bounding diagonal (an upper bound of its distance to the surface).
+
+#include "tmesh/errors.h"
+#include "tmesh/quad_mesh.h"
+#include "tmesh/tmesh.h"
+
+#include <array>
+#include <vector>
+
+namespace tmesh {
+
+struct FitOptions {
+  /// Weight of the umbrella term relative to the data term (scaled by the mean diagonal of the data term).
+  double smoothing = 1e-3;
+  /// Feature edges of the T-mesh become infinitely sharp creases.
+  bool sharpFeatures = true;
+  /// Uniform Catmull-Clark levels of the preview mesh (limit positions); 0 = no preview mesh.
+  int previewLevel = 2;
+  /// Feature-adaptive isolation level of the limit evaluation (1..10).
+  int isolationLevel = 3;
+  /// Parameter corrections: after each solve every sample moves (one Gauss-Newton step, within its ptex face)
+  /// towards its closest point on the fitted surface, and the fit is solved again (0..20).
+  int parameterCorrections = 3;
+};
+
+struct SurfaceFit {
+  /// Fitted control points: the T-mesh vertices (same ids), then one point per T-mesh edge that shares both end
+  /// points with another edge (split at its middle fine vertex, since a polygon mesh has one edge per vertex pair).
+  RowMatrixXd controlPoints;
+  std::vector<std::vector<int>> controlFaces;    ///< per patch: its boundary loop (control point ids)
+  std::vector<std::array<int, 2>> creases;       ///< control edges that are infinitely sharp
+  RowMatrixXd previewV;                          ///< preview: uniformly refined mesh, vertices on the limit surface
+  RowMatrixXi previewQ;                          ///< preview quads
+  std::vector<int> previewPatch;                 ///< patch of each preview quad
+  int samples = 0;
+  double l2 = 0;   ///< RMS sample distance / bounding diagonal
+  double linf = 0; ///< largest sample distance / bounding diagonal
+  double seconds = 0;
+};
+
+/// Fits the Catmull-Clark limit surface of the T-mesh's control mesh to the fine quads' surface points.
+/// Throws InvalidInput for bad options or a T-mesh that does not match the quads, AlgorithmFailure if the solve fails.
+SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tmesh, const FitOptions& options = {},
+                      const ProgressCallback& progress = {});
+
+} // namespace tmesh

@@ -1,0 +1,414 @@
+// Least-squares fit of the Catmull-Clark limit surface of the T-mesh's control mesh (OpenSubdiv Far) to the fine
+// quads' surface points.
+#include "tmesh/surface_fit.h"
+
+#include "detail/sparse_cholesky.h"
+
+#include <opensubdiv/far/patchTableFactory.h>
+#include <opensubdiv/far/primvarRefiner.h>
+#include <opensubdiv/far/ptexIndices.h>
+#include <opensubdiv/far/stencilTable.h>
+#include <opensubdiv/far/stencilTableFactory.h>
+#include <opensubdiv/far/topologyDescriptor.h>
+#include <opensubdiv/far/topologyRefinerFactory.h>
+
+#include <Eigen/SparseCholesky>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <memory>
+
+namespace tmesh {
+namespace {
+
+namespace Far = OpenSubdiv::Far;
+namespace Sdc = OpenSubdiv::Sdc;
+
+struct Point3 {
+  double p[3] = {0, 0, 0};
+  void Clear(void* = nullptr) { p[0] = p[1] = p[2] = 0; }
+  void AddWithWeight(const Point3& s, double w) {
+    p[0] += w * s.p[0];
+    p[1] += w * s.p[1];
+    p[2] += w * s.p[2];
+  }
+};
+
+/// The control mesh of a T-mesh: polygons through the patches' boundary loops, creases on feature edges.
+struct ControlMesh {
+  std::vector<int> vertsPerFace, faceVerts;
+  std::vector<int> creasePairs;
+  std::vector<float> creaseWeights;
+  int numVertices = 0;
+
+  std::unique_ptr<Far::TopologyRefiner> refiner() const {
+    Far::TopologyDescriptor desc;
+    desc.numVertices = numVertices;
+    desc.numFaces = int(vertsPerFace.size());
+    desc.numVertsPerFace = vertsPerFace.data();
+    desc.vertIndicesPerFace = faceVerts.data();
+    desc.numCreases = int(creaseWeights.size());
+    desc.creaseVertexIndexPairs = creasePairs.empty() ? nullptr : creasePairs.data();
+    desc.creaseWeights = creaseWeights.empty() ? nullptr : creaseWeights.data();
+    Sdc::Options sdc;
+    sdc.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER);
+    using Factory = Far::TopologyRefinerFactory<Far::TopologyDescriptor>;
+    std::unique_ptr<Far::TopologyRefiner> r(
+        Factory::Create(desc, Factory::Options(OpenSubdiv::Sdc::SCHEME_CATMARK, sdc)));
+    TMESH_CHECK(r, "surface fit: OpenSubdiv rejected the T-mesh's control mesh");
+    return r;
+  }
+};
+
+/// Inverse of the bilinear map of quad (a, b, c, d) (corners at (0,0), (1,0), (1,1), (0,1)); false if p is outside.
+bool inverseBilinear(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c,
+                     const Eigen::Vector2d& d, const Eigen::Vector2d& p, double& u, double& v) {
+  // Newton iterations from the centre; the quads here are convex or have a straight angle at one corner.
+  u = v = 0.5;
+  for (int it = 0; it < 30; ++it) {
+    const Eigen::Vector2d x = (1 - u) * (1 - v) * a + u * (1 - v) * b + u * v * c + (1 - u) * v * d;
+    const Eigen::Vector2d du = (1 - v) * (b - a) + v * (c - d);
+    const Eigen::Vector2d dv = (1 - u) * (d - a) + u * (c - b);
+    Eigen::Matrix2d J;
+    J << du, dv;
+    const double det = J.determinant();
+    if (std::abs(det) < 1e-300) break;
+    const Eigen::Vector2d step = J.inverse() * (p - x);
+    u += step(0);
+    v += step(1);
+    if (step.norm() < 1e-13) break;
+  }
+  const double eps = 1e-6; // Newton converges slowly at a straight-angle corner (a T-joint)
+  return u > -eps && u < 1 + eps && v > -eps && v < 1 + eps;
+}
+
+} // namespace
+
+SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& options,
+                      const ProgressCallback& progress) {
+  TMESH_REQUIRE(std::isfinite(options.smoothing) && options.smoothing >= 0,
+                "surface fit: smoothing must be >= 0, got " << options.smoothing);
+  TMESH_REQUIRE(options.previewLevel >= 0 && options.previewLevel <= 6,
+                "surface fit: previewLevel must be in 0..6, got " << options.previewLevel);
+  TMESH_REQUIRE(options.parameterCorrections >= 0 && options.parameterCorrections <= 20,
+                "surface fit: parameterCorrections must be in 0..20, got " << options.parameterCorrections);
+  TMESH_REQUIRE(options.isolationLevel >= 1 && options.isolationLevel <= 10,
+                "surface fit: isolationLevel must be in 1..10, got " << options.isolationLevel);
+  TMESH_REQUIRE(int(tm.quadPatch.size()) == quads.Q.rows() && !tm.patches.empty(),
+                "surface fit: the T-mesh does not match the quad mesh");
+  const auto t0 = std::chrono::steady_clock::now();
+  reportProgress(progress, "fit", 0.0);
+  SurfaceFit fit;
+  const int np = int(tm.patches.size());
+
+  // ---- control mesh ----
+  // T-mesh edges that share both end points with another edge (e.g. around a torus) would be one edge to
+  // OpenSubdiv: they are split at their middle fine vertex, which becomes an extra control point.
+  std::map<std::pair<int, int>, int> pairCount;
+  for (const TMeshEdge& e : tm.edges) ++pairCount[{std::min(e.v0, e.v1), std::max(e.v0, e.v1)}];
+  std::vector<int> splitVertex(tm.edges.size(), -1), splitAt(tm.edges.size(), 0);
+  std::vector<int> fineOfControl;
+  for (const TMeshVertex& v : tm.vertices) fineOfControl.push_back(v.quadVertex);
+  for (size_t i = 0; i < tm.edges.size(); ++i) {
+    const TMeshEdge& e = tm.edges[i];
+    if (pairCount[{std::min(e.v0, e.v1), std::max(e.v0, e.v1)}] < 2) continue;
+    TMESH_CHECK(e.length >= 2 && int(e.fineEdges.size()) == e.length,
+                "surface fit: two T-mesh edges of length 1 join the same vertices");
+    // The fine vertex shared by fine sides m - 1 and m (m fine sides from v0).
+    const int m = e.length / 2;
+    const FineEdge a = e.fineEdges[m - 1], b = e.fineEdges[m];
+    const int a0 = quads.Q(a.quad, a.side), a1 = quads.Q(a.quad, (a.side + 1) % 4);
+    const int b0 = quads.Q(b.quad, b.side), b1 = quads.Q(b.quad, (b.side + 1) % 4);
+    const int w = (a0 == b0 || a0 == b1) ? a0 : a1;
+    TMESH_CHECK(w == b0 || w == b1, "surface fit: the fine sides of a T-mesh edge are not consecutive");
+    splitVertex[i] = int(fineOfControl.size());
+    splitAt[i] = m;
+    fineOfControl.push_back(w);
+  }
+  const int nv = int(fineOfControl.size());
+  ControlMesh cm;
+  cm.numVertices = nv;
+  // Control polygons through the loops (and the split vertices), with their patch-local positions.
+  std::vector<std::vector<Eigen::Vector2d>> loops(np);
+  const Eigen::Vector2d dirs[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};
+  for (int p = 0; p < np; ++p) {
+    const TMeshPatch& P = tm.patches[p];
+    TMESH_CHECK(P.cornerInLoop[0] == 0, "surface fit: a patch's loop does not start at its first corner");
+    std::vector<int> face;
+    Eigen::Vector2d cur(0, 0);
+    size_t i = 0;
+    for (int k = 0; k < 4; ++k)
+      for (int ei : P.sides[k]) {
+        const TMeshEdge& e = tm.edges[ei];
+        TMESH_CHECK(i < P.boundaryLoop.size(), "surface fit: loop and sides of patch " << p << " disagree");
+        const int start = P.boundaryLoop[i++];
+        face.push_back(start);
+        loops[p].push_back(cur);
+        if (splitVertex[ei] >= 0) {
+          const int d = start == e.v0 ? splitAt[ei] : e.length - splitAt[ei];
+          face.push_back(splitVertex[ei]);
+          loops[p].push_back(cur + d * dirs[k]);
+        }
+        cur += e.length * dirs[k];
+      }
+    TMESH_CHECK(i == P.boundaryLoop.size(), "surface fit: loop and sides of patch " << p << " disagree");
+    cm.vertsPerFace.push_back(int(face.size()));
+    cm.faceVerts.insert(cm.faceVerts.end(), face.begin(), face.end());
+    fit.controlFaces.push_back(std::move(face));
+  }
+  if (options.sharpFeatures && quads.sideIsFeature.size()) {
+    for (const TMeshEdge& e : tm.edges) {
+      if (e.patches[0] < 0 || e.patches[1] < 0) continue; // the boundary is interpolated anyway
+      bool feature = false;
+      for (const FineEdge& fe : e.fineEdges) feature = feature || quads.sideIsFeature(fe.quad, fe.side) != 0;
+      if (!feature) continue;
+      const int ei = int(&e - tm.edges.data());
+      auto crease = [&](int a, int b) {
+        cm.creasePairs.push_back(a);
+        cm.creasePairs.push_back(b);
+        cm.creaseWeights.push_back(Sdc::Crease::SHARPNESS_INFINITE);
+        fit.creases.push_back({a, b});
+      };
+      if (splitVertex[ei] < 0) {
+        crease(e.v0, e.v1);
+      } else {
+        crease(e.v0, splitVertex[ei]);
+        crease(splitVertex[ei], e.v1);
+      }
+    }
+  }
+  std::unique_ptr<Far::TopologyRefiner> refiner = cm.refiner();
+  Far::PtexIndices ptex(*refiner);
+
+  // ---- samples: every fine vertex once, at its patch-local (s, t) ----
+  const int nqv = int(quads.V.rows());
+  std::vector<char> seen(nqv, 0);
+  const double cornerA[4] = {0, 1, 1, 0}, cornerB[4] = {0, 0, 1, 1};
+  // Per ptex face: sample ids and (u, v).
+  std::map<int, std::vector<int>> samplesOfPtex;
+  std::vector<double> su, sv;
+  std::vector<int> sampleVertex;
+  for (int q = 0; q < quads.Q.rows(); ++q) {
+    const int p = tm.quadPatch[q].patch;
+    if (p < 0) continue;
+    const TMeshPatch& P = tm.patches[p];
+    for (int c = 0; c < 4; ++c) {
+      const int v = quads.Q(q, c);
+      if (seen[v]) continue;
+      seen[v] = 1;
+      const Eigen::Vector2d st = quadToPatch(tm, q, cornerA[c], cornerB[c]);
+      int face = ptex.GetFaceId(p);
+      double u = 0, w = 0;
+      const auto& loop = loops[p];
+      const int n = int(loop.size());
+      if (n == 4) {
+        u = std::clamp(st(0) / P.length, 0.0, 1.0);
+        w = std::clamp(st(1) / P.width, 0.0, 1.0);
+      } else {
+        // Sub-face k of an n-gon: corner k at (0,0), the midpoint of the edge leaving it at (1,0), the centre at
+        // (1,1), the midpoint of the edge entering it at (0,1).
+        const Eigen::Vector2d centre(0.5 * P.length, 0.5 * P.width);
+        bool found = false;
+        for (int k = 0; k < n && !found; ++k) {
+          if ((st - loop[k]).norm() < 1e-12) { // at a vertex of the loop (a corner or a T-joint)
+            face += k;
+            u = w = 0;
+            found = true;
+            break;
+          }
+          const Eigen::Vector2d a = loop[k], b = 0.5 * (loop[k] + loop[(k + 1) % n]),
+                                d = 0.5 * (loop[k] + loop[(k + n - 1) % n]);
+          if (inverseBilinear(a, b, centre, d, st, u, w)) {
+            face += k;
+            found = true;
+          }
+        }
+        TMESH_CHECK(found, "surface fit: sample (" << st(0) << ", " << st(1) << ") is outside the sub-faces of patch "
+                                                   << p);
+        u = std::clamp(u, 0.0, 1.0);
+        w = std::clamp(w, 0.0, 1.0);
+      }
+      samplesOfPtex[face].push_back(int(sampleVertex.size()));
+      sampleVertex.push_back(v);
+      su.push_back(u);
+      sv.push_back(w);
+    }
+  }
+  const int ns = int(sampleVertex.size());
+  fit.samples = ns;
+  reportProgress(progress, "fit", 0.2);
+
+  // ---- limit stencils at the samples, in terms of the control points ----
+  // Infinitely sharp creases and corners as exact patches (the default isolates them and only approximates the
+  // corners at the isolation level: on the cube 0.047 of the edge length off).
+  Far::PatchTableFactory::Options patchOptions(options.isolationLevel);
+  patchOptions.useInfSharpPatch = true;
+  patchOptions.SetPatchPrecision<double>();
+  refiner->RefineAdaptive(patchOptions.GetRefineAdaptiveOptions());
+  std::unique_ptr<const Far::PatchTable> patchTable(Far::PatchTableFactory::Create(*refiner, patchOptions));
+  TMESH_CHECK(patchTable, "surface fit: OpenSubdiv did not build the patch table");
+  // Umbrella operator of the control polygons' edges (the regularization).
+  std::vector<std::vector<int>> adj(nv);
+  for (const auto& loop : fit.controlFaces)
+    for (size_t k = 0; k < loop.size(); ++k) {
+      const int a = loop[k], b = loop[(k + 1) % loop.size()];
+      adj[a].push_back(b);
+      adj[b].push_back(a);
+    }
+  std::vector<Eigen::Triplet<double>> trip;
+  for (int v = 0; v < nv; ++v) {
+    auto& nb = adj[v];
+    std::sort(nb.begin(), nb.end());
+    nb.erase(std::unique(nb.begin(), nb.end()), nb.end());
+    trip.emplace_back(v, v, 1.0);
+    for (int w : nb) trip.emplace_back(v, w, -1.0 / double(nb.size()));
+  }
+  Eigen::SparseMatrix<double> Lap(nv, nv);
+  Lap.setFromTriplets(trip.begin(), trip.end());
+  const Eigen::SparseMatrix<double> LtL = Lap.transpose() * Lap;
+
+  using LimitFactory = Far::LimitStencilTableFactoryReal<double>;
+  std::vector<int> order; // stencil index -> sample id
+  for (const auto& [face, ids] : samplesOfPtex) order.insert(order.end(), ids.begin(), ids.end());
+  RowMatrixXd target(ns, 3);
+  for (int i = 0; i < ns; ++i) target.row(i) = quads.V.row(sampleVertex[order[i]]);
+  RowMatrixXd residual, bestPoints;
+  double bestSquared = std::numeric_limits<double>::infinity();
+  for (int round = 0; round <= options.parameterCorrections; ++round) {
+    // Limit stencils (with first derivatives) at the samples' current (u, v).
+    LimitFactory::LocationArrayVec locations;
+    std::vector<std::vector<double>> us, vs;
+    for (const auto& [face, ids] : samplesOfPtex) {
+      us.emplace_back();
+      vs.emplace_back();
+      for (int id : ids) {
+        us.back().push_back(su[id]);
+        vs.back().push_back(sv[id]);
+      }
+    }
+    size_t k = 0;
+    for (const auto& [face, ids] : samplesOfPtex) {
+      LimitFactory::LocationArray la;
+      la.ptexIdx = face;
+      la.numLocations = int(ids.size());
+      la.s = us[k].data();
+      la.t = vs[k].data();
+      locations.push_back(la);
+      ++k;
+    }
+    LimitFactory::Options lopt;
+    lopt.generate1stDerivatives = true;
+    std::unique_ptr<const Far::LimitStencilTableReal<double>> stencils(
+        LimitFactory::Create(*refiner, locations, nullptr, patchTable.get(), lopt));
+    TMESH_CHECK(stencils && stencils->GetNumStencils() == ns,
+                "surface fit: OpenSubdiv did not build the limit stencils");
+    std::vector<Eigen::Triplet<double>> tp, tu, tv;
+    for (int i = 0; i < ns; ++i) {
+      const auto st = stencils->GetLimitStencil(i);
+      for (int j = 0; j < st.GetSize(); ++j) {
+        tp.emplace_back(i, st.GetVertexIndices()[j], st.GetWeights()[j]);
+        tu.emplace_back(i, st.GetVertexIndices()[j], st.GetDuWeights()[j]);
+        tv.emplace_back(i, st.GetVertexIndices()[j], st.GetDvWeights()[j]);
+      }
+    }
+    Eigen::SparseMatrix<double> A(ns, nv), Au(ns, nv), Av(ns, nv);
+    A.setFromTriplets(tp.begin(), tp.end());
+    Au.setFromTriplets(tu.begin(), tu.end());
+    Av.setFromTriplets(tv.begin(), tv.end());
+    // Least squares: (A^T A + lambda L^T L) X = A^T P.
+    Eigen::SparseMatrix<double> N = A.transpose() * A;
+    const double scale = N.diagonal().sum() / std::max(nv, 1);
+    N += (options.smoothing * scale) * LtL;
+    detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>>> solver;
+    TMESH_CHECK(solver.compute(N), "surface fit: the normal equations are not positive definite ("
+                                       << nv << " control points)");
+    const RowMatrixXd rhs = A.transpose() * target;
+    fit.controlPoints.resize(nv, 3);
+    for (int c = 0; c < 3; ++c) {
+      const Eigen::VectorXd x = solver.solve(rhs.col(c));
+      TMESH_CHECK(x.allFinite(), "surface fit: the solve gave non-finite control points");
+      fit.controlPoints.col(c) = x;
+    }
+    const RowMatrixXd res = A * fit.controlPoints - target;
+    const double sq = res.squaredNorm();
+    if (sq < bestSquared) { // keep the best round (a correction may also make a few samples worse)
+      bestSquared = sq;
+      bestPoints = fit.controlPoints;
+      residual = res;
+    }
+    if (round == options.parameterCorrections) break;
+    // Parameter correction: one Gauss-Newton step of every sample towards its closest point on the surface, within
+    // its ptex face.
+    const RowMatrixXd Su = Au * fit.controlPoints, Sv = Av * fit.controlPoints;
+    for (int i = 0; i < ns; ++i) {
+      Eigen::Matrix<double, 3, 2> J;
+      J.col(0) = Su.row(i).transpose();
+      J.col(1) = Sv.row(i).transpose();
+      const Eigen::Matrix2d JtJ = J.transpose() * J;
+      if (std::abs(JtJ.determinant()) < 1e-24 * std::max(1.0, JtJ.squaredNorm())) continue;
+      Eigen::Vector2d step = JtJ.ldlt().solve(-J.transpose() * res.row(i).transpose());
+      if (!step.allFinite()) continue;
+      if (step.norm() > 0.1) step *= 0.1 / step.norm(); // damped: the linearization holds near the sample only
+      const int id = order[i];
+      su[id] = std::clamp(su[id] + step(0), 0.0, 1.0);
+      sv[id] = std::clamp(sv[id] + step(1), 0.0, 1.0);
+    }
+    reportProgress(progress, "fit", 0.3 + 0.5 * (round + 1) / (options.parameterCorrections + 1));
+  }
+  fit.controlPoints = bestPoints;
+  const Eigen::RowVector3d lo = quads.V.colwise().minCoeff(), hi = quads.V.colwise().maxCoeff();
+  const double diag = std::max((hi - lo).norm(), 1e-300);
+  double sum = 0, worst = 0;
+  for (int i = 0; i < ns; ++i) {
+    const double r = residual.row(i).norm();
+    sum += r * r;
+    worst = std::max(worst, r);
+  }
+  fit.l2 = ns > 0 ? std::sqrt(sum / ns) / diag : 0;
+  fit.linf = worst / diag;
+  reportProgress(progress, "fit", 0.8);
+
+  // ---- preview: uniform refinement, vertices on the limit surface ----
+  if (options.previewLevel > 0) {
+    std::unique_ptr<Far::TopologyRefiner> uniform = cm.refiner();
+    Far::TopologyRefiner::UniformOptions uniformOptions(options.previewLevel);
+    uniformOptions.fullTopologyInLastLevel = true;
+    uniform->RefineUniform(uniformOptions);
+    const int total = uniform->GetNumVerticesTotal();
+    std::vector<Point3> verts(total);
+    for (int v = 0; v < nv; ++v)
+      for (int k = 0; k < 3; ++k) verts[v].p[k] = fit.controlPoints(v, k);
+    Far::PrimvarRefinerReal<double> primvar(*uniform);
+    Point3* src = verts.data();
+    for (int level = 1; level <= options.previewLevel; ++level) {
+      Point3* dst = src + uniform->GetLevel(level - 1).GetNumVertices();
+      primvar.Interpolate(level, src, dst);
+      src = dst;
+    }
+    const Far::TopologyLevel& last = uniform->GetLevel(options.previewLevel);
+    std::vector<Point3> limit(last.GetNumVertices());
+    primvar.Limit(src, limit);
+    fit.previewV.resize(last.GetNumVertices(), 3);
+    for (int v = 0; v < last.GetNumVertices(); ++v)
+      for (int k = 0; k < 3; ++k) fit.previewV(v, k) = limit[v].p[k];
+    fit.previewQ.resize(last.GetNumFaces(), 4);
+    fit.previewPatch.assign(last.GetNumFaces(), -1);
+    for (int f = 0; f < last.GetNumFaces(); ++f) {
+      const auto fv = last.GetFaceVertices(f);
+      TMESH_CHECK(fv.size() == 4, "surface fit: a refined face is not a quad");
+      for (int k = 0; k < 4; ++k) fit.previewQ(f, k) = fv[k];
+      int parent = f;
+      for (int level = options.previewLevel; level >= 1; --level)
+        parent = uniform->GetLevel(level).GetFaceParentFace(parent);
+      fit.previewPatch[f] = parent;
+    }
+  }
+  fit.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  reportProgress(progress, "fit", 1.0);
+  return fit;
+}
+
+} // namespace tmesh
