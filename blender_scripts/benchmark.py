@@ -121,6 +121,10 @@ VARIANTS = {
         {"tmesh.align_singularities": False},
         {"optimize.align_singularities": False},
     ],
+    # The default run is the unaligned one with the aspect-ratio bound; this one adds the geometric error bound.
+    "unaligned_geom": [
+        {"optimize.max_error": 0.002},
+    ],
     "aligned_ar": [
         {"align.enabled": True, "optimize.use_geometric_error": False},
         {"alignment.enabled": True, "optimize.use_geometric_error": False},
@@ -136,6 +140,7 @@ VARIANTS = {
 }
 VARIANT_TITLES = {
     "unaligned": "unaligned",
+    "unaligned_geom": "unaligned with geometric constraint (patch error <= 0.002 of the diagonal)",
     "aligned_ar": "aligned with aspect-ratio constraint",
     "aligned_geom": "aligned with geometric constraint",
 }
@@ -143,13 +148,16 @@ VARIANT_TITLES = {
 VARIANT_PAPER = {
     "unaligned": {"fine_quads": "unaligned_N_Q", "patches": "unaligned_N_P", "tmesh_vertices": "unaligned_N_V",
                   "t_joints": "unaligned_T_joints"},
+    # The paper has no unaligned run with the geometric bound: its aligned one is the nearest (Table 1, last group).
+    "unaligned_geom": {"patches": "geom_N_P", "tmesh_time": "geom_time_P", "tmesh_vertices": "geom_N_V",
+                       "t_joints": "geom_T_joints", "fit_l2": None, "fit_linf": None},
     "aligned_ar": {"fine_quads": "ar_N_Q", "patches": "ar_N_P", "tmesh_time": "ar_time_P", "tmesh_vertices": "ar_N_V",
                    "t_joints": "ar_T_joints", "aligned_pairs": "pairs"},
     "aligned_geom": {"patches": "geom_N_P", "tmesh_time": "geom_time_P", "tmesh_vertices": "geom_N_V",
                      "t_joints": "geom_T_joints", "aligned_pairs": "pairs"},
 }
 
-STAGE_ORDER = ("info", "field", "param", "tmesh", "optimize")
+STAGE_ORDER = ("info", "field", "param", "tmesh", "optimize", "fit")
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -567,8 +567,65 @@ private:
     }
     for (const auto& [face, r] : rects) L_.setRect(face, r.origin, r.length, r.width); // sub-rectangles of valid ones
     L_.setAnchor(f, x.strip[d - 1].front()[0]);
-    if (!L_.validateFace(f)) return kInf; // the grown face: singular vertices, features or self-contact in the strip
+    if (!grownFaceValid(x, d)) return kInf; // singular vertices, features or self-contact in the strip
     return updateTrial(changed, false);
+  }
+
+  /// Corner of a quad between the sides leaving its frame in grid directions a and b (perpendicular).
+  int frameCorner(const std::array<int, 2>& fr, int a, int b) const {
+    const int sa = mod4(fr[1] + a), sb = mod4(fr[1] + b);
+    return qm_.Q(fr[0], mod4(sb - sa) == 1 ? sb : sa); // side k runs from corner k to corner k + 1
+  }
+
+  /// Whether face x.face grown by the first d rows of its strip (already relabelled) is a valid rectangle, checked
+  /// on the strip alone (the face itself was valid): the strip is a grid, the vertices that become interior are
+  /// regular, no interior side is a feature (frontRows never crossed one between rows), the face touches itself only
+  /// along the grid, and its corners are distinct. Records the grown rectangle.
+  bool grownFaceValid(const Extension& x, int d) {
+    const int f = x.face, j = x.side;
+    const LayoutFace F = L_.faces()[f];
+    const int dir = kOutDir[j], along = (j == 0 || j == 2) ? 0 : 1;
+    const std::vector<std::array<int, 2>> side = sideFrames(f, j);
+    const int n = int(side.size());
+    const auto& label = L_.label();
+    auto featureSide = [&](const std::array<int, 2>& fr, int g) {
+      return qm_.sideIsFeature.size() && qm_.sideIsFeature(fr[0], mod4(fr[1] + g)) != 0;
+    };
+    auto cell = [&](int k, int i) -> const std::array<int, 2>& { return k < 0 ? side[i] : x.strip[k][i]; };
+    for (int k = -1; k < d; ++k) {
+      for (int i = 0; i + 1 < n; ++i) {
+        if (k >= 0) {
+          std::array<int, 2> next = cell(k, i);
+          if (featureSide(next, along) || !L_.step(next, along) || next != cell(k, i + 1)) return false;
+        }
+        // The vertex between columns i and i + 1 on the far side of row k becomes interior unless k is the last row.
+        if (k < d - 1 && !L_.vertexRegular(frameCorner(cell(k, i), dir, along))) return false;
+      }
+    }
+    // Self-contact across the new boundary: beyond the last row and beside the first and last columns.
+    auto beyondIsF = [&](const std::array<int, 2>& fr, int g) {
+      const int q = qm_.adjacentQuad(fr[0], mod4(fr[1] + g));
+      return q >= 0 && label[q] == f;
+    };
+    for (int i = 0; i < n; ++i)
+      if (beyondIsF(x.strip[d - 1][i], dir)) return false;
+    for (int k = 0; k < d; ++k)
+      if (beyondIsF(x.strip[k][0], mod4(along + 2)) || beyondIsF(x.strip[k][n - 1], along)) return false;
+    // The grown rectangle and its corners.
+    const bool grows = j == 1 || j == 2; // growing towards +x / +y keeps the origin
+    const std::array<int, 2> origin = grows ? F.origin : x.strip[d - 1][0];
+    const int Lx = F.length + (along == 1 ? d : 0), Wy = F.width + (along == 0 ? d : 0);
+    std::array<int, 2> c10 = origin, c01 = origin;
+    for (int k = 1; k < Lx; ++k) L_.step(c10, 0);
+    for (int k = 1; k < Wy; ++k) L_.step(c01, 1);
+    std::array<int, 2> c11 = c10;
+    for (int k = 1; k < Wy; ++k) L_.step(c11, 1);
+    const int c[4] = {frameCorner(origin, 2, 3), frameCorner(c10, 0, 3), frameCorner(c11, 0, 1), frameCorner(c01, 2, 1)};
+    for (int a = 0; a < 4; ++a)
+      for (int b = a + 1; b < 4; ++b)
+        if (c[a] == c[b]) return false;
+    L_.setRect(f, origin, Lx, Wy);
+    return true;
   }
 
   // ---- relocation ----
@@ -623,6 +680,9 @@ private:
       delta = updateTrial(faces, false);
       if (!std::isfinite(delta)) return kInf;
       if (best && delta < best->second) *best = {steps > 0 ? k : -k, delta};
+      // Search: stop once the energy has not improved for relocationPatience steps (it changes smoothly with the
+      // distance; most sets have no better position at all, and every step validates all the faces along the set).
+      if (best && k - std::abs(best->first) >= opt_.relocationPatience) break;
     }
     return delta;
   }
@@ -671,7 +731,7 @@ private:
         for (int sign : {1, -1}) {
           EdgeSet set = sideSet(f, j, sign > 0);
           if (set.edges.empty() || !evaluatedSets_.insert(setKey(set)).second) continue;
-          std::pair<int, double> best{0, kInf};
+          std::pair<int, double> best{0, 0.0}; // only decreases count
           const Trial t = begin();
           relocate(f, j, sign * opt_.maxMoveSteps, &best, &set);
           end(t);
@@ -776,6 +836,7 @@ OptimizationResult optimizeTMesh(const QuadMesh& quads, const TMesh& initial, co
   TMESH_REQUIRE(std::isfinite(options.penaltyWeight) && options.penaltyWeight >= 0,
                 "T-mesh optimization: penaltyWeight must be >= 0, got " << options.penaltyWeight);
   TMESH_REQUIRE(options.maxMoveSteps >= 1, "T-mesh optimization: maxMoveSteps must be >= 1");
+  TMESH_REQUIRE(options.relocationPatience >= 1, "T-mesh optimization: relocationPatience must be >= 1");
   TMESH_REQUIRE(options.maxOperations >= 0, "T-mesh optimization: maxOperations must be >= 0");
   TMESH_REQUIRE(int(initial.quadPatch.size()) == quads.Q.rows(),
                 "T-mesh optimization: the T-mesh has " << initial.quadPatch.size() << " quads, the quad mesh "

@@ -47,6 +47,9 @@ struct OptimizationOptions {
   bool relocate = true; ///< consider relocations
   /// Largest d evaluated for one extension or relocation (longer ones are not considered).
   int maxMoveSteps = 256;
+  /// A relocation's search along d stops after this many steps without a better energy (every step validates
+  /// the faces along the moved set).
+  int relocationPatience = 4;
   /// Cap on applied operations (the loop also ends when no operation lowers the energy).
   int maxOperations = 100000;
   /// Run the full T-mesh validation at the end (AlgorithmFailure if it fails).
