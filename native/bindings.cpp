@@ -128,6 +128,11 @@ struct PyResult {
     if (!result->fit) return py::none();
     return py::cast(result->fit->controlFaces);
   }
+  py::object fitFacePatch() const {
+    if (!result->fit) return py::none();
+    const auto& fp = result->fit->controlFacePatch;
+    return toArray<int>(fp.data(), py::ssize_t(fp.size()), 0);
+  }
   py::object fitCreases() const {
     if (!result->fit) return py::none();
     std::vector<int> pairs;
@@ -216,6 +221,7 @@ PYBIND11_MODULE(_native, m) {
 
   py::class_<FitOptions>(m, "FitOptions")
       .def(py::init<>())
+      .def_readwrite("control_level", &FitOptions::controlLevel)
       .def_readwrite("smoothing", &FitOptions::smoothing)
       .def_readwrite("sharp_features", &FitOptions::sharpFeatures)
       .def_readwrite("preview_level", &FitOptions::previewLevel)
@@ -261,7 +267,8 @@ PYBIND11_MODULE(_native, m) {
       .def_property_readonly("fit_control_points", &PyResult::fitControlPoints,
                              "(TV, 3) fitted control points, one per T-mesh vertex (fit stage)")
       .def_property_readonly("fit_faces", &PyResult::fitFaces,
-                             "control polygons (lists of control point ids), one per patch (fit stage)")
+                             "control polygons (lists of control point ids); fit_face_patch gives their patches")
+      .def_property_readonly("fit_face_patch", &PyResult::fitFacePatch, "(C,) patch of each control polygon (fit stage)")
       .def_property_readonly("fit_creases", &PyResult::fitCreases,
                              "(K, 2) control edges that are infinitely sharp creases (fit stage)");
 

@@ -25,6 +25,7 @@ struct CommonArgs {
   double maxAspect = tmesh::OptimizationOptions{}.maxAspect;
   double maxError = tmesh::OptimizationOptions{}.maxError;
   double penaltyWeight = tmesh::OptimizationOptions{}.penaltyWeight;
+  int fitLevel = tmesh::FitOptions{}.controlLevel;
   bool quiet = false;
 };
 
@@ -58,6 +59,9 @@ void addCommon(CLI::App* app, CommonArgs& args) {
   app->add_option("--penalty-weight", args.penaltyWeight,
                   "T-mesh optimization: weight k of the bound penalties 1 + k t^3 (larger: the bounds hold closer)")
       ->capture_default_str();
+  app->add_option("--fit-level", args.fitLevel,
+                  "surface fit: 0 = the T-mesh is the control mesh, 1 = its first Catmull-Clark refinement")
+      ->capture_default_str();
   app->add_flag("-q,--quiet", args.quiet, "print nothing but errors");
 }
 
@@ -75,6 +79,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.optimize.maxAspect = args.maxAspect;
   o.optimize.maxError = args.maxError;
   o.optimize.penaltyWeight = args.penaltyWeight;
+  o.fit.controlLevel = args.fitLevel;
   return o;
 }
 

@@ -213,7 +213,10 @@ def _fit_object(res, source, collection, preview_levels=2):
         return None
     name = source.name + FIT_SUFFIX
     mesh = mesh_io.mesh_from_polygons(name, points, faces)
-    mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_PATCH, np.arange(len(faces), dtype=np.int32))
+    face_patch = getattr(res, "fit_face_patch", None)
+    if face_patch is None or len(face_patch) != len(faces):
+        face_patch = np.arange(len(faces), dtype=np.int32)
+    mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_PATCH, np.asarray(face_patch, dtype=np.int32))
     creases = getattr(res, "fit_creases", None)
     if creases is not None and len(creases):
         mesh_io.write_edge_creases(mesh, creases, 1.0)

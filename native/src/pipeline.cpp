@@ -343,7 +343,7 @@ nlohmann::ordered_json layoutJson(const LayoutResult& result) {
     nlohmann::ordered_json creases = nlohmann::ordered_json::array();
     for (const auto& c : fit.creases) creases.push_back({c[0], c[1]});
     j["fit"] = {{"l2", fit.l2}, {"linf", fit.linf}, {"samples", fit.samples}, {"control_points", cp},
-                {"faces", fit.controlFaces}, {"creases", creases}};
+                {"faces", fit.controlFaces}, {"face_patch", fit.controlFacePatch}, {"creases", creases}};
   }
   if (result.trianglePatches) {
     // Per input triangle (caller's numbering): patch holding its centroid and its corners' patch-local (s, t).

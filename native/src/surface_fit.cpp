@@ -95,6 +95,8 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
                 "surface fit: previewLevel must be in 0..6, got " << options.previewLevel);
   TMESH_REQUIRE(options.parameterCorrections >= 0 && options.parameterCorrections <= 20,
                 "surface fit: parameterCorrections must be in 0..20, got " << options.parameterCorrections);
+  TMESH_REQUIRE(options.controlLevel == 0 || options.controlLevel == 1,
+                "surface fit: controlLevel must be 0 or 1, got " << options.controlLevel);
   TMESH_REQUIRE(options.isolationLevel >= 1 && options.isolationLevel <= 10,
                 "surface fit: isolationLevel must be in 1..10, got " << options.isolationLevel);
   TMESH_REQUIRE(int(tm.quadPatch.size()) == quads.Q.rows() && !tm.patches.empty(),
@@ -180,8 +182,92 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
       }
     }
   }
-  std::unique_ptr<Far::TopologyRefiner> refiner = cm.refiner();
-  Far::PtexIndices ptex(*refiner);
+  // Cells of the sample mapping: per patch, quads of its (s, t) rectangle with the ptex face each maps onto
+  // (corners in that face's parametric order (0,0), (1,0), (1,1), (0,1)).
+  struct Cell {
+    int ptex;
+    std::array<Eigen::Vector2d, 4> corner;
+  };
+  std::vector<std::vector<Cell>> cells(np);
+  fit.controlFacePatch.resize(np);
+  for (int p = 0; p < np; ++p) fit.controlFacePatch[p] = p;
+  std::unique_ptr<Far::TopologyRefiner> refiner;
+  if (options.controlLevel == 0) {
+    refiner = cm.refiner();
+    Far::PtexIndices ptex(*refiner);
+    for (int p = 0; p < np; ++p) {
+      const auto& loop = loops[p];
+      const int n = int(loop.size());
+      const TMeshPatch& P = tm.patches[p];
+      const int first = ptex.GetFaceId(p);
+      if (n == 4) {
+        cells[p].push_back({first, {loop[0], loop[1], loop[2], loop[3]}});
+        continue;
+      }
+      // Sub-face k of an n-gon: corner k at (0,0), the midpoint of the edge leaving it at (1,0), the centre at
+      // (1,1), the midpoint of the edge entering it at (0,1).
+      const Eigen::Vector2d centre(0.5 * P.length, 0.5 * P.width);
+      for (int k = 0; k < n; ++k)
+        cells[p].push_back({first + k,
+                            {loop[k], 0.5 * (loop[k] + loop[(k + 1) % n]), centre,
+                             0.5 * (loop[k] + loop[(k + n - 1) % n])}});
+    }
+  } else {
+    // One Catmull-Clark step of the T-mesh's control mesh is the control mesh: every child vertex has a known
+    // patch-local position (a loop vertex, the midpoint of a loop edge or the patch centre).
+    std::unique_ptr<Far::TopologyRefiner> base = cm.refiner();
+    Far::TopologyRefiner::UniformOptions uo(1);
+    uo.fullTopologyInLastLevel = true;
+    base->RefineUniform(uo);
+    const Far::TopologyLevel& l0 = base->GetLevel(0);
+    const Far::TopologyLevel& l1 = base->GetLevel(1);
+    ControlMesh fine;
+    fine.numVertices = l1.GetNumVertices();
+    for (int e = 0; e < l1.GetNumEdges(); ++e) {
+      if (l1.GetEdgeSharpness(e) < Sdc::Crease::SHARPNESS_INFINITE) continue;
+      const auto ev = l1.GetEdgeVertices(e);
+      fine.creasePairs.push_back(ev[0]);
+      fine.creasePairs.push_back(ev[1]);
+      fine.creaseWeights.push_back(Sdc::Crease::SHARPNESS_INFINITE);
+    }
+    fit.controlFaces.clear();
+    fit.controlFacePatch.clear();
+    std::vector<Eigen::Vector2d> pos(l1.GetNumVertices());
+    std::vector<std::vector<int>> childFaces(np);
+    for (int p = 0; p < np; ++p) {
+      const auto fv = l0.GetFaceVertices(p);
+      const int n = fv.size();
+      const auto& loop = loops[p];
+      TMESH_CHECK(int(loop.size()) == n, "surface fit: patch " << p << " and its control polygon disagree");
+      const TMeshPatch& P = tm.patches[p];
+      for (int k = 0; k < n; ++k) {
+        pos[l0.GetVertexChildVertex(fv[k])] = loop[k];
+        const int e = l0.FindEdge(fv[k], fv[(k + 1) % n]);
+        pos[l0.GetEdgeChildVertex(e)] = 0.5 * (loop[k] + loop[(k + 1) % n]);
+      }
+      pos[l0.GetFaceChildVertex(p)] = Eigen::Vector2d(0.5 * P.length, 0.5 * P.width);
+      for (int c : l0.GetFaceChildFaces(p)) {
+        const auto cv = l1.GetFaceVertices(c);
+        std::vector<int> face(cv.begin(), cv.end());
+        childFaces[p].push_back(int(fit.controlFaces.size()));
+        fine.vertsPerFace.push_back(int(face.size()));
+        fine.faceVerts.insert(fine.faceVerts.end(), face.begin(), face.end());
+        fit.controlFaces.push_back(face);
+        fit.controlFacePatch.push_back(p);
+        // Positions are per patch: a vertex on a patch border has the position of the patch being visited.
+        cells[p].push_back({int(fit.controlFaces.size()) - 1, {pos[cv[0]], pos[cv[1]], pos[cv[2]], pos[cv[3]]}});
+      }
+    }
+    fit.creases.clear();
+    for (size_t k = 0; k < fine.creaseWeights.size(); ++k)
+      fit.creases.push_back({fine.creasePairs[2 * k], fine.creasePairs[2 * k + 1]});
+    cm = std::move(fine);
+    refiner = cm.refiner();
+    Far::PtexIndices ptex(*refiner);
+    for (auto& list : cells)
+      for (Cell& c : list) c.ptex = ptex.GetFaceId(c.ptex); // all quads: one ptex face each
+  }
+  const int nc = cm.numVertices;
 
   // ---- samples: every fine vertex once, at its patch-local (s, t) ----
   const int nqv = int(quads.V.rows());
@@ -194,43 +280,28 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
   for (int q = 0; q < quads.Q.rows(); ++q) {
     const int p = tm.quadPatch[q].patch;
     if (p < 0) continue;
-    const TMeshPatch& P = tm.patches[p];
     for (int c = 0; c < 4; ++c) {
       const int v = quads.Q(q, c);
       if (seen[v]) continue;
       seen[v] = 1;
       const Eigen::Vector2d st = quadToPatch(tm, q, cornerA[c], cornerB[c]);
-      int face = ptex.GetFaceId(p);
+      int face = -1;
       double u = 0, w = 0;
-      const auto& loop = loops[p];
-      const int n = int(loop.size());
-      if (n == 4) {
-        u = std::clamp(st(0) / P.length, 0.0, 1.0);
-        w = std::clamp(st(1) / P.width, 0.0, 1.0);
-      } else {
-        // Sub-face k of an n-gon: corner k at (0,0), the midpoint of the edge leaving it at (1,0), the centre at
-        // (1,1), the midpoint of the edge entering it at (0,1).
-        const Eigen::Vector2d centre(0.5 * P.length, 0.5 * P.width);
-        bool found = false;
-        for (int k = 0; k < n && !found; ++k) {
-          if ((st - loop[k]).norm() < 1e-12) { // at a vertex of the loop (a corner or a T-joint)
-            face += k;
-            u = w = 0;
-            found = true;
-            break;
-          }
-          const Eigen::Vector2d a = loop[k], b = 0.5 * (loop[k] + loop[(k + 1) % n]),
-                                d = 0.5 * (loop[k] + loop[(k + n - 1) % n]);
-          if (inverseBilinear(a, b, centre, d, st, u, w)) {
-            face += k;
-            found = true;
-          }
+      for (const Cell& cell : cells[p]) {
+        if ((st - cell.corner[0]).norm() < 1e-12) { // at a corner (Newton is slow at a straight-angle corner)
+          face = cell.ptex;
+          u = w = 0;
+          break;
         }
-        TMESH_CHECK(found, "surface fit: sample (" << st(0) << ", " << st(1) << ") is outside the sub-faces of patch "
-                                                   << p);
-        u = std::clamp(u, 0.0, 1.0);
-        w = std::clamp(w, 0.0, 1.0);
+        if (inverseBilinear(cell.corner[0], cell.corner[1], cell.corner[2], cell.corner[3], st, u, w)) {
+          face = cell.ptex;
+          break;
+        }
       }
+      TMESH_CHECK(face >= 0, "surface fit: sample (" << st(0) << ", " << st(1) << ") is outside the cells of patch "
+                                                     << p);
+      u = std::clamp(u, 0.0, 1.0);
+      w = std::clamp(w, 0.0, 1.0);
       samplesOfPtex[face].push_back(int(sampleVertex.size()));
       sampleVertex.push_back(v);
       su.push_back(u);
@@ -251,7 +322,7 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
   std::unique_ptr<const Far::PatchTable> patchTable(Far::PatchTableFactory::Create(*refiner, patchOptions));
   TMESH_CHECK(patchTable, "surface fit: OpenSubdiv did not build the patch table");
   // Umbrella operator of the control polygons' edges (the regularization).
-  std::vector<std::vector<int>> adj(nv);
+  std::vector<std::vector<int>> adj(nc);
   for (const auto& loop : fit.controlFaces)
     for (size_t k = 0; k < loop.size(); ++k) {
       const int a = loop[k], b = loop[(k + 1) % loop.size()];
@@ -259,14 +330,14 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
       adj[b].push_back(a);
     }
   std::vector<Eigen::Triplet<double>> trip;
-  for (int v = 0; v < nv; ++v) {
+  for (int v = 0; v < nc; ++v) {
     auto& nb = adj[v];
     std::sort(nb.begin(), nb.end());
     nb.erase(std::unique(nb.begin(), nb.end()), nb.end());
     trip.emplace_back(v, v, 1.0);
     for (int w : nb) trip.emplace_back(v, w, -1.0 / double(nb.size()));
   }
-  Eigen::SparseMatrix<double> Lap(nv, nv);
+  Eigen::SparseMatrix<double> Lap(nc, nc);
   Lap.setFromTriplets(trip.begin(), trip.end());
   const Eigen::SparseMatrix<double> LtL = Lap.transpose() * Lap;
 
@@ -314,19 +385,19 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
         tv.emplace_back(i, st.GetVertexIndices()[j], st.GetDvWeights()[j]);
       }
     }
-    Eigen::SparseMatrix<double> A(ns, nv), Au(ns, nv), Av(ns, nv);
+    Eigen::SparseMatrix<double> A(ns, nc), Au(ns, nc), Av(ns, nc);
     A.setFromTriplets(tp.begin(), tp.end());
     Au.setFromTriplets(tu.begin(), tu.end());
     Av.setFromTriplets(tv.begin(), tv.end());
     // Least squares: (A^T A + lambda L^T L) X = A^T P.
     Eigen::SparseMatrix<double> N = A.transpose() * A;
-    const double scale = N.diagonal().sum() / std::max(nv, 1);
+    const double scale = N.diagonal().sum() / std::max(nc, 1);
     N += (options.smoothing * scale) * LtL;
     detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>>> solver;
     TMESH_CHECK(solver.compute(N), "surface fit: the normal equations are not positive definite ("
-                                       << nv << " control points)");
+                                       << nc << " control points)");
     const RowMatrixXd rhs = A.transpose() * target;
-    fit.controlPoints.resize(nv, 3);
+    fit.controlPoints.resize(nc, 3);
     for (int c = 0; c < 3; ++c) {
       const Eigen::VectorXd x = solver.solve(rhs.col(c));
       TMESH_CHECK(x.allFinite(), "surface fit: the solve gave non-finite control points");
@@ -379,7 +450,7 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
     uniform->RefineUniform(uniformOptions);
     const int total = uniform->GetNumVerticesTotal();
     std::vector<Point3> verts(total);
-    for (int v = 0; v < nv; ++v)
+    for (int v = 0; v < nc; ++v)
       for (int k = 0; k < 3; ++k) verts[v].p[k] = fit.controlPoints(v, k);
     Far::PrimvarRefinerReal<double> primvar(*uniform);
     Point3* src = verts.data();
@@ -403,7 +474,7 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
       int parent = f;
       for (int level = options.previewLevel; level >= 1; --level)
         parent = uniform->GetLevel(level).GetFaceParentFace(parent);
-      fit.previewPatch[f] = parent;
+      fit.previewPatch[f] = fit.controlFacePatch[parent];
     }
   }
   fit.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

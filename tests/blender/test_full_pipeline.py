@@ -148,8 +148,12 @@ def test_all_stages_and_write_back(scene, kind):
         assert [o.name for o in fit_objects] == [obj.name + "_tmesh_fit"]
         fob = fit_objects[0]
         fme = fob.data
-        assert len(fme.polygons) == len(res.fit_faces) == res.patch_sizes.shape[0]
+        assert len(fme.polygons) == len(res.fit_faces) == len(res.fit_face_patch)
         assert [p.loop_total for p in fme.polygons] == [len(f) for f in res.fit_faces]
+        fit_patch = np.empty(len(fme.polygons), dtype=np.int32)
+        fme.attributes[mesh_io.ATTR_PATCH].data.foreach_get("value", fit_patch)
+        assert np.array_equal(fit_patch, res.fit_face_patch)
+        assert set(fit_patch.tolist()) == set(range(res.patch_sizes.shape[0]))
         assert np.allclose(helpers.vertex_array(fme), fit_points, atol=1e-5 * max(1.0, expected_scale(before)))
         creases = mesh_io.read_edge_creases(fme)
         assert int((creases > 0.99).sum()) == len(res.fit_creases)

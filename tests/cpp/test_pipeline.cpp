@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -144,8 +146,11 @@ TEST(Cli, LayoutWritesJsonWithStats) {
     EXPECT_TRUE(j2["stats"].contains(key)) << key;
   EXPECT_LE(j2["stats"]["patches"].get<int>(), j2["stats"]["initial_patches"].get<int>());
   for (const auto& p : j2["patches"]) EXPECT_LE(p["aspect"].get<double>(), 3.0 * 1.05);
-  EXPECT_EQ(j2["fit"]["control_points"].size(), j2["stats"]["tmesh_vertices"].get<size_t>());
-  EXPECT_EQ(j2["fit"]["faces"].size(), j2["stats"]["patches"].get<size_t>());
+  EXPECT_GE(j2["fit"]["control_points"].size(), j2["stats"]["tmesh_vertices"].get<size_t>());
+  ASSERT_EQ(j2["fit"]["face_patch"].size(), j2["fit"]["faces"].size());
+  std::set<int> fitPatches;
+  for (const auto& p : j2["fit"]["face_patch"]) fitPatches.insert(p.get<int>());
+  EXPECT_EQ(fitPatches.size(), j2["stats"]["patches"].get<size_t>()); // every patch has control polygons
   for (const char* file : {"patches.obj", "tmesh.obj", "fit_control.obj", "fit.obj"})
     EXPECT_TRUE(fs::exists(out / file)) << file;
 }

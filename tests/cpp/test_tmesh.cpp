@@ -765,7 +765,9 @@ long quadEuler(const RowMatrixXd& V, const RowMatrixXi& Q) {
 
 void expectPreview(const SurfaceFit& fit, const TMesh& tm, int level, long euler) {
   long expected = 0;
-  ASSERT_EQ(fit.controlFaces.size(), tm.patches.size());
+  ASSERT_EQ(fit.controlFacePatch.size(), fit.controlFaces.size());
+  std::set<int> patches(fit.controlFacePatch.begin(), fit.controlFacePatch.end());
+  EXPECT_EQ(patches.size(), tm.patches.size()); // every patch has control polygons
   for (const auto& face : fit.controlFaces) {
     const long n = long(face.size());
     expected += (n == 4 ? 4 : n) * (1L << (2 * (level - 1)));
@@ -788,7 +790,9 @@ TEST(Fit, SharpCubeIsReproduced) {
   markCubeEdges(qm);
   TMesh tm = optimizeTMesh(qm, buildInitialTMesh(qm)).tmesh;
   ASSERT_EQ(tm.stats.patches, 6);
-  SurfaceFit fit = fitSurface(qm, tm);
+  FitOptions level0;
+  level0.controlLevel = 0; // the T-mesh itself is the control mesh
+  SurfaceFit fit = fitSurface(qm, tm, level0);
   EXPECT_EQ(fit.creases.size(), 12u);
   EXPECT_EQ(fit.controlPoints.rows(), 8);
   EXPECT_LT(fit.l2, 1e-3);
@@ -799,7 +803,7 @@ TEST(Fit, SharpCubeIsReproduced) {
       EXPECT_NEAR(std::min(std::abs(fit.controlPoints(v, k)), std::abs(fit.controlPoints(v, k) - 1)), 0.0, 2e-3);
   expectPreview(fit, tm, 2, 2);
   // Without the creases the same control mesh is a rounded blob: much worse.
-  FitOptions smooth;
+  FitOptions smooth = level0;
   smooth.sharpFeatures = false;
   SurfaceFit blob = fitSurface(qm, tm, smooth);
   EXPECT_TRUE(blob.creases.empty());
@@ -838,12 +842,40 @@ TEST(Fit, FlatRectangleIsExactAndTorusIsClose) {
   EXPECT_LE(ft.l2, fitSurface(torus, tt, none).l2 + 1e-15);
 }
 
+TEST(Fit, RefinedControlMeshFitsCloser) {
+  QuadMesh torus = torusMesh(32, 16, 1);
+  TMesh tt = optimizeTMesh(torus, buildInitialTMesh(torus)).tmesh;
+  FitOptions level0;
+  level0.controlLevel = 0;
+  SurfaceFit coarse = fitSurface(torus, tt, level0);
+  FitOptions refined;
+  refined.controlLevel = 1;
+  SurfaceFit fine = fitSurface(torus, tt, refined);
+  ASSERT_EQ(fine.controlFacePatch.size(), fine.controlFaces.size());
+  for (const auto& f : fine.controlFaces) EXPECT_EQ(f.size(), 4u);
+  EXPECT_GT(fine.controlPoints.rows(), 2 * coarse.controlPoints.rows());
+  std::cerr << "torus fit L2 level 0 " << coarse.l2 << ", level 1 " << fine.l2 << "\n";
+  EXPECT_LT(fine.l2, 0.5 * coarse.l2);
+  EXPECT_EQ(quadEuler(fine.previewV, fine.previewQ), 0);
+  for (int p : fine.previewPatch) EXPECT_TRUE(p >= 0 && p < int(tt.patches.size()));
+  // Sharp cube: the creases survive the refinement (4 infinitely sharp level-1 edges per cube edge... 2 halves).
+  QuadMesh cube = cubeMesh(4);
+  markCubeEdges(cube);
+  TMesh tc = optimizeTMesh(cube, buildInitialTMesh(cube)).tmesh;
+  SurfaceFit fc = fitSurface(cube, tc, refined);
+  EXPECT_EQ(fc.creases.size(), 24u);
+  EXPECT_LT(fc.l2, 1e-3);
+}
+
 TEST(Fit, OptionsAreChecked) {
   QuadMesh qm = cubeMesh(2);
   TMesh tm = buildInitialTMesh(qm);
   FitOptions bad;
   bad.smoothing = -1;
   tmesh::testing::expectInvalid([&] { fitSurface(qm, tm, bad); }, "smoothing");
+  bad = {};
+  bad.controlLevel = 2;
+  tmesh::testing::expectInvalid([&] { fitSurface(qm, tm, bad); }, "controlLevel");
   bad = {};
   bad.previewLevel = 9;
   tmesh::testing::expectInvalid([&] { fitSurface(qm, tm, bad); }, "previewLevel");

@@ -27,6 +27,9 @@
 namespace tmesh {
 
 struct FitOptions {
+  /// 0: the control mesh is the T-mesh (one polygon per patch). 1: its first Catmull-Clark refinement (all quads,
+  /// about four times the control points; the same layout, a closer fit).
+  int controlLevel = 1;
   /// Weight of the umbrella term relative to the data term (scaled by the mean diagonal of the data term).
   double smoothing = 1e-3;
   /// Feature edges of the T-mesh become infinitely sharp creases.
@@ -41,10 +44,12 @@ struct FitOptions {
 };
 
 struct SurfaceFit {
-  /// Fitted control points: the T-mesh vertices (same ids), then one point per T-mesh edge that shares both end
-  /// points with another edge (split at its middle fine vertex, since a polygon mesh has one edge per vertex pair).
+  /// Fitted control points. Level 0: the T-mesh vertices (same ids), then one point per T-mesh edge that shares
+  /// both end points with another edge (split at its middle fine vertex, since a polygon mesh has one edge per vertex
+  /// pair). Level 1: the vertices of the refined control mesh (OpenSubdiv's level-1 order).
   RowMatrixXd controlPoints;
-  std::vector<std::vector<int>> controlFaces;    ///< per patch: its boundary loop (control point ids)
+  std::vector<std::vector<int>> controlFaces;    ///< control polygons (control point ids)
+  std::vector<int> controlFacePatch;             ///< patch of each control polygon (level 0: polygon p = patch p)
   std::vector<std::array<int, 2>> creases;       ///< control edges that are infinitely sharp
   RowMatrixXd previewV;                          ///< preview: uniformly refined mesh, vertices on the limit surface
   RowMatrixXi previewQ;                          ///< preview quads
