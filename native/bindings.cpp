@@ -217,6 +217,7 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("extend", &OptimizationOptions::extend)
       .def_readwrite("relocate", &OptimizationOptions::relocate)
       .def_readwrite("max_move_steps", &OptimizationOptions::maxMoveSteps)
+      .def_readwrite("relocation_patience", &OptimizationOptions::relocationPatience)
       .def_readwrite("max_operations", &OptimizationOptions::maxOperations);
 
   py::class_<FitOptions>(m, "FitOptions")

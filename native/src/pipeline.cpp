@@ -219,6 +219,7 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["optimization"] = {{"energy_before", os.energyBefore}, {"energy_after", os.energyAfter},
                              {"refinements", os.refinements},    {"extensions", os.extensions},
                              {"relocations", os.relocations},    {"evaluated", os.evaluated},
+                             {"stale", os.stale},                {"rejected", os.rejected},
                              {"max_aspect", os.maxAspect},       {"max_error", os.maxError},
                              {"mean_error", os.meanError}};
   }

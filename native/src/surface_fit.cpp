@@ -224,7 +224,8 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
     ControlMesh fine;
     fine.numVertices = l1.GetNumVertices();
     for (int e = 0; e < l1.GetNumEdges(); ++e) {
-      if (l1.GetEdgeSharpness(e) < Sdc::Crease::SHARPNESS_INFINITE) continue;
+      // Infinitely sharp interior edges (OpenSubdiv reports boundary edges as infinitely sharp too).
+      if (l1.GetEdgeSharpness(e) < Sdc::Crease::SHARPNESS_INFINITE || l1.GetEdgeFaces(e).size() < 2) continue;
       const auto ev = l1.GetEdgeVertices(e);
       fine.creasePairs.push_back(ev[0]);
       fine.creasePairs.push_back(ev[1]);

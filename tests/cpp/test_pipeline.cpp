@@ -88,6 +88,19 @@ TEST(Pipeline, CancelThrowsCancelled) {
   EXPECT_THROW(runPipeline(V, F, {}, RowMatrixXi(0, 2), cancelAtSecondCall), Cancelled);
 }
 
+TEST(Pipeline, OptimizeAndFitCanBeCancelled) {
+  const auto mesh_VF = tmesh::testing::cubeMesh(6);
+  for (const char* stage : {"optimize", "fit"}) {
+    bool seen = false;
+    ProgressCallback cancelIn = [&](std::string_view s, double) {
+      if (s == stage) seen = true;
+      return s != stage;
+    };
+    EXPECT_THROW(runPipeline(mesh_VF.first, mesh_VF.second, {}, RowMatrixXi(0, 2), cancelIn), Cancelled) << stage;
+    EXPECT_TRUE(seen) << stage << " reports progress";
+  }
+}
+
 TEST(Pipeline, UserFeatureEdgesMustBeMeshEdges) {
   const auto mesh_VF = tmesh::testing::cubeMesh(2);
   const RowMatrixXd& V = mesh_VF.first;

@@ -829,6 +829,14 @@ TEST(Fit, FlatRectangleIsExactAndTorusIsClose) {
   // Around a torus some T-mesh edges join the same two vertices: split, or the preview would not be a torus.
   EXPECT_GT(ft.controlPoints.rows(), tt.stats.vertices);
   expectPreview(ft, tt, 2, 0);
+  // The surface itself, not only at the samples: every preview vertex (on the limit surface) is close to the torus
+  // (tube radius 1 around the circle of radius 2).
+  double worstTorus = 0;
+  for (int v = 0; v < ft.previewV.rows(); ++v) {
+    const Eigen::Vector3d p = ft.previewV.row(v).transpose();
+    worstTorus = std::max(worstTorus, std::abs(std::hypot(std::hypot(p.x(), p.y()) - 2.0, p.z()) - 1.0));
+  }
+  EXPECT_LT(worstTorus, 2 * ft.linf * boundingDiagonalOf(torus) + 1e-3);
   // The layout bounded by the geometric error fits better than the unbounded one (fewer, larger patches).
   SurfaceFit coarse = fitSurface(torus, optimizeTMesh(torus, initial).tmesh);
   std::cerr << "torus fit L2 " << ft.l2 << " (" << tt.stats.patches << " patches), unbounded layout " << coarse.l2
