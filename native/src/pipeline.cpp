@@ -204,7 +204,15 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
 
   if (int(until) >= int(Stage::Optimize)) {
     StageTimer timer(seconds, "optimize");
-    OptimizationResult opt = optimizeTMesh(*result.quads, *result.tmesh, options.optimize, progress);
+    OptimizationResult opt;
+    try {
+      opt = optimizeTMesh(*result.quads, *result.tmesh, options.optimize, progress);
+    } catch (const AlgorithmFailure& e) {
+      // The initial T-mesh is a valid result: keep it and say why it was not optimized.
+      result.warnings.push_back(std::string("T-mesh optimization failed, the initial T-mesh is kept: ") + e.what());
+      opt.tmesh = *result.tmesh;
+      opt.stats.patchesBefore = opt.stats.patchesAfter = int(opt.tmesh.patches.size());
+    }
     result.initialTMesh = std::move(result.tmesh);
     result.tmesh = std::move(opt.tmesh);
     result.optimization = opt.stats;
@@ -226,8 +234,15 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
 
   if (int(until) >= int(Stage::Fit)) {
     StageTimer timer(seconds, "fit");
-    result.fit = fitSurface(*result.quads, *result.tmesh, options.fit, progress);
+    try {
+      result.fit = fitSurface(*result.quads, *result.tmesh, options.fit, progress);
+    } catch (const AlgorithmFailure& e) {
+      // The layout stands without the fit: report it instead of losing the patches.
+      result.warnings.push_back(std::string("surface fit failed, no fitted surface: ") + e.what());
+    }
     timer.stop();
+  }
+  if (result.fit) {
     result.stagesRun.push_back(Stage::Fit);
     stats["fit_l2"] = result.fit->l2;
     stats["fit_linf"] = result.fit->linf;
