@@ -46,6 +46,17 @@ py::array_t<T> toArray(const T* data, py::ssize_t rows, py::ssize_t cols) {
 py::object jsonToPython(const nlohmann::ordered_json& j) { return py::module_::import("json").attr("loads")(j.dump()); }
 
 /// The Python-facing result: stats/report/JSON plus arrays in the caller's indexing.
+/// A Python progress(stage, fraction) callable as a native callback (takes the GIL; None or True = go on).
+ProgressCallback progressCallback(const std::optional<py::function>& progress) {
+  if (!progress) return {};
+  py::function fn = *progress;
+  return [fn](std::string_view stage, double fraction) {
+    py::gil_scoped_acquire gil;
+    py::object r = fn(std::string(stage), fraction);
+    return r.is_none() ? true : r.cast<bool>();
+  };
+}
+
 struct PyResult {
   std::shared_ptr<LayoutResult> result;
   int inputVertices = 0;
@@ -282,15 +293,7 @@ PYBIND11_MODULE(_native, m) {
         RowMatrixXi E(0, 2);
         if (!featureEdges.is_none()) E = toMatrix<RowMatrixXi, int>(featureEdges, 2, "feature_edges");
         PipelineOptions opts = options ? *options : PipelineOptions{};
-        ProgressCallback cb;
-        if (progress) {
-          py::function fn = *progress;
-          cb = [fn](std::string_view stage, double fraction) {
-            py::gil_scoped_acquire gil;
-            py::object r = fn(std::string(stage), fraction);
-            return r.is_none() ? true : r.cast<bool>();
-          };
-        }
+        ProgressCallback cb = progressCallback(progress);
         PyResult out;
         out.inputVertices = int(V.rows());
         out.inputTriangles = int(F.rows());
@@ -304,4 +307,25 @@ PYBIND11_MODULE(_native, m) {
       py::arg("feature_edges") = py::none(), py::arg("progress") = py::none(),
       "Runs the pipeline on float64 (N, 3) vertices and int32 (M, 3) triangles. The GIL is released during native "
       "work; progress(stage, fraction) may return False to cancel (raises CancelledError).");
+
+  m.def(
+      "rerun",
+      [](const PyResult& previous, std::optional<PipelineOptions> options, const std::string& fromStage,
+         std::optional<py::function> progress) {
+        PipelineOptions opts = options ? *options : PipelineOptions{};
+        const Stage from = parseStage(fromStage);
+        ProgressCallback cb = progressCallback(progress);
+        PyResult out;
+        out.inputVertices = previous.inputVertices;
+        out.inputTriangles = previous.inputTriangles;
+        {
+          py::gil_scoped_release release;
+          out.result = std::make_shared<LayoutResult>(rerunPipeline(*previous.result, opts, from, cb));
+        }
+        return out;
+      },
+      py::arg("result"), py::arg("options") = py::none(), py::arg("from_stage") = "optimize",
+      py::arg("progress") = py::none(),
+      "Runs the stages from from_stage ('tmesh', 'optimize' or 'fit') again on an earlier Result with new options, "
+      "reusing the mesh, field and parametrization (and the T-mesh for 'fit'). The GIL is released.");
 }

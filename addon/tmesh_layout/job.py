@@ -13,6 +13,8 @@ and the tests:
 import json
 import threading
 
+import hashlib
+
 import bpy
 import numpy as np
 
@@ -25,6 +27,9 @@ PROP_FIT_OF = "tmesh_fit_of"
 PROP_SOURCE = "tmesh_source"
 PROP_QUADS_OF = "tmesh_quads_of"
 PROP_STATS = "tmesh_stats"
+# Last native result per source object name, with the key of what its early stages depend on (Job.early_key): a
+# rerun with only later settings changed (Max Aspect, Max Error, ...) reuses its parametrization.
+_RESULT_CACHE = {}
 PROP_STAGES = "tmesh_stages"
 PROP_WARNINGS = "tmesh_warnings"
 PROP_OPTIONS = "tmesh_options"
@@ -64,6 +69,7 @@ class Job:
         self.unsupported = unsupported
         self.material_index = material_index  # int32 per source polygon
         self.result = None
+        self.reused = False  # True when run() reused the parametrization of the previous run (see run)
         self.error = None
         self.cancel_requested = False
         self.stage = ""
@@ -83,18 +89,40 @@ class Job:
         with self._lock:
             return self.stage, self.fraction
 
+    def early_key(self):
+        """What the stages up to the fine quads depend on: the mesh, the marked features and their options."""
+        h = hashlib.sha1()
+        for a in (self.arrays.vertices, self.arrays.triangles, self.features):
+            h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
+        for key in options_map.EARLY_KEYS:
+            h.update(repr((key, self.settings[key])).encode())
+        return h.hexdigest()
+
     def run(self, progress=None):
         """Runs the native pipeline; ``progress`` replaces the default callback (tests, scripts). Returns the
-        native result and raises the native exceptions."""
+        native result and raises the native exceptions. When the same mesh ran before with the same early
+        settings, only the T-mesh, optimization and fit stages run again (``self.reused`` is then True)."""
         native = native_module()
         callback = self.progress if progress is None else progress
-        self.result = native.run(
-            self.arrays.vertices,
-            self.arrays.triangles,
-            options=self.options,
-            feature_edges=self.features,
-            progress=callback,
-        )
+        key = self.early_key()
+        cached = _RESULT_CACHE.get(self.source_name)
+        until = self.settings["until"]
+        late = until == options_map.UNTIL_ALL or options_map.STAGES.index(until) >= options_map.STAGES.index("tmesh")
+        self.reused = False
+        if late and cached is not None and cached[0] == key and hasattr(native, "rerun"):
+            self.result = native.rerun(cached[1], options=self.options, from_stage="tmesh", progress=callback)
+            self.reused = True
+        else:
+            self.result = native.run(
+                self.arrays.vertices,
+                self.arrays.triangles,
+                options=self.options,
+                feature_edges=self.features,
+                progress=callback,
+            )
+        if "fine_quads" in self.result.stats:
+            _RESULT_CACHE.clear()  # one entry: the result holds the mesh, the parametrization and the quads
+            _RESULT_CACHE[self.source_name] = (key, self.result)
         return self.result
 
     def run_in_thread(self):
@@ -162,6 +190,11 @@ def run_sync(context, obj, values, progress=None):
     job = prepare_job(context, obj, values)
     job.run(progress)
     return job.write_result(context, obj), job.result
+
+
+def clear_cache():
+    """Forgets the cached native result (the next run computes every stage)."""
+    _RESULT_CACHE.clear()
 
 
 def find_result_objects(source_name):

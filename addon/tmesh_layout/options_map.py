@@ -49,6 +49,10 @@ NATIVE_KEYS = (
     "max_error",
 )
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
+# Settings the stages up to the fine quad mesh depend on (the feature-marking ones change the feature edges passed
+# in); the others (optimization, fit, what is written) can reuse an earlier parametrization.
+EARLY_KEYS = ("repair", "sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "max_stiffening",
+              "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
 
 
 def normalized(values):

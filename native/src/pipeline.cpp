@@ -55,6 +55,82 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
   return out;
 }
 
+/// The stages from `from` (TMesh, Optimize or Fit) to `until` on a result whose earlier stages ran. Records where each
+/// stage's warnings start, so that a rerun can drop them.
+void runLateStages(LayoutResult& result, const PipelineOptions& options, Stage from, Stage until,
+                   nlohmann::ordered_json& seconds, const ProgressCallback& progress) {
+  auto& stats = result.stats;
+  result.stageWarningStart.resize(int(Stage::Fit) + 1, 0);
+  for (int st = int(from); st <= int(Stage::Fit); ++st) result.stageWarningStart[st] = result.warnings.size();
+  if (int(from) <= int(Stage::TMesh) && int(until) >= int(Stage::TMesh)) {
+    StageTimer timer(seconds, "tmesh");
+    result.tmesh = buildInitialTMesh(*result.quads, options.tmesh, progress);
+    result.trianglePatches = mapTrianglesToPatches(*result.quads, *result.tmesh);
+    timer.stop();
+    result.stagesRun.push_back(Stage::TMesh);
+    for (const auto& w : result.tmesh->warnings) result.warnings.push_back(w);
+    stats["patches"] = result.tmesh->patches.size();
+    stats["tmesh_vertices"] = result.tmesh->vertices.size();
+    stats["t_joints"] = result.tmesh->stats.tJoints;
+    stats["initial_cells"] = result.tmesh->stats.initialCells;
+    stats["holes"] = result.tmesh->stats.holes;
+    stats["initial_patches"] = result.tmesh->patches.size();
+    stats["initial_t_joints"] = result.tmesh->stats.tJoints;
+  }
+
+  result.stageWarningStart[int(Stage::Optimize)] = result.warnings.size();
+  if (int(from) <= int(Stage::Optimize) && int(until) >= int(Stage::Optimize)) {
+    StageTimer timer(seconds, "optimize");
+    OptimizationResult opt;
+    try {
+      opt = optimizeTMesh(*result.quads, *result.tmesh, options.optimize, progress);
+    } catch (const AlgorithmFailure& e) {
+      // The initial T-mesh is a valid result: keep it and say why it was not optimized.
+      result.warnings.push_back(std::string("T-mesh optimization failed, the initial T-mesh is kept: ") + e.what());
+      opt.tmesh = *result.tmesh;
+      opt.stats.patchesBefore = opt.stats.patchesAfter = int(opt.tmesh.patches.size());
+    }
+    result.initialTMesh = std::move(result.tmesh);
+    result.tmesh = std::move(opt.tmesh);
+    result.optimization = opt.stats;
+    result.patchError = std::move(opt.patchError);
+    result.trianglePatches = mapTrianglesToPatches(*result.quads, *result.tmesh);
+    timer.stop();
+    result.stagesRun.push_back(Stage::Optimize);
+    const OptimizationStats& os = *result.optimization;
+    stats["patches"] = result.tmesh->patches.size();
+    stats["tmesh_vertices"] = result.tmesh->vertices.size();
+    stats["t_joints"] = result.tmesh->stats.tJoints;
+    stats["optimization"] = {{"energy_before", os.energyBefore}, {"energy_after", os.energyAfter},
+                             {"refinements", os.refinements},    {"extensions", os.extensions},
+                             {"relocations", os.relocations},    {"evaluated", os.evaluated},
+                             {"stale", os.stale},                {"rejected", os.rejected},
+                             {"max_aspect", os.maxAspect},       {"max_error", os.maxError},
+                             {"mean_error", os.meanError}};
+  }
+
+  result.stageWarningStart[int(Stage::Fit)] = result.warnings.size();
+  if (int(until) >= int(Stage::Fit)) {
+    StageTimer timer(seconds, "fit");
+    try {
+      result.fit = fitSurface(*result.quads, *result.tmesh, options.fit, progress);
+    } catch (const AlgorithmFailure& e) {
+      // The layout stands without the fit: report it instead of losing the patches.
+      result.warnings.push_back(std::string("surface fit failed, no fitted surface: ") + e.what());
+    }
+    timer.stop();
+  }
+  if (result.fit) {
+    result.stagesRun.push_back(Stage::Fit);
+    stats["fit_l2"] = result.fit->l2;
+    stats["fit_linf"] = result.fit->linf;
+    stats["fit_control_points"] = result.fit->controlPoints.rows();
+    stats["fit_samples"] = result.fit->samples;
+    stats["fit_creases"] = result.fit->creases.size();
+  }
+
+}
+
 } // namespace
 
 std::string stageName(Stage stage) { return kStageNames[int(stage)]; }
@@ -186,74 +262,71 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
                                 " parametrization defects were left as holes");
   }
 
-  if (int(until) >= int(Stage::TMesh)) {
-    StageTimer timer(seconds, "tmesh");
-    result.tmesh = buildInitialTMesh(*result.quads, options.tmesh, progress);
-    result.trianglePatches = mapTrianglesToPatches(*result.quads, *result.tmesh);
-    timer.stop();
-    result.stagesRun.push_back(Stage::TMesh);
-    for (const auto& w : result.tmesh->warnings) result.warnings.push_back(w);
-    stats["patches"] = result.tmesh->patches.size();
-    stats["tmesh_vertices"] = result.tmesh->vertices.size();
-    stats["t_joints"] = result.tmesh->stats.tJoints;
-    stats["initial_cells"] = result.tmesh->stats.initialCells;
-    stats["holes"] = result.tmesh->stats.holes;
-    stats["initial_patches"] = result.tmesh->patches.size();
-    stats["initial_t_joints"] = result.tmesh->stats.tJoints;
-  }
-
-  if (int(until) >= int(Stage::Optimize)) {
-    StageTimer timer(seconds, "optimize");
-    OptimizationResult opt;
-    try {
-      opt = optimizeTMesh(*result.quads, *result.tmesh, options.optimize, progress);
-    } catch (const AlgorithmFailure& e) {
-      // The initial T-mesh is a valid result: keep it and say why it was not optimized.
-      result.warnings.push_back(std::string("T-mesh optimization failed, the initial T-mesh is kept: ") + e.what());
-      opt.tmesh = *result.tmesh;
-      opt.stats.patchesBefore = opt.stats.patchesAfter = int(opt.tmesh.patches.size());
-    }
-    result.initialTMesh = std::move(result.tmesh);
-    result.tmesh = std::move(opt.tmesh);
-    result.optimization = opt.stats;
-    result.patchError = std::move(opt.patchError);
-    result.trianglePatches = mapTrianglesToPatches(*result.quads, *result.tmesh);
-    timer.stop();
-    result.stagesRun.push_back(Stage::Optimize);
-    const OptimizationStats& os = *result.optimization;
-    stats["patches"] = result.tmesh->patches.size();
-    stats["tmesh_vertices"] = result.tmesh->vertices.size();
-    stats["t_joints"] = result.tmesh->stats.tJoints;
-    stats["optimization"] = {{"energy_before", os.energyBefore}, {"energy_after", os.energyAfter},
-                             {"refinements", os.refinements},    {"extensions", os.extensions},
-                             {"relocations", os.relocations},    {"evaluated", os.evaluated},
-                             {"stale", os.stale},                {"rejected", os.rejected},
-                             {"max_aspect", os.maxAspect},       {"max_error", os.maxError},
-                             {"mean_error", os.meanError}};
-  }
-
-  if (int(until) >= int(Stage::Fit)) {
-    StageTimer timer(seconds, "fit");
-    try {
-      result.fit = fitSurface(*result.quads, *result.tmesh, options.fit, progress);
-    } catch (const AlgorithmFailure& e) {
-      // The layout stands without the fit: report it instead of losing the patches.
-      result.warnings.push_back(std::string("surface fit failed, no fitted surface: ") + e.what());
-    }
-    timer.stop();
-  }
-  if (result.fit) {
-    result.stagesRun.push_back(Stage::Fit);
-    stats["fit_l2"] = result.fit->l2;
-    stats["fit_linf"] = result.fit->linf;
-    stats["fit_control_points"] = result.fit->controlPoints.rows();
-    stats["fit_samples"] = result.fit->samples;
-    stats["fit_creases"] = result.fit->creases.size();
-  }
+  runLateStages(result, options, Stage::TMesh, until, seconds, progress);
 
   stats["peak_rss_mb"] = peakRssMb();
   seconds["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   stats["seconds"] = seconds;
+  return result;
+}
+
+LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
+                           const ProgressCallback& progress) {
+  TMESH_REQUIRE(from == Stage::TMesh || from == Stage::Optimize || from == Stage::Fit,
+                "a rerun starts at stage 'tmesh', 'optimize' or 'fit', not '" << stageName(from) << "'");
+  const Stage until = options.until ? *options.until : lastImplementedStage();
+  TMESH_REQUIRE(int(until) >= int(from), "a rerun from '" << stageName(from) << "' needs until >= it (got '"
+                                                          << stageName(until) << "')");
+  TMESH_REQUIRE(previous.quads.has_value(), "the earlier result has no fine quad mesh (it did not reach 'tmesh')");
+  if (from == Stage::Optimize)
+    TMESH_REQUIRE(previous.tmesh || previous.initialTMesh, "the earlier result has no T-mesh to optimize");
+  if (from == Stage::Fit) TMESH_REQUIRE(previous.tmesh.has_value(), "the earlier result has no T-mesh to fit");
+  const auto start = std::chrono::steady_clock::now();
+  LayoutResult result;
+  result.mesh = previous.mesh;
+  result.features = previous.features;
+  result.field = previous.field;
+  result.param = previous.param;
+  result.quads = previous.quads;
+  if (from == Stage::Optimize) result.tmesh = previous.initialTMesh ? previous.initialTMesh : previous.tmesh;
+  if (from == Stage::Fit) {
+    result.tmesh = previous.tmesh;
+    result.initialTMesh = previous.initialTMesh;
+    result.optimization = previous.optimization;
+    result.patchError = previous.patchError;
+    result.trianglePatches = previous.trianglePatches;
+  }
+  if (from != Stage::TMesh && result.tmesh && !result.trianglePatches)
+    result.trianglePatches = mapTrianglesToPatches(*result.quads, *result.tmesh);
+  for (Stage st : previous.stagesRun)
+    if (int(st) < int(from)) result.stagesRun.push_back(st);
+  // Warnings and stats of the stages kept.
+  size_t keep = previous.warnings.size();
+  if (int(from) < int(previous.stageWarningStart.size())) keep = previous.stageWarningStart[int(from)];
+  result.warnings.assign(previous.warnings.begin(), previous.warnings.begin() + std::min(keep, previous.warnings.size()));
+  result.stats = previous.stats;
+  std::vector<const char*> drop = {"fit_l2", "fit_linf", "fit_control_points", "fit_samples", "fit_creases",
+                                   "peak_rss_mb", "seconds", "rerun_from"};
+  if (from != Stage::Fit) drop.push_back("optimization");
+  if (from == Stage::TMesh)
+    for (const char* k : {"patches", "tmesh_vertices", "t_joints", "initial_cells", "holes", "initial_patches",
+                          "initial_t_joints"})
+      drop.push_back(k);
+  for (const char* k : drop) result.stats.erase(k);
+  nlohmann::ordered_json seconds = nlohmann::ordered_json::object();
+  if (previous.stats.contains("seconds"))
+    for (Stage st : result.stagesRun) {
+      const std::string name = stageName(st);
+      if (previous.stats["seconds"].contains(name)) seconds[name] = previous.stats["seconds"][name];
+    }
+  runLateStages(result, options, from, until, seconds, progress);
+  result.stats["rerun_from"] = stageName(from);
+  result.stats["peak_rss_mb"] = peakRssMb();
+  double total = 0;
+  for (auto it = seconds.begin(); it != seconds.end(); ++it) total += it.value().get<double>();
+  seconds["total"] = total; // kept stages as they were timed, plus this rerun's
+  seconds["rerun"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.stats["seconds"] = seconds;
   return result;
 }
 

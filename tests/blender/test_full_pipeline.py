@@ -192,3 +192,37 @@ def test_rerun_replaces_result_and_quads(scene):
     assert job.find_quad_objects(obj.name) == [], "a stale quad mesh of an earlier run was left"
     assert job.find_fit_objects(obj.name) == [], "a stale fitted surface of an earlier run was left"
     assert sorted(o.name for o in bpy.data.objects) == sorted([obj.name, obj.name + "_tmesh"])
+
+
+def test_later_settings_reuse_the_parametrization(scene):
+    from tmesh_layout import job
+    from tmesh_layout.properties import settings_dict
+
+    bpy.ops.mesh.primitive_cube_add(size=2.0)
+    obj = bpy.context.active_object
+    obj.modifiers.new("sub", "SUBSURF").levels = 3
+    job.clear_cache()
+    settings = scene.tmesh_layout
+    settings.until = "ALL"
+    first_job = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    first_job.run()
+    assert not first_job.reused
+    # Only an optimization setting changes: the field and parametrization are reused.
+    settings.max_aspect = 2.0
+    again = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    again.run()
+    assert again.reused and again.result.stats["rerun_from"] == "tmesh"
+    assert again.result.stats["seconds"]["param"] == first_job.result.stats["seconds"]["param"]
+    # ... and gives what a full run with those settings gives.
+    job.clear_cache()
+    fresh = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    fresh.run()
+    assert not fresh.reused
+    for key in ("patches", "t_joints", "initial_patches", "fit_l2"):
+        assert again.result.stats[key] == fresh.result.stats[key], key
+    assert np.array_equal(again.result.triangle_patch, fresh.result.triangle_patch)
+    # An early setting changes: everything runs again.
+    settings.sharp_angle_degrees = 50.0
+    other = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    other.run()
+    assert not other.reused and "rerun_from" not in other.result.stats

@@ -101,6 +101,40 @@ TEST(Pipeline, OptimizeAndFitCanBeCancelled) {
   }
 }
 
+TEST(Pipeline, RerunFromALaterStageMatchesAFullRun) {
+  const auto mesh_VF = tmesh::testing::cubeMesh(8);
+  const LayoutResult first = runPipeline(mesh_VF.first, mesh_VF.second);
+  PipelineOptions other;
+  other.optimize.maxAspect = 1.5;
+  other.fit.controlLevel = 0;
+  const LayoutResult full = runPipeline(mesh_VF.first, mesh_VF.second, other);
+  for (Stage from : {Stage::TMesh, Stage::Optimize}) {
+    const LayoutResult again = rerunPipeline(first, other, from);
+    EXPECT_EQ(again.stats["rerun_from"], stageName(from));
+    for (const char* key : {"initial_patches", "patches", "t_joints", "fit_l2", "fit_control_points", "fine_quads"})
+      EXPECT_EQ(again.stats[key], full.stats[key]) << key << " from " << stageName(from);
+    ASSERT_TRUE(again.tmesh && full.tmesh);
+    for (size_t q = 0; q < again.tmesh->quadPatch.size(); ++q)
+      ASSERT_EQ(again.tmesh->quadPatch[q].patch, full.tmesh->quadPatch[q].patch);
+    // The parametrization was not run again: its time is the first run's.
+    EXPECT_EQ(again.stats["seconds"]["param"], first.stats["seconds"]["param"]);
+    EXPECT_EQ(again.stagesRun, full.stagesRun);
+  }
+  // From the fit: the first run's T-mesh (aspect 4) with the other fit options.
+  const LayoutResult fitAgain = rerunPipeline(first, other, Stage::Fit);
+  EXPECT_EQ(fitAgain.stats["patches"], first.stats["patches"]);
+  EXPECT_NE(fitAgain.stats["fit_control_points"], first.stats["fit_control_points"]); // level 0 instead of 1
+  // Bad requests.
+  tmesh::testing::expectInvalid([&] { rerunPipeline(first, other, Stage::Param); }, "a rerun starts at");
+  PipelineOptions fieldOnly;
+  fieldOnly.until = Stage::Field;
+  const LayoutResult early = runPipeline(mesh_VF.first, mesh_VF.second, fieldOnly);
+  tmesh::testing::expectInvalid([&] { rerunPipeline(early, other, Stage::Optimize); }, "no fine quad mesh");
+  PipelineOptions tooEarly;
+  tooEarly.until = Stage::TMesh;
+  tmesh::testing::expectInvalid([&] { rerunPipeline(first, tooEarly, Stage::Fit); }, "needs until");
+}
+
 TEST(Pipeline, UserFeatureEdgesMustBeMeshEdges) {
   const auto mesh_VF = tmesh::testing::cubeMesh(2);
   const RowMatrixXd& V = mesh_VF.first;

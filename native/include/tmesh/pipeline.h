@@ -58,6 +58,7 @@ struct LayoutResult {
   std::optional<OptimizationStats> optimization; ///< optimize stage
   std::vector<double> patchError;            ///< optimize stage with a geometric error bound: error per patch
   std::optional<SurfaceFit> fit;             ///< fit stage
+  std::vector<size_t> stageWarningStart;     ///< per late stage (tmesh, optimize, fit): its first warning's index
   std::optional<TrianglePatchMap> trianglePatches; ///< tmesh stage: patch and patch-local (s, t) per mesh triangle
   nlohmann::ordered_json stats;              ///< numbers under the documented keys (see README), "seconds" per stage
   std::vector<std::string> warnings;         ///< non-fatal problems (repairs, clamped options)
@@ -71,6 +72,14 @@ struct LayoutResult {
 LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options = {},
                          const RowMatrixXi& userFeatureEdges = RowMatrixXi(0, 2),
                          const ProgressCallback& progress = {});
+
+/// Runs the stages from `from` (tmesh, optimize or fit) up to options.until again on an earlier result, reusing
+/// everything before `from` (mesh, features, field, parametrization, fine quads; for fit also the final T-mesh, for
+/// optimize the initial one). The options of the earlier stages are not looked at. Stats and files are as from a full
+/// run with the same options; stats["rerun_from"] names the first stage run again.
+/// Throws InvalidInput if `from` is not one of those stages or the earlier result did not reach it.
+LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
+                           const ProgressCallback& progress = {});
 
 /// Human-readable report: validation warnings and statistics.
 std::string formatReport(const LayoutResult& result);
