@@ -7,7 +7,6 @@
 #include <cmath>
 #include <limits>
 #include <queue>
-#include <unordered_map>
 #include <unordered_set>
 
 namespace tmesh {
@@ -147,11 +146,10 @@ public:
   void run() {
     const int nf = int(L_.faces().size());
     energy_.assign(nf, 0);
-    error_.assign(nf, 0);
     version_.assign(nf, 0);
     for (int f = 0; f < nf; ++f) {
       if (!live(f)) continue;
-      energy_[f] = faceEnergy(f, true, &error_[f]);
+      energy_[f] = faceEnergy(f, true);
       TMESH_REQUIRE(std::isfinite(energy_[f]), "T-mesh optimization: patch " << f << " is not a valid rectangle");
     }
     rects_.resize(nf);
@@ -759,7 +757,6 @@ private:
     std::vector<int> changed = trialFaces_;
     const int nf = int(L_.faces().size());
     energy_.resize(nf, 0);
-    error_.resize(nf, 0);
     version_.resize(nf, 0);
     std::vector<int> regen;
     for (int f : changed) {
@@ -767,10 +764,9 @@ private:
       if (L_.faces()[f].size == 0) {
         if (L_.faces()[f].alive) L_.killFace(f);
         energy_[f] = 0;
-        error_[f] = 0;
         continue;
       }
-      energy_[f] = faceEnergy(f, true, &error_[f]);
+      energy_[f] = faceEnergy(f, true);
       TMESH_CHECK(std::isfinite(energy_[f]), "T-mesh optimization: face " << f << " became invalid");
       saveRect(f);
       regen.push_back(f);
@@ -797,7 +793,7 @@ private:
   const OptimizationOptions& opt_;
   const ProgressCallback& progress_;
   const double diagonal_;
-  std::vector<double> energy_, error_;
+  std::vector<double> energy_; ///< committed energy of every face (0 for removed faces)
   std::vector<int> version_;
   std::priority_queue<Op, std::vector<Op>, OpOrder> queue_;
   std::vector<int> trialFaces_, trialStamp_;
