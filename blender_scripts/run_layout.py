@@ -55,6 +55,8 @@ def parse_args(argv):
     p.add_argument("--max-aspect", type=float, default=d["max_aspect"], help="optimization: patch aspect bound (0 off)")
     p.add_argument("--max-error", type=float, default=d["max_error"],
                    help="optimization: patch error bound, fraction of the diagonal (0 off)")
+    p.add_argument("--fit-level", type=int, default=d["fit_level"], choices=(0, 1),
+                   help="surface fit control mesh: 0 = the T-mesh, 1 = its first Catmull-Clark refinement")
     p.add_argument("--no-marked-sharp", dest="use_marked_sharp", action="store_false")
     p.add_argument("--marked-seams", dest="use_marked_seams", action="store_true")
     p.add_argument("--marked-creases", dest="use_marked_creases", action="store_true")
@@ -77,6 +79,7 @@ def child_argv(args, path, out_dir):
             "--ridge-threshold", repr(args.ridge_threshold), "--salient-weight", repr(args.salient_weight),
             "--param-unit", repr(args.param_unit), "--max-stiffening", str(args.max_stiffening),
             "--max-aspect", repr(args.max_aspect), "--max-error", repr(args.max_error),
+            "--fit-level", str(args.fit_level),
             "--resolution", args.resolution]
     flags = ((not args.repair, "--no-repair"), (not args.use_marked_sharp, "--no-marked-sharp"),
              (args.use_marked_seams, "--marked-seams"), (args.use_marked_creases, "--marked-creases"),
@@ -111,6 +114,7 @@ def settings_from_args(args):
             "max_stiffening": args.max_stiffening,
             "max_aspect": args.max_aspect,
             "max_error": args.max_error,
+            "fit_level": args.fit_level,
             "use_marked_sharp": args.use_marked_sharp,
             "use_marked_seams": args.use_marked_seams,
             "use_marked_creases": args.use_marked_creases,

@@ -22,6 +22,7 @@ DEFAULTS = {
     "max_stiffening": 20,  # maximum stiffening iterations of the parametrization (>= 0)
     "max_aspect": 4.0,  # optimization: bound on the patch aspect ratio (0 = no bound, else >= 1)
     "max_error": 0.0,  # optimization: bound on the patch approximation error, fraction of the diagonal (0 = none)
+    "fit_level": 1,  # surface fit control mesh: 0 = the T-mesh itself, 1 = its first Catmull-Clark refinement
     # -- add-on options (Blender side only) --
     "use_marked_sharp": True,  # pass edges marked sharp as user features
     "use_marked_seams": False,  # pass UV seams as user features
@@ -47,6 +48,7 @@ NATIVE_KEYS = (
     "max_stiffening",
     "max_aspect",
     "max_error",
+    "fit_level",
 )
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
 # Settings the stages up to the fine quad mesh depend on (the feature-marking ones change the feature edges passed
@@ -92,10 +94,11 @@ def normalized(values):
             raise ValueError("%s must be a number, got %r" % (key, out[key])) from None
         if out[key] != out[key]:
             raise ValueError("%s must not be NaN" % key)
-    try:
-        out["max_stiffening"] = int(out["max_stiffening"])
-    except (TypeError, ValueError):
-        raise ValueError("max_stiffening must be an integer, got %r" % (out["max_stiffening"],)) from None
+    for key in ("max_stiffening", "fit_level"):
+        try:
+            out[key] = int(out[key])
+        except (TypeError, ValueError):
+            raise ValueError("%s must be an integer, got %r" % (key, out[key])) from None
 
     _check_range(out, "sharp_angle_degrees", 0.0, 180.0)
     _check_range(out, "ridge_threshold", 0.0, None)
@@ -103,6 +106,7 @@ def normalized(values):
     _check_range(out, "crease_threshold", 0.0, 1.0)
     _check_range(out, "max_stiffening", 0, None)
     _check_range(out, "max_error", 0.0, None)
+    _check_range(out, "fit_level", 0, 1)
     if out["max_aspect"] != 0.0 and not out["max_aspect"] >= 1.0:
         raise ValueError("max_aspect must be 0 (no bound) or >= 1, got %r" % out["max_aspect"])
     if not out["param_unit"] > 0.0:
@@ -128,6 +132,7 @@ _NATIVE_FIELDS = (
     ("max_stiffening", "param.max_stiffening_iterations"),
     ("max_aspect", "optimize.max_aspect"),
     ("max_error", "optimize.max_error"),
+    ("fit_level", "fit.control_level"),
 )
 
 

@@ -29,6 +29,7 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         col.prop(settings, "max_stiffening")
         col.prop(settings, "max_aspect")
         col.prop(settings, "max_error")
+        col.prop(settings, "fit_level")
 
         box = layout.box()
         box.label(text="Marked Edges as Features")

@@ -78,6 +78,14 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         soft_max=0.05,
         precision=4,
     )
+    fit_level: IntProperty(
+        name="Fit Control Level",
+        description="Surface fit: 0 = the T-mesh is the control mesh (one polygon per patch), 1 = its first "
+        "Catmull-Clark refinement (all quads, a closer fit)",
+        default=_D["fit_level"],
+        min=0,
+        max=1,
+    )
     use_marked_sharp: BoolProperty(
         name="Marked Sharp", description="Use edges marked sharp as features", default=_D["use_marked_sharp"]
     )

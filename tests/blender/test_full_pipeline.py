@@ -226,3 +226,21 @@ def test_later_settings_reuse_the_parametrization(scene):
     other = job.prepare_job(bpy.context, obj, settings_dict(settings))
     other.run()
     assert not other.reused and "rerun_from" not in other.result.stats
+
+
+def test_fit_level_zero_writes_one_polygon_per_patch(scene):
+    from tmesh_layout import job, mesh_io
+    from tmesh_layout.properties import settings_dict
+
+    bpy.ops.mesh.primitive_cube_add(size=2.0)
+    obj = bpy.context.active_object
+    obj.modifiers.new("sub", "SUBSURF").levels = 3
+    scene.tmesh_layout.until = "ALL"
+    scene.tmesh_layout.fit_level = 0
+    job.run_sync(bpy.context, obj, settings_dict(scene.tmesh_layout))
+    [fit] = job.find_fit_objects(obj.name)
+    stats = json.loads(job.find_result_objects(obj.name)[0][job.PROP_STATS])
+    assert len(fit.data.polygons) == stats["patches"]
+    ids = np.empty(len(fit.data.polygons), dtype=np.int32)
+    fit.data.attributes[mesh_io.ATTR_PATCH].data.foreach_get("value", ids)
+    assert np.array_equal(ids, np.arange(stats["patches"]))

@@ -31,6 +31,7 @@ def test_defaults_match_native_defaults(native):
         assert opts.param.max_stiffening_iterations == fresh.param.max_stiffening_iterations
     assert opts.optimize.max_aspect == pytest.approx(fresh.optimize.max_aspect)
     assert opts.optimize.max_error == pytest.approx(fresh.optimize.max_error)
+    assert opts.fit.control_level == fresh.fit.control_level
 
 
 def test_values_reach_native_fields(native):
@@ -44,9 +45,11 @@ def test_values_reach_native_fields(native):
         "max_stiffening": 7,
         "max_aspect": 2.5,
         "max_error": 0.004,
+        "fit_level": 0,
     }
     opts, settings, unsupported = options_map.to_options(values, native)
     assert opts.optimize.max_aspect == 2.5 and opts.optimize.max_error == 0.004
+    assert opts.fit.control_level == 0
     assert opts.until == "field"
     assert opts.mesh.repair is False
     assert opts.mesh.sharp_angle_degrees == 50.0 and opts.features.sharp_angle_degrees == 50.0
@@ -81,6 +84,7 @@ def test_until_names(native, until):
         ({"crease_threshold": 1.5}, "crease_threshold"),
         ({"max_aspect": 0.5}, "max_aspect"),
         ({"max_error": -0.1}, "max_error"),
+        ({"fit_level": 2}, "fit_level"),
     ],
 )
 def test_bad_values_raise_value_error_naming_the_setting(values, message):
