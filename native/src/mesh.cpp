@@ -149,8 +149,7 @@ void computeStats(Mesh& mesh, const MeshOptions& options) {
   s.sharpEdges = 0;
   for (int e = 0; e < s.edges; ++e)
     if (dihedralAngle(mesh, e) > sharp) ++s.sharpEdges;
-  Vec3 lo = mesh.V.colwise().minCoeff(), hi = mesh.V.colwise().maxCoeff();
-  s.diagonal = (hi - lo).norm();
+  s.diagonal = boundingDiagonal(mesh.V);
   s.meanEdgeLength = 0;
   for (auto e : om.edges()) s.meanEdgeLength += om.calc_edge_length(e);
   s.meanEdgeLength /= std::max<size_t>(1, om.n_edges());
@@ -177,7 +176,7 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   // and below ~1e-38 it underflows, silently changing results. Within these bounds every stage is scale invariant.
   {
     const double maxAbs = Vin.cwiseAbs().maxCoeff();
-    const double diag = (Vin.colwise().maxCoeff() - Vin.colwise().minCoeff()).norm();
+    const double diag = boundingDiagonal(Vin);
     TMESH_REQUIRE(maxAbs <= 1e36, "coordinates are too large (largest magnitude " << maxAbs
                                                                                   << " > 1e36): rescale the mesh");
     TMESH_REQUIRE(diag >= 1e-30 || diag == 0, "the mesh is too small (bounding-box diagonal " << diag
@@ -380,6 +379,11 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   mesh.F = std::move(F);
   computeStats(mesh, options);
   return mesh;
+}
+
+double boundingDiagonal(const RowMatrixXd& V) {
+  if (V.rows() == 0) return 0.0;
+  return (V.colwise().maxCoeff() - V.colwise().minCoeff()).norm();
 }
 
 double dihedralAngle(const Mesh& mesh, int edge) {

@@ -94,10 +94,9 @@ double sampledError(const QuadMesh& qm, int L, int W, const CellQuad& cell, doub
   return bezierNetworkRms(P) / diagonal;
 }
 
-double boundingDiagonal(const QuadMesh& qm) {
-  if (qm.V.rows() == 0) return 1.0;
-  const Eigen::RowVector3d lo = qm.V.colwise().minCoeff(), hi = qm.V.colwise().maxCoeff();
-  const double d = (hi - lo).norm();
+/// The unit of the geometric error: the quads' bounding diagonal (1 for a degenerate mesh).
+double errorUnit(const QuadMesh& qm) {
+  const double d = boundingDiagonal(qm.V);
   return d > 0 ? d : 1.0;
 }
 
@@ -125,7 +124,7 @@ struct OpOrder {
 class Optimizer {
 public:
   Optimizer(const QuadMesh& qm, PatchLayout& layout, const OptimizationOptions& opt, const ProgressCallback& progress)
-      : qm_(qm), L_(layout), opt_(opt), progress_(progress), diagonal_(boundingDiagonal(qm)) {
+      : qm_(qm), L_(layout), opt_(opt), progress_(progress), diagonal_(errorUnit(qm)) {
     const int nq = L_.numQuads();
     posX_.assign(nq, 0);
     posY_.assign(nq, 0);
@@ -260,12 +259,11 @@ private:
     return delta;
   }
   /// Full validation of every face the trial changed (the trial itself trusts sub-rectangles and the moves' own
-  /// checks); fills the energies and errors for the commit.
+  /// checks): true if each is valid with the energy the trial found, which commit() then keeps.
   bool verifyTrial() {
     for (int f : trialFaces_) {
       if (L_.faces()[f].size == 0) continue;
-      double err = 0;
-      const double e = faceEnergy(f, true, &err);
+      const double e = faceEnergy(f, true);
       if (!std::isfinite(e) || std::abs(e - trialEnergy_[f]) > 1e-9 * std::max(1.0, e)) return false;
     }
     return true;
@@ -291,25 +289,28 @@ private:
     }
   }
 
+  /// Corner vertices of a Rect face's recorded rectangle are four distinct fine vertices (walks its sides).
+  bool cornersDistinct(const LayoutFace& F) const {
+    std::array<int, 2> c10 = F.origin, c01 = F.origin;
+    for (int k = 1; k < F.length; ++k) L_.step(c10, 0);
+    for (int k = 1; k < F.width; ++k) L_.step(c01, 1);
+    std::array<int, 2> c11 = c10;
+    for (int k = 1; k < F.width; ++k) L_.step(c11, 1);
+    const int c[4] = {frameCorner(F.origin, 2, 3), frameCorner(c10, 0, 3), frameCorner(c11, 0, 1),
+                      frameCorner(c01, 2, 1)};
+    for (int a = 0; a < 4; ++a)
+      for (int b = a + 1; b < 4; ++b)
+        if (c[a] == c[b]) return false;
+    return true;
+  }
+
   /// Energy of a face (0 if it has no quads). validate: walk and check it (+inf if it is not a valid rectangle with
   /// four distinct corners); otherwise its recorded rectangle is trusted. The geometric error goes to *error.
   double faceEnergy(int f, bool validate, double* error = nullptr) {
     ++stats.evaluated;
     if (L_.faces()[f].size == 0) return 0.0;
-    if (validate) {
-      if (!L_.rectGrid(f, grid_)) return kInf;
-      const LayoutFace& F = L_.faces()[f];
-      const int Lx = F.length, Wy = F.width;
-      const auto& g00 = grid_.front();
-      const auto& g10 = grid_[size_t(Lx) - 1];
-      const auto& g11 = grid_.back();
-      const auto& g01 = grid_[size_t(Wy - 1) * Lx];
-      const int c[4] = {qm_.Q(g00[0], mod4(g00[1] + 3)), qm_.Q(g10[0], g10[1]), qm_.Q(g11[0], mod4(g11[1] + 1)),
-                        qm_.Q(g01[0], mod4(g01[1] + 2))};
-      for (int i = 0; i < 4; ++i)
-        for (int j = i + 1; j < 4; ++j)
-          if (c[i] == c[j]) return kInf;
-    }
+    if (validate && (L_.faces()[f].kind != FaceKind::Rect || !L_.validateFace(f) || !cornersDistinct(L_.faces()[f])))
+      return kInf;
     const LayoutFace& F = L_.faces()[f];
     const int Lx = F.length, Wy = F.width;
     double e = 1.0 / Lx + 1.0 / Wy;
@@ -317,25 +318,15 @@ private:
       e *= penalty(double(std::max(Lx, Wy)) / std::min(Lx, Wy) / opt_.maxAspect, opt_.penaltyWeight);
     double err = 0;
     if (opt_.maxError > 0) {
-      if (validate) {
-        err = sampledError(
-            qm_, Lx, Wy,
-            [&](int, int, int x, int y) {
-              const auto& g = grid_[size_t(y) * Lx + x];
-              return std::pair<int, int>{g[0], mod4(g[1] + 3)};
-            },
-            diagonal_);
-      } else {
-        std::array<std::array<int, 2>, 64> cells;
-        sampleCells(F, cells);
-        err = sampledError(
-            qm_, Lx, Wy,
-            [&](int i, int j, int, int) {
-              const auto& g = cells[size_t(j) * 8 + i];
-              return std::pair<int, int>{g[0], mod4(g[1] + 3)};
-            },
-            diagonal_);
-      }
+      std::array<std::array<int, 2>, 64> cells;
+      sampleCells(F, cells);
+      err = sampledError(
+          qm_, Lx, Wy,
+          [&](int i, int j, int, int) {
+            const auto& g = cells[size_t(j) * 8 + i];
+            return std::pair<int, int>{g[0], mod4(g[1] + 3)};
+          },
+          diagonal_);
       e *= penalty(err / opt_.maxError, opt_.penaltyWeight);
     }
     if (error) *error = err;
@@ -609,21 +600,11 @@ private:
       if (beyondIsF(x.strip[d - 1][i], dir)) return false;
     for (int k = 0; k < d; ++k)
       if (beyondIsF(x.strip[k][0], mod4(along + 2)) || beyondIsF(x.strip[k][n - 1], along)) return false;
-    // The grown rectangle and its corners.
+    // The grown rectangle (end() restores the committed one if the trial is dropped) and its corners.
     const bool grows = j == 1 || j == 2; // growing towards +x / +y keeps the origin
-    const std::array<int, 2> origin = grows ? F.origin : x.strip[d - 1][0];
-    const int Lx = F.length + (along == 1 ? d : 0), Wy = F.width + (along == 0 ? d : 0);
-    std::array<int, 2> c10 = origin, c01 = origin;
-    for (int k = 1; k < Lx; ++k) L_.step(c10, 0);
-    for (int k = 1; k < Wy; ++k) L_.step(c01, 1);
-    std::array<int, 2> c11 = c10;
-    for (int k = 1; k < Wy; ++k) L_.step(c11, 1);
-    const int c[4] = {frameCorner(origin, 2, 3), frameCorner(c10, 0, 3), frameCorner(c11, 0, 1), frameCorner(c01, 2, 1)};
-    for (int a = 0; a < 4; ++a)
-      for (int b = a + 1; b < 4; ++b)
-        if (c[a] == c[b]) return false;
-    L_.setRect(f, origin, Lx, Wy);
-    return true;
+    L_.setRect(f, grows ? F.origin : x.strip[d - 1][0], F.length + (along == 1 ? d : 0),
+               F.width + (along == 0 ? d : 0));
+    return cornersDistinct(L_.faces()[f]);
   }
 
   // ---- relocation ----
@@ -766,8 +747,7 @@ private:
         energy_[f] = 0;
         continue;
       }
-      energy_[f] = faceEnergy(f, true);
-      TMESH_CHECK(std::isfinite(energy_[f]), "T-mesh optimization: face " << f << " became invalid");
+      energy_[f] = trialEnergy_[f]; // verifyTrial validated it in full
       saveRect(f);
       regen.push_back(f);
     }
@@ -802,7 +782,6 @@ private:
   std::unordered_set<uint64_t> evaluatedSets_;
   std::vector<Rect> rects_; ///< committed rectangle of every face
   std::vector<int> dirty_;  ///< faces whose recorded rectangle the current trial may have changed
-  std::vector<std::array<int, 2>> grid_;
   std::vector<int> posX_, posY_, posC_, posStamp_, stripStamp_;
   int posValue_ = 0, stripValue_ = 0;
 };
@@ -864,7 +843,7 @@ OptimizationResult optimizeTMesh(const QuadMesh& quads, const TMesh& initial, co
   result.tmesh.warnings = initial.warnings;
   for (const TMeshPatch& P : result.tmesh.patches) s.maxAspect = std::max(s.maxAspect, P.aspect);
   if (options.maxError > 0) {
-    const double diagonal = boundingDiagonal(quads);
+    const double diagonal = errorUnit(quads);
     double weighted = 0, area = 0;
     for (int p = 0; p < int(result.tmesh.patches.size()); ++p) {
       const double e = patchGeometricError(quads, result.tmesh, p, diagonal);

@@ -431,8 +431,7 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
     reportProgress(progress, "fit", 0.3 + 0.5 * (round + 1) / (options.parameterCorrections + 1));
   }
   fit.controlPoints = bestPoints;
-  const Eigen::RowVector3d lo = quads.V.colwise().minCoeff(), hi = quads.V.colwise().maxCoeff();
-  const double diag = std::max((hi - lo).norm(), 1e-300);
+  const double diag = std::max(boundingDiagonal(quads.V), 1e-300);
   double sum = 0, worst = 0;
   for (int i = 0; i < ns; ++i) {
     const double r = residual.row(i).norm();

@@ -89,6 +89,9 @@ void readMeshFile(const std::string& path, RowMatrixXd& V, std::vector<std::vect
 /// `triangulate` is set, in which case polygons are fan-triangulated (convex polygons assumed).
 RowMatrixXi trianglesFromPolygons(const std::vector<std::vector<int>>& faces, bool triangulate);
 
+/// Length of the bounding-box diagonal of the rows of V (#V by 3); 0 if V has no rows.
+double boundingDiagonal(const RowMatrixXd& V);
+
 /// Dihedral angle (radians, 0 = flat) across an interior edge; 0 on boundary edges.
 double dihedralAngle(const Mesh& mesh, int edge);
 
