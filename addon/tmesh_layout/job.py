@@ -197,14 +197,18 @@ def clear_cache():
     _RESULT_CACHE.clear()
 
 
+def _objects_of(prop, source_name):
+    return [o for o in bpy.data.objects if o.get(prop) == source_name]
+
+
 def find_result_objects(source_name):
     """Result objects created from the object named ``source_name``."""
-    return [o for o in bpy.data.objects if o.get(PROP_SOURCE) == source_name]
+    return _objects_of(PROP_SOURCE, source_name)
 
 
 def find_quad_objects(source_name):
     """Fine quad mesh objects created from the object named ``source_name``."""
-    return [o for o in bpy.data.objects if o.get(PROP_QUADS_OF) == source_name]
+    return _objects_of(PROP_QUADS_OF, source_name)
 
 
 def _new_object(name, mesh, source, collection):
@@ -233,12 +237,12 @@ def _quad_object(res, source, collection):
 
 def find_fit_objects(source_name):
     """Fitted surface objects created from the object named ``source_name``."""
-    return [o for o in bpy.data.objects if o.get(PROP_FIT_OF) == source_name]
+    return _objects_of(PROP_FIT_OF, source_name)
 
 
 def _fit_object(res, source, collection, preview_levels=2):
-    """The fitted surface (fit stage): the fitted control mesh, one polygon per patch (attribute tmesh_patch),
-    feature edges creased, under a Subdivision Surface modifier (Catmull-Clark, creases on) that shows the limit
+    """The fitted surface (fit stage): the fitted control mesh (the patch of each polygon as attribute
+    tmesh_patch), feature edges creased, under a Subdivision Surface modifier (Catmull-Clark, creases on) that shows the limit
     surface the fit was made for; None when the native result has no fit."""
     points = getattr(res, "fit_control_points", None)
     faces = getattr(res, "fit_faces", None)

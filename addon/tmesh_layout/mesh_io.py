@@ -90,44 +90,38 @@ def mesh_from_triangles(name, vertices, triangles):
     return mesh_from_faces(name, vertices, triangles)
 
 
-def mesh_from_faces(name, vertices, faces):
-    """A new Blender mesh from #V by 3 vertices and #F by k faces of k corners each (polygon f == row f,
-    loop k f + j == corner j)."""
+def _mesh_from_loops(name, vertices, loops, sizes):
+    """A new Blender mesh from #V by 3 vertices, the polygons' corners one after the other and their sizes."""
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    faces = np.asarray(faces, dtype=np.int32)
-    k = faces.shape[1] if faces.ndim == 2 and faces.size else 3
-    faces = faces.reshape(-1, k)
-    me = bpy.data.meshes.new(name)
-    nv, nf = vertices.shape[0], faces.shape[0]
-    me.vertices.add(nv)
-    me.loops.add(k * nf)
-    me.polygons.add(nf)
-    me.vertices.foreach_set("co", vertices.astype(np.float32).ravel())
-    me.loops.foreach_set("vertex_index", faces.ravel())
-    me.polygons.foreach_set("loop_start", np.arange(0, k * nf, k, dtype=np.int32))
-    me.polygons.foreach_set("loop_total", np.full(nf, k, dtype=np.int32))
-    me.update(calc_edges=True)
-    return me
-
-
-def mesh_from_polygons(name, vertices, polygons):
-    """A new Blender mesh from #V by 3 vertices and a list of polygons (lists of vertex ids, any sizes)."""
-    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    sizes = np.array([len(p) for p in polygons], dtype=np.int32)
-    loops = np.array([v for p in polygons for v in p], dtype=np.int32)
     me = bpy.data.meshes.new(name)
     me.vertices.add(vertices.shape[0])
     me.loops.add(len(loops))
     me.polygons.add(len(sizes))
     me.vertices.foreach_set("co", vertices.astype(np.float32).ravel())
-    me.loops.foreach_set("vertex_index", loops)
+    me.loops.foreach_set("vertex_index", np.asarray(loops, dtype=np.int32))
     starts = np.zeros(len(sizes), dtype=np.int32)
     if len(sizes) > 1:
         starts[1:] = np.cumsum(sizes)[:-1]
     me.polygons.foreach_set("loop_start", starts)
-    me.polygons.foreach_set("loop_total", sizes)
+    me.polygons.foreach_set("loop_total", np.asarray(sizes, dtype=np.int32))
     me.update(calc_edges=True)
     return me
+
+
+def mesh_from_faces(name, vertices, faces):
+    """A new Blender mesh from #V by 3 vertices and #F by k faces of k corners each (polygon f == row f,
+    loop k f + j == corner j)."""
+    faces = np.asarray(faces, dtype=np.int32)
+    k = faces.shape[1] if faces.ndim == 2 and faces.size else 3
+    faces = faces.reshape(-1, k)
+    return _mesh_from_loops(name, vertices, faces.ravel(), np.full(faces.shape[0], k, dtype=np.int32))
+
+
+def mesh_from_polygons(name, vertices, polygons):
+    """A new Blender mesh from #V by 3 vertices and a list of polygons (lists of vertex ids, any sizes)."""
+    sizes = np.array([len(p) for p in polygons], dtype=np.int32)
+    loops = np.array([v for p in polygons for v in p], dtype=np.int32)
+    return _mesh_from_loops(name, vertices, loops, sizes)
 
 
 def write_edge_creases(mesh, pairs, value=1.0):
