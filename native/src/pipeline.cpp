@@ -60,8 +60,10 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
 void runLateStages(LayoutResult& result, const PipelineOptions& options, Stage from, Stage until,
                    nlohmann::ordered_json& seconds, const ProgressCallback& progress) {
   auto& stats = result.stats;
+  // Entries of the stages before `from` stay as the earlier run recorded them.
   result.stageWarningStart.resize(int(Stage::Fit) + 1, 0);
-  for (int st = int(from); st <= int(Stage::Fit); ++st) result.stageWarningStart[st] = result.warnings.size();
+  auto warningsStart = [&](Stage st) { result.stageWarningStart[int(st)] = result.warnings.size(); };
+  if (int(from) <= int(Stage::TMesh)) warningsStart(Stage::TMesh);
   if (int(from) <= int(Stage::TMesh) && int(until) >= int(Stage::TMesh)) {
     StageTimer timer(seconds, "tmesh");
     result.tmesh = buildInitialTMesh(*result.quads, options.tmesh, progress);
@@ -78,7 +80,7 @@ void runLateStages(LayoutResult& result, const PipelineOptions& options, Stage f
     stats["initial_t_joints"] = result.tmesh->stats.tJoints;
   }
 
-  result.stageWarningStart[int(Stage::Optimize)] = result.warnings.size();
+  if (int(from) <= int(Stage::Optimize)) warningsStart(Stage::Optimize);
   if (int(from) <= int(Stage::Optimize) && int(until) >= int(Stage::Optimize)) {
     StageTimer timer(seconds, "optimize");
     OptimizationResult opt;
@@ -109,7 +111,7 @@ void runLateStages(LayoutResult& result, const PipelineOptions& options, Stage f
                              {"mean_error", os.meanError}};
   }
 
-  result.stageWarningStart[int(Stage::Fit)] = result.warnings.size();
+  warningsStart(Stage::Fit);
   if (int(until) >= int(Stage::Fit)) {
     StageTimer timer(seconds, "fit");
     try {
@@ -128,7 +130,6 @@ void runLateStages(LayoutResult& result, const PipelineOptions& options, Stage f
     stats["fit_samples"] = result.fit->samples;
     stats["fit_creases"] = result.fit->creases.size();
   }
-
 }
 
 } // namespace
@@ -296,10 +297,9 @@ LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& 
     result.patchError = previous.patchError;
     result.trianglePatches = previous.trianglePatches;
   }
-  if (from != Stage::TMesh && result.tmesh && !result.trianglePatches)
-    result.trianglePatches = mapTrianglesToPatches(*result.quads, *result.tmesh);
   for (Stage st : previous.stagesRun)
     if (int(st) < int(from)) result.stagesRun.push_back(st);
+  result.stageWarningStart = previous.stageWarningStart;
   // Warnings and stats of the stages kept.
   size_t keep = previous.warnings.size();
   if (int(from) < int(previous.stageWarningStart.size())) keep = previous.stageWarningStart[int(from)];

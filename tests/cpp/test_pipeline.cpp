@@ -124,6 +124,14 @@ TEST(Pipeline, RerunFromALaterStageMatchesAFullRun) {
   const LayoutResult fitAgain = rerunPipeline(first, other, Stage::Fit);
   EXPECT_EQ(fitAgain.stats["patches"], first.stats["patches"]);
   EXPECT_NE(fitAgain.stats["fit_control_points"], first.stats["fit_control_points"]); // level 0 instead of 1
+  // A rerun of a rerun: the early stages' warnings (here the repair of an unreferenced vertex) stay, once.
+  RowMatrixXd Vextra(mesh_VF.first.rows() + 1, 3);
+  Vextra << mesh_VF.first, Eigen::RowVector3d(5, 5, 5);
+  const LayoutResult repaired = runPipeline(Vextra, mesh_VF.second);
+  ASSERT_FALSE(repaired.warnings.empty());
+  const LayoutResult twice = rerunPipeline(rerunPipeline(repaired, other, Stage::Fit), other, Stage::Optimize);
+  EXPECT_EQ(twice.warnings, runPipeline(Vextra, mesh_VF.second, other).warnings);
+  EXPECT_EQ(twice.stats["patches"], full.stats["patches"]);
   // Bad requests.
   tmesh::testing::expectInvalid([&] { rerunPipeline(first, other, Stage::Param); }, "a rerun starts at");
   PipelineOptions fieldOnly;
