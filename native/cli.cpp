@@ -26,6 +26,8 @@ struct CommonArgs {
   double maxError = tmesh::OptimizationOptions{}.maxError;
   double penaltyWeight = tmesh::OptimizationOptions{}.penaltyWeight;
   int fitLevel = tmesh::FitOptions{}.controlLevel;
+  bool align = tmesh::AlignmentOptions{}.enabled;
+  double alignAspect = tmesh::AlignmentOptions{}.minAspect;
   bool quiet = false;
 };
 
@@ -62,6 +64,13 @@ void addCommon(CLI::App* app, CommonArgs& args) {
   app->add_option("--fit-level", args.fitLevel,
                   "surface fit: 0 = the T-mesh is the control mesh, 1 = its first Catmull-Clark refinement")
       ->capture_default_str();
+  app->add_flag("--align,!--no-align", args.align,
+                "singularity alignment (Section 6): solve the parametrization again with near-miss singularity pairs "
+                "on common parametric lines")
+      ->capture_default_str();
+  app->add_option("--align-aspect", args.alignAspect,
+                  "singularity alignment: smallest aspect ratio distance / mismatch of an aligned pair (>= 1)")
+      ->capture_default_str();
   app->add_flag("-q,--quiet", args.quiet, "print nothing but errors");
 }
 
@@ -80,6 +89,8 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.optimize.maxError = args.maxError;
   o.optimize.penaltyWeight = args.penaltyWeight;
   o.fit.controlLevel = args.fitLevel;
+  o.align.enabled = args.align;
+  o.align.minAspect = args.alignAspect;
   return o;
 }
 

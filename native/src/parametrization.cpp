@@ -1420,7 +1420,9 @@ namespace {
 
 Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& features, const CrossField& field,
                                            const ParametrizationOptions& options, const ProgressCallback& progress,
-                                           double onto, const std::vector<std::array<int, 2>>& moves) {
+                                           double onto, const std::vector<std::array<int, 2>>& moves,
+                                           const std::vector<ParamConstraint>& extra = {},
+                                           const std::vector<char>& initialRelease = {}) {
   const auto t0 = Clock::now();
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
@@ -1531,6 +1533,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   // (a sector between two constrained edges at a vertex closes to angle 0, e.g. an acute feature corner that the
   // field does not resolve with a singularity), pass 1 releases one edge of each folded sector.
   std::vector<char> dropIso(ne, 0);
+  if (int(initialRelease.size()) == ne) dropIso = initialRelease; // released by an earlier solve
   // Release passes (maxReleasePasses): the best result so far, and its number of bad triangles.
   Parametrization bestOut;
   int bestOutBad = INT_MAX, releasePass = 0, released = 0;
@@ -1592,6 +1595,29 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
       iso.push_back({f, p, q, comp, e, deviation});
       elim.addRow({{wedgeVar(wedgeOf(f, p), comp), 1.0}, {wedgeVar(wedgeOf(f, q), comp), -1.0}});
     }
+  // Extra constraints (singularity alignment).
+  out.extraConstraints = int(extra.size());
+  out.redundantConstraints = 0;
+  for (const ParamConstraint& row : extra) {
+    SparseVec r;
+    for (const ParamTerm& t : row) {
+      TMESH_REQUIRE(t.component == 0 || t.component == 1, "constraint component must be 0 or 1, got " << t.component);
+      if (t.corner >= 0) {
+        TMESH_REQUIRE(t.corner < 3 * nf, "constraint corner " << t.corner << " out of range");
+        r.emplace_back(wedgeVar(cornerWedge[t.corner], t.component), t.coefficient);
+      } else {
+        TMESH_REQUIRE(t.edge >= 0 && t.edge < ne && cutIndex[t.edge] >= 0,
+                      "constraint edge " << t.edge << " is not an edge of the cut graph");
+        r.emplace_back(transVar(t.edge, t.component), t.coefficient);
+      }
+    }
+    std::sort(r.begin(), r.end());
+    SparseVec merged;
+    for (auto [j, c] : r)
+      if (!merged.empty() && merged.back().first == j) merged.back().second += c;
+      else merged.emplace_back(j, c);
+    if (elim.addRow(merged) < 0) ++out.redundantConstraints;
+  }
   if (out.unalignedFeatureEdges > 0)
     out.warnings.push_back(std::to_string(out.unalignedFeatureEdges) +
                            " feature / boundary edges deviate from the field by more than maxFeatureDeviationDegrees "
@@ -1933,6 +1959,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
                        const std::vector<std::array<int, 2>>& moves) {
     Parametrization p = computeParametrizationOnce(mesh, features, field, o, progress, ontoDistance, moves);
     p.attempts.front().name = name;
+    p.setup = {ontoDistance, moves, o.mergeCloseSingularities, o.maxReleasePasses};
     attempts.push_back(p.attempts.front());
     return p;
   };
@@ -2051,6 +2078,30 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   if (moved && key(*moved) < key(best)) best = std::move(*moved);
   finish(best);
   return best;
+}
+
+Parametrization solveWithConstraints(const Mesh& mesh, const Features& features, const CrossField& field,
+                                     const ParametrizationOptions& options, const Parametrization& previous,
+                                     const std::vector<ParamConstraint>& constraints,
+                                     const ProgressCallback& progress) {
+  const auto t0 = Clock::now();
+  ParametrizationOptions o = options;
+  o.mergeCloseSingularities = previous.setup.mergeCloseSingularities;
+  // The feature edges the earlier solve released stay released; no further release passes.
+  o.maxReleasePasses = 0;
+  Parametrization p = computeParametrizationOnce(mesh, features, field, o, progress, previous.setup.onto,
+                                                 previous.setup.moves, constraints, previous.isReleasedFeatureEdge);
+  p.releasedFeatureEdges = previous.releasedFeatureEdges;
+  p.releasePasses = previous.releasePasses;
+  TMESH_CHECK(p.isCutEdge == previous.isCutEdge && p.edgeRotation == previous.edgeRotation &&
+                  p.faceCombing == previous.faceCombing,
+              "the constrained parametrization did not rebuild the earlier cut graph");
+  p.setup = previous.setup;
+  p.attempts.front().name = "constrained";
+  p.conesMovedOntoFeatures = previous.conesMovedOntoFeatures;
+  p.foldMoves = previous.foldMoves;
+  p.totalSeconds = secondsSince(t0);
+  return p;
 }
 
 } // namespace tmesh

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <climits>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -22,6 +23,7 @@ public:
     if (!stopped_) stop();
   }
   void stop() {
+    if (stopped_) return;
     seconds_[name_] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
     stopped_ = true;
   }
@@ -53,6 +55,94 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
   }
   out.conservativeResize(rows, 2);
   return out;
+}
+
+/// Singularity alignment (Section 6) after the first parametrization: the fine quads of the first solve, the
+/// adjacency graph and the constraints, a second solve with them and its fine quads. The second result replaces the
+/// first only if it is as clean (integral, no flipped / degenerate triangles, no more fold vertices) and its quads
+/// extract; otherwise the first stays, with a warning. Sets result.quads either way.
+void alignParametrization(LayoutResult& result, const PipelineOptions& options, const ProgressCallback& progress) {
+  const Parametrization& first = *result.param;
+  const Mesh& mesh = result.mesh;
+  TMESH_REQUIRE(options.align.maxSolves >= 1, "alignment: maxSolves must be >= 1, got " << options.align.maxSolves);
+  result.quads = extractQuadMesh(mesh, first, *result.features, progress);
+  reportProgress(progress, "align", 0.0);
+  SingularityAlignment al = findSingularityAlignment(mesh, first, *result.quads, options.align);
+  for (const auto& w : al.warnings) result.warnings.push_back(w);
+  // Pairs already aligned keep their constraint (the first solution satisfies it); the misaligned ones are what a
+  // solve can fail on.
+  std::vector<size_t> misaligned;
+  for (size_t i = 0; i < al.pairs.size(); ++i)
+    if (al.pairs[i].selected && al.pairs[i].mismatch > 0) misaligned.push_back(i);
+  std::string why;
+  while (!misaligned.empty() && al.stats.solves < options.align.maxSolves) {
+    ++al.stats.solves;
+    why.clear();
+    std::optional<Parametrization> p;
+    try {
+      p = solveWithConstraints(mesh, *result.features, *result.field, options.param, first, al.constraints(), progress);
+    } catch (const AlgorithmFailure& e) {
+      why = e.what();
+      break;
+    }
+    if (p->integerResidual > 1e-6) why = "its integer variables are not integral";
+    else if (p->flippedTriangles + p->degenerateTriangles > 0)
+      why = std::to_string(p->flippedTriangles + p->degenerateTriangles) + " triangles are flipped or degenerate";
+    else if (p->angleDefectVertices > first.angleDefectVertices)
+      why = std::to_string(p->angleDefectVertices) + " fold vertices";
+    if (why.empty()) {
+      try {
+        QuadMesh q = extractQuadMesh(mesh, *p, *result.features, progress);
+        al.stats.redundant = p->redundantConstraints;
+        for (const SingularPair& pair : al.pairs)
+          if (pair.selected) al.stats.alignedAfter += std::abs(evaluateConstraint(*p, pair.constraint)) < 0.5;
+        std::vector<ParametrizationAttempt> attempts = first.attempts;
+        attempts.insert(attempts.end(), p->attempts.begin(), p->attempts.end());
+        p->attempts = std::move(attempts);
+        result.param = std::move(*p);
+        result.quads = std::move(q);
+        al.stats.applied = true;
+      } catch (const AlgorithmFailure& e) {
+        why = e.what();
+      }
+      break;
+    }
+    // Drop the misaligned pairs whose cones are nearest (in vertex rings) to the flips and folds, and solve again.
+    std::vector<int> ring(mesh.numVertices(), -1), front;
+    auto seed = [&](int v) {
+      if (ring[v] < 0) ring[v] = 0, front.push_back(v);
+    };
+    for (int f : flippedTriangles(mesh, p->uv))
+      for (int k = 0; k < 3; ++k) seed(mesh.F(f, k));
+    for (int v : angleDefectVertices(mesh, p->uv, p->vertexQuarterIndex)) seed(v);
+    for (size_t i = 0; i < front.size(); ++i)
+      for (auto n : mesh.om.vv_range(mesh.om.vertex_handle(front[i])))
+        if (ring[n.idx()] < 0) ring[n.idx()] = ring[front[i]] + 1, front.push_back(n.idx());
+    auto distanceOf = [&](size_t i) {
+      const int a = ring[al.pairs[i].from], b = ring[al.pairs[i].to];
+      return a < 0 ? b : b < 0 ? a : std::min(a, b);
+    };
+    int nearest = INT_MAX;
+    for (size_t i : misaligned)
+      if (distanceOf(i) >= 0) nearest = std::min(nearest, distanceOf(i));
+    std::vector<size_t> keep;
+    for (size_t i : misaligned) {
+      if (nearest == INT_MAX || distanceOf(i) == nearest) {
+        al.pairs[i].selected = false;
+        al.pairs[i].dropped = "conflict";
+        --al.stats.selected;
+        ++al.stats.droppedConflict;
+      } else {
+        keep.push_back(i);
+      }
+    }
+    misaligned = std::move(keep);
+  }
+  if (!al.stats.applied && al.stats.solves > 0)
+    result.warnings.push_back("alignment: no constrained parametrization was clean (" + why +
+                              "); the unaligned one is kept");
+  reportProgress(progress, "align", 1.0);
+  result.alignment = std::move(al);
 }
 
 /// The stages from `from` (TMesh, Optimize or Fit) to `until` on a result whose earlier stages ran. Records where each
@@ -203,6 +293,11 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
   if (int(until) >= int(Stage::Param)) {
     StageTimer timer(seconds, "param");
     result.param = computeParametrization(result.mesh, *result.features, *result.field, options.param, progress);
+    if (options.align.enabled && result.param->flippedTriangles == 0) {
+      timer.stop();
+      StageTimer alignTimer(seconds, "align");
+      alignParametrization(result, options, progress);
+    }
     const Parametrization& param = *result.param;
     stats["flipped_triangles"] = param.flippedTriangles;
     stats["stiffening_iterations"] = param.stiffeningIterations;
@@ -230,6 +325,21 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
                           {"fold_vertices", a.angleDefectVertices},
                           {"seconds", a.seconds}});
     stats["param_attempts"] = attempts;
+    if (result.alignment) {
+      const AlignmentStats& a = result.alignment->stats;
+      stats["align_pairs"] = a.pairs;
+      stats["align_constraints"] = a.selected;
+      stats["align_redundant"] = a.redundant;
+      stats["aligned_before"] = a.alignedBefore;
+      stats["aligned_pairs"] = a.alignedAfter;
+      stats["align_applied"] = a.applied;
+      stats["align_solves"] = a.solves;
+      stats["align_dropped"] = {{"aspect", a.droppedAspect},
+                                {"feature", a.droppedFeature},
+                                {"farther", a.droppedFarther},
+                                {"conflict", a.droppedConflict},
+                                {"trace", a.traceFailures}};
+    }
     const std::vector<int> flippedList = flippedTriangles(result.mesh, param.uv);
     const int flipped = int(flippedList.size());
     if (flipped > 0) {
@@ -246,7 +356,7 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
       timer.stop();
       result.stagesRun.push_back(Stage::Param);
     } else {
-      result.quads = extractQuadMesh(result.mesh, param, *result.features, progress);
+      if (!result.quads) result.quads = extractQuadMesh(result.mesh, param, *result.features, progress);
       timer.stop();
       result.stagesRun.push_back(Stage::Param);
     }
@@ -413,6 +523,18 @@ nlohmann::ordered_json layoutJson(const LayoutResult& result) {
                       {"position", {p(0), p(1), p(2)}}});
     }
     j["singularities"] = sing;
+  }
+  if (result.alignment) {
+    // The singularity adjacency graph (Section 6), cones in the caller's vertex numbering.
+    nlohmann::ordered_json pairs = nlohmann::ordered_json::array();
+    for (const SingularPair& p : result.alignment->pairs)
+      pairs.push_back({{"from", mesh.vertexOrigin[p.from]},
+                       {"to", mesh.vertexOrigin[p.to]},
+                       {"mismatch", p.mismatch},
+                       {"distance", p.distance},
+                       {"selected", p.selected},
+                       {"dropped", p.dropped}});
+    j["singularity_pairs"] = pairs;
   }
   if (result.tmesh) {
     auto t = tmeshJson(*result.tmesh);

@@ -126,6 +126,117 @@ struct Regularizer {
   }
 };
 
+// Sector frames of the quads around v in counter-clockwise order; for a boundary vertex the first sector has its
+// +x axis on the boundary. Empty if the fan is inconsistent.
+std::vector<std::array<int, 2>> sectorsAround(const PatchLayout& L, int v, bool boundary) {
+  const QuadMesh& qm = L.quads();
+  const auto& vq = L.vertexQuads(v);
+  std::vector<std::array<int, 2>> out;
+  if (vq.empty()) return out;
+  int q = vq[0] / 4, c = vq[0] % 4;
+  if (boundary) {
+    // Rotate clockwise (across side c) until side c is on the boundary.
+    for (int guard = 0; guard <= int(vq.size()); ++guard) {
+      if (qm.adjacentQuad(q, c) < 0) break;
+      const int nq = qm.adjacentQuad(q, c), ns = qm.adjacentSide(q, c);
+      q = nq;
+      c = (ns + 1) % 4; // in the neighbour, the shared side ends at v: v is corner ns + 1
+    }
+    if (qm.adjacentQuad(q, c) >= 0) return {};
+  }
+  const int q0 = q, c0 = c;
+  for (int guard = 0; guard < int(vq.size()); ++guard) {
+    out.push_back({q, (c + 1) % 4});
+    const int nq = qm.adjacentQuad(q, (c + 3) % 4);
+    if (nq < 0) break;
+    const int ns = qm.adjacentSide(q, (c + 3) % 4);
+    q = nq;
+    c = ns;
+    if (q == q0 && c == c0) break;
+  }
+  if (int(out.size()) != int(vq.size())) return {};
+  if (!boundary && !(q == q0 && c == c0)) return {};
+  return out;
+}
+
+// Quads of the strip in front of edge j of cell F (perpendicular to separatrix j); false if it leaves the mesh.
+bool stripOfEdge(const PatchLayout& L, const LayoutFace& F, int j, std::vector<int>& strip) {
+  const int k = int(F.sectorFrames.size());
+  const int nsep = int(F.extent.size());
+  strip.clear();
+  // Sector j: column x = a_j, y in [0, a_{j+1}).
+  if (j < k) {
+    std::array<int, 2> fr = F.sectorFrames[j];
+    for (int i = 0; i < F.extent[j]; ++i)
+      if (!L.step(fr, 0)) return false;
+    for (int y = 0; y < F.extent[(j + 1) % nsep]; ++y) {
+      if (y > 0 && !L.step(fr, 1)) return false;
+      strip.push_back(fr[0]);
+    }
+  }
+  // Sector j-1: row y = a_j, x in [0, a_{j-1}).
+  const bool hasPrev = F.seedOnBoundary ? j >= 1 : true;
+  if (hasPrev) {
+    const int jp = (j + k - 1) % k;
+    std::array<int, 2> fr = F.sectorFrames[jp];
+    for (int i = 0; i < F.extent[j]; ++i)
+      if (!L.step(fr, 1)) return false;
+    for (int x = 0; x < F.extent[jp]; ++x) {
+      if (x > 0 && !L.step(fr, 0)) return false;
+      strip.push_back(fr[0]);
+    }
+  }
+  return true;
+}
+
+// Grows edge j of cell f by one strip of hole quads; false (layout unchanged) if the strip leaves the mesh, meets a
+// labelled quad or itself, or the grown cell is not valid.
+bool growCellEdge(PatchLayout& L, int f, int j, std::vector<int>& strip) {
+  if (!stripOfEdge(L, L.faces()[f], j, strip)) return false;
+  std::vector<int> sorted = strip;
+  std::sort(sorted.begin(), sorted.end());
+  if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) return false;
+  for (int q : strip)
+    if (L.label()[q] >= 0) return false;
+  const size_t pos = L.mark();
+  for (int q : strip) L.setLabel(q, f);
+  if (!L.validateFace(f)) {
+    L.rollback(pos);
+    L.validateFace(f); // restore the cached extents
+    return false;
+  }
+  return true;
+}
+
+// Adds the one-ring cell of seed vertex v (one sector per quad around it, extents 1); -1 (layout unchanged, a
+// rejected face left dead) if the fan is inconsistent (then `inconsistent` is set), a ring quad is labelled, or the
+// cell is not valid.
+int addSeedCell(PatchLayout& L, int v, bool& inconsistent) {
+  const bool boundary = L.vertexOnBoundary(v);
+  auto frames = sectorsAround(L, v, boundary);
+  inconsistent = frames.empty();
+  if (inconsistent) return -1;
+  std::vector<int> ring;
+  for (auto& f : frames) {
+    if (L.label()[f[0]] >= 0) return -1;
+    ring.push_back(f[0]);
+  }
+  LayoutFace face;
+  face.kind = FaceKind::Cell;
+  face.seedVertex = v;
+  face.seedOnBoundary = boundary;
+  face.sectorFrames = frames;
+  face.extent.assign(boundary ? frames.size() + 1 : frames.size(), 1);
+  const size_t pos = L.mark();
+  const int id = L.addFace(face, ring);
+  if (!L.validateFace(id)) {
+    L.rollback(pos);
+    L.killFace(id);
+    return -1;
+  }
+  return id;
+}
+
 struct Builder {
   const QuadMesh& qm;
   const TMeshOptions& opt;
@@ -136,39 +247,6 @@ struct Builder {
   std::vector<int> cells; // seed cells
 
   Builder(const QuadMesh& q, const TMeshOptions& o, const ProgressCallback& p) : qm(q), opt(o), progress(p), L(q) {}
-
-  // ---- seeds ----
-  // Sector frames of the quads around v in counter-clockwise order; for a boundary vertex the first sector has its
-  // +x axis on the boundary. Empty if the fan is inconsistent.
-  std::vector<std::array<int, 2>> sectorsAround(int v, bool boundary) {
-    const auto& vq = L.vertexQuads(v);
-    std::vector<std::array<int, 2>> out;
-    if (vq.empty()) return out;
-    int q = vq[0] / 4, c = vq[0] % 4;
-    if (boundary) {
-      // Rotate clockwise (across side c) until side c is on the boundary.
-      for (int guard = 0; guard <= int(vq.size()); ++guard) {
-        if (qm.adjacentQuad(q, c) < 0) break;
-        const int nq = qm.adjacentQuad(q, c), ns = qm.adjacentSide(q, c);
-        q = nq;
-        c = (ns + 1) % 4; // in the neighbour, the shared side ends at v: v is corner ns + 1
-      }
-      if (qm.adjacentQuad(q, c) >= 0) return {};
-    }
-    const int q0 = q, c0 = c;
-    for (int guard = 0; guard < int(vq.size()); ++guard) {
-      out.push_back({q, (c + 1) % 4});
-      const int nq = qm.adjacentQuad(q, (c + 3) % 4);
-      if (nq < 0) break;
-      const int ns = qm.adjacentSide(q, (c + 3) % 4);
-      q = nq;
-      c = ns;
-      if (q == q0 && c == c0) break;
-    }
-    if (int(out.size()) != int(vq.size())) return {};
-    if (!boundary && !(q == q0 && c == c0)) return {};
-    return out;
-  }
 
   void seedCells() {
     std::vector<int> seeds;
@@ -183,75 +261,21 @@ struct Builder {
     std::sort(seeds.begin(), seeds.end());
     seeds.erase(std::unique(seeds.begin(), seeds.end()), seeds.end());
     for (int v : seeds) {
-      const bool boundary = L.vertexOnBoundary(v);
-      auto frames = sectorsAround(v, boundary);
-      if (frames.empty()) {
-        ++stats.seedsSkipped;
+      bool inconsistent = false;
+      const int id = addSeedCell(L, v, inconsistent);
+      if (inconsistent)
         warnings.push_back("T-mesh: inconsistent quad fan at vertex " + std::to_string(v) + "; not used as a seed");
-        continue;
-      }
-      bool free = true;
-      std::vector<int> ring;
-      for (auto& f : frames) {
-        if (L.label()[f[0]] >= 0) free = false;
-        ring.push_back(f[0]);
-      }
-      if (!free) {
-        ++stats.seedsSkipped;
-        continue;
-      }
-      LayoutFace face;
-      face.kind = FaceKind::Cell;
-      face.seedVertex = v;
-      face.seedOnBoundary = boundary;
-      face.sectorFrames = frames;
-      face.extent.assign(boundary ? frames.size() + 1 : frames.size(), 1);
-      const size_t pos = L.mark();
-      const int id = L.addFace(face, ring);
-      if (!L.validateFace(id)) {
-        L.rollback(pos);
-        L.killFace(id);
+      if (id < 0) {
         ++stats.seedsSkipped;
         continue;
       }
       cells.push_back(id);
       ++stats.seeds;
-      stats.expectedSplitCells += int(frames.size());
+      stats.expectedSplitCells += int(L.faces()[id].sectorFrames.size());
     }
   }
 
   // ---- expansion ----
-  // Quads of the strip in front of edge j of cell f (perpendicular to separatrix j); false if it leaves the mesh.
-  bool stripOfEdge(int f, int j, std::vector<int>& strip) {
-    const LayoutFace& F = L.faces()[f];
-    const int k = int(F.sectorFrames.size());
-    const int nsep = int(F.extent.size());
-    strip.clear();
-    // Sector j: column x = a_j, y in [0, a_{j+1}).
-    if (j < k) {
-      std::array<int, 2> fr = F.sectorFrames[j];
-      for (int i = 0; i < F.extent[j]; ++i)
-        if (!L.step(fr, 0)) return false;
-      for (int y = 0; y < F.extent[(j + 1) % nsep]; ++y) {
-        if (y > 0 && !L.step(fr, 1)) return false;
-        strip.push_back(fr[0]);
-      }
-    }
-    // Sector j-1: row y = a_j, x in [0, a_{j-1}).
-    const bool hasPrev = F.seedOnBoundary ? j >= 1 : true;
-    if (hasPrev) {
-      const int jp = (j + k - 1) % k;
-      std::array<int, 2> fr = F.sectorFrames[jp];
-      for (int i = 0; i < F.extent[j]; ++i)
-        if (!L.step(fr, 1)) return false;
-      for (int x = 0; x < F.extent[jp]; ++x) {
-        if (x > 0 && !L.step(fr, 0)) return false;
-        strip.push_back(fr[0]);
-      }
-    }
-    return true;
-  }
-
   void expandCells() {
     std::vector<std::vector<char>> active(cells.size());
     for (size_t i = 0; i < cells.size(); ++i)
@@ -263,25 +287,7 @@ struct Builder {
         const int f = cells[i];
         for (size_t j = 0; j < active[i].size(); ++j) {
           if (!active[i][j]) continue;
-          bool ok = stripOfEdge(f, int(j), strip);
-          if (ok) {
-            std::vector<int> sorted = strip;
-            std::sort(sorted.begin(), sorted.end());
-            ok = std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end();
-            for (int q : strip)
-              if (L.label()[q] >= 0) ok = false;
-          }
-          if (ok) {
-            const size_t pos = L.mark();
-            for (int q : strip)
-              L.setLabel(q, f);
-            if (!L.validateFace(f)) {
-              L.rollback(pos);
-              L.validateFace(f); // restore the cached extents
-              ok = false;
-            }
-          }
-          if (ok)
+          if (growCellEdge(L, f, int(j), strip))
             grew = true;
           else
             active[i][j] = 0;
@@ -573,6 +579,33 @@ struct Builder {
 int regularizeLayout(PatchLayout& layout, int passes, const ProgressCallback& progress) {
   Regularizer r{layout, layout.quads(), progress};
   return r.run(passes);
+}
+
+LayoutFace expandSingleCell(PatchLayout& layout, int v) {
+  TMESH_REQUIRE(v >= 0 && v < int(layout.quads().V.rows()), "expandSingleCell: vertex " << v << " out of range");
+  const size_t pos = layout.mark();
+  const int faces = int(layout.faces().size());
+  bool inconsistent = false;
+  const int id = addSeedCell(layout, v, inconsistent);
+  LayoutFace cell;
+  if (id >= 0) {
+    std::vector<char> active(layout.faces()[id].extent.size(), 1);
+    std::vector<int> strip;
+    for (bool grew = true; grew;) {
+      grew = false;
+      for (size_t j = 0; j < active.size(); ++j) {
+        if (!active[j]) continue;
+        if (growCellEdge(layout, id, int(j), strip))
+          grew = true;
+        else
+          active[j] = 0;
+      }
+    }
+    cell = layout.faces()[id];
+  }
+  layout.rollback(pos);
+  layout.truncateFaces(faces);
+  return cell;
 }
 
 TMesh buildInitialTMesh(const QuadMesh& quads, const TMeshOptions& options, const ProgressCallback& progress) {

@@ -344,6 +344,32 @@ TEST(TMesh, ValenceFiveDisk) {
   EXPECT_EQ(tm.stats.patches, 5);
 }
 
+TEST(TMesh, SingleCellGrowsUntilTheNextSingularity) {
+  // Section 6: a cube corner's cell grown alone covers its three faces (it stops where the next strip would take
+  // the neighbouring corners inside); the five-grid disk's centre cell stops at the boundary. The layout is unchanged.
+  for (int n : {3, 4}) {
+    QuadMesh qm = cubeMesh(n);
+    PatchLayout layout(qm);
+    int corner = -1;
+    for (int v : qm.singularVertices)
+      if (qm.vertexValence[v] == 3) corner = v;
+    ASSERT_GE(corner, 0);
+    const LayoutFace cell = expandSingleCell(layout, corner);
+    ASSERT_EQ(cell.sectorFrames.size(), 3u);
+    EXPECT_EQ(cell.extent, std::vector<int>(3, n));
+    for (int l : layout.label()) EXPECT_EQ(l, -1);
+    EXPECT_TRUE(layout.faces().empty());
+  }
+  QuadMesh disk = fiveGridsMesh(4);
+  PatchLayout layout(disk);
+  int centre = -1;
+  for (int v = 0; v < disk.V.rows(); ++v)
+    if (!layout.vertexOnBoundary(v) && disk.vertexValence[v] == 5) centre = v;
+  ASSERT_GE(centre, 0);
+  const LayoutFace cell = expandSingleCell(layout, centre);
+  EXPECT_EQ(cell.extent, std::vector<int>(5, 4));
+}
+
 TEST(TMesh, IcosahedronQuadSplit) {
   for (int n : {2, 3}) {
     QuadMesh qm = icosahedronMesh(n);

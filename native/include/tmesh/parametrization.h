@@ -76,6 +76,27 @@ struct ParametrizationOptions {
   int maxRepairIterations = 50;
 };
 
+/// A term of a linear constraint on the parametrization's unknowns: `coefficient` times component `component` (0 = u,
+/// 1 = v) of either the (u, v) of corner `corner` (row 3 f + k of Parametrization::uv; corners joined across edges that
+/// are neither cut nor boundary share one unknown) or, if corner < 0, the translation of cut edge `edge`.
+struct ParamTerm {
+  int corner = -1;
+  int edge = -1;
+  int component = 0;
+  double coefficient = 0;
+};
+/// A homogeneous linear constraint: the sum of its terms is 0 (singularity alignment, Section 6).
+using ParamConstraint = std::vector<ParamTerm>;
+
+/// How a result was solved (the cone placement of the attempt that was kept), so that a later solve with extra
+/// constraints can repeat it on the same cut graph, matchings and combing.
+struct ParametrizationSetup {
+  double onto = 0;                          ///< cone-to-feature move distance (< 0: one-edge moves only)
+  std::vector<std::array<int, 2>> moves;    ///< fold moves (cone, neighbour)
+  bool mergeCloseSingularities = true;
+  int maxReleasePasses = 0;
+};
+
 /// The parametrization. Transition convention: for edge e with halfedges h0 = halfedge(e, 0) in face A and
 /// h1 = halfedge(e, 1) in face B, the corner coordinates of either endpoint p satisfy
 /// uv_B(p) = R^rotation[e] * uv_A(p) + translation[e], R the counter-clockwise rotation by 90 degrees.
@@ -144,6 +165,9 @@ struct Parametrization {
   double totalSeconds = 0;         ///< wall time of computeParametrization
   std::vector<std::string> warnings; ///< non-fatal problems (remaining flips, non-integral values, ...)
   std::vector<ParametrizationAttempt> attempts; ///< every solve of the chain in the order run (the result is one)
+  ParametrizationSetup setup;      ///< how the result was solved (see solveWithConstraints)
+  int extraConstraints = 0;        ///< extra constraints given to solveWithConstraints (0 for computeParametrization)
+  int redundantConstraints = 0;    ///< of those, the ones implied by the others and the seams / feature iso-lines
 };
 
 /// Computes the cut graph, combs the field and solves energy (1) with integer translations, singularities and
@@ -152,6 +176,17 @@ struct Parametrization {
 Parametrization computeParametrization(const Mesh& mesh, const Features& features, const CrossField& field,
                                        const ParametrizationOptions& options = {},
                                        const ProgressCallback& progress = {});
+
+/// Solves again with the setup of `previous` (same cut graph, matchings, combing and cone placement, the same feature
+/// edges released from their iso-lines) and the extra homogeneous constraints added to the seams and feature
+/// iso-lines; redundant ones are dropped by the elimination (counted in redundantConstraints). Rounding, stiffening
+/// and the repairs are redone (no further release passes); `attempts` has the one solve, named "constrained".
+/// Throws InvalidInput if a constraint names a corner out of range or an edge that is not on the cut, and
+/// AlgorithmFailure if the cut graph cannot be rebuilt as it was.
+Parametrization solveWithConstraints(const Mesh& mesh, const Features& features, const CrossField& field,
+                                     const ParametrizationOptions& options, const Parametrization& previous,
+                                     const std::vector<ParamConstraint>& constraints,
+                                     const ProgressCallback& progress = {});
 
 /// Max over interior edges of |uv_B - (R uv_A + t)| relative to the parametric extent (seamlessness residual).
 double seamResidual(const Mesh& mesh, const Parametrization& param);

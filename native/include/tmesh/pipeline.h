@@ -3,6 +3,7 @@
 /// Each stage is a free function in its own header; this runs them in order, times them, and collects the numbers
 /// that every front end (CLI, Python, Blender) reports under the same keys.
 
+#include "tmesh/alignment.h"
 #include "tmesh/cross_field.h"
 #include "tmesh/errors.h"
 #include "tmesh/features.h"
@@ -37,6 +38,7 @@ struct PipelineOptions {
   FeatureOptions features;     ///< sharp edges, curvature, salient ridges
   CrossFieldOptions field;     ///< cross-field
   ParametrizationOptions param; ///< seamless parametrization and the fine quad mesh
+  AlignmentOptions align;      ///< singularity alignment (Section 6): part of the param stage when enabled
   TMeshOptions tmesh;          ///< initial T-mesh
   OptimizationOptions optimize; ///< T-mesh optimization (Section 5.3)
   FitOptions fit;              ///< surface fit over the final T-mesh
@@ -53,6 +55,8 @@ struct LayoutResult {
   std::optional<CrossField> field;           ///< field stage
   std::optional<Parametrization> param;      ///< param stage
   std::optional<QuadMesh> quads;             ///< param stage: the fine quad mesh
+  std::optional<SingularityAlignment> alignment; ///< param stage with align.enabled: the adjacency graph and the
+                                             ///<   constraints (param and quads are the aligned ones if applied)
   std::optional<TMesh> tmesh;                ///< the final T-mesh: the optimized one if the optimize stage ran
   std::optional<TMesh> initialTMesh;         ///< optimize stage: the initial T-mesh it started from
   std::optional<OptimizationStats> optimization; ///< optimize stage

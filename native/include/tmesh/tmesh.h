@@ -244,6 +244,13 @@ struct TMesh {
 /// Throws InvalidInput for a quad mesh without adjacency, AlgorithmFailure if the result is not valid.
 TMesh buildInitialTMesh(const QuadMesh& quads, const TMeshOptions& options = {}, const ProgressCallback& progress = {});
 
+/// Singularity adjacency (Section 6): the cell of seed vertex v grown alone on `layout` (whose quads must all be holes
+/// where it grows), each edge until its next strip would leave the mesh, meet the cell itself, or make the cell
+/// invalid (a singularity or a feature inside). Returns the cell (sectorFrames, extent, seedOnBoundary; sector j is
+/// [0, extent[j]) x [0, extent[j + 1]) in frame sectorFrames[j]), or a face without sectors if v cannot seed a cell.
+/// The layout is left as it was.
+LayoutFace expandSingleCell(PatchLayout& layout, int v);
+
 /// T-mesh regularization (Section 5.2, Figure 8b) on a layout of valid rectangles: edges between two T-joints whose
 /// stems are on opposite sides are collapsed, shortest first, by moving the regularly attached sets RA^c of the two
 /// stems towards each other (a move is kept only if valid and if it lowers the T-joint count). Returns the number of
