@@ -114,35 +114,27 @@ PAPER_FIT = {"joint": (0.0008, 0.02), "sculpt": (0.001, 0.02), "botijo": (0.001,
 # first set whose every path exists in this native build is used; if none exists the variant is "not implemented".
 # Update these when the alignment / optimization stages land with their final option names.
 VARIANTS = {
+    # Each variant sets the alignment (Section 6) and the geometric error bound explicitly, so it does not depend on
+    # the defaults of the build; alternatives are tried in order (older builds had no alignment switch).
     "unaligned": [
-        {"align.enabled": False},
-        {"alignment.enabled": False},
-        {"param.align_singularities": False},
-        {"tmesh.align_singularities": False},
-        {"optimize.align_singularities": False},
+        {"align.enabled": False, "optimize.max_error": 0.0},
     ],
-    # The default run is the unaligned one with the aspect-ratio bound; this one adds the geometric error bound.
     "unaligned_geom": [
+        {"align.enabled": False, "optimize.max_error": 0.002},
         {"optimize.max_error": 0.002},
     ],
     "aligned_ar": [
-        {"align.enabled": True, "optimize.use_geometric_error": False},
-        {"alignment.enabled": True, "optimize.use_geometric_error": False},
-        {"param.align_singularities": True, "optimize.max_geometric_error": 0.0},
-        {"optimize.align_singularities": True, "optimize.max_geometric_error": 0.0},
+        {"align.enabled": True, "optimize.max_error": 0.0},
     ],
     "aligned_geom": [
-        {"align.enabled": True, "optimize.use_geometric_error": True},
-        {"alignment.enabled": True, "optimize.use_geometric_error": True},
-        {"param.align_singularities": True, "optimize.max_geometric_error": 0.02},
-        {"optimize.align_singularities": True, "optimize.max_geometric_error": 0.02},
+        {"align.enabled": True, "optimize.max_error": 0.002},
     ],
 }
 VARIANT_TITLES = {
     "unaligned": "unaligned",
     "unaligned_geom": "unaligned with geometric constraint (patch error <= 0.002 of the diagonal)",
     "aligned_ar": "aligned with aspect-ratio constraint",
-    "aligned_geom": "aligned with geometric constraint",
+    "aligned_geom": "aligned with geometric constraint (patch error <= 0.002 of the diagonal)",
 }
 # Paper columns compared with each variant (ours key -> paper key).
 VARIANT_PAPER = {

@@ -52,6 +52,10 @@ def parse_args(argv):
     p.add_argument("--salient-weight", type=float, default=d["salient_weight"])
     p.add_argument("--param-unit", type=float, default=d["param_unit"], help="in mean edge lengths")
     p.add_argument("--max-stiffening", type=int, default=d["max_stiffening"])
+    p.add_argument("--no-align", dest="align_singularities", action="store_false",
+                   help="no singularity alignment (one parametrization solve)")
+    p.add_argument("--align-aspect", type=float, default=d["align_aspect"],
+                   help="alignment: smallest aspect ratio distance / mismatch of an aligned pair")
     p.add_argument("--max-aspect", type=float, default=d["max_aspect"], help="optimization: patch aspect bound (0 off)")
     p.add_argument("--max-error", type=float, default=d["max_error"],
                    help="optimization: patch error bound, fraction of the diagonal (0 off)")
@@ -78,12 +82,14 @@ def child_argv(args, path, out_dir):
     argv = ["--input", path, "--out", out_dir, "--until", args.until, "--sharp-angle", repr(args.sharp_angle),
             "--ridge-threshold", repr(args.ridge_threshold), "--salient-weight", repr(args.salient_weight),
             "--param-unit", repr(args.param_unit), "--max-stiffening", str(args.max_stiffening),
+            "--align-aspect", repr(args.align_aspect),
             "--max-aspect", repr(args.max_aspect), "--max-error", repr(args.max_error),
             "--fit-level", str(args.fit_level),
             "--resolution", args.resolution]
     flags = ((not args.repair, "--no-repair"), (not args.use_marked_sharp, "--no-marked-sharp"),
              (args.use_marked_seams, "--marked-seams"), (args.use_marked_creases, "--marked-creases"),
-             (args.polygons, "--polygons"), (not args.render, "--no-render"))
+             (args.polygons, "--polygons"), (not args.render, "--no-render"),
+             (not args.align_singularities, "--no-align"))
     return argv + [flag for on, flag in flags if on]
 
 
@@ -112,6 +118,8 @@ def settings_from_args(args):
             "salient_weight": args.salient_weight,
             "param_unit": args.param_unit,
             "max_stiffening": args.max_stiffening,
+            "align_singularities": args.align_singularities,
+            "align_aspect": args.align_aspect,
             "max_aspect": args.max_aspect,
             "max_error": args.max_error,
             "fit_level": args.fit_level,

@@ -214,6 +214,13 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("max_fold_move_passes", &ParametrizationOptions::maxFoldMovePasses)
       .def_readwrite("unfold_rings", &ParametrizationOptions::unfoldRings);
 
+  py::class_<AlignmentOptions>(m, "AlignmentOptions")
+      .def(py::init<>())
+      .def_readwrite("enabled", &AlignmentOptions::enabled)
+      .def_readwrite("min_aspect", &AlignmentOptions::minAspect)
+      .def_readwrite("respect_features", &AlignmentOptions::respectFeatures)
+      .def_readwrite("max_solves", &AlignmentOptions::maxSolves);
+
   py::class_<TMeshOptions>(m, "TMeshOptions")
       .def(py::init<>())
       .def_readwrite("close_holes", &TMeshOptions::closeHoles)
@@ -245,6 +252,7 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("features", &PipelineOptions::features)
       .def_readwrite("field", &PipelineOptions::field)
       .def_readwrite("param", &PipelineOptions::param)
+      .def_readwrite("align", &PipelineOptions::align)
       .def_readwrite("tmesh", &PipelineOptions::tmesh)
       .def_readwrite("optimize", &PipelineOptions::optimize)
       .def_readwrite("fit", &PipelineOptions::fit)

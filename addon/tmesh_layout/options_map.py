@@ -20,6 +20,8 @@ DEFAULTS = {
     "salient_weight": 1.0,  # weight of salient directions in the cross-field energy (>= 0)
     "param_unit": 1.0,  # parametric unit in mean edge lengths (> 0)
     "max_stiffening": 20,  # maximum stiffening iterations of the parametrization (>= 0)
+    "align_singularities": True,  # singularity alignment (Section 6): near-miss cone pairs onto common lines
+    "align_aspect": 6.0,  # alignment: smallest aspect ratio distance / mismatch of an aligned pair (>= 1)
     "max_aspect": 4.0,  # optimization: bound on the patch aspect ratio (0 = no bound, else >= 1)
     "max_error": 0.0,  # optimization: bound on the patch approximation error, fraction of the diagonal (0 = none)
     "fit_level": 1,  # surface fit control mesh: 0 = the T-mesh itself, 1 = its first Catmull-Clark refinement
@@ -46,6 +48,8 @@ NATIVE_KEYS = (
     "salient_weight",
     "param_unit",
     "max_stiffening",
+    "align_singularities",
+    "align_aspect",
     "max_aspect",
     "max_error",
     "fit_level",
@@ -54,7 +58,7 @@ ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
 # Settings the stages up to the fine quad mesh depend on (the feature-marking ones change the feature edges passed
 # in); the others (optimization, fit, what is written) can reuse an earlier parametrization.
 EARLY_KEYS = ("repair", "sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "max_stiffening",
-              "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
+              "align_singularities", "align_aspect", "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
 
 
 def normalized(values):
@@ -82,12 +86,12 @@ def normalized(values):
     if topology not in RESULT_TOPOLOGIES:
         raise ValueError("result_topology must be one of %s, got %r" % (", ".join(RESULT_TOPOLOGIES), out["result_topology"]))
     out["result_topology"] = topology
-    for key in ("repair",) + ADDON_KEYS:
+    for key in ("repair", "align_singularities") + ADDON_KEYS:
         if key in ("crease_threshold", "result_topology"):
             continue
         out[key] = bool(out[key])
     for key in ("sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "crease_threshold",
-                "max_aspect", "max_error"):
+                "max_aspect", "max_error", "align_aspect"):
         try:
             out[key] = float(out[key])
         except (TypeError, ValueError):
@@ -107,6 +111,7 @@ def normalized(values):
     _check_range(out, "max_stiffening", 0, None)
     _check_range(out, "max_error", 0.0, None)
     _check_range(out, "fit_level", 0, 1)
+    _check_range(out, "align_aspect", 1.0, None)
     if out["max_aspect"] != 0.0 and not out["max_aspect"] >= 1.0:
         raise ValueError("max_aspect must be 0 (no bound) or >= 1, got %r" % out["max_aspect"])
     if not out["param_unit"] > 0.0:
@@ -130,6 +135,8 @@ _NATIVE_FIELDS = (
     ("salient_weight", "field.salient_weight"),
     ("param_unit", "param.unit_in_edge_lengths"),
     ("max_stiffening", "param.max_stiffening_iterations"),
+    ("align_singularities", "align.enabled"),
+    ("align_aspect", "align.min_aspect"),
     ("max_aspect", "optimize.max_aspect"),
     ("max_error", "optimize.max_error"),
     ("fit_level", "fit.control_level"),

@@ -27,6 +27,10 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         col.prop(settings, "salient_weight")
         col.prop(settings, "param_unit")
         col.prop(settings, "max_stiffening")
+        col.prop(settings, "align_singularities")
+        row = col.row()
+        row.enabled = settings.align_singularities
+        row.prop(settings, "align_aspect")
         col.prop(settings, "max_aspect")
         col.prop(settings, "max_error")
         col.prop(settings, "fit_level")

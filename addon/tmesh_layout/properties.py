@@ -62,6 +62,20 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         min=0,
         soft_max=100,
     )
+    align_singularities: BoolProperty(
+        name="Align Singularities",
+        description="Solve the parametrization again with nearby singularity pairs on common parametric lines "
+        "(fewer T-joints and patches; the paper's Section 6)",
+        default=_D["align_singularities"],
+    )
+    align_aspect: FloatProperty(
+        name="Align Aspect",
+        description="Singularity alignment: smallest ratio distance / mismatch of a pair that is aligned (the larger, "
+        "the less the field bends)",
+        default=_D["align_aspect"],
+        min=1.0,
+        soft_max=20.0,
+    )
     max_aspect: FloatProperty(
         name="Max Aspect",
         description="Optimization: bound on the patch aspect ratio (0: no bound)",

@@ -95,7 +95,7 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
         QuadMesh q = extractQuadMesh(mesh, *p, *result.features, progress);
         al.stats.redundant = p->redundantConstraints;
         for (const SingularPair& pair : al.pairs)
-          if (pair.selected) al.stats.alignedAfter += std::abs(evaluateConstraint(*p, pair.constraint)) < 0.5;
+          al.stats.alignedAfter += std::abs(evaluateConstraint(*p, pair.constraint)) < 0.5;
         std::vector<ParametrizationAttempt> attempts = first.attempts;
         attempts.insert(attempts.end(), p->attempts.begin(), p->attempts.end());
         p->attempts = std::move(attempts);

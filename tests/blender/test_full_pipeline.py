@@ -228,6 +228,30 @@ def test_later_settings_reuse_the_parametrization(scene):
     assert not other.reused and "rerun_from" not in other.result.stats
 
 
+def test_align_singularities_setting_reaches_the_native_run(scene):
+    from tmesh_layout import job
+    from tmesh_layout.properties import settings_dict
+
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, segments=48, ring_count=24)
+    obj = bpy.context.active_object
+    job.clear_cache()
+    settings = scene.tmesh_layout
+    settings.until = "tmesh"
+    assert settings.align_singularities  # on by default, like the native option
+    aligned = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    aligned.run()
+    stats = aligned.result.stats
+    assert "align_pairs" in stats and stats["align_pairs"] > 0
+    assert stats["align_applied"] and stats["aligned_pairs"] >= stats["align_constraints"] > 0
+    # Alignment is an early setting: switching it off solves the parametrization again, without the second solve.
+    settings.align_singularities = False
+    plain = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    plain.run()
+    assert not plain.reused and "align_pairs" not in plain.result.stats
+    assert "align" not in plain.result.stats["seconds"]
+    assert plain.result.stats["t_joints"] > stats["t_joints"]
+
+
 def test_fit_level_zero_writes_one_polygon_per_patch(scene):
     from tmesh_layout import job, mesh_io
     from tmesh_layout.properties import settings_dict

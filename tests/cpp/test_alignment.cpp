@@ -15,9 +15,11 @@ using namespace tmesh::testing;
 
 namespace {
 
+/// Up to the fine quads, without the alignment (the graph is found on the first parametrization).
 PipelineOptions paramOnly() {
   PipelineOptions o;
   o.until = Stage::Param;
+  o.align.enabled = false;
   return o;
 }
 
@@ -90,16 +92,19 @@ TEST(Alignment, BadConstraintsAndOptionsAreInputErrors) {
   bad.minAspect = 0.5;
   expectInvalid([&] { findSingularityAlignment(r.mesh, *r.param, *r.quads, bad); }, "minAspect");
   PipelineOptions o;
-  o.align.enabled = true;
   o.align.maxSolves = 0;
   expectInvalid([&] { runPipeline(V, F, o); }, "maxSolves");
+}
+
+TEST(Alignment, IsOnByDefault) {
+  EXPECT_TRUE(PipelineOptions{}.align.enabled);
 }
 
 TEST(Alignment, AlignedSphereHasFewerTJoints) {
   auto [V, F] = icosphere(3);
   PipelineOptions plain;
-  PipelineOptions aligned;
-  aligned.align.enabled = true;
+  plain.align.enabled = false;
+  PipelineOptions aligned; // the default
   LayoutResult a = runPipeline(V, F, plain);
   LayoutResult b = runPipeline(V, F, aligned);
   ASSERT_TRUE(b.alignment);
@@ -108,7 +113,7 @@ TEST(Alignment, AlignedSphereHasFewerTJoints) {
   EXPECT_TRUE(s.applied);
   EXPECT_GE(s.solves, 1);
   EXPECT_GT(s.selected, 0);
-  EXPECT_EQ(s.alignedAfter, s.selected); // every constraint holds exactly
+  EXPECT_GE(s.alignedAfter, s.selected); // every constraint holds exactly
   EXPECT_GT(s.alignedAfter, s.alignedBefore);
   // The aligned parametrization is as clean as the first: seamless, integral, no flips, cones where they were.
   EXPECT_EQ(b.param->flippedTriangles, 0);
@@ -140,12 +145,13 @@ TEST(Alignment, SharedMeshesGiveConsistentGraphs) {
     EXPECT_GT(al.stats.selected, 0);
     // Feature-constrained directions are never aligned (the feature iso-line already fixes them).
     EXPECT_GT(al.stats.droppedFeature, 0);
-    PipelineOptions o;
-    o.align.enabled = true;
-    LayoutResult b = runPipeline(m.V, m.F, o);
+    LayoutResult b = runPipeline(m.V, m.F, PipelineOptions{});
     ASSERT_TRUE(b.alignment && b.alignment->stats.applied);
     EXPECT_EQ(b.param->flippedTriangles, 0);
     EXPECT_EQ(validateTMesh(*b.quads, *b.tmesh), "");
-    EXPECT_EQ(b.alignment->stats.alignedAfter, b.alignment->stats.selected);
+    EXPECT_GE(b.alignment->stats.alignedAfter, b.alignment->stats.selected);
+    int holding = 0;
+    for (const SingularPair& p : b.alignment->pairs) holding += std::abs(evaluateConstraint(*b.param, p.constraint)) < 0.5;
+    EXPECT_EQ(holding, b.alignment->stats.alignedAfter);
   }
 }

@@ -30,8 +30,9 @@
 namespace tmesh {
 
 struct AlignmentOptions {
-  /// Run the alignment (a second parametrization solve with the constraints, and the fine quads again).
-  bool enabled = false;
+  /// Run the alignment (a second parametrization solve with the constraints, and the fine quads again). On by
+  /// default: on the shared meshes it removes patches and T-joints (fandisk 50 -> 40 patches, 49 -> 34 T-joints).
+  bool enabled = true;
   /// Smallest aspect ratio distance / mismatch of the rectangle spanned by a pair for it to be aligned (the paper:
   /// 5-10; the larger, the less the field is bent). Pairs already aligned (mismatch 0) always qualify. (>= 1)
   double minAspect = 6.0;
@@ -59,7 +60,7 @@ struct SingularPair {
 struct AlignmentStats {
   int cones = 0;           ///< interior singular quad vertices whose cell was grown
   int pairs = 0;           ///< edges of the adjacency graph (with a traced path)
-  int alignedBefore = 0;   ///< pairs with mismatch 0 on the first parametrization
+  int alignedBefore = 0;   ///< pairs (of all in the graph) with mismatch 0 on the first parametrization
   int selected = 0;        ///< constraints given to the second solve
   int droppedAspect = 0;   ///< pairs below minAspect
   int droppedFeature = 0;  ///< pairs along a feature direction of either cone
@@ -68,7 +69,8 @@ struct AlignmentStats {
   int droppedConflict = 0; ///< pairs dropped because the constrained solve folded next to them
   int solves = 0;          ///< constrained solves run
   int redundant = 0;       ///< selected constraints implied by the others (elimination; set by the second solve)
-  int alignedAfter = 0;    ///< selected pairs with mismatch 0 on the result (set after the second solve)
+  int alignedAfter = 0;    ///< pairs (of all in the graph) with mismatch 0 on the result (set after the second solve;
+                           ///<   the selected ones all are)
   bool applied = false;    ///< the second solve replaced the first
   double seconds = 0;
 };
