@@ -2088,7 +2088,7 @@ Parametrization solveWithConstraints(const Mesh& mesh, const Features& features,
   ParametrizationOptions o = options;
   o.mergeCloseSingularities = previous.setup.mergeCloseSingularities;
   // The feature edges the earlier solve released stay released; no further release passes.
-  o.maxReleasePasses = 0;
+  o.maxReleasePasses = 0; // (one more pass did not clean casting's constrained solves, at twice the time)
   Parametrization p = computeParametrizationOnce(mesh, features, field, o, progress, previous.setup.onto,
                                                  previous.setup.moves, constraints, previous.isReleasedFeatureEdge);
   p.releasedFeatureEdges = previous.releasedFeatureEdges;

@@ -138,6 +138,7 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
     }
     misaligned = std::move(keep);
   }
+  if (!al.stats.applied) al.stats.alignedAfter = al.stats.alignedBefore; // the first parametrization stays
   if (!al.stats.applied && al.stats.solves > 0)
     result.warnings.push_back("alignment: no constrained parametrization was clean (" + why +
                               "); the unaligned one is kept");
@@ -330,10 +331,12 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
       stats["align_pairs"] = a.pairs;
       stats["align_constraints"] = a.selected;
       stats["align_redundant"] = a.redundant;
-      stats["aligned_before"] = a.alignedBefore;
-      stats["aligned_pairs"] = a.alignedAfter;
+      stats["aligned_pairs"] = a.applied ? a.selected - a.redundant : 0; // independent constraints imposed
+      stats["align_graph_aligned_before"] = a.alignedBefore;
+      stats["align_graph_aligned_after"] = a.alignedAfter;
       stats["align_applied"] = a.applied;
       stats["align_solves"] = a.solves;
+      stats["align_graph_seconds"] = a.seconds;
       stats["align_dropped"] = {{"aspect", a.droppedAspect},
                                 {"feature", a.droppedFeature},
                                 {"farther", a.droppedFarther},

@@ -242,7 +242,8 @@ def test_align_singularities_setting_reaches_the_native_run(scene):
     aligned.run()
     stats = aligned.result.stats
     assert "align_pairs" in stats and stats["align_pairs"] > 0
-    assert stats["align_applied"] and stats["aligned_pairs"] >= stats["align_constraints"] > 0
+    assert stats["align_applied"] and stats["align_constraints"] >= stats["aligned_pairs"] > 0
+    assert stats["align_graph_aligned_after"] > stats["align_graph_aligned_before"]
     # Alignment is an early setting: switching it off solves the parametrization again, without the second solve.
     settings.align_singularities = False
     plain = job.prepare_job(bpy.context, obj, settings_dict(settings))

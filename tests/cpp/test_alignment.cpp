@@ -122,7 +122,9 @@ TEST(Alignment, AlignedSphereHasFewerTJoints) {
   EXPECT_EQ(b.param->singularVertices, a.param->singularVertices);
   EXPECT_EQ(b.param->attempts.back().name, "constrained");
   EXPECT_EQ(b.stats["align_applied"], true);
-  EXPECT_EQ(b.stats["aligned_pairs"], s.alignedAfter);
+  EXPECT_EQ(b.stats["aligned_pairs"], s.selected - s.redundant);
+  EXPECT_GT(s.selected - s.redundant, 0);
+  EXPECT_EQ(b.stats["align_graph_aligned_after"], s.alignedAfter);
   EXPECT_TRUE(b.stats["seconds"].contains("align"));
   // Valid T-meshes on both; alignment removes T-joints (near misses become shared lines).
   EXPECT_EQ(validateTMesh(*b.quads, *b.tmesh), "");

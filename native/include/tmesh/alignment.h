@@ -69,8 +69,8 @@ struct AlignmentStats {
   int droppedConflict = 0; ///< pairs dropped because the constrained solve folded next to them
   int solves = 0;          ///< constrained solves run
   int redundant = 0;       ///< selected constraints implied by the others (elimination; set by the second solve)
-  int alignedAfter = 0;    ///< pairs (of all in the graph) with mismatch 0 on the result (set after the second solve;
-                           ///<   the selected ones all are)
+  int alignedAfter = 0;    ///< pairs (of all in the graph) with mismatch 0 on the result (the selected ones all are
+                           ///<   if applied; alignedBefore if the first parametrization stays)
   bool applied = false;    ///< the second solve replaced the first
   double seconds = 0;
 };
