@@ -481,6 +481,11 @@ std::string formatReport(const LayoutResult& result) {
     os << std::defaultfloat << "\n";
   }
   line("seam residual:        ", "seam_residual");
+  if (st.contains("align_pairs"))
+    os << "singularity alignment: " << st["aligned_pairs"].dump() << " pairs aligned ("
+       << st["align_constraints"].dump() << " constraints, " << st["align_redundant"].dump() << " redundant, of "
+       << st["align_pairs"].dump() << " adjacent pairs; " << st["align_solves"].dump() << " solves"
+       << (st["align_applied"].get<bool>() ? "" : ", not applied") << ")\n";
   line("fine quads:           ", "fine_quads");
   line("initial patches:      ", "initial_patches");
   line("patches:              ", "patches");
