@@ -262,7 +262,7 @@ PYBIND11_MODULE(_native, m) {
             if (s.empty()) o.until.reset();
             else o.until = parseStage(s);
           },
-          "last stage to run: '' (all implemented), 'info', 'field', 'param', 'tmesh', 'optimize' or 'fit'");
+          "last stage to run: '' (all implemented), 'info', 'field', 'param', 'align', 'tmesh', 'optimize' or 'fit'");
 
   py::class_<PyResult>(m, "Result")
       .def_property_readonly("stats", &PyResult::stats, "dict of numbers under the documented keys")
@@ -334,6 +334,6 @@ PYBIND11_MODULE(_native, m) {
       },
       py::arg("result"), py::arg("options") = py::none(), py::arg("from_stage") = "optimize",
       py::arg("progress") = py::none(),
-      "Runs the stages from from_stage ('tmesh', 'optimize' or 'fit') again on an earlier Result with new options, "
+      "Runs the stages from from_stage ('align', 'tmesh', 'optimize' or 'fit') again on an earlier Result with new options, "
       "reusing the mesh, field and parametrization (and the T-mesh for 'fit'). The GIL is released.");
 }

@@ -27,9 +27,13 @@ PROP_FIT_OF = "tmesh_fit_of"
 PROP_SOURCE = "tmesh_source"
 PROP_QUADS_OF = "tmesh_quads_of"
 PROP_STATS = "tmesh_stats"
-# Last native result per source object name, with the key of what its early stages depend on (Job.early_key): a
-# rerun with only later settings changed (Max Aspect, Max Error, ...) reuses its parametrization.
+# Last native result per source object name, with the keys of what its early stages depend on (Job.early_key,
+# Job.align_key): a rerun with only later settings changed (Align Aspect, Max Aspect, Max Error, ...) reuses its
+# parametrization.
 _RESULT_CACHE = {}
+# Runs started so far: only the latest started run stores its result (a run finishing after a newer one started,
+# e.g. on a worker thread, must not replace the newer one's entry).
+_RUNS_STARTED = [0]
 PROP_STAGES = "tmesh_stages"
 PROP_WARNINGS = "tmesh_warnings"
 PROP_OPTIONS = "tmesh_options"
@@ -90,7 +94,7 @@ class Job:
             return self.stage, self.fraction
 
     def early_key(self):
-        """What the stages up to the fine quads depend on: the mesh, the marked features and their options."""
+        """What the stages up to the first fine quads depend on: the mesh, the marked features and their options."""
         h = hashlib.sha1()
         for a in (self.arrays.vertices, self.arrays.triangles, self.features):
             h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
@@ -98,19 +102,34 @@ class Job:
             h.update(repr((key, self.settings[key])).encode())
         return h.hexdigest()
 
+    def align_key(self):
+        """The settings of the align stage (with early_key: what the final fine quads depend on)."""
+        return repr(tuple((key, self.settings[key]) for key in options_map.ALIGN_KEYS))
+
     def run(self, progress=None):
         """Runs the native pipeline; ``progress`` replaces the default callback (tests, scripts). Returns the
         native result and raises the native exceptions. When the same mesh ran before with the same early
-        settings, only the T-mesh, optimization and fit stages run again (``self.reused`` is then True)."""
+        settings, only the T-mesh, optimization and fit stages run again, or, when only the alignment settings
+        changed too, the alignment and those (``self.reused`` is then True)."""
         native = native_module()
         callback = self.progress if progress is None else progress
-        key = self.early_key()
+        _RUNS_STARTED[0] += 1
+        run_number = _RUNS_STARTED[0]
+        key = (self.early_key(), self.align_key())
         cached = _RESULT_CACHE.get(self.source_name)
         until = self.settings["until"]
-        late = until == options_map.UNTIL_ALL or options_map.STAGES.index(until) >= options_map.STAGES.index("tmesh")
+        reached = len(options_map.STAGES) if until == options_map.UNTIL_ALL else options_map.STAGES.index(until)
+        from_stage = None
+        if cached is not None and cached[0][0] == key[0] and hasattr(native, "rerun"):
+            # The cached result may have stopped before the alignment (until = param): then it runs from there.
+            aligned_as_asked = "align" in cached[1].stages or not self.settings["align_singularities"]
+            if cached[0][1] == key[1] and aligned_as_asked and reached >= options_map.STAGES.index("tmesh"):
+                from_stage = "tmesh"
+            elif reached >= options_map.STAGES.index("align"):
+                from_stage = "align"
         self.reused = False
-        if late and cached is not None and cached[0] == key and hasattr(native, "rerun"):
-            self.result = native.rerun(cached[1], options=self.options, from_stage="tmesh", progress=callback)
+        if from_stage is not None:
+            self.result = native.rerun(cached[1], options=self.options, from_stage=from_stage, progress=callback)
             self.reused = True
         else:
             self.result = native.run(
@@ -120,7 +139,7 @@ class Job:
                 feature_edges=self.features,
                 progress=callback,
             )
-        if "fine_quads" in self.result.stats:
+        if "fine_quads" in self.result.stats and run_number == _RUNS_STARTED[0]:
             _RESULT_CACHE.clear()  # one entry: the result holds the mesh, the parametrization and the quads
             _RESULT_CACHE[self.source_name] = (key, self.result)
         return self.result

@@ -6,7 +6,7 @@ from their command line), which keeps the operator, the scripts and the tests on
 """
 
 # Stage identifiers in pipeline order. "ALL" means "every stage the native module has" (until = "").
-STAGES = ("info", "field", "param", "tmesh", "optimize", "fit")
+STAGES = ("info", "field", "param", "align", "tmesh", "optimize", "fit")
 UNTIL_ALL = "ALL"
 
 # Every setting with its default. Keys marked native map onto _native.Options in to_options(); the
@@ -55,10 +55,12 @@ NATIVE_KEYS = (
     "fit_level",
 )
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
-# Settings the stages up to the fine quad mesh depend on (the feature-marking ones change the feature edges passed
-# in); the others (optimization, fit, what is written) can reuse an earlier parametrization.
+# Settings the stages up to the first fine quad mesh depend on (the feature-marking ones change the feature edges
+# passed in); the others (alignment, optimization, fit, what is written) can reuse an earlier parametrization.
 EARLY_KEYS = ("repair", "sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "max_stiffening",
-              "align_singularities", "align_aspect", "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
+              "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
+# Settings of the align stage: when only these (and later ones) change, the first parametrization is reused.
+ALIGN_KEYS = ("align_singularities", "align_aspect")
 
 
 def normalized(values):

@@ -12,6 +12,7 @@ UNTIL_ITEMS = (
     ("info", "Mesh Info", "Validate the mesh and compute its statistics only"),
     ("field", "Cross Field", "Features and the feature-aligned cross field (singularities)"),
     ("param", "Parametrization", "Global seamless parametrization (UV layer TMesh Param)"),
+    ("align", "Alignment", "Parametrization solved again with nearby singularity pairs aligned (Section 6)"),
     ("tmesh", "T-Mesh", "Extract the T-mesh patch layout (patches, seams, TMesh Patches UVs)"),
     ("optimize", "Optimize", "Optimized T-mesh: larger, well-shaped patches (Section 5.3 of the paper)"),
     ("fit", "Surface Fit", "Smooth subdivision surface fitted over the patches (object <name>_tmesh_fit)"),

@@ -14,7 +14,7 @@
 namespace tmesh {
 namespace {
 
-const char* kStageNames[] = {"info", "field", "param", "tmesh", "optimize", "fit"};
+const char* kStageNames[] = {"info", "field", "param", "align", "tmesh", "optimize", "fit"};
 
 class StageTimer {
 public:
@@ -57,6 +57,85 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
   return out;
 }
 
+/// The stats of the parametrization and the fine quads (param stage; again after an applied alignment).
+void recordParamStats(LayoutResult& result) {
+  auto& stats = result.stats;
+  const Parametrization& param = *result.param;
+  stats["flipped_triangles"] = param.flippedTriangles;
+  stats["stiffening_iterations"] = param.stiffeningIterations;
+  const auto& it = param.iterationSeconds;
+  if (!it.empty()) stats["seconds_per_iteration"] = std::accumulate(it.begin(), it.end(), 0.0) / double(it.size());
+  stats["seam_residual"] = seamResidual(result.mesh, param);
+  stats["param_fold_vertices"] = param.angleDefectVertices;
+  stats["param_singularities"] = param.singularVertices.size();
+  stats["singularity_merges"] = param.singularityMerges.size();
+  stats["released_feature_edges"] = param.releasedFeatureEdges;
+  stats["cones_moved_onto_features"] = param.conesMovedOntoFeatures;
+  stats["feature_cone_moves"] = param.featureConeMoves.size();
+  stats["fold_moves"] = param.foldMoves;
+  stats["unfolded_cones"] = param.unfoldedCones;
+  nlohmann::ordered_json attempts = nlohmann::ordered_json::array();
+  for (const ParametrizationAttempt& a : param.attempts)
+    attempts.push_back({{"name", a.name},
+                        {"passes", a.passes},
+                        {"continuous_flips", a.continuousFlips},
+                        {"flips_after_rounding", a.flipsAfterRounding},
+                        {"stiffening_iterations", a.stiffeningIterations},
+                        {"flips_before_repair", a.flipsBeforeRepair},
+                        {"flipped_triangles", a.flippedTriangles},
+                        {"degenerate_triangles", a.degenerateTriangles},
+                        {"fold_vertices", a.angleDefectVertices},
+                        {"seconds", a.seconds}});
+  stats["param_attempts"] = attempts;
+  if (!result.quads) return;
+  stats["fine_quads"] = result.quads->Q.rows();
+  stats["quad_singularities"] = result.quads->singularVertices.size();
+  stats["quad_dropped_cells"] = result.quads->droppedCells;
+  stats["quad_defect_vertices"] = result.quads->defectVertices;
+}
+
+/// Keys of the align stage (dropped by a rerun that starts there).
+const char* const kAlignKeys[] = {"align_pairs", "align_constraints", "align_redundant", "aligned_pairs",
+                                  "align_graph_aligned_before", "align_graph_aligned_after", "align_applied",
+                                  "align_solves", "align_graph_seconds", "align_dropped"};
+
+void alignParametrization(LayoutResult& result, const PipelineOptions& options, const ProgressCallback& progress);
+
+/// The align stage: runs when it is enabled, reached (until) and the first parametrization gave fine quads; records
+/// where its warnings start. The quad warning of the final fine quads is added here too (one place for both paths).
+void runAlignment(LayoutResult& result, const PipelineOptions& options, Stage until, nlohmann::ordered_json& seconds,
+                  const ProgressCallback& progress) {
+  result.stageWarningStart.resize(int(Stage::Fit) + 1, 0);
+  result.stageWarningStart[int(Stage::Align)] = result.warnings.size();
+  if (result.quads && options.align.enabled && int(until) >= int(Stage::Align)) {
+    StageTimer timer(seconds, "align");
+    alignParametrization(result, options, progress);
+    timer.stop();
+    result.stagesRun.push_back(Stage::Align);
+    const AlignmentStats& a = result.alignment->stats;
+    auto& stats = result.stats;
+    if (a.applied) recordParamStats(result);
+    stats["align_pairs"] = a.pairs;
+    stats["align_constraints"] = a.selected;
+    stats["align_redundant"] = a.redundant;
+    stats["aligned_pairs"] = a.applied ? a.selected - a.redundant : 0; // independent constraints imposed
+    stats["align_graph_aligned_before"] = a.alignedBefore;
+    stats["align_graph_aligned_after"] = a.alignedAfter;
+    stats["align_applied"] = a.applied;
+    stats["align_solves"] = a.solves;
+    stats["align_graph_seconds"] = a.seconds;
+    stats["align_dropped"] = {{"aspect", a.droppedAspect},
+                              {"feature", a.droppedFeature},
+                              {"farther", a.droppedFarther},
+                              {"conflict", a.droppedConflict},
+                              {"trace", a.traceFailures}};
+  }
+  if (result.quads && result.quads->droppedCells > 0)
+    result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->droppedCells) +
+                              " grid cells around " + std::to_string(result.quads->defectVertices) +
+                              " parametrization defects were left as holes");
+}
+
 /// Singularity alignment (Section 6) after the first parametrization: the fine quads of the first solve, the
 /// adjacency graph and the constraints, a second solve with them and its fine quads. The second result replaces the
 /// first only if it is as clean (integral, no flipped / degenerate triangles, no more fold vertices) and its quads
@@ -65,7 +144,6 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
   const Parametrization& first = *result.param;
   const Mesh& mesh = result.mesh;
   TMESH_REQUIRE(options.align.maxSolves >= 1, "alignment: maxSolves must be >= 1, got " << options.align.maxSolves);
-  result.quads = extractQuadMesh(mesh, first, *result.features, progress);
   reportProgress(progress, "align", 0.0);
   SingularityAlignment al = findSingularityAlignment(mesh, first, *result.quads, options.align);
   for (const auto& w : al.warnings) result.warnings.push_back(w);
@@ -99,6 +177,8 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
         std::vector<ParametrizationAttempt> attempts = first.attempts;
         attempts.insert(attempts.end(), p->attempts.begin(), p->attempts.end());
         p->attempts = std::move(attempts);
+        result.firstParam = std::move(*result.param);
+        result.firstQuads = std::move(*result.quads);
         result.param = std::move(*p);
         result.quads = std::move(q);
         al.stats.applied = true;
@@ -294,88 +374,28 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
   if (int(until) >= int(Stage::Param)) {
     StageTimer timer(seconds, "param");
     result.param = computeParametrization(result.mesh, *result.features, *result.field, options.param, progress);
-    if (options.align.enabled && result.param->flippedTriangles == 0) {
-      timer.stop();
-      StageTimer alignTimer(seconds, "align");
-      alignParametrization(result, options, progress);
-    }
-    const Parametrization& param = *result.param;
-    stats["flipped_triangles"] = param.flippedTriangles;
-    stats["stiffening_iterations"] = param.stiffeningIterations;
-    const auto& it = param.iterationSeconds;
-    if (!it.empty()) stats["seconds_per_iteration"] = std::accumulate(it.begin(), it.end(), 0.0) / double(it.size());
-    stats["seam_residual"] = seamResidual(result.mesh, param);
-    stats["param_fold_vertices"] = param.angleDefectVertices;
-    stats["param_singularities"] = param.singularVertices.size();
-    stats["singularity_merges"] = param.singularityMerges.size();
-    stats["released_feature_edges"] = param.releasedFeatureEdges;
-    stats["cones_moved_onto_features"] = param.conesMovedOntoFeatures;
-    stats["feature_cone_moves"] = param.featureConeMoves.size();
-    stats["fold_moves"] = param.foldMoves;
-    stats["unfolded_cones"] = param.unfoldedCones;
-    nlohmann::ordered_json attempts = nlohmann::ordered_json::array();
-    for (const ParametrizationAttempt& a : param.attempts)
-      attempts.push_back({{"name", a.name},
-                          {"passes", a.passes},
-                          {"continuous_flips", a.continuousFlips},
-                          {"flips_after_rounding", a.flipsAfterRounding},
-                          {"stiffening_iterations", a.stiffeningIterations},
-                          {"flips_before_repair", a.flipsBeforeRepair},
-                          {"flipped_triangles", a.flippedTriangles},
-                          {"degenerate_triangles", a.degenerateTriangles},
-                          {"fold_vertices", a.angleDefectVertices},
-                          {"seconds", a.seconds}});
-    stats["param_attempts"] = attempts;
-    if (result.alignment) {
-      const AlignmentStats& a = result.alignment->stats;
-      stats["align_pairs"] = a.pairs;
-      stats["align_constraints"] = a.selected;
-      stats["align_redundant"] = a.redundant;
-      stats["aligned_pairs"] = a.applied ? a.selected - a.redundant : 0; // independent constraints imposed
-      stats["align_graph_aligned_before"] = a.alignedBefore;
-      stats["align_graph_aligned_after"] = a.alignedAfter;
-      stats["align_applied"] = a.applied;
-      stats["align_solves"] = a.solves;
-      stats["align_graph_seconds"] = a.seconds;
-      stats["align_dropped"] = {{"aspect", a.droppedAspect},
-                                {"feature", a.droppedFeature},
-                                {"farther", a.droppedFarther},
-                                {"conflict", a.droppedConflict},
-                                {"trace", a.traceFailures}};
-    }
-    const std::vector<int> flippedList = flippedTriangles(result.mesh, param.uv);
-    const int flipped = int(flippedList.size());
-    if (flipped > 0) {
+    const std::vector<int> flippedList = flippedTriangles(result.mesh, result.param->uv);
+    if (!flippedList.empty()) {
       const int first = flippedList.front();
       const Eigen::RowVector3d centre = (result.mesh.V.row(result.mesh.F(first, 0)) +
                                          result.mesh.V.row(result.mesh.F(first, 1)) +
                                          result.mesh.V.row(result.mesh.F(first, 2))) / 3.0;
       std::ostringstream os;
-      os << "parametrization: " << flipped << " triangles are flipped or degenerate (first: triangle "
+      os << "parametrization: " << flippedList.size() << " triangles are flipped or degenerate (first: triangle "
          << result.mesh.faceOrigin[first] << " near (" << centre(0) << ", " << centre(1) << ", " << centre(2)
          << ")); the fine quad mesh needs a fold-free parametrization";
+      recordParamStats(result);
       if (int(until) > int(Stage::Param)) throw AlgorithmFailure(os.str());
       result.warnings.push_back(os.str() + ": no quads extracted");
-      timer.stop();
-      result.stagesRun.push_back(Stage::Param);
     } else {
-      if (!result.quads) result.quads = extractQuadMesh(result.mesh, param, *result.features, progress);
-      timer.stop();
-      result.stagesRun.push_back(Stage::Param);
+      result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
+      recordParamStats(result);
     }
+    timer.stop();
+    result.stagesRun.push_back(Stage::Param);
   }
 
-  if (result.quads) {
-    stats["fine_quads"] = result.quads->Q.rows();
-    stats["quad_singularities"] = result.quads->singularVertices.size();
-    stats["quad_dropped_cells"] = result.quads->droppedCells;
-    stats["quad_defect_vertices"] = result.quads->defectVertices;
-    if (result.quads->droppedCells > 0)
-      result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->droppedCells) +
-                                " grid cells around " + std::to_string(result.quads->defectVertices) +
-                                " parametrization defects were left as holes");
-  }
-
+  runAlignment(result, options, until, seconds, progress);
   runLateStages(result, options, Stage::TMesh, until, seconds, progress);
 
   stats["peak_rss_mb"] = peakRssMb();
@@ -386,12 +406,12 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
 
 LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
                            const ProgressCallback& progress) {
-  TMESH_REQUIRE(from == Stage::TMesh || from == Stage::Optimize || from == Stage::Fit,
-                "a rerun starts at stage 'tmesh', 'optimize' or 'fit', not '" << stageName(from) << "'");
+  TMESH_REQUIRE(from == Stage::Align || from == Stage::TMesh || from == Stage::Optimize || from == Stage::Fit,
+                "a rerun starts at stage 'align', 'tmesh', 'optimize' or 'fit', not '" << stageName(from) << "'");
   const Stage until = options.until ? *options.until : lastImplementedStage();
   TMESH_REQUIRE(int(until) >= int(from), "a rerun from '" << stageName(from) << "' needs until >= it (got '"
                                                           << stageName(until) << "')");
-  TMESH_REQUIRE(previous.quads.has_value(), "the earlier result has no fine quad mesh (it did not reach 'tmesh')");
+  TMESH_REQUIRE(previous.quads.has_value(), "the earlier result has no fine quad mesh (it did not reach 'align')");
   if (from == Stage::Optimize)
     TMESH_REQUIRE(previous.tmesh || previous.initialTMesh, "the earlier result has no T-mesh to optimize");
   if (from == Stage::Fit) TMESH_REQUIRE(previous.tmesh.has_value(), "the earlier result has no T-mesh to fit");
@@ -402,6 +422,15 @@ LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& 
   result.field = previous.field;
   result.param = previous.param;
   result.quads = previous.quads;
+  if (from == Stage::Align) {
+    // Back to the first parametrization (the alignment runs again with the new options).
+    if (previous.firstParam) result.param = previous.firstParam;
+    if (previous.firstQuads) result.quads = previous.firstQuads;
+  } else {
+    result.alignment = previous.alignment;
+    result.firstParam = previous.firstParam;
+    result.firstQuads = previous.firstQuads;
+  }
   if (from == Stage::Optimize) result.tmesh = previous.initialTMesh ? previous.initialTMesh : previous.tmesh;
   if (from == Stage::Fit) {
     result.tmesh = previous.tmesh;
@@ -421,18 +450,26 @@ LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& 
   std::vector<const char*> drop = {"fit_l2", "fit_linf", "fit_control_points", "fit_samples", "fit_creases",
                                    "peak_rss_mb", "seconds", "rerun_from"};
   if (from != Stage::Fit) drop.push_back("optimization");
-  if (from == Stage::TMesh)
+  if (int(from) <= int(Stage::TMesh))
     for (const char* k : {"patches", "tmesh_vertices", "t_joints", "initial_cells", "holes", "initial_patches",
                           "initial_t_joints"})
       drop.push_back(k);
+  if (from == Stage::Align)
+    for (const char* k : kAlignKeys) drop.push_back(k);
   for (const char* k : drop) result.stats.erase(k);
+  if (from == Stage::Align) recordParamStats(result); // the first parametrization's again
   nlohmann::ordered_json seconds = nlohmann::ordered_json::object();
   if (previous.stats.contains("seconds"))
     for (Stage st : result.stagesRun) {
       const std::string name = stageName(st);
       if (previous.stats["seconds"].contains(name)) seconds[name] = previous.stats["seconds"][name];
     }
-  runLateStages(result, options, from, until, seconds, progress);
+  if (from == Stage::Align) {
+    runAlignment(result, options, until, seconds, progress);
+    runLateStages(result, options, Stage::TMesh, until, seconds, progress);
+  } else {
+    runLateStages(result, options, from, until, seconds, progress);
+  }
   result.stats["rerun_from"] = stageName(from);
   result.stats["peak_rss_mb"] = peakRssMb();
   double total = 0;

@@ -234,6 +234,7 @@ def test_align_singularities_setting_reaches_the_native_run(scene):
 
     bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, segments=48, ring_count=24)
     obj = bpy.context.active_object
+    obj.name = "AlignSettingSphere"  # its own cache entry: a job thread of an earlier test may still store its result
     job.clear_cache()
     settings = scene.tmesh_layout
     settings.until = "tmesh"
@@ -244,13 +245,27 @@ def test_align_singularities_setting_reaches_the_native_run(scene):
     assert "align_pairs" in stats and stats["align_pairs"] > 0
     assert stats["align_applied"] and stats["align_constraints"] >= stats["aligned_pairs"] > 0
     assert stats["align_graph_aligned_after"] > stats["align_graph_aligned_before"]
-    # Alignment is an early setting: switching it off solves the parametrization again, without the second solve.
+    # Only an alignment setting changes: the first parametrization is reused, the alignment runs again.
+    settings.align_aspect = 1000.0  # only pairs already aligned qualify
+    strict = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    strict.run()
+    assert strict.reused and strict.result.stats["rerun_from"] == "align"
+    assert strict.result.stats["seconds"]["param"] == stats["seconds"]["param"]
+    assert strict.result.stats["align_constraints"] < stats["align_constraints"]
+    # Switched off: the first parametrization as it was, without the second solve.
     settings.align_singularities = False
     plain = job.prepare_job(bpy.context, obj, settings_dict(settings))
     plain.run()
-    assert not plain.reused and "align_pairs" not in plain.result.stats
-    assert "align" not in plain.result.stats["seconds"]
-    assert plain.result.stats["t_joints"] > stats["t_joints"]
+    assert plain.reused and plain.result.stats["rerun_from"] == "align"
+    assert "align_pairs" not in plain.result.stats and "align" not in plain.result.stats["seconds"]
+    assert plain.result.stats["fine_quads"] != stats["fine_quads"]  # the applied alignment changed the map
+    # ... which is what a fresh run without alignment gives.
+    job.clear_cache()
+    fresh = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    fresh.run()
+    assert not fresh.reused
+    for key in ("fine_quads", "patches", "t_joints", "stiffening_iterations"):
+        assert fresh.result.stats[key] == plain.result.stats[key], key
 
 
 def test_fit_level_zero_writes_one_polygon_per_patch(scene):

@@ -157,3 +157,38 @@ TEST(Alignment, SharedMeshesGiveConsistentGraphs) {
     EXPECT_EQ(holding, b.alignment->stats.alignedAfter);
   }
 }
+
+TEST(Alignment, RerunFromTheAlignStageMatchesAFullRun) {
+  auto [V, F] = icosphere(3);
+  const LayoutResult first = runPipeline(V, F);
+  ASSERT_TRUE(first.alignment && first.alignment->stats.applied);
+  ASSERT_TRUE(first.firstParam && first.firstQuads);
+  PipelineOptions off;
+  off.align.enabled = false;
+  PipelineOptions strict;
+  strict.align.minAspect = 1000; // only the pairs already aligned qualify: no second solve
+  for (const PipelineOptions& other : {off, strict}) {
+    const LayoutResult full = runPipeline(V, F, other);
+    const LayoutResult again = rerunPipeline(first, other, Stage::Align);
+    EXPECT_EQ(again.stats["rerun_from"], "align");
+    for (const char* key : {"fine_quads", "initial_patches", "patches", "t_joints", "fit_l2", "stiffening_iterations",
+                            "flipped_triangles"})
+      EXPECT_EQ(again.stats[key], full.stats[key]) << key;
+    EXPECT_EQ(again.stats.contains("align_pairs"), full.stats.contains("align_pairs"));
+    if (full.stats.contains("aligned_pairs")) EXPECT_EQ(again.stats["aligned_pairs"], full.stats["aligned_pairs"]);
+    EXPECT_EQ(again.stagesRun, full.stagesRun);
+    EXPECT_EQ((again.param->uv - full.param->uv).cwiseAbs().maxCoeff(), 0.0);
+    for (size_t q = 0; q < again.tmesh->quadPatch.size(); ++q)
+      ASSERT_EQ(again.tmesh->quadPatch[q].patch, full.tmesh->quadPatch[q].patch);
+    EXPECT_EQ(again.stats["seconds"]["param"], first.stats["seconds"]["param"]); // not solved again
+  }
+  // Back to the default options from the unaligned result: the same as the first run.
+  const LayoutResult plain = runPipeline(V, F, off);
+  const LayoutResult back = rerunPipeline(plain, PipelineOptions{}, Stage::Align);
+  EXPECT_EQ(back.stats["patches"], first.stats["patches"]);
+  EXPECT_EQ(back.stats["aligned_pairs"], first.stats["aligned_pairs"]);
+  // A rerun from tmesh keeps the alignment.
+  const LayoutResult late = rerunPipeline(first, PipelineOptions{}, Stage::TMesh);
+  EXPECT_EQ(late.stats["aligned_pairs"], first.stats["aligned_pairs"]);
+  EXPECT_TRUE(late.alignment && late.firstParam);
+}

@@ -24,9 +24,9 @@
 namespace tmesh {
 
 /// Pipeline stages in order. `Info` is validation and statistics only.
-enum class Stage { Info = 0, Field, Param, TMesh, Optimize, Fit };
+enum class Stage { Info = 0, Field, Param, Align, TMesh, Optimize, Fit };
 
-/// Name used on the command line and in Python ("info", "field", "param", "tmesh", "optimize", "fit").
+/// Name used on the command line and in Python ("info", "field", "param", "align", "tmesh", "optimize", "fit").
 std::string stageName(Stage stage);
 /// Parses a stage name; throws InvalidInput listing the valid names.
 Stage parseStage(const std::string& name);
@@ -38,7 +38,7 @@ struct PipelineOptions {
   FeatureOptions features;     ///< sharp edges, curvature, salient ridges
   CrossFieldOptions field;     ///< cross-field
   ParametrizationOptions param; ///< seamless parametrization and the fine quad mesh
-  AlignmentOptions align;      ///< singularity alignment (Section 6): part of the param stage when enabled
+  AlignmentOptions align;      ///< singularity alignment (Section 6): the align stage (skipped when disabled)
   TMeshOptions tmesh;          ///< initial T-mesh
   OptimizationOptions optimize; ///< T-mesh optimization (Section 5.3)
   FitOptions fit;              ///< surface fit over the final T-mesh
@@ -54,15 +54,17 @@ struct LayoutResult {
   std::optional<Features> features;          ///< field stage
   std::optional<CrossField> field;           ///< field stage
   std::optional<Parametrization> param;      ///< param stage
-  std::optional<QuadMesh> quads;             ///< param stage: the fine quad mesh
-  std::optional<SingularityAlignment> alignment; ///< param stage with align.enabled: the adjacency graph and the
-                                             ///<   constraints (param and quads are the aligned ones if applied)
+  std::optional<QuadMesh> quads;             ///< param stage: the fine quad mesh (the aligned one after an applied
+                                             ///<   alignment)
+  std::optional<SingularityAlignment> alignment; ///< align stage: the adjacency graph and the constraints
+  std::optional<Parametrization> firstParam; ///< align stage, if applied: the first (unaligned) parametrization
+  std::optional<QuadMesh> firstQuads;        ///< align stage, if applied: its fine quads
   std::optional<TMesh> tmesh;                ///< the final T-mesh: the optimized one if the optimize stage ran
   std::optional<TMesh> initialTMesh;         ///< optimize stage: the initial T-mesh it started from
   std::optional<OptimizationStats> optimization; ///< optimize stage
   std::vector<double> patchError;            ///< optimize stage with a geometric error bound: error per patch
   std::optional<SurfaceFit> fit;             ///< fit stage
-  std::vector<size_t> stageWarningStart;     ///< per late stage (tmesh, optimize, fit): its first warning's index
+  std::vector<size_t> stageWarningStart;     ///< per late stage (align, tmesh, optimize, fit): its first warning's index
   std::optional<TrianglePatchMap> trianglePatches; ///< tmesh stage: patch and patch-local (s, t) per mesh triangle
   nlohmann::ordered_json stats;              ///< numbers under the documented keys (see README), "seconds" per stage
   std::vector<std::string> warnings;         ///< non-fatal problems (repairs, clamped options)
@@ -77,9 +79,9 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
                          const RowMatrixXi& userFeatureEdges = RowMatrixXi(0, 2),
                          const ProgressCallback& progress = {});
 
-/// Runs the stages from `from` (tmesh, optimize or fit) up to options.until again on an earlier result, reusing
-/// everything before `from` (mesh, features, field, parametrization, fine quads; for fit also the final T-mesh, for
-/// optimize the initial one). The options of the earlier stages are not looked at. Stats and files are as from a full
+/// Runs the stages from `from` (align, tmesh, optimize or fit) up to options.until again on an earlier result, reusing
+/// everything before `from` (mesh, features, field, the first parametrization and its fine quads; from tmesh on the
+/// aligned ones; for fit also the final T-mesh, for optimize the initial one). The options of the earlier stages are not looked at. Stats and files are as from a full
 /// run with the same options; stats["rerun_from"] names the first stage run again.
 /// Throws InvalidInput if `from` is not one of those stages or the earlier result did not reach it.
 LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
