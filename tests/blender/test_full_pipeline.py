@@ -258,7 +258,8 @@ def test_align_singularities_setting_reaches_the_native_run(scene):
     plain.run()
     assert plain.reused and plain.result.stats["rerun_from"] == "align"
     assert "align_pairs" not in plain.result.stats and "align" not in plain.result.stats["seconds"]
-    assert plain.result.stats["fine_quads"] != stats["fine_quads"]  # the applied alignment changed the map
+    # The applied alignment moved cones: the maps differ (a count such as T-joints need not).
+    assert not np.array_equal(plain.result.corner_uv, aligned.result.corner_uv)
     # ... which is what a fresh run without alignment gives.
     job.clear_cache()
     fresh = job.prepare_job(bpy.context, obj, settings_dict(settings))
