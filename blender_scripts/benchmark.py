@@ -149,7 +149,7 @@ VARIANT_PAPER = {
                      "t_joints": "geom_T_joints", "aligned_pairs": "pairs"},
 }
 
-STAGE_ORDER = ("info", "field", "param", "tmesh", "optimize", "fit")
+STAGE_ORDER = ("info", "field", "param", "align", "tmesh", "optimize", "fit")
 
 
 # ---------------------------------------------------------------------------------------------------------------
