@@ -153,6 +153,7 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
   for (size_t i = 0; i < al.pairs.size(); ++i)
     if (al.pairs[i].selected && al.pairs[i].mismatch > 0) misaligned.push_back(i);
   std::string why;
+  int previousBad = INT_MAX; // bad triangles + fold vertices of the previous solve
   while (!misaligned.empty() && al.stats.solves < options.align.maxSolves) {
     ++al.stats.solves;
     why.clear();
@@ -187,6 +188,10 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
       }
       break;
     }
+    // Fewer pairs gave a worse map than more pairs: the conflicts are not where the drops look (casting); stop.
+    const int bad = p->flippedTriangles + p->degenerateTriangles + p->angleDefectVertices;
+    if (bad > previousBad) break;
+    previousBad = bad;
     // Drop the misaligned pairs whose cones are nearest (in vertex rings) to the flips and folds, and solve again.
     std::vector<int> ring(mesh.numVertices(), -1), front;
     auto seed = [&](int v) {

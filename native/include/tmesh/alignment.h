@@ -39,7 +39,8 @@ struct AlignmentOptions {
   /// Drop a pair when either cone has a feature curve along the separatrix that would carry the other.
   bool respectFeatures = true;
   /// Solves with the constraints at most this many times (>= 1): when a solve leaves flipped triangles or fold
-  /// vertices, the misaligned pairs whose cones are nearest to them (in vertex rings) are dropped and it solves again.
+  /// vertices, the misaligned pairs whose cones are nearest to them (in vertex rings) are dropped and it solves again
+  /// (it stops early when a solve is worse than the one before).
   int maxSolves = 4;
 };
 
