@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <set>
 
 #include <cstdlib>
@@ -208,4 +209,15 @@ TEST(Cli, LayoutWritesJsonWithStats) {
   EXPECT_EQ(fitPatches.size(), j2["stats"]["patches"].get<size_t>()); // every patch has control polygons
   for (const char* file : {"patches.obj", "tmesh.obj", "fit_control.obj", "fit.obj"})
     EXPECT_TRUE(fs::exists(out / file)) << file;
+  // The alignment is a stage of its own, on by default; --no-align skips it, a bad --align-aspect is bad input.
+  EXPECT_NE(std::find(j2["stages"].begin(), j2["stages"].end(), "align"), j2["stages"].end());
+  EXPECT_TRUE(j2["stats"].contains("align_pairs"));
+  fs::remove_all(out);
+  ASSERT_EQ(runCli("layout " + in.string() + " --out " + out.string() + " --until align --no-align -q"), 0);
+  auto j3 = nlohmann::json::parse(std::ifstream(out / "layout.json"));
+  EXPECT_EQ(j3["stages"], nlohmann::json({"info", "field", "param"}));
+  EXPECT_FALSE(j3["stats"].contains("align_pairs"));
+  std::string err;
+  EXPECT_EQ(runCli("layout " + in.string() + " --out " + out.string() + " --align-aspect 0.5", &err), 2);
+  EXPECT_NE(err.find("minAspect"), std::string::npos) << err;
 }
