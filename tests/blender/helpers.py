@@ -77,6 +77,36 @@ def object_from_pydata(name, verts, faces):
     return obj
 
 
+def icosphere(name, levels):
+    """A unit icosphere built from arrays (1-to-4 splits, midpoints pushed onto the sphere), as a new active object.
+    Unlike bpy.ops.mesh.primitive_uv_sphere_add, whose face numbering changes between Blender sessions, the same
+    arrays every time, so the layout of it is reproducible across processes."""
+    t = (1.0 + 5.0 ** 0.5) / 2.0
+    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
+             (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    verts = [tuple(c / np.linalg.norm(v) for c in v) for v in verts]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
+             (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11),
+             (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    for _ in range(levels):
+        mid = {}
+
+        def midpoint(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in mid:
+                m = np.add(verts[a], verts[b])
+                verts.append(tuple(m / np.linalg.norm(m)))
+                mid[key] = len(verts) - 1
+            return mid[key]
+
+        new_faces = []
+        for a, b, c in faces:
+            ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
+            new_faces += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        faces = new_faces
+    return object_from_pydata(name, verts, faces)
+
+
 def non_manifold_fin(name):
     """Three triangles sharing the edge (0, 1): the smallest non-manifold input, as a new active object."""
     verts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1)]

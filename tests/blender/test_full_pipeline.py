@@ -232,9 +232,9 @@ def test_align_singularities_setting_reaches_the_native_run(scene):
     from tmesh_layout import job
     from tmesh_layout.properties import settings_dict
 
-    bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, segments=48, ring_count=24)
-    obj = bpy.context.active_object
-    obj.name = "AlignSettingSphere"  # its own cache entry: a job thread of an earlier test may still store its result
+    # An icosphere from arrays: the same input in every Blender session (a UV sphere primitive is numbered differently
+    # per session, and its alignment need not apply).
+    obj = helpers.icosphere("AlignSettingSphere", 3)
     job.clear_cache()
     settings = scene.tmesh_layout
     settings.until = "tmesh"
