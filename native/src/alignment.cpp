@@ -3,6 +3,8 @@
 #include "tmesh/alignment.h"
 #include "tmesh/tmesh.h"
 
+#include "detail/quarter_turns.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -13,16 +15,8 @@ namespace {
 
 using Vec2 = Eigen::Vector2d;
 
-int mod4(int k) { return ((k % 4) + 4) % 4; }
-
-Vec2 rotateQuarters(const Vec2& p, int k) {
-  switch (mod4(k)) {
-  case 1: return {-p.y(), p.x()};
-  case 2: return {-p.x(), -p.y()};
-  case 3: return {p.y(), -p.x()};
-  default: return p;
-  }
-}
+using detail::mod4;
+using detail::rotateQuarterTurns;
 
 double orient(const Vec2& a, const Vec2& b, const Vec2& p) {
   return (b.x() - a.x()) * (p.y() - a.y()) - (b.y() - a.y()) * (p.x() - a.x());
@@ -75,7 +69,7 @@ public:
   /// Moves straight to w (given in the start chart); false if the path leaves the mesh or does not end.
   bool moveTo(const Vec2& w) {
     const auto& om = mesh_.om;
-    Vec2 target = rotateQuarters(w, rot_) + tau_;
+    Vec2 target = rotateQuarterTurns(w, rot_) + tau_;
     for (int guard = 0; guard < 100000; ++guard) {
       std::array<Vec2, 3> P;
       for (int k = 0; k < 3; ++k) P[k] = param_.uv.row(3 * face_ + k).transpose();
@@ -121,7 +115,7 @@ public:
   Vec2 cross(const Vec2& x, int e, bool forward) const {
     const Vec2 t = param_.edgeTranslation.row(e).transpose();
     const int r = param_.edgeRotation[e];
-    return forward ? Vec2(rotateQuarters(x, r) + t) : rotateQuarters(x - t, -r);
+    return forward ? Vec2(rotateQuarterTurns(x, r) + t) : rotateQuarterTurns(x - t, -r);
   }
   void cross(SymbolicPoint& s, int e, bool forward) const {
     const int r = param_.edgeRotation[e];
@@ -295,7 +289,7 @@ SingularityAlignment findSingularityAlignment(const Mesh& mesh, const Parametriz
         gNum = tracer.cross(gNum, c.edge, c.forward);
       }
       const Vec2 p2 = param.uv.row(3 * T2 + k2).transpose();
-      const Vec2 ex2 = rotateQuarters(ex, tracer.rotation()), ey2 = rotateQuarters(ey, tracer.rotation());
+      const Vec2 ex2 = rotateQuarterTurns(ex, tracer.rotation()), ey2 = rotateQuarterTurns(ey, tracer.rotation());
       // Check: the traced path reproduces the quad grid (c2 - c1 = X ex + Y ey in T2's chart).
       if ((p2 - gNum - (X * ex2 + Y * ey2)).norm() > 1e-5) {
         ++out.stats.traceFailures;

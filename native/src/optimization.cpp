@@ -2,6 +2,8 @@
 // layout, chosen greedily from a priority queue of energy decreases.
 #include "tmesh/optimization.h"
 
+#include "detail/quarter_turns.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -12,9 +14,7 @@
 namespace tmesh {
 namespace {
 
-inline int mod4(int x) {
-  return ((x % 4) + 4) % 4;
-}
+using detail::mod4;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 /// Grid direction leaving side j of a rectangle: side 0 (t = 0) -> -y, 1 (s = L) -> +x, 2 (t = W) -> +y, 3 -> -x.

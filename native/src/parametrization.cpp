@@ -12,6 +12,7 @@
 //     layout of the disks around cones that fold into a branch point (unfoldCone).
 #include "tmesh/parametrization.h"
 
+#include "detail/quarter_turns.h"
 #include "detail/sparse_cholesky.h"
 #include "detail/union_find.h"
 
@@ -45,7 +46,7 @@ constexpr double kHalfPi = 0.5 * M_PI;
 constexpr const char* kStage = "parametrization";
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-int mod4(int k) { return ((k % 4) + 4) % 4; }
+using detail::mod4;
 Vec3 pos(const Mesh& mesh, int v) { return mesh.V.row(v).transpose(); }
 
 /// x rotated by k quarter turns counter-clockwise around the unit normal n (x in the plane of n).
@@ -57,15 +58,6 @@ Vec3 rotateQuarter(Vec3 x, const Vec3& n, int k) {
 /// Angle from d to x, counter-clockwise around n.
 double angleAround(const Vec3& x, const Vec3& d, const Vec3& n) { return std::atan2(d.cross(x).dot(n), d.dot(x)); }
 
-/// (u, v) as a complex number multiplied by i^k.
-Vec2 rotateUv(const Vec2& p, int k) {
-  switch (mod4(k)) {
-  case 0: return p;
-  case 1: return Vec2(-p.y(), p.x());
-  case 2: return -p;
-  default: return Vec2(p.y(), -p.x());
-  }
-}
 
 int cornerIndex(const Mesh& mesh, int f, int v) {
   for (int k = 0; k < 3; ++k)
@@ -1032,12 +1024,12 @@ int badTriangles(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, 
   return flipped + degenerate;
 }
 
-/// The quarter turn k for which rotateUv(from, k) is closest to `to` (charts of neighbouring triangles differ by one).
+/// The quarter turn k for which detail::rotateQuarterTurns(from, k) is closest to `to` (charts of neighbouring triangles differ by one).
 int quarterBetween(const Vec2& from, const Vec2& to) {
   int best = 0;
   double bestErr = INFINITY;
   for (int k = 0; k < 4; ++k) {
-    double err = (rotateUv(from, k) - to).norm();
+    double err = (detail::rotateQuarterTurns(from, k) - to).norm();
     if (err < bestErr) bestErr = err, best = k;
   }
   return best;
@@ -1161,7 +1153,7 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
           if (!inDisk[g] || done[g]) continue;
           const int p0 = om.from_vertex_handle(h).idx(), p1 = om.to_vertex_handle(h).idx();
           const int k = quarterBetween(corner(f, p1) - corner(f, p0), corner(g, p1) - corner(g, p0));
-          img[g] = corner(g, p0) + rotateUv(img[f] - corner(f, p0), k);
+          img[g] = corner(g, p0) + detail::rotateQuarterTurns(img[f] - corner(f, p0), k);
           done[g] = 1;
           fq.push_back(g);
         }
@@ -1179,13 +1171,13 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
         const int p0 = om.from_vertex_handle(h).idx(), p1 = om.to_vertex_handle(h).idx();
         const int k = quarterBetween(corner(f, p1) - corner(f, p0), corner(g, p1) - corner(g, p0));
         alpha[g] = mod4(alpha[f] + k);
-        cAt[g] = corner(g, p0) + rotateUv(cAt[f] - corner(f, p0), k);
+        cAt[g] = corner(g, p0) + detail::rotateQuarterTurns(cAt[f] - corner(f, p0), k);
         reached[g] = 1;
         order.push_back(g);
       }
     }
     if (int(order.size()) != diskFaces) continue;
-    auto ref = [&](int f, int v) { return rotateUv(corner(f, v) - cAt[f], -alpha[f]); };
+    auto ref = [&](int f, int v) { return detail::rotateQuarterTurns(corner(f, v) - cAt[f], -alpha[f]); };
     // Angles of the boundary around c, lifted along the loop from b0; the loop must wind by the cone angle.
     std::vector<double> theta(nv, 0), rho(nv, 0);
     std::vector<int> loop{b0};
@@ -1321,7 +1313,7 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
         if (v == c || onBoundary[v]) continue;
         const double t = lift[f][k] / kappa;
         const double r = std::pow(w[v].norm(), 1 / kappa) * radiusAt(std::clamp(t, 0.0, coneAngle));
-        const Vec2 p = cAt[f] + rotateUv(r * Vec2(std::cos(t + theta0), std::sin(t + theta0)), alpha[f]);
+        const Vec2 p = cAt[f] + detail::rotateQuarterTurns(r * Vec2(std::cos(t + theta0), std::sin(t + theta0)), alpha[f]);
         const int wedge = P.cornerWedge[3 * f + k];
         for (int d = 0; d < 2; ++d) {
           const auto& expr = P.wedgeExpr[2 * wedge + d];
@@ -1410,7 +1402,7 @@ double seamResidual(const Mesh& mesh, const Parametrization& param) {
     for (int p : {om.from_vertex_handle(h0).idx(), om.to_vertex_handle(h0).idx()}) {
       Vec2 a = uv.row(3 * A + cornerIndex(mesh, A, p)).transpose();
       Vec2 b = uv.row(3 * B + cornerIndex(mesh, B, p)).transpose();
-      worst = std::max(worst, (b - rotateUv(a, param.edgeRotation[e]) - t).norm());
+      worst = std::max(worst, (b - detail::rotateQuarterTurns(a, param.edgeRotation[e]) - t).norm());
     }
   }
   return worst / std::max(extent, 1e-300);
@@ -1677,8 +1669,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     int j = freeVar[i];
     if (j < 2 * nw) return j % 2 == 0 ? Vec2(1, 0) : Vec2(0, 1);
     int e = cutEdgeList[(j - 2 * nw) / 2], c = (j - 2 * nw) % 2;
-    Vec2 a = Vec2(1, 0) - rotateUv(Vec2(1, 0), cg.rotation[e]);
-    Vec2 b = Vec2(0, 1) - rotateUv(Vec2(0, 1), cg.rotation[e]);
+    Vec2 a = Vec2(1, 0) - detail::rotateQuarterTurns(Vec2(1, 0), cg.rotation[e]);
+    Vec2 b = Vec2(0, 1) - detail::rotateQuarterTurns(Vec2(0, 1), cg.rotation[e]);
     return Vec2(a[c], b[c]);
   };
   // Gauge vertex: a wedge with both components free, continuous and not roundable.

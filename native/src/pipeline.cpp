@@ -99,43 +99,6 @@ const char* const kAlignKeys[] = {"align_pairs", "align_constraints", "align_red
                                   "align_graph_aligned_before", "align_graph_aligned_after", "align_applied",
                                   "align_solves", "align_graph_seconds", "align_dropped"};
 
-void alignParametrization(LayoutResult& result, const PipelineOptions& options, const ProgressCallback& progress);
-
-/// The align stage: runs when it is enabled, reached (until) and the first parametrization gave fine quads; records
-/// where its warnings start. The quad warning of the final fine quads is added here too (one place for both paths).
-void runAlignment(LayoutResult& result, const PipelineOptions& options, Stage until, nlohmann::ordered_json& seconds,
-                  const ProgressCallback& progress) {
-  result.stageWarningStart.resize(int(Stage::Fit) + 1, 0);
-  result.stageWarningStart[int(Stage::Align)] = result.warnings.size();
-  if (result.quads && options.align.enabled && int(until) >= int(Stage::Align)) {
-    StageTimer timer(seconds, "align");
-    alignParametrization(result, options, progress);
-    timer.stop();
-    result.stagesRun.push_back(Stage::Align);
-    const AlignmentStats& a = result.alignment->stats;
-    auto& stats = result.stats;
-    if (a.applied) recordParamStats(result);
-    stats["align_pairs"] = a.pairs;
-    stats["align_constraints"] = a.selected;
-    stats["align_redundant"] = a.redundant;
-    stats["aligned_pairs"] = a.applied ? a.selected - a.redundant : 0; // independent constraints imposed
-    stats["align_graph_aligned_before"] = a.alignedBefore;
-    stats["align_graph_aligned_after"] = a.alignedAfter;
-    stats["align_applied"] = a.applied;
-    stats["align_solves"] = a.solves;
-    stats["align_graph_seconds"] = a.seconds;
-    stats["align_dropped"] = {{"aspect", a.droppedAspect},
-                              {"feature", a.droppedFeature},
-                              {"farther", a.droppedFarther},
-                              {"conflict", a.droppedConflict},
-                              {"trace", a.traceFailures}};
-  }
-  if (result.quads && result.quads->droppedCells > 0)
-    result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->droppedCells) +
-                              " grid cells around " + std::to_string(result.quads->defectVertices) +
-                              " parametrization defects were left as holes");
-}
-
 /// Singularity alignment (Section 6) after the first parametrization: the fine quads of the first solve, the
 /// adjacency graph and the constraints, a second solve with them and its fine quads. The second result replaces the
 /// first only if it is as clean (integral, no flipped / degenerate triangles, no more fold vertices) and its quads
@@ -229,6 +192,41 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
                               "); the unaligned one is kept");
   reportProgress(progress, "align", 1.0);
   result.alignment = std::move(al);
+}
+
+/// The align stage: runs when it is enabled, reached (until) and the first parametrization gave fine quads; records
+/// where its warnings start. The quad warning of the final fine quads is added here too (one place for both paths).
+void runAlignment(LayoutResult& result, const PipelineOptions& options, Stage until, nlohmann::ordered_json& seconds,
+                  const ProgressCallback& progress) {
+  result.stageWarningStart.resize(int(Stage::Fit) + 1, 0);
+  result.stageWarningStart[int(Stage::Align)] = result.warnings.size();
+  if (result.quads && options.align.enabled && int(until) >= int(Stage::Align)) {
+    StageTimer timer(seconds, "align");
+    alignParametrization(result, options, progress);
+    timer.stop();
+    result.stagesRun.push_back(Stage::Align);
+    const AlignmentStats& a = result.alignment->stats;
+    auto& stats = result.stats;
+    if (a.applied) recordParamStats(result);
+    stats["align_pairs"] = a.pairs;
+    stats["align_constraints"] = a.selected;
+    stats["align_redundant"] = a.redundant;
+    stats["aligned_pairs"] = a.applied ? a.selected - a.redundant : 0; // independent constraints imposed
+    stats["align_graph_aligned_before"] = a.alignedBefore;
+    stats["align_graph_aligned_after"] = a.alignedAfter;
+    stats["align_applied"] = a.applied;
+    stats["align_solves"] = a.solves;
+    stats["align_graph_seconds"] = a.seconds;
+    stats["align_dropped"] = {{"aspect", a.droppedAspect},
+                              {"feature", a.droppedFeature},
+                              {"farther", a.droppedFarther},
+                              {"conflict", a.droppedConflict},
+                              {"trace", a.traceFailures}};
+  }
+  if (result.quads && result.quads->droppedCells > 0)
+    result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->droppedCells) +
+                              " grid cells around " + std::to_string(result.quads->defectVertices) +
+                              " parametrization defects were left as holes");
 }
 
 /// The stages from `from` (TMesh, Optimize or Fit) to `until` on a result whose earlier stages ran. Records where each

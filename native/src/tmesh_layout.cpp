@@ -2,15 +2,13 @@
 // (Myles et al. 2010, Section 5.1).
 #include "tmesh/tmesh.h"
 
+#include "detail/quarter_turns.h"
+
 #include <algorithm>
 
 namespace tmesh {
 
-namespace {
-inline int mod4(int x) {
-  return ((x % 4) + 4) % 4;
-}
-} // namespace
+using detail::mod4;
 
 PatchLayout::PatchLayout(const QuadMesh& quads) : quads_(&quads) {
   const int nq = int(quads.Q.rows());
