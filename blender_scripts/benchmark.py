@@ -908,7 +908,9 @@ def parse_args(argv):
     p.add_argument("--repeat", type=int, default=3, help="runs per measurement; medians are reported")
     p.add_argument("--variant-repeat", type=int, default=0, help="runs per variant (default: --repeat)")
     p.add_argument("--scaling", action="store_true", help="also run the scaling test on subdivided meshes")
-    p.add_argument("--scaling-mesh", default="fandisk", help="mesh name (in --meshes) for --scaling")
+    p.add_argument("--scaling-mesh", default="holes3",
+                   help="mesh name (in --meshes) for --scaling (holes3: 11776 triangles, so levels 0-3 are the "
+                        "issue's ~10k / 40k / 160k / 640k series: 11776 / 47104 / 188416 / 753664)")
     p.add_argument("--scaling-levels", default="0,1,2,3", help="subdivision levels for --scaling")
     p.add_argument("--scaling-max-triangles", type=int, default=1_000_000, help="skip larger scaling sizes")
     p.add_argument("--quick", action="store_true", help="cube, sphere, fandisk; repeat 1 (for development)")
@@ -1463,6 +1465,10 @@ def write_report(args, info, entries, scaling, options_probe, variants_available
                 lines.append("Total time grows like F^%.2f from %d to %d triangles." % (k, a["triangles"],
                                                                                        b["triangles"]))
                 lines.append("")
+            lines.append("Largest size: %d triangles end to end in %.1f s with a peak RSS of %.0f MiB (target: about "
+                         "640k triangles in under 120 s with under 4 GiB)." % (b["triangles"], seconds_of(b, "total"),
+                                                                                b["peak_rss_mb"]))
+            lines.append("")
     lines.append("")
 
     # --- paper reference

@@ -304,6 +304,14 @@ private:
     return true;
   }
 
+  /// The energy terms of an L x W rectangle that depend on its size alone: (1/L + 1/W) times the aspect penalty.
+  double sizeEnergy(int Lx, int Wy) const {
+    double e = 1.0 / Lx + 1.0 / Wy;
+    if (opt_.maxAspect > 0)
+      e *= penalty(double(std::max(Lx, Wy)) / std::min(Lx, Wy) / opt_.maxAspect, opt_.penaltyWeight);
+    return e;
+  }
+
   /// Energy of a face (0 if it has no quads). validate: walk and check it (+inf if it is not a valid rectangle with
   /// four distinct corners); otherwise its recorded rectangle is trusted. The geometric error goes to *error.
   double faceEnergy(int f, bool validate, double* error = nullptr) {
@@ -313,9 +321,7 @@ private:
       return kInf;
     const LayoutFace& F = L_.faces()[f];
     const int Lx = F.length, Wy = F.width;
-    double e = 1.0 / Lx + 1.0 / Wy;
-    if (opt_.maxAspect > 0)
-      e *= penalty(double(std::max(Lx, Wy)) / std::min(Lx, Wy) / opt_.maxAspect, opt_.penaltyWeight);
+    double e = sizeEnergy(Lx, Wy);
     double err = 0;
     if (opt_.maxError > 0) {
       std::array<std::array<int, 2>, 64> cells;
@@ -560,6 +566,70 @@ private:
     return updateTrial(changed, false);
   }
 
+  /// The rows d of x with the lowest energy change and that change (d = 0: none is valid). Without the geometric
+  /// error the change of every d follows from rectangle sizes alone (the grown face, and the pieces of every face in
+  /// front, as extend() cuts them), so the d are tried in the order of that prediction, each as a real trial, until
+  /// the next prediction is above the best valid change found: the same choice as trying every d (the smallest d
+  /// among equal changes), at the cost of a few trials instead of one per row (each relabels d rows and rebuilds the
+  /// faces in front, so trying every d grew like the strip's area times its length). With the geometric error every
+  /// d is tried.
+  std::pair<int, double> bestExtension(const Extension& x) {
+    const int rows = int(x.strip.size());
+    int bestD = 0;
+    double bestDelta = kInf;
+    auto tryRows = [&](int d) {
+      const Trial t = begin();
+      const double delta = extend(x, d);
+      end(t);
+      if (delta < bestDelta || (delta == bestDelta && d < bestD)) bestDelta = delta, bestD = d;
+    };
+    if (opt_.maxError > 0) {
+      for (int d = 1; d <= rows; ++d) tryRows(d);
+      return {bestD, bestDelta};
+    }
+    struct Box {
+      int x0 = INT32_MAX, x1 = -1, y0 = INT32_MAX, y1 = -1, count = 0;
+    };
+    std::vector<Box> box(x.fronts.size());
+    const LayoutFace F = L_.faces()[x.face];
+    const bool alongSide = x.side == 0 || x.side == 2; // the strip adds to the width
+    std::vector<std::pair<double, int>> predicted;
+    for (int d = 1; d <= rows; ++d) {
+      for (const StripCell& c : x.where[d - 1]) {
+        Box& b = box[c.front];
+        b.x0 = std::min(b.x0, c.x), b.x1 = std::max(b.x1, c.x + 1);
+        b.y0 = std::min(b.y0, c.y), b.y1 = std::max(b.y1, c.y + 1);
+        ++b.count;
+      }
+      double delta = sizeEnergy(F.length + (alongSide ? 0 : d), F.width + (alongSide ? d : 0)) - committed(x.face);
+      bool rectangular = true;
+      for (size_t id = 0; id < x.fronts.size() && rectangular; ++id) {
+        const Front& fr = x.fronts[id];
+        const Box& b = box[id];
+        if (b.count != (b.x1 - b.x0) * (b.y1 - b.y0)) {
+          rectangular = false;
+          break;
+        }
+        const int bx = b.x1 - b.x0, by = b.y1 - b.y0;
+        const std::array<std::array<int, 2>, 4> pieces =
+            fr.alongY ? std::array<std::array<int, 2>, 4>{{{fr.Lx, b.y0}, {fr.Lx, fr.Wy - b.y1}, {b.x0, by},
+                                                          {fr.Lx - b.x1, by}}}
+                      : std::array<std::array<int, 2>, 4>{{{b.x0, fr.Wy}, {fr.Lx - b.x1, fr.Wy}, {bx, b.y0},
+                                                          {bx, fr.Wy - b.y1}}};
+        delta -= committed(fr.face);
+        for (const auto& p : pieces)
+          if (p[0] > 0 && p[1] > 0) delta += sizeEnergy(p[0], p[1]);
+      }
+      if (rectangular) predicted.push_back({delta, d});
+    }
+    std::sort(predicted.begin(), predicted.end());
+    for (const auto& [prediction, d] : predicted) {
+      if (std::isfinite(bestDelta) && prediction > bestDelta + 1e-9 * std::max(1.0, std::abs(bestDelta))) break;
+      tryRows(d);
+    }
+    return {bestD, bestDelta};
+  }
+
   /// Corner of a quad between the sides leaving its frame in grid directions a and b (perpendicular).
   int frameCorner(const std::array<int, 2>& fr, int a, int b) const {
     const int sa = mod4(fr[1] + a), sb = mod4(fr[1] + b);
@@ -691,17 +761,7 @@ private:
       for (int j = 0; j < 4; ++j) {
         Extension x;
         if (!prepareExtension(f, j, opt_.maxMoveSteps, x)) continue;
-        double bestDelta = kInf;
-        int bestD = 0;
-        for (int d = 1; d <= int(x.strip.size()); ++d) {
-          const Trial t = begin();
-          const double delta = extend(x, d);
-          end(t);
-          if (delta < bestDelta) {
-            bestDelta = delta;
-            bestD = d;
-          }
-        }
+        const auto [bestD, bestDelta] = bestExtension(x);
         if (bestD > 0) push(f, OpKind::Extend, j, bestD, bestDelta);
       }
     }

@@ -8,9 +8,17 @@
 //   919k       18-32 s (nnz(L) 63M with SuiteSparse's   6-9 s (nnz(L) 43M)
 //              AMD; Eigen's own AMD ordering did not
 //              finish in minutes)
-// Small systems stay with the simplicial factorization (also keeps their results bit for bit); from
-// kSupernodalFromUnknowns on, CHOLMOD's supernodal LL^T with a METIS nested-dissection ordering is used. CHOLMOD uses
-// whatever BLAS the system provides (libblas3 by default; OpenBLAS if it is installed is faster still).
+// and per stiffening iteration (2026-12-14, midpoint subdivisions of other shared meshes; same results either way):
+//   triangles                    simplicial   supernodal
+//   47k  (holes3 once)           0.15 s       0.16 s
+//   58k  (fandisk once)          0.10 s       0.14 s
+//   80k  (rockerarm once)        0.30 s       0.24 s
+//   117k (sculpt twice)          0.79 s       0.37 s
+//   188k (holes3 twice)          3.4 s        0.60 s   (AMD's fill on this genus-3 surface is far worse than METIS's)
+// Small systems stay with the simplicial factorization (also keeps their results bit for bit: every shared mesh is
+// below the threshold); from kSupernodalFromUnknowns on, CHOLMOD's supernodal LL^T with a METIS nested-dissection
+// ordering is used. CHOLMOD uses whatever BLAS the system provides (libblas3 by default; OpenBLAS if it is installed
+// is faster still).
 #include "tmesh/errors.h"
 
 #include <Eigen/CholmodSupport>
@@ -18,7 +26,7 @@
 
 namespace tmesh::detail {
 
-inline constexpr Eigen::Index kSupernodalFromUnknowns = 250000;
+inline constexpr Eigen::Index kSupernodalFromUnknowns = 100000;
 
 /// `Simplicial` is the Eigen simplicial solver used below the threshold (it reads the lower triangle).
 template <typename Simplicial>
