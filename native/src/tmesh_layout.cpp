@@ -44,6 +44,8 @@ bool PatchLayout::vertexRegular(int v) const {
 int PatchLayout::addFace(const LayoutFace& face, const std::vector<int>& quads) {
   int id = int(faces_.size());
   faces_.push_back(face);
+  labelChanges_.push_back(0);
+  rectRecordedAt_.push_back(UINT64_MAX);
   faces_.back().size = 0;
   faces_.back().alive = true;
   faces_.back().anyQuad = quads.empty() ? -1 : quads.front();
@@ -61,9 +63,13 @@ void PatchLayout::setLabel(int q, int face) {
   int anchorNew = face >= 0 ? faces_[face].anyQuad : -1;
   undo_.push_back({q, old});
   undoAnchors_.push_back({anchorOld, anchorNew, face});
-  if (old >= 0) --faces_[old].size;
+  if (old >= 0) {
+    --faces_[old].size;
+    ++labelChanges_[old];
+  }
   if (face >= 0) {
     ++faces_[face].size;
+    ++labelChanges_[face];
     faces_[face].anyQuad = q;
   }
   label_[q] = face;
@@ -78,10 +84,12 @@ void PatchLayout::rollback(size_t pos) {
     int cur = label_[q];
     if (cur >= 0) {
       --faces_[cur].size;
+      ++labelChanges_[cur];
       faces_[cur].anyQuad = anchors[1];
     }
     if (old >= 0) {
       ++faces_[old].size;
+      ++labelChanges_[old];
       faces_[old].anyQuad = anchors[0];
     }
     label_[q] = old;
@@ -104,9 +112,18 @@ void PatchLayout::setRect(int face, const std::array<int, 2>& origin, int length
   TMESH_CHECK(face >= 0 && face < int(faces_.size()) && faces_[face].kind == FaceKind::Rect && length > 0 &&
                   width > 0 && int64_t(length) * width == faces_[face].size && label_[origin[0]] == face,
               "T-mesh: setRect(" << face << ") does not match the face");
+  recordRect(face, origin, length, width);
+}
+
+void PatchLayout::recordRect(int face, const std::array<int, 2>& origin, int length, int width) {
   faces_[face].origin = origin;
   faces_[face].length = length;
   faces_[face].width = width;
+  rectRecordedAt_[face] = labelChanges_[face];
+}
+
+bool PatchLayout::rectCurrent(int face) const {
+  return faces_[face].kind == FaceKind::Rect && rectRecordedAt_[face] == labelChanges_[face];
 }
 
 void PatchLayout::truncateFaces(int count) {
@@ -114,6 +131,8 @@ void PatchLayout::truncateFaces(int count) {
   for (int f = count; f < int(faces_.size()); ++f)
     TMESH_CHECK(faces_[f].size == 0, "T-mesh: dropping face " << f << " that still has " << faces_[f].size << " quads");
   faces_.resize(count);
+  labelChanges_.resize(count);
+  rectRecordedAt_.resize(count);
 }
 
 bool PatchLayout::rectGrid(int face, std::vector<std::array<int, 2>>& grid) {
@@ -249,10 +268,112 @@ bool PatchLayout::validateRect(int f) {
   GridCheck check{*this, *quads_, stamp_, stampValue_};
   if (!check.run(corner, len, wid, f, grid)) return false;
   if (sameLabelAdjacencies(*this, grid, f) != 2 * (len * (wid - 1) + wid * (len - 1))) return false;
-  F.origin = corner;
-  F.length = len;
-  F.width = wid;
+  recordRect(f, corner, len, wid);
   return true;
+}
+
+// One step of stepSet for a Rect face whose recorded rectangle was current before the step: the crossed fine edges
+// (back quad and side for a face that grows across them, front quad and side for one that shrinks) must be exactly
+// one side of the rectangle; then only that side's row and the new row are checked (what validateRect would find
+// different from the rectangle it checked before), in O(side length) instead of O(area). Records the rectangle as
+// validateRect would (origin and orientation from the frame of the face's anchor quad). False: not such a step
+// (the caller validates in full).
+bool PatchLayout::stepRect(int f, const std::vector<FineEdge>& crossed, bool grows) {
+  const LayoutFace& F = faces_[f];
+  const int L = F.length, W = F.width, n = int(crossed.size());
+  static constexpr int kOut[4] = {3, 0, 1, 2}; // grid direction leaving side j (0: -y, 1: +x, 2: +y, 3: -x)
+  std::vector<std::array<int, 2>> row, next;
+  for (int j = 0; j < 4; ++j) {
+    const int along = (j == 0 || j == 2) ? 0 : 1;
+    if ((along == 0 ? L : W) != n) continue;
+    // Side j's row, in order along +x (j = 0, 2) or +y (j = 1, 3).
+    std::array<int, 2> fr = F.origin;
+    for (int k = 1; j == 1 && k < L; ++k) step(fr, 0);
+    for (int k = 1; j == 2 && k < W; ++k) step(fr, 1);
+    row.assign(1, fr);
+    for (int k = 1; k < n; ++k) {
+      step(fr, along);
+      row.push_back(fr);
+    }
+    // Each crossed edge on a distinct cell of the row, through its outer side; for a shrinking face the crossed
+    // edge is the front quad's side facing the back, i.e. also the row cell's outer side.
+    ++stampValue_;
+    for (int k = 0; k < n; ++k) stamp_[row[k][0]] = stampValue_;
+    int hits = 0;
+    bool ok = true;
+    for (const FineEdge& e : crossed) {
+      if (stamp_[e.quad] != stampValue_) {
+        ok = false;
+        break;
+      }
+      stamp_[e.quad] = stampValue_ - 1; // each cell once
+      ++hits;
+      const auto it = std::find_if(row.begin(), row.end(), [&](const auto& c) { return c[0] == e.quad; });
+      if (e.side != mod4((*it)[1] + kOut[j])) {
+        ok = false;
+        break;
+      }
+    }
+    ++stampValue_;
+    if (!ok || hits != n) continue;
+    std::array<int, 2> origin = F.origin;
+    int len = L, wid = W;
+    if (grows) {
+      // The new row: a grid along the side, regular vertices between it and the old row, no feature between its
+      // cells, and no contact with the face beyond it or past its ends.
+      next = row;
+      for (auto& c : next)
+        if (!step(c, kOut[j])) return false;
+      for (int k = 0; k < n; ++k) {
+        const auto& c = next[k];
+        if (label_[c[0]] != f) return false;
+        const int beyond = quads_->adjacentQuad(c[0], mod4(c[1] + kOut[j]));
+        if (beyond >= 0 && label_[beyond] == f) return false;
+        if (k + 1 < n) {
+          if (isFeature(*quads_, c[0], mod4(c[1] + along))) return false;
+          std::array<int, 2> a = c;
+          if (!step(a, along) || a != next[k + 1]) return false;
+          // The vertex between row cells k and k + 1 on the outer side becomes interior.
+          const std::array<int, 2>& r = row[k];
+          const int sa = mod4(r[1] + kOut[j]), sb = mod4(r[1] + along);
+          if (!vertexRegular(quads_->Q(r[0], mod4(sb - sa) == 1 ? sb : sa))) return false;
+        }
+      }
+      const int before = quads_->adjacentQuad(next[0][0], mod4(next[0][1] + along + 2));
+      const int after = quads_->adjacentQuad(next[n - 1][0], mod4(next[n - 1][1] + along));
+      if ((before >= 0 && label_[before] == f) || (after >= 0 && label_[after] == f)) return false;
+      if (j == 0 || j == 3) origin = next[0];
+      (along == 0 ? wid : len) += 1;
+    } else {
+      // A full side row leaves: the rest is a sub-rectangle of a valid one (stepSet checked that it keeps a quad in
+      // every column).
+      if ((along == 0 ? W : L) < 2) return false;
+      if (j == 0) step(origin, 1);
+      if (j == 3) step(origin, 0);
+      (along == 0 ? wid : len) -= 1;
+    }
+    // validateRect's orientation: the grid frame of the anchor quad with rotation 0. stepSet leaves the anchor in
+    // the new row (a grown face: the last quad relabelled) or in the row behind the one that left (a shrunk face).
+    const int anchor = F.anyQuad;
+    std::array<int, 2> found{-1, -1};
+    for (int k = 0; k < n && found[0] < 0; ++k) {
+      std::array<int, 2> c = grows ? next[k] : row[k];
+      if (!grows && !step(c, mod4(kOut[j] + 2))) return false;
+      if (c[0] == anchor) found = c;
+    }
+    if (found[0] < 0 || label_[anchor] != f) return false;
+    const int delta = mod4(-found[1]);
+    std::array<int, 2> corner = origin;
+    if (delta == 1 || delta == 2)
+      for (int k = 1; k < len; ++k) step(corner, 0);
+    if (delta == 2 || delta == 3)
+      for (int k = 1; k < wid; ++k) step(corner, 1);
+    corner[1] = mod4(corner[1] + delta);
+    if (delta % 2 == 1) std::swap(len, wid);
+    recordRect(f, corner, len, wid);
+    return true;
+  }
+  return false;
 }
 
 bool PatchLayout::validateCell(int f) {
@@ -408,15 +529,38 @@ bool PatchLayout::stepSet(EdgeSet& set) {
   }
   std::vector<int> affected;
   for (size_t i = 0; i < n; ++i) {
-    setLabel(front[i].quad, backLabel[i]);
     affected.push_back(backLabel[i]);
     if (frontLabel[i] >= 0) affected.push_back(frontLabel[i]);
   }
-  for (size_t i = 0; i < n; ++i)
-    if (frontLabel[i] >= 0 && label_[beyond[i]] == frontLabel[i]) faces_[frontLabel[i]].anyQuad = beyond[i];
   std::sort(affected.begin(), affected.end());
   affected.erase(std::unique(affected.begin(), affected.end()), affected.end());
-  for (int f : affected) {
+  // Rect faces whose recorded rectangle is current (before the labels change) and that only grow or only shrink in
+  // this step are checked on the changed rows alone (stepRect); the others are validated in full.
+  std::vector<std::vector<FineEdge>> crossed(affected.size());
+  std::vector<int> growth(affected.size(), 0); // +1 grows, -1 shrinks, 2 both, 0 full validation
+  for (size_t a = 0; a < affected.size(); ++a)
+    if (!rectCurrent(affected[a])) growth[a] = 2;
+  for (size_t i = 0; i < n; ++i) {
+    for (int side = 0; side < 2; ++side) {
+      const int f = side == 0 ? backLabel[i] : frontLabel[i];
+      if (f < 0) continue;
+      const size_t a = size_t(std::lower_bound(affected.begin(), affected.end(), f) - affected.begin());
+      const int g = side == 0 ? 1 : -1;
+      if (growth[a] == 2) continue;
+      if (growth[a] != 0 && growth[a] != g) {
+        growth[a] = 2;
+        continue;
+      }
+      growth[a] = g;
+      crossed[a].push_back(side == 0 ? set.edges[i] : front[i]);
+    }
+  }
+  for (size_t i = 0; i < n; ++i) setLabel(front[i].quad, backLabel[i]);
+  for (size_t i = 0; i < n; ++i)
+    if (frontLabel[i] >= 0 && label_[beyond[i]] == frontLabel[i]) faces_[frontLabel[i]].anyQuad = beyond[i];
+  for (size_t a = 0; a < affected.size(); ++a) {
+    const int f = affected[a];
+    if ((growth[a] == 1 || growth[a] == -1) && stepRect(f, crossed[a], growth[a] > 0)) continue;
     if (!validateFace(f)) {
       rollback(pos);
       return false;

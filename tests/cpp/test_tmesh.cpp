@@ -426,6 +426,46 @@ TEST(TMesh, AttachedSetsAndMoves) {
   EXPECT_EQ(L2.faces()[0].size, 12);
 }
 
+/// Edge moves check only the rows they change for faces whose rectangle is known (PatchLayout::stepRect); the
+/// rectangle each move records must be exactly the one a full validation finds (origin frame, length, width), also
+/// across the cube's edges, where the fine quads' frames turn.
+TEST(TMesh, MovesRecordTheRectanglesAFullValidationFinds) {
+  QuadMesh qm = cubeMesh(4);
+  PatchLayout L(qm);
+  LayoutFace r;
+  r.kind = FaceKind::Rect;
+  for (int c = 0; c < 6; ++c) {
+    std::vector<int> quads;
+    for (int k = 0; k < 16; ++k) quads.push_back(16 * c + k);
+    L.addFace(r, quads);
+  }
+  ASSERT_TRUE(L.validateAll());
+  auto recordedMatchFull = [&]() {
+    for (int g = 0; g < int(L.faces().size()); ++g) {
+      if (!L.faces()[g].alive || L.faces()[g].size == 0) continue;
+      const LayoutFace before = L.faces()[g];
+      if (!L.validateFace(g)) return false;
+      const LayoutFace& after = L.faces()[g];
+      if (after.origin != before.origin || after.length != before.length || after.width != before.width) return false;
+    }
+    return true;
+  };
+  int moves = 0;
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    for (int side = 0; side < 4; ++side) {
+      if (!L.isTBoundary(q, side)) continue;
+      const size_t start = L.mark();
+      EdgeSet set = L.attachedSet({q, side}, true);
+      for (int d = 0; d < 3 && L.moveEdgeSet(set, 1); ++d) {
+        ++moves;
+        EXPECT_TRUE(recordedMatchFull()) << "quad " << q << " side " << side << " after " << d + 1 << " steps";
+      }
+      L.rollback(start);
+      ASSERT_TRUE(L.validateAll());
+    }
+  EXPECT_GT(moves, 48);
+}
+
 TEST(TMesh, RegularAttachmentContinuesThroughCrosses) {
   QuadMesh qm = planarMesh({{0, 0}, {1, 0}, {0, 1}, {1, 1}}, 2); // four 2 x 2 squares meeting at a cross
   PatchLayout L(qm);

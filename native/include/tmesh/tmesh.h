@@ -141,6 +141,9 @@ private:
   bool validateRect(int face);
   bool validateCell(int face);
   bool stepSet(EdgeSet& set);
+  bool stepRect(int face, const std::vector<FineEdge>& crossed, bool grows);
+  bool rectCurrent(int face) const;
+  void recordRect(int face, const std::array<int, 2>& origin, int length, int width);
 
   const QuadMesh* quads_;
   std::vector<int> label_;
@@ -151,6 +154,9 @@ private:
   std::vector<std::array<int, 3>> undoAnchors_; // anyQuad of the previous and the new face before the change
   std::vector<int> stamp_;                      // scratch for validation
   int stampValue_ = 0;
+  // Per face: label changes to or from it (setLabel, rollback), and their count when its rectangle (origin, length,
+  // width) was last recorded by a validation or setRect; equal = the recorded rectangle is the face's current one.
+  std::vector<uint64_t> labelChanges_, rectRecordedAt_;
 };
 
 struct TMeshOptions {
