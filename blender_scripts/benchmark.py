@@ -912,6 +912,8 @@ def parse_args(argv):
                    help="mesh name (in --meshes) for --scaling (holes3: 11776 triangles, so levels 0-3 are the "
                         "issue's ~10k / 40k / 160k / 640k series: 11776 / 47104 / 188416 / 753664)")
     p.add_argument("--scaling-levels", default="0,1,2,3", help="subdivision levels for --scaling")
+    p.add_argument("--scaling-repeat", type=int, default=0,
+                   help="runs per scaling size, medians reported (default: --repeat)")
     p.add_argument("--scaling-max-triangles", type=int, default=1_000_000, help="skip larger scaling sizes")
     p.add_argument("--quick", action="store_true", help="cube, sphere, fandisk; repeat 1 (for development)")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these meshes (names without .obj)")
@@ -1132,6 +1134,18 @@ def run_scaling(args, tmpdir):
         log("scaling: %s level %d (%d triangles)" % (args.scaling_mesh, level, tris))
         rec = run_worker(path, tmpdir, "scaling_%d" % level, args.timeout, subdivide_levels=level, until=until,
                          stage_memory=True)
+        repeats = args.scaling_repeat or args.repeat
+        if "error" not in rec and repeats > 1:
+            runs = [rec] + [run_worker(path, tmpdir, "scaling_%d_%d" % (level, k), args.timeout,
+                                       subdivide_levels=level, until=until, stage_memory=True)
+                            for k in range(1, repeats)]
+            peaks = {}
+            for r in runs:
+                for name, mib, _ in r.get("stage_peaks", []):
+                    peaks[name] = max(peaks.get(name, 0), mib)
+            merged = merge_runs(runs)
+            merged["stage_peaks"] = [[name, peaks[name], sec] for name, _, sec in rec.get("stage_peaks", [])]
+            rec = merged
         if until and "error" not in rec:
             rec["fallback_until"] = until
             rec["failed_full_run"] = "as at the smaller size"
@@ -1409,10 +1423,11 @@ def write_report(args, info, entries, scaling, options_probe, variants_available
     elif "error" in scaling:
         lines.append("error: " + scaling["error"])
     else:
-        lines.append("`%s` with 1-to-4 midpoint subdivisions, one fresh process per size, one run each. Seconds "
-                     "per pipeline stage (native timer); peak RSS per progress stage (the native progress callback's "
-                     "stage names; VmHWM reset when the stage changes); CPU = process CPU time of the run."
-                     % scaling["mesh"])
+        runs = sorted(set(s.get("runs", 1) for s in scaling["sizes"] if "error" not in s))
+        lines.append("`%s` with 1-to-4 midpoint subdivisions, one fresh process per run, %s per size (medians; peak "
+                     "RSS the largest). Seconds per pipeline stage (native timer); peak RSS per progress stage (the "
+                     "native progress callback's stage names; VmHWM reset when the stage changes); CPU = process CPU "
+                     "time of the run." % (scaling["mesh"], "/".join(str(r) for r in runs) + " run(s)"))
         lines.append("")
         stages = []
         pstages = []
