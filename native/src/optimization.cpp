@@ -506,27 +506,35 @@ private:
     return true;
   }
 
+  /// Bounding box of the strip's cells in one face in front (its grid coordinates).
+  struct Box {
+    int x0 = INT32_MAX, x1 = -1, y0 = INT32_MAX, y1 = -1, count = 0;
+    void add(const StripCell& c) {
+      x0 = std::min(x0, c.x), x1 = std::max(x1, c.x + 1);
+      y0 = std::min(y0, c.y), y1 = std::max(y1, c.y + 1);
+      ++count;
+    }
+    bool rectangular() const { return count == (x1 - x0) * (y1 - y0); }
+  };
+  /// What is left of face fr when the box b leaves it: up to four rectangles {x0, x1, y0, y1} (empty ones have
+  /// x1 <= x0 or y1 <= y0); bands across the direction of growth keep fr's full width.
+  static std::array<std::array<int, 4>, 4> piecesOf(const Front& fr, const Box& b) {
+    if (fr.alongY)
+      return {{{0, fr.Lx, 0, b.y0}, {0, fr.Lx, b.y1, fr.Wy}, {0, b.x0, b.y0, b.y1}, {b.x1, fr.Lx, b.y0, b.y1}}};
+    return {{{0, b.x0, 0, fr.Wy}, {b.x1, fr.Lx, 0, fr.Wy}, {b.x0, b.x1, 0, b.y0}, {b.x0, b.x1, b.y1, fr.Wy}}};
+  }
+
   /// Grows face x.face across its side by d rows of the prepared strip. Each face g in front loses its part of the
   /// strip; what is left of g is cut into rectangles along the strip's sides (bands across the direction of growth
   /// keep g's full width).
   double extend(const Extension& x, int d) {
     if (d < 1 || d > int(x.strip.size())) return kInf;
     const int f = x.face;
-    struct Box {
-      int x0 = INT32_MAX, x1 = -1, y0 = INT32_MAX, y1 = -1, count = 0;
-    };
     std::vector<Box> box(x.fronts.size());
     for (int k = 0; k < d; ++k)
-      for (const StripCell& c : x.where[k]) {
-        Box& b = box[c.front];
-        b.x0 = std::min(b.x0, c.x);
-        b.x1 = std::max(b.x1, c.x + 1);
-        b.y0 = std::min(b.y0, c.y);
-        b.y1 = std::max(b.y1, c.y + 1);
-        ++b.count;
-      }
+      for (const StripCell& c : x.where[k]) box[c.front].add(c);
     for (const Box& b : box)
-      if (b.count != (b.x1 - b.x0) * (b.y1 - b.y0)) return kInf; // the strip's part is not a rectangle
+      if (!b.rectangular()) return kInf; // the strip's part is not a rectangle
     for (int k = 0; k < d; ++k)
       for (const auto& c : x.strip[k]) L_.setLabel(c[0], f);
     dirty_.push_back(f);
@@ -537,13 +545,8 @@ private:
       const Front& fr = x.fronts[id];
       const Box& b = box[id];
       changed.push_back(fr.face);
-      std::array<std::array<int, 4>, 4> pieces; // x0, x1, y0, y1
-      if (fr.alongY)
-        pieces = {{{0, fr.Lx, 0, b.y0}, {0, fr.Lx, b.y1, fr.Wy}, {0, b.x0, b.y0, b.y1}, {b.x1, fr.Lx, b.y0, b.y1}}};
-      else
-        pieces = {{{0, b.x0, 0, fr.Wy}, {b.x1, fr.Lx, 0, fr.Wy}, {b.x0, b.x1, 0, b.y0}, {b.x0, b.x1, b.y1, fr.Wy}}};
       bool kept = false;
-      for (const auto& p : pieces) {
+      for (const auto& p : piecesOf(fr, b)) {
         if (p[1] <= p[0] || p[3] <= p[2]) continue;
         std::vector<int> quads;
         for (int y = p[2]; y < p[3]; ++y)
@@ -587,38 +590,19 @@ private:
       for (int d = 1; d <= rows; ++d) tryRows(d);
       return {bestD, bestDelta};
     }
-    struct Box {
-      int x0 = INT32_MAX, x1 = -1, y0 = INT32_MAX, y1 = -1, count = 0;
-    };
     std::vector<Box> box(x.fronts.size());
     const LayoutFace F = L_.faces()[x.face];
     const bool alongSide = x.side == 0 || x.side == 2; // the strip adds to the width
     std::vector<std::pair<double, int>> predicted;
     for (int d = 1; d <= rows; ++d) {
-      for (const StripCell& c : x.where[d - 1]) {
-        Box& b = box[c.front];
-        b.x0 = std::min(b.x0, c.x), b.x1 = std::max(b.x1, c.x + 1);
-        b.y0 = std::min(b.y0, c.y), b.y1 = std::max(b.y1, c.y + 1);
-        ++b.count;
-      }
+      for (const StripCell& c : x.where[d - 1]) box[c.front].add(c);
       double delta = sizeEnergy(F.length + (alongSide ? 0 : d), F.width + (alongSide ? d : 0)) - committed(x.face);
       bool rectangular = true;
       for (size_t id = 0; id < x.fronts.size() && rectangular; ++id) {
-        const Front& fr = x.fronts[id];
-        const Box& b = box[id];
-        if (b.count != (b.x1 - b.x0) * (b.y1 - b.y0)) {
-          rectangular = false;
-          break;
-        }
-        const int bx = b.x1 - b.x0, by = b.y1 - b.y0;
-        const std::array<std::array<int, 2>, 4> pieces =
-            fr.alongY ? std::array<std::array<int, 2>, 4>{{{fr.Lx, b.y0}, {fr.Lx, fr.Wy - b.y1}, {b.x0, by},
-                                                          {fr.Lx - b.x1, by}}}
-                      : std::array<std::array<int, 2>, 4>{{{b.x0, fr.Wy}, {fr.Lx - b.x1, fr.Wy}, {bx, b.y0},
-                                                          {bx, fr.Wy - b.y1}}};
-        delta -= committed(fr.face);
-        for (const auto& p : pieces)
-          if (p[0] > 0 && p[1] > 0) delta += sizeEnergy(p[0], p[1]);
+        rectangular = box[id].rectangular();
+        delta -= committed(x.fronts[id].face);
+        for (const auto& p : piecesOf(x.fronts[id], box[id]))
+          if (p[1] > p[0] && p[3] > p[2]) delta += sizeEnergy(p[1] - p[0], p[3] - p[2]);
       }
       if (rectangular) predicted.push_back({delta, d});
     }

@@ -295,27 +295,20 @@ bool PatchLayout::stepRect(int f, const std::vector<FineEdge>& crossed, bool gro
       step(fr, along);
       row.push_back(fr);
     }
-    // Each crossed edge on a distinct cell of the row, through its outer side; for a shrinking face the crossed
+    // The crossed edges are the row's cells in order, up to a rotation (a closed set starts anywhere) and the
+    // direction the set runs along the side, each through the cell's outer side; for a shrinking face the crossed
     // edge is the front quad's side facing the back, i.e. also the row cell's outer side.
-    ++stampValue_;
-    for (int k = 0; k < n; ++k) stamp_[row[k][0]] = stampValue_;
-    int hits = 0;
-    bool ok = true;
-    for (const FineEdge& e : crossed) {
-      if (stamp_[e.quad] != stampValue_) {
-        ok = false;
-        break;
+    int first = 0;
+    while (first < n && crossed[first].quad != row[0][0]) ++first;
+    if (first == n) continue;
+    auto matches = [&](int dir) {
+      for (int k = 0; k < n; ++k) {
+        const FineEdge& e = crossed[((first + dir * k) % n + n) % n];
+        if (e.quad != row[k][0] || e.side != mod4(row[k][1] + kOut[j])) return false;
       }
-      stamp_[e.quad] = stampValue_ - 1; // each cell once
-      ++hits;
-      const auto it = std::find_if(row.begin(), row.end(), [&](const auto& c) { return c[0] == e.quad; });
-      if (e.side != mod4((*it)[1] + kOut[j])) {
-        ok = false;
-        break;
-      }
-    }
-    ++stampValue_;
-    if (!ok || hits != n) continue;
+      return true;
+    };
+    if (!matches(1) && !matches(-1)) continue;
     std::array<int, 2> origin = F.origin;
     int len = L, wid = W;
     if (grows) {
