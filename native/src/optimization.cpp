@@ -296,8 +296,8 @@ private:
     for (int k = 1; k < F.width; ++k) L_.step(c01, 1);
     std::array<int, 2> c11 = c10;
     for (int k = 1; k < F.width; ++k) L_.step(c11, 1);
-    const int c[4] = {frameCorner(F.origin, 2, 3), frameCorner(c10, 0, 3), frameCorner(c11, 0, 1),
-                      frameCorner(c01, 2, 1)};
+    const int c[4] = {L_.frameCorner(F.origin, 2, 3), L_.frameCorner(c10, 0, 3), L_.frameCorner(c11, 0, 1),
+                      L_.frameCorner(c01, 2, 1)};
     for (int a = 0; a < 4; ++a)
       for (int b = a + 1; b < 4; ++b)
         if (c[a] == c[b]) return false;
@@ -614,12 +614,6 @@ private:
     return {bestD, bestDelta};
   }
 
-  /// Corner of a quad between the sides leaving its frame in grid directions a and b (perpendicular).
-  int frameCorner(const std::array<int, 2>& fr, int a, int b) const {
-    const int sa = mod4(fr[1] + a), sb = mod4(fr[1] + b);
-    return qm_.Q(fr[0], mod4(sb - sa) == 1 ? sb : sa); // side k runs from corner k to corner k + 1
-  }
-
   /// Whether face x.face grown by the first d rows of its strip (already relabelled) is a valid rectangle, checked
   /// on the strip alone (the face itself was valid): the strip is a grid, the vertices that become interior are
   /// regular, no interior side is a feature (frontRows never crossed one between rows), the face touches itself only
@@ -642,7 +636,7 @@ private:
           if (featureSide(next, along) || !L_.step(next, along) || next != cell(k, i + 1)) return false;
         }
         // The vertex between columns i and i + 1 on the far side of row k becomes interior unless k is the last row.
-        if (k < d - 1 && !L_.vertexRegular(frameCorner(cell(k, i), dir, along))) return false;
+        if (k < d - 1 && !L_.vertexRegular(L_.frameCorner(cell(k, i), dir, along))) return false;
       }
     }
     // Self-contact across the new boundary: beyond the last row and beside the first and last columns.

@@ -47,6 +47,7 @@ constexpr const char* kStage = "parametrization";
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 using detail::mod4;
+using detail::rotateQuarterTurns;
 Vec3 pos(const Mesh& mesh, int v) { return mesh.V.row(v).transpose(); }
 
 /// x rotated by k quarter turns counter-clockwise around the unit normal n (x in the plane of n).
@@ -57,7 +58,6 @@ Vec3 rotateQuarter(Vec3 x, const Vec3& n, int k) {
 
 /// Angle from d to x, counter-clockwise around n.
 double angleAround(const Vec3& x, const Vec3& d, const Vec3& n) { return std::atan2(d.cross(x).dot(n), d.dot(x)); }
-
 
 int cornerIndex(const Mesh& mesh, int f, int v) {
   for (int k = 0; k < 3; ++k)
@@ -1024,12 +1024,13 @@ int badTriangles(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, 
   return flipped + degenerate;
 }
 
-/// The quarter turn k for which detail::rotateQuarterTurns(from, k) is closest to `to` (charts of neighbouring triangles differ by one).
+/// The quarter turn k for which rotateQuarterTurns(from, k) is closest to `to` (charts of neighbouring triangles
+/// differ by one).
 int quarterBetween(const Vec2& from, const Vec2& to) {
   int best = 0;
   double bestErr = INFINITY;
   for (int k = 0; k < 4; ++k) {
-    double err = (detail::rotateQuarterTurns(from, k) - to).norm();
+    double err = (rotateQuarterTurns(from, k) - to).norm();
     if (err < bestErr) bestErr = err, best = k;
   }
   return best;
@@ -1153,7 +1154,7 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
           if (!inDisk[g] || done[g]) continue;
           const int p0 = om.from_vertex_handle(h).idx(), p1 = om.to_vertex_handle(h).idx();
           const int k = quarterBetween(corner(f, p1) - corner(f, p0), corner(g, p1) - corner(g, p0));
-          img[g] = corner(g, p0) + detail::rotateQuarterTurns(img[f] - corner(f, p0), k);
+          img[g] = corner(g, p0) + rotateQuarterTurns(img[f] - corner(f, p0), k);
           done[g] = 1;
           fq.push_back(g);
         }
@@ -1171,13 +1172,13 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
         const int p0 = om.from_vertex_handle(h).idx(), p1 = om.to_vertex_handle(h).idx();
         const int k = quarterBetween(corner(f, p1) - corner(f, p0), corner(g, p1) - corner(g, p0));
         alpha[g] = mod4(alpha[f] + k);
-        cAt[g] = corner(g, p0) + detail::rotateQuarterTurns(cAt[f] - corner(f, p0), k);
+        cAt[g] = corner(g, p0) + rotateQuarterTurns(cAt[f] - corner(f, p0), k);
         reached[g] = 1;
         order.push_back(g);
       }
     }
     if (int(order.size()) != diskFaces) continue;
-    auto ref = [&](int f, int v) { return detail::rotateQuarterTurns(corner(f, v) - cAt[f], -alpha[f]); };
+    auto ref = [&](int f, int v) { return rotateQuarterTurns(corner(f, v) - cAt[f], -alpha[f]); };
     // Angles of the boundary around c, lifted along the loop from b0; the loop must wind by the cone angle.
     std::vector<double> theta(nv, 0), rho(nv, 0);
     std::vector<int> loop{b0};
@@ -1313,7 +1314,7 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
         if (v == c || onBoundary[v]) continue;
         const double t = lift[f][k] / kappa;
         const double r = std::pow(w[v].norm(), 1 / kappa) * radiusAt(std::clamp(t, 0.0, coneAngle));
-        const Vec2 p = cAt[f] + detail::rotateQuarterTurns(r * Vec2(std::cos(t + theta0), std::sin(t + theta0)), alpha[f]);
+        const Vec2 p = cAt[f] + rotateQuarterTurns(r * Vec2(std::cos(t + theta0), std::sin(t + theta0)), alpha[f]);
         const int wedge = P.cornerWedge[3 * f + k];
         for (int d = 0; d < 2; ++d) {
           const auto& expr = P.wedgeExpr[2 * wedge + d];
@@ -1402,7 +1403,7 @@ double seamResidual(const Mesh& mesh, const Parametrization& param) {
     for (int p : {om.from_vertex_handle(h0).idx(), om.to_vertex_handle(h0).idx()}) {
       Vec2 a = uv.row(3 * A + cornerIndex(mesh, A, p)).transpose();
       Vec2 b = uv.row(3 * B + cornerIndex(mesh, B, p)).transpose();
-      worst = std::max(worst, (b - detail::rotateQuarterTurns(a, param.edgeRotation[e]) - t).norm());
+      worst = std::max(worst, (b - rotateQuarterTurns(a, param.edgeRotation[e]) - t).norm());
     }
   }
   return worst / std::max(extent, 1e-300);
@@ -1669,8 +1670,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     int j = freeVar[i];
     if (j < 2 * nw) return j % 2 == 0 ? Vec2(1, 0) : Vec2(0, 1);
     int e = cutEdgeList[(j - 2 * nw) / 2], c = (j - 2 * nw) % 2;
-    Vec2 a = Vec2(1, 0) - detail::rotateQuarterTurns(Vec2(1, 0), cg.rotation[e]);
-    Vec2 b = Vec2(0, 1) - detail::rotateQuarterTurns(Vec2(0, 1), cg.rotation[e]);
+    Vec2 a = Vec2(1, 0) - rotateQuarterTurns(Vec2(1, 0), cg.rotation[e]);
+    Vec2 b = Vec2(0, 1) - rotateQuarterTurns(Vec2(0, 1), cg.rotation[e]);
     return Vec2(a[c], b[c]);
   };
   // Gauge vertex: a wedge with both components free, continuous and not roundable.

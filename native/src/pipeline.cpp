@@ -387,13 +387,12 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
       os << "parametrization: " << flippedList.size() << " triangles are flipped or degenerate (first: triangle "
          << result.mesh.faceOrigin[first] << " near (" << centre(0) << ", " << centre(1) << ", " << centre(2)
          << ")); the fine quad mesh needs a fold-free parametrization";
-      recordParamStats(result);
       if (int(until) > int(Stage::Param)) throw AlgorithmFailure(os.str());
       result.warnings.push_back(os.str() + ": no quads extracted");
     } else {
       result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
-      recordParamStats(result);
     }
+    recordParamStats(result);
     timer.stop();
     result.stagesRun.push_back(Stage::Param);
   }

@@ -153,6 +153,11 @@ bool PatchLayout::rectGrid(int face, std::vector<std::array<int, 2>>& grid) {
   return true;
 }
 
+int PatchLayout::frameCorner(const std::array<int, 2>& frame, int a, int b) const {
+  const int sa = mod4(frame[1] + a), sb = mod4(frame[1] + b);
+  return quads_->Q(frame[0], mod4(sb - sa) == 1 ? sb : sa); // side k runs from corner k to corner k + 1
+}
+
 bool PatchLayout::step(std::array<int, 2>& frame, int dir) const {
   const int exit = mod4(frame[1] + dir);
   const int nq = quads_->adjacentQuad(frame[0], exit);
@@ -327,9 +332,7 @@ bool PatchLayout::stepRect(int f, const std::vector<FineEdge>& crossed, bool gro
           std::array<int, 2> a = c;
           if (!step(a, along) || a != next[k + 1]) return false;
           // The vertex between row cells k and k + 1 on the outer side becomes interior.
-          const std::array<int, 2>& r = row[k];
-          const int sa = mod4(r[1] + kOut[j]), sb = mod4(r[1] + along);
-          if (!vertexRegular(quads_->Q(r[0], mod4(sb - sa) == 1 ? sb : sa))) return false;
+          if (!vertexRegular(frameCorner(row[k], kOut[j], along))) return false;
         }
       }
       const int before = quads_->adjacentQuad(next[0][0], mod4(next[0][1] + along + 2));

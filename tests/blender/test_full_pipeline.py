@@ -194,6 +194,21 @@ def test_rerun_replaces_result_and_quads(scene):
     assert sorted(o.name for o in bpy.data.objects) == sorted([obj.name, obj.name + "_tmesh"])
 
 
+def fresh_run_matching(obj, settings, reused, keys):
+    """Runs the job again from an empty cache with the same settings; its stats under `keys` must equal those of the
+    `reused` result (a rerun from a later stage). Returns the fresh result."""
+    from tmesh_layout import job
+    from tmesh_layout.properties import settings_dict
+
+    job.clear_cache()
+    fresh = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    fresh.run()
+    assert not fresh.reused
+    for key in keys:
+        assert reused.stats[key] == fresh.result.stats[key], key
+    return fresh.result
+
+
 def test_later_settings_reuse_the_parametrization(scene):
     from tmesh_layout import job
     from tmesh_layout.properties import settings_dict
@@ -214,13 +229,8 @@ def test_later_settings_reuse_the_parametrization(scene):
     assert again.reused and again.result.stats["rerun_from"] == "tmesh"
     assert again.result.stats["seconds"]["param"] == first_job.result.stats["seconds"]["param"]
     # ... and gives what a full run with those settings gives.
-    job.clear_cache()
-    fresh = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    fresh.run()
-    assert not fresh.reused
-    for key in ("patches", "t_joints", "initial_patches", "fit_l2"):
-        assert again.result.stats[key] == fresh.result.stats[key], key
-    assert np.array_equal(again.result.triangle_patch, fresh.result.triangle_patch)
+    fresh = fresh_run_matching(obj, settings, again.result, ("patches", "t_joints", "initial_patches", "fit_l2"))
+    assert np.array_equal(again.result.triangle_patch, fresh.triangle_patch)
     # An early setting changes: everything runs again.
     settings.sharp_angle_degrees = 50.0
     other = job.prepare_job(bpy.context, obj, settings_dict(settings))
@@ -261,12 +271,7 @@ def test_align_singularities_setting_reaches_the_native_run(scene):
     # The applied alignment moved cones: the maps differ (a count such as T-joints need not).
     assert not np.array_equal(plain.result.corner_uv, aligned.result.corner_uv)
     # ... which is what a fresh run without alignment gives.
-    job.clear_cache()
-    fresh = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    fresh.run()
-    assert not fresh.reused
-    for key in ("fine_quads", "patches", "t_joints", "stiffening_iterations"):
-        assert fresh.result.stats[key] == plain.result.stats[key], key
+    fresh_run_matching(obj, settings, plain.result, ("fine_quads", "patches", "t_joints", "stiffening_iterations"))
 
 
 def test_fit_level_zero_writes_one_polygon_per_patch(scene):

@@ -81,8 +81,9 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
 
 /// Runs the stages from `from` (align, tmesh, optimize or fit) up to options.until again on an earlier result, reusing
 /// everything before `from` (mesh, features, field, the first parametrization and its fine quads; from tmesh on the
-/// aligned ones; for fit also the final T-mesh, for optimize the initial one). The options of the earlier stages are not looked at. Stats and files are as from a full
-/// run with the same options; stats["rerun_from"] names the first stage run again.
+/// aligned ones; for fit also the final T-mesh, for optimize the initial one). The options of the earlier stages are
+/// not looked at. Stats and files are as from a full run with the same options; stats["rerun_from"] names the first
+/// stage run again.
 /// Throws InvalidInput if `from` is not one of those stages or the earlier result did not reach it.
 LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
                            const ProgressCallback& progress = {});

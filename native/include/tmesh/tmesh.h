@@ -109,6 +109,8 @@ public:
   /// Frames of a valid Rect face, row by row (y major, x minor) from its origin: grid[y * length + x] has +x along
   /// the face's length. Returns false (and leaves `grid` empty) if the face is not a valid rectangle.
   bool rectGrid(int face, std::vector<std::array<int, 2>>& grid);
+  /// Corner of a frame's quad between the sides leaving it in grid directions a and b (perpendicular).
+  int frameCorner(const std::array<int, 2>& frame, int a, int b) const;
   /// Checks every live face and that every quad is covered; returns false with a reason.
   bool validateAll(std::string* why = nullptr);
 
