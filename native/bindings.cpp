@@ -334,6 +334,6 @@ PYBIND11_MODULE(_native, m) {
       },
       py::arg("result"), py::arg("options") = py::none(), py::arg("from_stage") = "optimize",
       py::arg("progress") = py::none(),
-      "Runs the stages from from_stage ('align', 'tmesh', 'optimize' or 'fit') again on an earlier Result with new options, "
-      "reusing the mesh, field and parametrization (and the T-mesh for 'fit'). The GIL is released.");
+      "Runs the stages from from_stage ('align', 'tmesh', 'optimize' or 'fit') again on an earlier Result with new "
+      "options, reusing the mesh, field and parametrization (and the T-mesh for 'fit'). The GIL is released.");
 }

@@ -129,7 +129,8 @@ int main(int argc, char** argv) {
   auto* layout = app.add_subcommand("layout", "run the pipeline and write DIR/layout.json");
   addCommon(layout, layoutArgs);
   layout->add_option("--out", outDir, "output folder")->required();
-  layout->add_option("--until", until, "last stage: info, field, param, align, tmesh, optimize, fit (default: all implemented)");
+  layout->add_option("--until", until,
+                     "last stage: info, field, param, align, tmesh, optimize, fit (default: all implemented)");
 
   try {
     app.parse(argc, argv);
