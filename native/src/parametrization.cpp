@@ -38,6 +38,7 @@ namespace {
 using Vec3 = Eigen::Vector3d;
 using Vec2 = Eigen::Vector2d;
 using SpMat = Eigen::SparseMatrix<double>;
+using RowSpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 using SparseVec = std::vector<std::pair<int, double>>;
 using Clock = std::chrono::steady_clock;
 using HalfedgeHandle = TriMesh::HalfedgeHandle;
@@ -72,12 +73,20 @@ double signedUvArea(const RowMatrixXd& uv, int f) {
   return 0.5 * (e1.x() * e2.y() - e1.y() * e2.x());
 }
 
-/// Adds the parametric corner angles of triangle f, corners p[0..2] in (u, v), to the angle sums of its vertices.
-void addCornerAngles(const Mesh& mesh, int f, const std::array<Vec2, 3>& p, std::vector<double>& sum) {
+/// The parametric corner angles of a triangle with corners p[0..2] in (u, v).
+std::array<double, 3> cornerAngles(const std::array<Vec2, 3>& p) {
+  std::array<double, 3> angle;
   for (int k = 0; k < 3; ++k) {
     const Vec2 x = p[(k + 1) % 3] - p[k], y = p[(k + 2) % 3] - p[k];
-    sum[mesh.F(f, k)] += std::atan2(x.x() * y.y() - x.y() * y.x(), x.dot(y));
+    angle[k] = std::atan2(x.x() * y.y() - x.y() * y.x(), x.dot(y));
   }
+  return angle;
+}
+
+/// Adds the parametric corner angles of triangle f, corners p[0..2] in (u, v), to the angle sums of its vertices.
+void addCornerAngles(const Mesh& mesh, int f, const std::array<Vec2, 3>& p, std::vector<double>& sum) {
+  const std::array<double, 3> angle = cornerAngles(p);
+  for (int k = 0; k < 3; ++k) sum[mesh.F(f, k)] += angle[k];
 }
 
 /// Whether an interior vertex with parametric angle sum `sum` is a fold for its quarter index: winding errors are
@@ -544,9 +553,15 @@ Eigen::VectorXd targets(const Problem& P) {
 /// Weighted least squares on the unknowns: H = B^T D B with D = weight * area per triangle. The pattern of H and the
 /// slot of every product term are built once, so a stiffening iteration only scatters the new weights into H and
 /// refactors numerically (the symbolic analysis is done once per solver).
+///
+/// At supernodal sizes the fill-reducing order (METIS, the costliest part of the analysis there) can be handed over
+/// from a solver on a superset of the free variables: `freeOrder` lists free variables in elimination order, and the
+/// unknowns of this assembly are eliminated in the order they appear there (an induced order fills no more than the
+/// original one did on the larger system).
 class WeightedSolver {
 public:
-  WeightedSolver(const Problem& P, const Assembly& a) : P_(P), residual_(targets(P) - a.c0) {
+  WeightedSolver(const Problem& P, const Assembly& a, const std::vector<int>& freeOrder = {})
+      : P_(P), a_(a), residual_(targets(P) - a.c0) {
     // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
     Brow_ = a.B;
     const int n = int(a.B.cols());
@@ -587,7 +602,17 @@ public:
     std::copy(outer.begin(), outer.end(), H_.outerIndexPtr());
     std::copy(inner.begin(), inner.end(), H_.innerIndexPtr());
     std::fill(H_.valuePtr(), H_.valuePtr() + inner.size(), 0.0);
-    TMESH_CHECK(llt_.analyzePattern(H_), "parametrization: symbolic Cholesky analysis failed");
+    std::vector<int> order;
+    if (!freeOrder.empty()) {
+      order.reserve(n);
+      std::vector<char> placed(n, 0);
+      for (int j : freeOrder)
+        if (a.column[j] >= 0) order.push_back(a.column[j]), placed[a.column[j]] = 1;
+      for (int c = 0; c < n; ++c) // unknowns fixed in the larger system (its gauge): last
+        if (!placed[c]) order.push_back(c);
+    }
+    TMESH_CHECK(llt_.analyzePattern(H_, order.empty() ? nullptr : &order),
+                "parametrization: symbolic Cholesky analysis failed");
   }
 
   Eigen::VectorXd solve(const std::vector<double>& weight) {
@@ -614,9 +639,17 @@ public:
     return x;
   }
 
-private:
-  using RowSpMat = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  /// The elimination order of the analysis in free variables (empty below the supernodal size).
+  std::vector<int> freeOrder() const {
+    std::vector<int> order = llt_.order();
+    for (int& c : order) c = a_.unknown[c];
+    return order;
+  }
 
+  /// B in row-major storage (the local repairs read it by triangle).
+  const RowSpMat& rowMajorB() const { return Brow_; }
+
+private:
   /// f(col, row) for every product term of H's lower triangle (entry pairs of one row of B with row >= col), in the
   /// order solve() scatters them.
   template <typename F>
@@ -628,6 +661,7 @@ private:
   }
 
   const Problem& P_;
+  const Assembly& a_;
   RowSpMat Brow_;
   Eigen::VectorXd residual_; // 4F: target gradients minus the fixed variables' contribution (constant per system)
   SpMat H_;               // lower triangle
@@ -804,14 +838,14 @@ int roundWithoutCollapse(const Problem& P, const std::vector<char>& roundable, E
 struct Untangler {
   const Problem& P;
   const Assembly& a;
-  SpMat Bcol;                          // = a.B (column access)
-  Eigen::SparseMatrix<double, Eigen::RowMajor> Brow;
+  const SpMat& Bcol;                   // = a.B (column access)
+  const RowSpMat& Brow;                // a.B in row-major storage
   std::vector<int> opt;                // optimized columns
   std::vector<int> faces;              // energy faces
   double eps = 1;
   static constexpr double lambda = 0.5;
 
-  Untangler(const Problem& P_, const Assembly& a_) : P(P_), a(a_), Bcol(a_.B), Brow(a_.B) {}
+  Untangler(const Problem& P_, const Assembly& a_, const RowSpMat& Brow_) : P(P_), a(a_), Bcol(a_.B), Brow(Brow_) {}
 
   static double chi(double D, double e) { return 0.5 * (D + std::sqrt(e * e + D * D)); }
   static double chiPrime(double D, double e) { return 0.5 * (1 + D / std::sqrt(e * e + D * D)); }
@@ -824,7 +858,7 @@ struct Untangler {
       Eigen::Vector4d J;
       for (int r = 0; r < 4; ++r) {
         double s = a.c0[4 * f + r];
-        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Brow, 4 * f + r); it; ++it)
+        for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it)
           s += it.value() * x[it.col()];
         J[r] = s / P.h;
       }
@@ -840,7 +874,7 @@ struct Untangler {
         Eigen::Vector4d dJ = (1 - lambda) * 2 * J / c + dD * cof;
         dJ *= wf / P.h;
         for (int r = 0; r < 4; ++r)
-          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Brow, 4 * f + r); it; ++it) {
+          for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it) {
             int li = localIndex[it.col()];
             if (li >= 0) (*grad)[li] += dJ[r] * it.value();
           }
@@ -906,7 +940,8 @@ struct Untangler {
 /// Local repair of the triangles with det J < minDet; returns the outer iterations run. The region also holds the
 /// triangles around `seedVertices`; `eps0` > 0 replaces the initial epsilon (small: the barrier keeps the topology of
 /// the start), and `folds` (if set) counts the fold vertices of a candidate: the repair is done only without them.
-int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::VectorXd& x, double minDet, int rings,
+int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpMat& Brow, Eigen::VectorXd& x,
+             double minDet, int rings,
              int maxOuter, const ProgressCallback& progress, const std::vector<int>& seedVertices = {},
              double eps0 = 0, const std::function<int(const Eigen::VectorXd&)>& folds = {}) {
   RowMatrixXd J = jacobians(P, a, x);
@@ -929,12 +964,12 @@ int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Vecto
         }
     front.swap(next);
   }
-  Untangler U(P, a);
+  Untangler U(P, a, Brow);
   U.localIndex.assign(a.unknown.size(), -1);
   for (int f = 0; f < P.nf; ++f) {
     if (!inRegion[f]) continue;
     for (int r = 0; r < 4; ++r)
-      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(U.Brow, 4 * f + r); it; ++it)
+      for (RowSpMat::InnerIterator it(U.Brow, 4 * f + r); it; ++it)
         if (U.localIndex[it.col()] < 0) {
           U.localIndex[it.col()] = int(U.opt.size());
           U.opt.push_back(int(it.col()));
@@ -981,6 +1016,19 @@ int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Vecto
   return outer;
 }
 
+/// (u, v) of corner `corner` (3 f + k) of the map with unknowns x; `value` holds the fixed free variables.
+Vec2 cornerUvAt(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, const Eigen::VectorXd& value,
+                int corner) {
+  Vec2 uv;
+  for (int d = 0; d < 2; ++d) {
+    double s = 0;
+    for (auto [j, coef] : P.wedgeExpr[2 * P.cornerWedge[corner] + d])
+      s += coef * (a.column[j] >= 0 ? x[a.column[j]] : value[j]);
+    uv[d] = s;
+  }
+  return uv;
+}
+
 /// Corner (u, v) of the map with unknowns x; `value` holds the fixed free variables.
 RowMatrixXd cornerUvOf(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, Eigen::VectorXd value) {
   value = freeValues(a, x, std::move(value));
@@ -1018,12 +1066,6 @@ RowMatrixXd countBadTriangles(const Problem& P, const Assembly& a, const Eigen::
   return J;
 }
 
-int badTriangles(const Problem& P, const Assembly& a, const Eigen::VectorXd& x, double minDet) {
-  int flipped = 0, degenerate = 0;
-  countBadTriangles(P, a, x, minDet, flipped, degenerate);
-  return flipped + degenerate;
-}
-
 /// The quarter turn k for which rotateQuarterTurns(from, k) is closest to `to` (charts of neighbouring triangles
 /// differ by one).
 int quarterBetween(const Vec2& from, const Vec2& to) {
@@ -1036,6 +1078,63 @@ int quarterBetween(const Vec2& from, const Vec2& to) {
   return best;
 }
 
+/// Global -> local index maps over the vertices, triangles and edges of the mesh for the disks of unfoldCone: -1
+/// outside the disk; every entry set is reset before the next disk, so one allocation serves all cones.
+struct DiskIndex {
+  std::vector<int> vertex, face, edge;
+  explicit DiskIndex(const Mesh& mesh)
+      : vertex(mesh.numVertices(), -1), face(mesh.numFaces(), -1), edge(mesh.numEdges(), -1) {}
+};
+
+/// Bad triangles (det J < minDet) and fold vertices (angleDefectVertices) among those the change from `x0` to `x1`
+/// touches, after minus before: the change of badTriangles and of the fold count, without a pass over the mesh.
+std::pair<int, int> localBadChange(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpMat& Brow,
+                                   const Eigen::VectorXd& value, const Eigen::VectorXi& quarter,
+                                   const Eigen::VectorXd& x0, const Eigen::VectorXd& x1, double minDet) {
+  const auto& om = mesh.om;
+  std::vector<int> faces, vertices;
+  for (Eigen::Index col = 0; col < x0.size(); ++col)
+    if (x0[col] != x1[col])
+      for (SpMat::InnerIterator it(a.B, col); it; ++it) faces.push_back(int(it.row() / 4));
+  std::sort(faces.begin(), faces.end());
+  faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+  auto det = [&](const Eigen::VectorXd& x, int f) { // as jacobians(): (B x + c0) / h, row by row
+    Eigen::Vector4d J;
+    for (int r = 0; r < 4; ++r) {
+      double s = 0;
+      for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it) s += it.value() * x[it.col()];
+      J[r] = (s + a.c0[4 * f + r]) / P.h;
+    }
+    return J[0] * J[3] - J[1] * J[2];
+  };
+  int bad = 0;
+  for (int f : faces) {
+    bad += det(x1, f) < minDet;
+    bad -= det(x0, f) < minDet;
+    for (int k = 0; k < 3; ++k) vertices.push_back(mesh.F(f, k));
+  }
+  std::sort(vertices.begin(), vertices.end());
+  vertices.erase(std::unique(vertices.begin(), vertices.end()), vertices.end());
+  auto cornerUv = [&](const Eigen::VectorXd& x, int corner) { return cornerUvAt(P, a, x, value, corner); };
+  int folds = 0;
+  std::vector<int> around;
+  for (int v : vertices) {
+    if (om.is_boundary(om.vertex_handle(v))) continue;
+    around.clear();
+    for (auto fh : om.vf_range(om.vertex_handle(v))) around.push_back(fh.idx());
+    std::sort(around.begin(), around.end()); // the summation order of angleDefectVertices
+    for (const Eigen::VectorXd* x : {&x0, &x1}) {
+      double sum = 0;
+      for (int f : around) {
+        const int k = cornerIndex(mesh, f, v);
+        sum += cornerAngles({cornerUv(*x, 3 * f), cornerUv(*x, 3 * f + 1), cornerUv(*x, 3 * f + 2)})[k];
+      }
+      folds += (x == &x1 ? 1 : -1) * isAngleDefect(sum, quarter[v]);
+    }
+  }
+  return {bad, folds};
+}
+
 /// Lays out again the disk around the fold cone c (a cone whose triangles are all positive but whose angle sum is off
 /// by whole turns, next to a regular vertex `isFold` marks with the opposite error). A branch point cannot be removed
 /// by a deformation that keeps the triangles positive, so the interior is re-initialized: in the smallest disk of
@@ -1045,79 +1144,97 @@ int quarterBetween(const Vec2& from, const Vec2& to) {
 /// are stretched to the boundary's; then the untangler smooths the result with a small epsilon, so that the barrier
 /// keeps this unbranched start. Triangles touching another cone stay out of the disk (the transitions around that cone
 /// would move c's image). Kept only with fewer bad triangles, or as many and fewer fold vertices. Returns whether kept.
-bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::VectorXd& x,
+/// Works on the disk only (`index` maps it): its cost does not grow with the mesh beyond the final comparison.
+bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpMat& Brow, Eigen::VectorXd& x,
                 const Eigen::VectorXd& value, const Eigen::VectorXi& quarter, const std::vector<char>& isFold, int c,
-                int maxRings, double minDet, const ProgressCallback& progress) {
+                int maxRings, double minDet, DiskIndex& index, const ProgressCallback& progress) {
   const auto& om = mesh.om;
-  const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
   const double coneAngle = (4 - quarter[c]) * kHalfPi, kappa = 2 * M_PI / coneAngle;
   const Eigen::VectorXd before = x;
-  auto foldCount = [&](const Eigen::VectorXd& xs) {
-    return int(angleDefectVertices(mesh, cornerUvOf(P, a, xs, value), quarter).size());
+  auto corner = [&](int f, int v) { return cornerUvAt(P, a, before, value, 3 * f + cornerIndex(mesh, f, v)); };
+  // The disk's vertices (local index = position), triangles and edges; reset before each radius and on return.
+  std::vector<int> dv, candidates, df, de;
+  auto clear = [&] {
+    for (int v : dv) index.vertex[v] = -1;
+    for (int f : candidates) index.face[f] = -1;
+    for (int e : de) index.edge[e] = -1;
+    dv.clear(), candidates.clear(), df.clear(), de.clear();
   };
-  const auto key0 = std::make_pair(badTriangles(P, a, x, minDet), foldCount(x));
-  const RowMatrixXd uv = cornerUvOf(P, a, x, value);
-  auto corner = [&](int f, int v) -> Vec2 { return uv.row(3 * f + cornerIndex(mesh, f, v)).transpose(); };
+  struct Reset {
+    std::function<void()> f;
+    ~Reset() { f(); }
+  } reset{clear};
+  auto L = [&](int v) { return index.vertex[v]; };
+  auto LF = [&](int f) { return f < 0 ? -1 : index.face[f]; };
   for (int R = 2; R <= maxRings; ++R) {
+    clear();
     // Disk: vertices within R rings of c and its folded regular neighbours; triangles with all corners in it.
-    std::vector<int> ring(nv, -1), front{c};
-    ring[c] = 0;
+    std::vector<int> ring, front{c};
+    auto addVertex = [&](int v, int r) {
+      index.vertex[v] = int(dv.size());
+      dv.push_back(v);
+      ring.push_back(r);
+    };
+    addVertex(c, 0);
     for (auto vh : om.vv_range(om.vertex_handle(c)))
-      if (isFold[vh.idx()] && quarter[vh.idx()] == 0) ring[vh.idx()] = 0, front.push_back(vh.idx());
+      if (isFold[vh.idx()] && quarter[vh.idx()] == 0) addVertex(vh.idx(), 0), front.push_back(vh.idx());
     for (int r = 0; r < R; ++r) {
       std::vector<int> next;
       for (int vi : front)
         for (auto vh : om.vv_range(om.vertex_handle(vi)))
-          if (ring[vh.idx()] < 0) ring[vh.idx()] = r + 1, next.push_back(vh.idx());
+          if (L(vh.idx()) < 0) addVertex(vh.idx(), r + 1), next.push_back(vh.idx());
       front.swap(next);
     }
-    std::vector<char> inDisk(nf, 0);
-    int diskFaces = 0;
-    for (int f = 0; f < nf; ++f) {
+    for (int v : dv)
+      for (auto fh : om.vf_range(om.vertex_handle(v)))
+        if (index.face[fh.idx()] == -1) index.face[fh.idx()] = -2, candidates.push_back(fh.idx());
+    for (int f : candidates) {
       bool all = true, atC = false, otherCone = false;
       for (int k = 0; k < 3; ++k) {
         const int v = mesh.F(f, k);
-        all = all && ring[v] >= 0;
+        all = all && L(v) >= 0;
         atC = atC || v == c;
         otherCone = otherCone || (v != c && quarter[v] != 0);
       }
-      inDisk[f] = all && (atC || !otherCone);
-      diskFaces += inDisk[f];
+      if (all && (atC || !otherCone)) df.push_back(f);
+      index.face[f] = -1;
     }
+    std::sort(df.begin(), df.end()); // the order of a scan over all triangles
+    for (size_t i = 0; i < df.size(); ++i) index.face[df[i]] = int(i);
+    const int diskFaces = int(df.size()), nd = int(dv.size());
     // Boundary loop (one, simple) and the Euler characteristic of a disk.
-    std::vector<int> nextOf(nv, -1);
-    std::vector<HalfedgeHandle> hOf(nv);
-    std::vector<char> vSeen(nv, 0), eSeen(ne, 0);
+    std::vector<int> nextOf(nd, -1);
+    std::vector<HalfedgeHandle> hOf(nd);
+    std::vector<char> vSeen(nd, 0);
     bool simple = true;
     int nV = 0, nE = 0, nb = 0;
-    for (int f = 0; f < nf; ++f) {
-      if (!inDisk[f]) continue;
+    for (int f : df) {
       for (auto h : om.fh_range(om.face_handle(f))) {
-        const int v = om.from_vertex_handle(h).idx(), e = om.edge_handle(h).idx();
-        if (!vSeen[v]) vSeen[v] = 1, ++nV;
-        if (!eSeen[e]) eSeen[e] = 1, ++nE;
+        const int v = om.from_vertex_handle(h).idx(), e = om.edge_handle(h).idx(), lv = L(v);
+        if (!vSeen[lv]) vSeen[lv] = 1, ++nV;
+        if (index.edge[e] < 0) index.edge[e] = int(de.size()), de.push_back(e), ++nE;
         auto oh = om.opposite_halfedge_handle(h);
-        if (!om.is_boundary(oh) && inDisk[om.face_handle(oh).idx()]) continue;
-        if (nextOf[v] >= 0) simple = false;
-        nextOf[v] = om.to_vertex_handle(h).idx();
-        hOf[v] = h;
+        if (!om.is_boundary(oh) && LF(om.face_handle(oh).idx()) >= 0) continue;
+        if (nextOf[lv] >= 0) simple = false;
+        nextOf[lv] = om.to_vertex_handle(h).idx();
+        hOf[lv] = h;
         ++nb;
       }
     }
-    if (!simple || nV - nE + diskFaces != 1 || nextOf[c] >= 0 || !vSeen[c]) continue;
+    if (!simple || nV - nE + diskFaces != 1 || nextOf[0] >= 0 || !vSeen[0]) continue;
     // Seam: a shortest path from c to the boundary.
-    std::vector<int> parent(nv, -2);
+    std::vector<int> parent(nd, -2);
     std::deque<int> vq{c};
-    parent[c] = -1;
+    parent[0] = -1;
     int b0 = -1;
     while (!vq.empty() && b0 < 0) {
       const int v = vq.front();
       vq.pop_front();
       for (auto vh : om.voh_range(om.vertex_handle(v))) {
-        const int u = vh.to().idx();
-        if (!vSeen[u] || parent[u] != -2 || om.is_boundary(vh) || !inDisk[vh.face().idx()]) continue;
-        parent[u] = v;
-        if (nextOf[u] >= 0) {
+        const int u = vh.to().idx(), lu = L(u);
+        if (lu < 0 || !vSeen[lu] || parent[lu] != -2 || om.is_boundary(vh) || LF(vh.face().idx()) < 0) continue;
+        parent[lu] = v;
+        if (nextOf[lu] >= 0) {
           b0 = u;
           break;
         }
@@ -1125,78 +1242,80 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
       }
     }
     if (b0 < 0) continue;
-    std::vector<char> seam(ne, 0);
-    for (int v = b0; parent[v] >= 0; v = parent[v])
-      seam[om.edge_handle(om.find_halfedge(om.vertex_handle(v), om.vertex_handle(parent[v]))).idx()] = 1;
+    std::vector<char> seam(de.size(), 0);
+    for (int v = b0; parent[L(v)] >= 0; v = parent[L(v)])
+      seam[index.edge[om.edge_handle(om.find_halfedge(om.vertex_handle(v), om.vertex_handle(parent[L(v)]))).idx()]] =
+          1;
+    auto onSeam = [&](HalfedgeHandle h) { return seam[index.edge[om.edge_handle(h).idx()]] != 0; };
     // Unfold the disk cut along the seam from the boundary triangle after b0: chart rotation (uv_f - c_f is the
-    // reference vector rotated by alpha_f quarters) and c's image c_f in every triangle's chart.
-    const int f0 = om.face_handle(hOf[b0]).idx();
-    std::vector<int> alpha(nf, 0), order{f0};
-    std::vector<Vec2> cAt(nf);
-    std::vector<char> reached(nf, 0);
+    // reference vector rotated by alpha_f quarters) and c's image c_f in every triangle's chart (per local triangle).
+    const int f0 = om.face_handle(hOf[L(b0)]).idx();
+    std::vector<int> alpha(diskFaces, 0), order{f0};
+    std::vector<Vec2> cAt(diskFaces);
+    std::vector<char> reached(diskFaces, 0);
     {
       // c's image in f0's chart: walk from a triangle at c to f0 across shared edges (no other cone in the disk).
-      std::vector<Vec2> img(nf);
-      std::vector<char> done(nf, 0);
+      std::vector<Vec2> img(diskFaces);
+      std::vector<char> done(diskFaces, 0);
       int start = -1;
       for (auto fh : om.vf_range(om.vertex_handle(c)))
-        if (inDisk[fh.idx()]) start = fh.idx();
-      img[start] = corner(start, c);
-      done[start] = 1;
+        if (LF(fh.idx()) >= 0) start = fh.idx();
+      img[LF(start)] = corner(start, c);
+      done[LF(start)] = 1;
       std::deque<int> fq{start};
-      while (!fq.empty() && !done[f0]) {
+      while (!fq.empty() && !done[LF(f0)]) {
         const int f = fq.front();
         fq.pop_front();
         for (auto h : om.fh_range(om.face_handle(f))) {
           auto oh = om.opposite_halfedge_handle(h);
           if (om.is_boundary(oh)) continue;
           const int g = om.face_handle(oh).idx();
-          if (!inDisk[g] || done[g]) continue;
+          if (LF(g) < 0 || done[LF(g)]) continue;
           const int p0 = om.from_vertex_handle(h).idx(), p1 = om.to_vertex_handle(h).idx();
           const int k = quarterBetween(corner(f, p1) - corner(f, p0), corner(g, p1) - corner(g, p0));
-          img[g] = corner(g, p0) + rotateQuarterTurns(img[f] - corner(f, p0), k);
-          done[g] = 1;
+          img[LF(g)] = corner(g, p0) + rotateQuarterTurns(img[LF(f)] - corner(f, p0), k);
+          done[LF(g)] = 1;
           fq.push_back(g);
         }
       }
-      cAt[f0] = img[f0];
+      cAt[LF(f0)] = img[LF(f0)];
     }
-    reached[f0] = 1;
+    reached[LF(f0)] = 1;
     for (size_t i = 0; i < order.size(); ++i) {
       const int f = order[i];
       for (auto h : om.fh_range(om.face_handle(f))) {
         auto oh = om.opposite_halfedge_handle(h);
-        if (om.is_boundary(oh) || seam[om.edge_handle(h).idx()]) continue;
+        if (om.is_boundary(oh) || onSeam(h)) continue;
         const int g = om.face_handle(oh).idx();
-        if (!inDisk[g] || reached[g]) continue;
+        if (LF(g) < 0 || reached[LF(g)]) continue;
         const int p0 = om.from_vertex_handle(h).idx(), p1 = om.to_vertex_handle(h).idx();
         const int k = quarterBetween(corner(f, p1) - corner(f, p0), corner(g, p1) - corner(g, p0));
-        alpha[g] = mod4(alpha[f] + k);
-        cAt[g] = corner(g, p0) + rotateQuarterTurns(cAt[f] - corner(f, p0), k);
-        reached[g] = 1;
+        alpha[LF(g)] = mod4(alpha[LF(f)] + k);
+        cAt[LF(g)] = corner(g, p0) + rotateQuarterTurns(cAt[LF(f)] - corner(f, p0), k);
+        reached[LF(g)] = 1;
         order.push_back(g);
       }
     }
     if (int(order.size()) != diskFaces) continue;
-    auto ref = [&](int f, int v) { return rotateQuarterTurns(corner(f, v) - cAt[f], -alpha[f]); };
+    auto ref = [&](int f, int v) { return rotateQuarterTurns(corner(f, v) - cAt[LF(f)], -alpha[LF(f)]); };
     // Angles of the boundary around c, lifted along the loop from b0; the loop must wind by the cone angle.
-    std::vector<double> theta(nv, 0), rho(nv, 0);
+    std::vector<double> theta(nd, 0), rho(nd, 0);
     std::vector<int> loop{b0};
     double total = 0;
     {
       const Vec2 z0 = ref(f0, b0);
-      theta[b0] = 0;
-      rho[b0] = z0.norm();
+      theta[L(b0)] = 0;
+      rho[L(b0)] = z0.norm();
       for (int v = b0; int(loop.size()) <= nb;) {
-        const int f = om.face_handle(hOf[v]).idx(), u = nextOf[v];
+        const int f = om.face_handle(hOf[L(v)]).idx(), u = nextOf[L(v)];
         const Vec2 za = ref(f, v), zb = ref(f, u);
         const double step = std::atan2(za.x() * zb.y() - za.y() * zb.x(), za.dot(zb));
         if (u == b0) {
-          total = theta[v] + step;
+          total = theta[L(v)] + step;
           break;
         }
-        theta[u] = theta[v] + step;
-        rho[u] = zb.norm();
+        theta[L(u)] = theta[L(v)] + step;
+        rho[L(u)] = zb.norm();
         loop.push_back(u);
         v = u;
       }
@@ -1208,42 +1327,47 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
       std::vector<double> inc(loop.size());
       double sum = 0;
       for (size_t i = 0; i < loop.size(); ++i) {
-        const double next = i + 1 < loop.size() ? theta[loop[i + 1]] : total;
-        inc[i] = std::max(next - theta[loop[i]], 0.02);
+        const double next = i + 1 < loop.size() ? theta[L(loop[i + 1])] : total;
+        inc[i] = std::max(next - theta[L(loop[i])], 0.02);
         sum += inc[i];
       }
       double t = 0;
-      for (size_t i = 0; i < loop.size(); ++i) theta[loop[i]] = t, t += inc[i] * total / sum;
+      for (size_t i = 0; i < loop.size(); ++i) theta[L(loop[i])] = t, t += inc[i] * total / sum;
     }
-    std::vector<char> onBoundary(nv, 0);
-    for (int v : loop) onBoundary[v] = 1;
+    std::vector<char> onBoundary(nd, 0);
+    for (int v : loop) onBoundary[L(v)] = 1;
     std::vector<int> inner;
-    for (int v = 0; v < nv; ++v)
-      if (vSeen[v] && !onBoundary[v]) inner.push_back(v);
+    for (int lv = 0; lv < nd; ++lv)
+      if (vSeen[lv] && !onBoundary[lv]) inner.push_back(dv[lv]);
+    std::sort(inner.begin(), inner.end()); // the order of a scan over all vertices (Gauss-Seidel below)
     // Tutte in the w-plane, boundary on the unit circle; then c to 0 by a Moebius map and the boundary back to its
     // angles by a monotone reparametrization of the angle.
-    std::vector<Vec2> w(nv, Vec2::Zero());
-    for (int v : loop) w[v] = Vec2(std::cos(kappa * theta[v]), std::sin(kappa * theta[v]));
+    std::vector<Vec2> w(nd, Vec2::Zero());
+    auto W = [&](int v) -> Vec2& { return w[L(v)]; };
+    for (int v : loop) W(v) = Vec2(std::cos(kappa * theta[L(v)]), std::sin(kappa * theta[L(v)]));
     for (int it = 0; it < 3000; ++it)
       for (int v : inner) {
         Vec2 s = Vec2::Zero();
         int n = 0;
-        for (auto vh : om.vv_range(om.vertex_handle(v))) s += w[vh.idx()], ++n;
-        w[v] = s / n;
+        for (auto vh : om.vv_range(om.vertex_handle(v))) { // an inner vertex's neighbours are all in the disk
+          if (L(vh.idx()) >= 0) s += W(vh.idx());
+          ++n;
+        }
+        W(v) = s / n;
       }
-    const std::complex<double> A(w[c].x(), w[c].y());
+    const std::complex<double> A(W(c).x(), W(c).y());
     std::vector<std::pair<double, double>> angleMap; // Moebius angle -> target angle, both from b0
-    for (int v = 0; v < nv; ++v)
-      if (vSeen[v]) {
-        const std::complex<double> z(w[v].x(), w[v].y()), m = (z - A) / (1.0 - std::conj(A) * z);
-        w[v] = Vec2(m.real(), m.imag());
+    for (int lv = 0; lv < nd; ++lv)
+      if (vSeen[lv]) {
+        const std::complex<double> z(w[lv].x(), w[lv].y()), m = (z - A) / (1.0 - std::conj(A) * z);
+        w[lv] = Vec2(m.real(), m.imag());
       }
-    const double a0 = std::atan2(w[b0].y(), w[b0].x());
+    const double a0 = std::atan2(W(b0).y(), W(b0).x());
     auto fromB0 = [&](const Vec2& p) {
       double t = std::atan2(p.y(), p.x()) - a0;
       return t - 2 * M_PI * std::floor(t / (2 * M_PI));
     };
-    for (int v : loop) angleMap.push_back({fromB0(w[v]), kappa * theta[v]});
+    for (int v : loop) angleMap.push_back({fromB0(W(v)), kappa * theta[L(v)]});
     std::sort(angleMap.begin(), angleMap.end());
     angleMap.push_back({2 * M_PI, 2 * M_PI});
     bool increasing = angleMap[0].second == 0;
@@ -1258,15 +1382,15 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
     };
     for (int v : inner)
       if (v != c) {
-        const double r = w[v].norm(), t = remap(fromB0(w[v]));
-        w[v] = r * Vec2(std::cos(t), std::sin(t));
+        const double r = W(v).norm(), t = remap(fromB0(W(v)));
+        W(v) = r * Vec2(std::cos(t), std::sin(t));
       }
-    w[c] = Vec2::Zero();
-    for (int v : loop) w[v] = Vec2(std::cos(kappa * theta[v]), std::sin(kappa * theta[v]));
+    W(c) = Vec2::Zero();
+    for (int v : loop) W(v) = Vec2(std::cos(kappa * theta[L(v)]), std::sin(kappa * theta[L(v)]));
     // Boundary radius as a function of the (monotone) angle around c.
     std::vector<std::pair<double, double>> radius;
-    for (int v : loop) radius.push_back({theta[v], rho[v]});
-    radius.push_back({coneAngle, rho[b0]});
+    for (int v : loop) radius.push_back({theta[L(v)], rho[L(v)]});
+    radius.push_back({coneAngle, rho[L(b0)]});
     auto radiusAt = [&](double t) {
       auto it = std::lower_bound(radius.begin(), radius.end(), std::make_pair(t, -HUGE_VAL));
       if (it == radius.begin()) return it->second;
@@ -1277,77 +1401,77 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, Eigen::Ve
     };
     // Lift arg w per triangle corner along the unfolding (the seam separates the two lifts of its vertices), then
     // z = |w|^(1 / kappa) * radius, at angle lift / kappa around c, in each triangle's chart.
-    std::vector<std::array<double, 3>> lift(nf);
-    std::vector<std::array<char, 3>> has(nf, {0, 0, 0});
-    has[f0][cornerIndex(mesh, f0, b0)] = 1;
-    lift[f0][cornerIndex(mesh, f0, b0)] = 0;
-    auto argW = [&](int v) { return std::atan2(w[v].y(), w[v].x()); };
+    std::vector<std::array<double, 3>> lift(diskFaces);
+    std::vector<std::array<char, 3>> has(diskFaces, {0, 0, 0});
+    has[LF(f0)][cornerIndex(mesh, f0, b0)] = 1;
+    lift[LF(f0)][cornerIndex(mesh, f0, b0)] = 0;
+    auto argW = [&](int v) { return std::atan2(W(v).y(), W(v).x()); };
     bool lifted = true;
     for (int f : order) {
+      const int lf = LF(f);
       for (auto h : om.fh_range(om.face_handle(f))) {
         auto oh = om.opposite_halfedge_handle(h);
-        if (om.is_boundary(oh) || seam[om.edge_handle(h).idx()]) continue;
-        const int g = om.face_handle(oh).idx();
-        if (!inDisk[g]) continue;
+        if (om.is_boundary(oh) || onSeam(h)) continue;
+        const int g = om.face_handle(oh).idx(), lg = LF(g);
+        if (lg < 0) continue;
         for (int k = 0; k < 3; ++k)
           for (int j = 0; j < 3; ++j)
-            if (!has[f][k] && mesh.F(g, j) == mesh.F(f, k) && has[g][j]) lift[f][k] = lift[g][j], has[f][k] = 1;
+            if (!has[lf][k] && mesh.F(g, j) == mesh.F(f, k) && has[lg][j]) lift[lf][k] = lift[lg][j], has[lf][k] = 1;
       }
       for (int rep = 0; rep < 2; ++rep)
         for (int k = 0; k < 3; ++k) {
           const int v = mesh.F(f, k);
-          if (has[f][k] || v == c) continue;
+          if (has[lf][k] || v == c) continue;
           for (int j = 0; j < 3; ++j) {
             const int u = mesh.F(f, j);
-            if (j == k || u == c || !has[f][j]) continue;
-            lift[f][k] = lift[f][j] + std::remainder(argW(v) - argW(u), 2 * M_PI);
-            has[f][k] = 1;
+            if (j == k || u == c || !has[lf][j]) continue;
+            lift[lf][k] = lift[lf][j] + std::remainder(argW(v) - argW(u), 2 * M_PI);
+            has[lf][k] = 1;
             break;
           }
         }
-      for (int k = 0; k < 3; ++k) lifted = lifted && (has[f][k] || mesh.F(f, k) == c);
+      for (int k = 0; k < 3; ++k) lifted = lifted && (has[lf][k] || mesh.F(f, k) == c);
     }
     if (!lifted) continue;
     for (int f : order)
       for (int k = 0; k < 3; ++k) {
         const int v = mesh.F(f, k);
-        if (v == c || onBoundary[v]) continue;
-        const double t = lift[f][k] / kappa;
-        const double r = std::pow(w[v].norm(), 1 / kappa) * radiusAt(std::clamp(t, 0.0, coneAngle));
-        const Vec2 p = cAt[f] + rotateQuarterTurns(r * Vec2(std::cos(t + theta0), std::sin(t + theta0)), alpha[f]);
+        if (v == c || onBoundary[L(v)]) continue;
+        const double t = lift[LF(f)][k] / kappa;
+        const double r = std::pow(W(v).norm(), 1 / kappa) * radiusAt(std::clamp(t, 0.0, coneAngle));
+        const Vec2 p =
+            cAt[LF(f)] + rotateQuarterTurns(r * Vec2(std::cos(t + theta0), std::sin(t + theta0)), alpha[LF(f)]);
         const int wedge = P.cornerWedge[3 * f + k];
         for (int d = 0; d < 2; ++d) {
           const auto& expr = P.wedgeExpr[2 * wedge + d];
           if (expr.size() == 1 && expr[0].second == 1.0 && a.column[expr[0].first] >= 0) x[a.column[expr[0].first]] = p[d];
         }
       }
-    // Fold vertices of the disk (angle sums over the triangles around its vertices only).
+    // Fold vertices of the disk (angle sums over the triangles around its vertices only, in ascending order).
     std::vector<int> around;
-    for (int f = 0; f < nf; ++f)
-      for (int k = 0; k < 3; ++k)
-        if (vSeen[mesh.F(f, k)]) {
-          around.push_back(f);
-          break;
-        }
+    for (int lv = 0; lv < nd; ++lv)
+      if (vSeen[lv])
+        for (auto fh : om.vf_range(om.vertex_handle(dv[lv]))) around.push_back(fh.idx());
+    std::sort(around.begin(), around.end());
+    around.erase(std::unique(around.begin(), around.end()), around.end());
     auto diskFolds = [&](const Eigen::VectorXd& xs) {
-      const Eigen::VectorXd val = freeValues(a, xs, value);
-      std::vector<double> sum(nv, 0.0);
+      std::vector<double> sum(nd, 0.0);
       for (int f : around) {
-        std::array<Vec2, 3> p;
-        for (int k = 0; k < 3; ++k)
-          for (int d = 0; d < 2; ++d) {
-            p[k][d] = 0;
-            for (auto [j, coef] : P.wedgeExpr[2 * P.cornerWedge[3 * f + k] + d]) p[k][d] += coef * val[j];
-          }
-        addCornerAngles(mesh, f, p, sum);
+        const std::array<double, 3> angle = cornerAngles(
+            {cornerUvAt(P, a, xs, value, 3 * f), cornerUvAt(P, a, xs, value, 3 * f + 1),
+             cornerUvAt(P, a, xs, value, 3 * f + 2)});
+        for (int k = 0; k < 3; ++k) {
+          const int lv = L(mesh.F(f, k));
+          if (lv >= 0 && vSeen[lv]) sum[lv] += angle[k];
+        }
       }
       int n = 0;
-      for (int v = 0; v < nv; ++v)
-        n += vSeen[v] && !om.is_boundary(om.vertex_handle(v)) && isAngleDefect(sum[v], quarter[v]);
+      for (int lv = 0; lv < nd; ++lv)
+        n += vSeen[lv] && !om.is_boundary(om.vertex_handle(dv[lv])) && isAngleDefect(sum[lv], quarter[dv[lv]]);
       return n;
     };
-    untangle(mesh, P, a, x, minDet, 0, 60, progress, inner, 0.01, diskFolds);
-    if (std::make_pair(badTriangles(P, a, x, minDet), foldCount(x)) < key0) return true;
+    untangle(mesh, P, a, Brow, x, minDet, 0, 60, progress, inner, 0.01, diskFolds);
+    if (localBadChange(mesh, P, a, Brow, value, quarter, before, x, minDet) < std::make_pair(0, 0)) return true;
     x = before;
     break; // the smallest disk that winds by the cone angle decides
   }
@@ -1690,11 +1814,13 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   Eigen::VectorXd value = Eigen::VectorXd::Zero(nFree);
   std::vector<char> fixed(nFree, 0);
   fixed[gaugeU] = fixed[gaugeV] = 1;
+  std::vector<int> continuousOrder; // METIS's order of the continuous system, reused for the rounded one
   {
     auto ts = Clock::now();
     Assembly a = assemble(P, fixed, value);
     WeightedSolver solver(P, a);
     Eigen::VectorXd x = solver.solve(weight);
+    continuousOrder = solver.freeOrder();
     value = freeValues(a, x, value);
     out.continuousEnergy = energyOf(P, a, x);
     out.iterationSeconds.push_back(secondsSince(ts));
@@ -1738,7 +1864,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     }
   }
   Assembly a = assemble(P, fixed, value);
-  WeightedSolver solver(P, a);
+  WeightedSolver solver(P, a, continuousOrder);
   Eigen::VectorXd x;
   const double minDet = options.minAreaRatio;
   auto countBad = [&](const Eigen::VectorXd& xs, int& flipped, int& degenerate) {
@@ -1786,7 +1912,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     for (int attempt = 0, rings = options.repairRings; attempt < 3 && flipped + degenerate > 0; ++attempt, rings *= 2) {
       int budget = cap - out.repairIterations;
       if (budget <= 0) break;
-      out.repairIterations += untangle(mesh, P, a, x, minDet, rings, budget, progress);
+      out.repairIterations += untangle(mesh, P, a, solver.rowMajorB(), x, minDet, rings, budget, progress);
       countBad(x, flipped, degenerate);
     }
     if (flipped + degenerate > badBefore) { // an unfinished repair can make things worse: keep the better map
@@ -1820,9 +1946,10 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     if (flipsAtFolds && !folds.empty()) {
       const Eigen::VectorXd before = x;
       const int badBeforeUnfold = flipped + degenerate;
+      DiskIndex index(mesh);
       for (int c : folds)
-        if (cg.quarter[c] != 0 &&
-            unfoldCone(mesh, P, a, x, value, cg.quarter, isFold, c, options.unfoldRings, minDet, progress))
+        if (cg.quarter[c] != 0 && unfoldCone(mesh, P, a, solver.rowMajorB(), x, value, cg.quarter, isFold, c,
+                                             options.unfoldRings, minDet, index, progress))
           ++out.unfoldedCones;
       if (out.unfoldedCones > 0) countBad(x, flipped, degenerate);
       if (out.unfoldedCones > 0 && badBeforeUnfold > 0 &&

@@ -24,9 +24,40 @@
 #include <Eigen/CholmodSupport>
 #include <Eigen/SparseCore>
 
+#include <vector>
+
 namespace tmesh::detail {
 
 inline constexpr Eigen::Index kSupernodalFromUnknowns = 100000;
+
+/// CHOLMOD's supernodal LL^T with two additions: the analysis can take a given fill-reducing order instead of
+/// running METIS, and the order it used can be read back.
+class SupernodalLLT : public Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower> {
+public:
+  /// Symbolic analysis with METIS, or with `order` (a permutation of 0..n-1, elimination order) if it is non-null.
+  void analyzeWithOrder(const Eigen::SparseMatrix<double>& A, const std::vector<int>* order) {
+    if (m_cholmodFactor) cholmod_free_factor(&m_cholmodFactor, &cholmod());
+    cholmod_sparse S = Eigen::viewAsCholmod(A.selfadjointView<Eigen::Lower>());
+    if (order) {
+      cholmod().method[0].ordering = CHOLMOD_GIVEN;
+      m_cholmodFactor = cholmod_analyze_p(&S, const_cast<int*>(order->data()), nullptr, 0, &cholmod());
+      cholmod().method[0].ordering = CHOLMOD_METIS;
+    } else {
+      m_cholmodFactor = cholmod_analyze(&S, &cholmod());
+    }
+    m_isInitialized = true;
+    m_analysisIsOk = m_cholmodFactor != nullptr;
+    m_factorizationIsOk = false;
+    m_info = m_analysisIsOk ? Eigen::Success : Eigen::NumericalIssue;
+  }
+
+  /// The elimination order of the last analysis (METIS's or the given one, postordered).
+  std::vector<int> order() const {
+    if (!m_cholmodFactor || !m_cholmodFactor->Perm) return {};
+    const int* perm = static_cast<const int*>(m_cholmodFactor->Perm);
+    return std::vector<int>(perm, perm + m_cholmodFactor->n);
+  }
+};
 
 /// `Simplicial` is the Eigen simplicial solver used below the threshold (it reads the lower triangle).
 template <typename Simplicial>
@@ -35,15 +66,20 @@ public:
   using Matrix = Eigen::SparseMatrix<double>;
 
   /// Symbolic analysis of the (lower triangle of the) symmetric matrix A; false if it failed (out of memory).
-  bool analyzePattern(const Matrix& A) {
+  /// `order` (supernodal sizes only, ignored below the threshold): a fill-reducing elimination order to use instead of
+  /// computing one, e.g. order() of a larger system with the same structure, restricted to this one's unknowns.
+  bool analyzePattern(const Matrix& A, const std::vector<int>* order = nullptr) {
     supernodal_ = A.rows() >= kSupernodalFromUnknowns;
     if (supernodal_) {
+      TMESH_CHECK(!order || Eigen::Index(order->size()) == A.rows(), "SparseCholesky: the given order has "
+                                                                          << order->size() << " entries for "
+                                                                          << A.rows() << " unknowns");
       cholmod_common& c = large_.cholmod();
       c.nmethods = 1;
       c.method[0].ordering = CHOLMOD_METIS;
       c.postorder = 1;
       c.print = 0; // failures are reported through factorize()'s result, not on stderr
-      large_.analyzePattern(A);
+      large_.analyzeWithOrder(A, order);
       analyzed_ = large_.info() == Eigen::Success;
     } else {
       small_.analyzePattern(A);
@@ -73,9 +109,12 @@ public:
 
   bool supernodal() const { return supernodal_; }
 
+  /// The supernodal analysis's elimination order (empty below the threshold).
+  std::vector<int> order() const { return supernodal_ ? large_.order() : std::vector<int>{}; }
+
 private:
   Simplicial small_;
-  Eigen::CholmodSupernodalLLT<Matrix, Eigen::Lower> large_;
+  SupernodalLLT large_;
   bool supernodal_ = false;
   bool analyzed_ = false;
 };
