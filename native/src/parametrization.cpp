@@ -1539,7 +1539,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
                                            const ParametrizationOptions& options, const ProgressCallback& progress,
                                            double onto, const std::vector<std::array<int, 2>>& moves,
                                            const std::vector<ParamConstraint>& extra = {},
-                                           const std::vector<char>& initialRelease = {}) {
+                                           const std::vector<char>& initialRelease = {},
+                                           const std::vector<int>& givenOrder = {}) {
   const auto t0 = Clock::now();
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
@@ -1818,9 +1819,14 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   {
     auto ts = Clock::now();
     Assembly a = assemble(P, fixed, value);
-    WeightedSolver solver(P, a);
+    std::vector<int> freeOrder; // the given order of the variables, in this problem's free variables
+    for (int j : givenOrder)
+      if (j < nVar && freeIndex[j] >= 0) freeOrder.push_back(freeIndex[j]);
+    WeightedSolver solver(P, a, freeOrder);
     Eigen::VectorXd x = solver.solve(weight);
     continuousOrder = solver.freeOrder();
+    out.eliminationOrder.clear();
+    for (int i : continuousOrder) out.eliminationOrder.push_back(freeVar[i]);
     value = freeValues(a, x, value);
     out.continuousEnergy = energyOf(P, a, x);
     out.iterationSeconds.push_back(secondsSince(ts));
@@ -2210,7 +2216,8 @@ Parametrization solveWithConstraints(const Mesh& mesh, const Features& features,
   // The feature edges the earlier solve released stay released; no further release passes.
   o.maxReleasePasses = 0; // (one more pass did not clean casting's constrained solves, at twice the time)
   Parametrization p = computeParametrizationOnce(mesh, features, field, o, progress, previous.setup.onto,
-                                                 previous.setup.moves, constraints, previous.isReleasedFeatureEdge);
+                                                 previous.setup.moves, constraints, previous.isReleasedFeatureEdge,
+                                                 previous.eliminationOrder);
   p.releasedFeatureEdges = previous.releasedFeatureEdges;
   p.releasePasses = previous.releasePasses;
   TMESH_CHECK(p.isCutEdge == previous.isCutEdge && p.edgeRotation == previous.edgeRotation &&

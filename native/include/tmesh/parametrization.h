@@ -130,6 +130,9 @@ struct Parametrization {
   int stiffeningIterations = 0;    ///< iterations run
   int flippedTriangles = 0;        ///< triangles with non-positive parametric area in the result
   std::vector<double> iterationSeconds; ///< time of each solve (initial + each stiffening iteration)
+  std::vector<int> eliminationOrder; ///< systems of supernodal size: the variables (wedge components, then cut-edge
+                                     ///<   translations) in the order the sparse factorization eliminated them;
+                                     ///<   solveWithConstraints starts from it instead of ordering anew (else empty)
 
   // ---- diagnostics added by the parametrization stage ----
   std::vector<int> faceCombing;    ///< #F: the combed u direction of face f is CrossField::faceDir rotated by
