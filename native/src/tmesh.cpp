@@ -200,7 +200,7 @@ bool growCellEdge(PatchLayout& L, int f, int j, std::vector<int>& strip) {
     if (L.label()[q] >= 0) return false;
   const size_t pos = L.mark();
   for (int q : strip) L.setLabel(q, f);
-  if (!L.validateFace(f)) {
+  if (!L.validateGrownCell(f, j, strip)) {
     L.rollback(pos);
     L.validateFace(f); // restore the cached extents
     return false;

@@ -45,7 +45,7 @@ int PatchLayout::addFace(const LayoutFace& face, const std::vector<int>& quads) 
   int id = int(faces_.size());
   faces_.push_back(face);
   labelChanges_.push_back(0);
-  rectRecordedAt_.push_back(UINT64_MAX);
+  shapeRecordedAt_.push_back(UINT64_MAX);
   faces_.back().size = 0;
   faces_.back().alive = true;
   faces_.back().anyQuad = quads.empty() ? -1 : quads.front();
@@ -119,12 +119,14 @@ void PatchLayout::recordRect(int face, const std::array<int, 2>& origin, int len
   faces_[face].origin = origin;
   faces_[face].length = length;
   faces_[face].width = width;
-  rectRecordedAt_[face] = labelChanges_[face];
+  shapeRecordedAt_[face] = labelChanges_[face];
 }
 
 bool PatchLayout::rectCurrent(int face) const {
-  return faces_[face].kind == FaceKind::Rect && rectRecordedAt_[face] == labelChanges_[face];
+  return faces_[face].kind == FaceKind::Rect && shapeCurrent(face);
 }
+
+bool PatchLayout::shapeCurrent(int face) const { return shapeRecordedAt_[face] == labelChanges_[face]; }
 
 void PatchLayout::truncateFaces(int count) {
   TMESH_REQUIRE(count >= 0 && count <= int(faces_.size()), "T-mesh: truncateFaces(" << count << ") out of range");
@@ -132,7 +134,7 @@ void PatchLayout::truncateFaces(int count) {
     TMESH_CHECK(faces_[f].size == 0, "T-mesh: dropping face " << f << " that still has " << faces_[f].size << " quads");
   faces_.resize(count);
   labelChanges_.resize(count);
-  rectRecordedAt_.resize(count);
+  shapeRecordedAt_.resize(count);
 }
 
 bool PatchLayout::rectGrid(int face, std::vector<std::array<int, 2>>& grid) {
@@ -372,8 +374,10 @@ bool PatchLayout::stepRect(int f, const std::vector<FineEdge>& crossed, bool gro
   return false;
 }
 
-bool PatchLayout::validateCell(int f) {
-  LayoutFace& F = faces_[f];
+// Extents of cell f from the runs of its sectors' frames along their axes (consistent between neighbouring sectors);
+// false if they are not.
+bool PatchLayout::cellExtents(int f, std::vector<int>& ext) {
+  const LayoutFace& F = faces_[f];
   const int k = int(F.sectorFrames.size());
   if (k == 0) return false;
   const int nsep = F.seedOnBoundary ? k + 1 : k;
@@ -386,7 +390,7 @@ bool PatchLayout::validateCell(int f) {
     }
     return n;
   };
-  std::vector<int> ext(nsep, 0);
+  ext.assign(nsep, 0);
   for (int j = 0; j < k; ++j) {
     if (label_[F.sectorFrames[j][0]] != f) return false;
     int rx = run(F.sectorFrames[j], 0), ry = run(F.sectorFrames[j], 1);
@@ -397,13 +401,32 @@ bool PatchLayout::validateCell(int f) {
     if (ext[jn] != 0 && ext[jn] != ry) return false;
     ext[jn] = ry;
   }
-  int64_t total = 0;
+  return true;
+}
+
+namespace {
+// Sum over sectors of the same-label adjacencies inside them (and across the interior separatrices) that a valid
+// cell with these extents has: 2 per shared fine edge.
+int expectedCellAdjacencies(const std::vector<int>& ext, int k, bool seedOnBoundary) {
+  const int nsep = int(ext.size());
   int expectedAdj = 0;
   for (int j = 0; j < k; ++j) {
     const int a = ext[j], b = ext[(j + 1) % nsep];
-    total += int64_t(a) * b;
     expectedAdj += 2 * (a * (b - 1) + b * (a - 1));
   }
+  for (int j = seedOnBoundary ? 1 : 0; j <= k - 1; ++j) expectedAdj += 2 * ext[j];
+  return expectedAdj;
+}
+} // namespace
+
+bool PatchLayout::validateCell(int f) {
+  LayoutFace& F = faces_[f];
+  const int k = int(F.sectorFrames.size());
+  std::vector<int> ext;
+  if (!cellExtents(f, ext)) return false;
+  const int nsep = int(ext.size());
+  int64_t total = 0;
+  for (int j = 0; j < k; ++j) total += int64_t(ext[j]) * ext[(j + 1) % nsep];
   if (total != F.size) return false;
   ++stampValue_;
   GridCheck check{*this, *quads_, stamp_, stampValue_};
@@ -426,10 +449,107 @@ bool PatchLayout::validateCell(int f) {
       if (g[0] != grids[jp][size_t(t) * lenPrev][0]) return false; // (0, t) of sector j-1
       if (t > 0 && !vertexRegular(quads_->Q(grids[j][t][0], (grids[j][t][1] + 3) % 4))) return false;
     }
-    expectedAdj += 2 * a;
   }
-  if (sameLabelAdjacencies(*this, all, f) != expectedAdj) return false;
+  if (sameLabelAdjacencies(*this, all, f) != expectedCellAdjacencies(ext, k, F.seedOnBoundary)) return false;
   F.extent = ext;
+  shapeRecordedAt_[f] = labelChanges_[f];
+  return true;
+}
+
+bool PatchLayout::validateGrownCell(int f, int js, const std::vector<int>& added) {
+  TMESH_REQUIRE(f >= 0 && f < int(faces_.size()), "T-mesh: validateGrownCell(" << f << ") out of range");
+  LayoutFace& F = faces_[f];
+  const int k = int(F.sectorFrames.size());
+  const int nsep = F.seedOnBoundary ? k + 1 : k;
+  // The recorded extents must be current but for the added quads, each labelled once.
+  if (F.kind != FaceKind::Cell || k == 0 || int(F.extent.size()) != nsep || js < 0 || js >= nsep ||
+      shapeRecordedAt_[f] + added.size() != labelChanges_[f])
+    return validateFace(f);
+  for (int q : added)
+    if (label_[q] != f) return validateFace(f);
+  std::vector<int> ext;
+  if (!cellExtents(f, ext)) return false; // the full check starts with the same extents
+  const std::vector<int>& old = F.extent;
+  for (int j = 0; j < nsep; ++j)
+    if (ext[j] != old[j] + (j == js)) return validateFace(f); // not a growth across separatrix js alone
+  int64_t total = 0;
+  for (int j = 0; j < k; ++j) total += int64_t(ext[j]) * ext[(j + 1) % nsep];
+  if (total != F.size) return false;
+  // The full grid check on the sectors that did not change passes as before (stepping does not read labels, their
+  // quads are still the cell's and distinct, and the added quads were no cell's). The sectors with a new column
+  // (x extent js) or row (y extent js) are checked on the last old line and the new one, exactly as GridCheck does
+  // there; the new line's quads must be added quads, each met once.
+  const int fresh = ++stampValue_, used = ++stampValue_;
+  for (int q : added) stamp_[q] = fresh;
+  auto takeNew = [&](const std::array<int, 2>& g) {
+    if (label_[g[0]] != f || stamp_[g[0]] != fresh) return false;
+    stamp_[g[0]] = used;
+    return true;
+  };
+  std::array<int, 2> newX0{-1, -1}, newY0{-1, -1}; // (a_js, 0) of sector js; (0, a_js) of sector js - 1
+  for (int j = 0; j < k; ++j) {
+    const int len = ext[j], wid = ext[(j + 1) % nsep];
+    const bool growX = j == js, growY = (j + 1) % nsep == js;
+    if (growX && growY) return validateFace(f); // a one-sector cell: both axes are the same separatrix
+    if (growX) {
+      std::array<int, 2> g = F.sectorFrames[j];
+      for (int x = 1; x < len - 1; ++x)
+        if (!step(g, 0)) return false;
+      std::array<int, 2> prev{-1, -1}; // new column's cell below
+      for (int y = 0; y < wid; ++y) {
+        if (y > 0 && !step(g, 1)) return false; // (len - 2, y): the old last column
+        std::array<int, 2> n = g;
+        if (!step(n, 0) || !takeNew(n)) return false; // (len - 1, y)
+        if (isFeature(*quads_, g[0], g[1])) return false;
+        if (y + 1 < wid && !vertexRegular(quads_->Q(g[0], (g[1] + 1) % 4))) return false;
+        if (y > 0) {
+          if (isFeature(*quads_, prev[0], (prev[1] + 1) % 4)) return false;
+          std::array<int, 2> up = prev;
+          if (!step(up, 1) || up != n) return false;
+        } else {
+          newX0 = n;
+        }
+        prev = n;
+      }
+    }
+    if (growY) {
+      std::array<int, 2> g = F.sectorFrames[j];
+      for (int y = 1; y < wid - 1; ++y)
+        if (!step(g, 1)) return false;
+      std::array<int, 2> n = g;
+      if (!step(n, 1)) return false;
+      for (int x = 0; x < len; ++x) {
+        if (x > 0 && (!step(g, 0) || !step(n, 0))) return false; // (x, wid - 2) and (x, wid - 1)
+        if (!takeNew(n)) return false;
+        if (isFeature(*quads_, g[0], (g[1] + 1) % 4)) return false;
+        std::array<int, 2> up = g;
+        if (!step(up, 1) || up != n) return false;
+        if (x + 1 < len && !vertexRegular(quads_->Q(g[0], (g[1] + 1) % 4))) return false;
+        if (x + 1 < len && isFeature(*quads_, n[0], n[1])) return false;
+        if (x == 0) newY0 = n;
+      }
+    }
+  }
+  // The grown separatrix's new position t = a_js - 1, if it is interior.
+  const int firstSep = F.seedOnBoundary ? 1 : 0;
+  if (js >= firstSep && js <= k - 1) {
+    std::array<int, 2> g = newX0;
+    if (!step(g, 3) || g[0] != newY0[0]) return false;
+    if (ext[js] - 1 > 0 && !vertexRegular(quads_->Q(newX0[0], (newX0[1] + 3) % 4))) return false;
+  }
+  // Same-label adjacencies: the old cell had exactly its expected count; the added quads add theirs, and each
+  // contact with an old quad counts from both sides.
+  int64_t adjacencies = expectedCellAdjacencies(old, k, F.seedOnBoundary);
+  for (int q : added) {
+    if (stamp_[q] != used) return false; // not every added quad is in the grown grid
+    for (int s = 0; s < 4; ++s) {
+      const int n = quads_->adjacentQuad(q, s);
+      if (n >= 0 && label_[n] == f) adjacencies += stamp_[n] == used ? 1 : 2;
+    }
+  }
+  if (adjacencies != expectedCellAdjacencies(ext, k, F.seedOnBoundary)) return false;
+  F.extent = ext;
+  shapeRecordedAt_[f] = labelChanges_[f];
   return true;
 }
 

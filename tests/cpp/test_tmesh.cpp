@@ -466,6 +466,81 @@ TEST(TMesh, MovesRecordTheRectanglesAFullValidationFinds) {
   EXPECT_GT(moves, 48);
 }
 
+TEST(TMesh, GrownCellsValidateAsTheFullCheck) {
+  // Grow the cell of one singularity strip by strip (round robin over its edges, as the cell expansion does) and
+  // compare every incremental check with a full validation of the same labelling, accepted and rejected strips.
+  int rejected = 0;
+  for (const QuadMesh& qm : {cubeMesh(5), icosahedronMesh(4)}) {
+    ASSERT_FALSE(qm.singularVertices.empty());
+    const int v = qm.singularVertices.front();
+    PatchLayout L(qm);
+    const LayoutFace expanded = expandSingleCell(L, v);
+    const int k = int(expanded.sectorFrames.size());
+    ASSERT_GE(k, 3);
+    LayoutFace seed;
+    seed.kind = FaceKind::Cell;
+    seed.seedVertex = v;
+    seed.sectorFrames = expanded.sectorFrames;
+    seed.extent.assign(k, 1);
+    std::vector<int> ring;
+    for (const auto& fr : seed.sectorFrames) ring.push_back(fr[0]);
+    const int id = L.addFace(seed, ring);
+    ASSERT_TRUE(L.validateFace(id));
+    std::vector<char> active(k, 1);
+    int accepted = 0;
+    for (bool grew = true; grew;) {
+      grew = false;
+      for (int j = 0; j < k; ++j) {
+        if (!active[j]) continue;
+        const std::vector<int> a = L.faces()[id].extent;
+        std::vector<int> strip;
+        bool ok = true;
+        std::array<int, 2> fr = L.faces()[id].sectorFrames[j]; // sector j: column x = a_j
+        for (int i = 0; i < a[j] && ok; ++i) ok = L.step(fr, 0);
+        for (int y = 0; y < a[(j + 1) % k] && ok; ++y) {
+          if (y > 0) ok = L.step(fr, 1);
+          if (ok) strip.push_back(fr[0]);
+        }
+        const int jp = (j + k - 1) % k; // sector j - 1: row y = a_j
+        fr = L.faces()[id].sectorFrames[jp];
+        for (int i = 0; i < a[j] && ok; ++i) ok = L.step(fr, 1);
+        for (int x = 0; x < a[jp] && ok; ++x) {
+          if (x > 0) ok = L.step(fr, 0);
+          if (ok) strip.push_back(fr[0]);
+        }
+        std::vector<int> sorted = strip;
+        std::sort(sorted.begin(), sorted.end());
+        ok = ok && std::adjacent_find(sorted.begin(), sorted.end()) == sorted.end();
+        for (int q : strip) ok = ok && L.label()[q] < 0;
+        if (!ok) {
+          active[j] = 0;
+          continue;
+        }
+        const size_t pos = L.mark();
+        for (int q : strip) L.setLabel(q, id);
+        PatchLayout full = L, wrongSeparatrix = L;
+        const bool expected = full.validateFace(id);
+        EXPECT_EQ(wrongSeparatrix.validateGrownCell(id, (j + 1) % k, strip), expected) << "falls back to the full check";
+        const bool got = L.validateGrownCell(id, j, strip);
+        ASSERT_EQ(got, expected) << "separatrix " << j << " at extents " << ::testing::PrintToString(a);
+        if (got) {
+          EXPECT_EQ(L.faces()[id].extent, full.faces()[id].extent);
+          ++accepted;
+          grew = true;
+        } else {
+          L.rollback(pos);
+          ASSERT_TRUE(L.validateFace(id));
+          active[j] = 0;
+          ++rejected;
+        }
+      }
+    }
+    EXPECT_GT(accepted, k);
+    EXPECT_EQ(L.faces()[id].extent, expanded.extent);
+  }
+  EXPECT_GT(rejected, 0); // strips that stay on hole quads but make the cell invalid (a singularity swept)
+}
+
 TEST(TMesh, RegularAttachmentContinuesThroughCrosses) {
   QuadMesh qm = planarMesh({{0, 0}, {1, 0}, {0, 1}, {1, 1}}, 2); // four 2 x 2 squares meeting at a cross
   PatchLayout L(qm);

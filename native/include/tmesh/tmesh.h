@@ -106,6 +106,11 @@ public:
 
   /// Checks the shape of one face (see the class comment); updates the Rect frame / Cell extents.
   bool validateFace(int face);
+  /// validateFace for a Cell face that has just grown by the quads `added` (labelled with it since its last
+  /// validation, nothing else changed) across the end of separatrix j: if its recorded extents are current but for
+  /// those quads and the grown cell has the same extents but extent j + 1, only the new strip and its contact with
+  /// the cell are checked (O(perimeter), the same answer as the full check); otherwise the full check.
+  bool validateGrownCell(int face, int j, const std::vector<int>& added);
   /// Frames of a valid Rect face, row by row (y major, x minor) from its origin: grid[y * length + x] has +x along
   /// the face's length. Returns false (and leaves `grid` empty) if the face is not a valid rectangle.
   bool rectGrid(int face, std::vector<std::array<int, 2>>& grid);
@@ -142,6 +147,8 @@ public:
 private:
   bool validateRect(int face);
   bool validateCell(int face);
+  bool cellExtents(int face, std::vector<int>& ext);
+  bool shapeCurrent(int face) const;
   bool stepSet(EdgeSet& set);
   bool stepRect(int face, const std::vector<FineEdge>& crossed, bool grows);
   bool rectCurrent(int face) const;
@@ -156,9 +163,10 @@ private:
   std::vector<std::array<int, 3>> undoAnchors_; // anyQuad of the previous and the new face before the change
   std::vector<int> stamp_;                      // scratch for validation
   int stampValue_ = 0;
-  // Per face: label changes to or from it (setLabel, rollback), and their count when its rectangle (origin, length,
-  // width) was last recorded by a validation or setRect; equal = the recorded rectangle is the face's current one.
-  std::vector<uint64_t> labelChanges_, rectRecordedAt_;
+  // Per face: label changes to or from it (setLabel, rollback), and their count when its shape (a Rect's origin,
+  // length and width; a Cell's extents) was last recorded by a validation or setRect; equal = the recorded shape is
+  // the face's current one.
+  std::vector<uint64_t> labelChanges_, shapeRecordedAt_;
 };
 
 struct TMeshOptions {
