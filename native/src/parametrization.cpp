@@ -909,10 +909,12 @@ struct Untangler {
       double step = S.empty() ? std::min(1.0, 0.1 / std::max(1e-30, q.cwiseAbs().maxCoeff())) : 1.0;
       Eigen::VectorXd xNew = x;
       double ENew = E;
-      bool accepted = false;
+      bool accepted = false, haveGradient = false;
       for (int ls = 0; ls < 40; ++ls) {
         for (int i = 0; i < n; ++i) xNew[opt[i]] = x[opt[i]] + step * q[i];
-        ENew = evaluate(xNew, nullptr, nullptr);
+        // The first trial (usually accepted) computes the gradient with the energy; later ones the energy only.
+        haveGradient = ls == 0;
+        ENew = evaluate(xNew, haveGradient ? &gNew : nullptr, nullptr);
         if (std::isfinite(ENew) && ENew <= E + 1e-4 * step * q.dot(g)) {
           accepted = true;
           break;
@@ -920,7 +922,7 @@ struct Untangler {
         step *= 0.5;
       }
       if (!accepted) break;
-      evaluate(xNew, &gNew, nullptr);
+      if (!haveGradient) evaluate(xNew, &gNew, nullptr);
       Eigen::VectorXd s(n), y = gNew - g;
       for (int i = 0; i < n; ++i) s[i] = xNew[opt[i]] - x[opt[i]];
       x = xNew;

@@ -58,6 +58,50 @@ TEST(SparseCholesky, SupernodalFromTheThreshold) {
   expectSolves(m, true);
 }
 
+TEST(SparseCholesky, AGivenOrderIsUsedAndReadBack) {
+  // METIS's order of a grid Laplacian, restricted to the unknowns left after fixing every 7th one (what the rounded
+  // parametrization system does with the continuous one's order): same solution as with METIS on the smaller system.
+  int m = 1;
+  while (m * m < tmesh::detail::kSupernodalFromUnknowns + 20000) ++m;
+  const SpMat A = gridLaplacian(m, 1e-3);
+  Solver big;
+  ASSERT_TRUE(big.compute(A));
+  const std::vector<int> order = big.order();
+  ASSERT_EQ(int(order.size()), int(A.rows()));
+  std::vector<char> seen(order.size(), 0);
+  for (int c : order) {
+    ASSERT_TRUE(c >= 0 && c < int(order.size()) && !seen[c]);
+    seen[c] = 1;
+  }
+  std::vector<int> column(A.rows(), -1), kept;
+  for (int i = 0; i < int(A.rows()); ++i)
+    if (i % 7 != 3) column[i] = int(kept.size()), kept.push_back(i);
+  std::vector<Eigen::Triplet<double>> T;
+  for (int k = 0; k < A.outerSize(); ++k)
+    for (SpMat::InnerIterator it(A, k); it; ++it)
+      if (column[it.row()] >= 0 && column[it.col()] >= 0) T.emplace_back(column[it.row()], column[it.col()], it.value());
+  SpMat B(int(kept.size()), int(kept.size()));
+  B.setFromTriplets(T.begin(), T.end());
+  std::vector<int> restricted;
+  for (int c : order)
+    if (column[c] >= 0) restricted.push_back(column[c]);
+  Eigen::VectorXd b(B.rows());
+  for (Eigen::Index i = 0; i < b.size(); ++i) b[i] = std::cos(0.11 * double(i));
+  Solver given, own;
+  ASSERT_TRUE(given.analyzePattern(B, &restricted) && given.factorize(B));
+  ASSERT_TRUE(own.compute(B));
+  ASSERT_TRUE(given.supernodal());
+  const Eigen::VectorXd x = given.solve(b);
+  EXPECT_LT((B.selfadjointView<Eigen::Lower>() * x - b).norm() / b.norm(), 1e-10);
+  EXPECT_LT((x - own.solve(b)).norm() / x.norm(), 1e-9);
+  // The analysis used the given order (postordered: a permutation that eliminates the same fill).
+  EXPECT_EQ(given.order().size(), restricted.size());
+  EXPECT_NE(given.order(), own.order());
+  const std::vector<int> wrongSize(3, 0);
+  Solver bad;
+  EXPECT_THROW(bad.analyzePattern(B, &wrongSize), std::exception);
+}
+
 TEST(SparseCholesky, IndefiniteMatrixIsReported) {
   SpMat A = gridLaplacian(30, 0.0);
   A.coeffRef(17, 17) = -5.0;
