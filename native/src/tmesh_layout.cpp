@@ -463,7 +463,7 @@ bool PatchLayout::validateGrownCell(int f, int js, const std::vector<int>& added
   const int nsep = F.seedOnBoundary ? k + 1 : k;
   // The recorded extents must be current but for the added quads, each labelled once.
   if (F.kind != FaceKind::Cell || k == 0 || int(F.extent.size()) != nsep || js < 0 || js >= nsep ||
-      shapeRecordedAt_[f] + added.size() != labelChanges_[f])
+      shapeRecordedAt_[f] == UINT64_MAX || shapeRecordedAt_[f] + added.size() != labelChanges_[f])
     return validateFace(f);
   for (int q : added)
     if (label_[q] != f) return validateFace(f);

@@ -79,7 +79,8 @@ TEST(SparseCholesky, AGivenOrderIsUsedAndReadBack) {
   std::vector<Eigen::Triplet<double>> T;
   for (int k = 0; k < A.outerSize(); ++k)
     for (SpMat::InnerIterator it(A, k); it; ++it)
-      if (column[it.row()] >= 0 && column[it.col()] >= 0) T.emplace_back(column[it.row()], column[it.col()], it.value());
+      if (column[it.row()] >= 0 && column[it.col()] >= 0)
+        T.emplace_back(column[it.row()], column[it.col()], it.value());
   SpMat B(int(kept.size()), int(kept.size()));
   B.setFromTriplets(T.begin(), T.end());
   std::vector<int> restricted;

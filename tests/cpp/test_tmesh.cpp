@@ -520,7 +520,8 @@ TEST(TMesh, GrownCellsValidateAsTheFullCheck) {
         for (int q : strip) L.setLabel(q, id);
         PatchLayout full = L, wrongSeparatrix = L;
         const bool expected = full.validateFace(id);
-        EXPECT_EQ(wrongSeparatrix.validateGrownCell(id, (j + 1) % k, strip), expected) << "falls back to the full check";
+        EXPECT_EQ(wrongSeparatrix.validateGrownCell(id, (j + 1) % k, strip), expected)
+            << "a wrong separatrix falls back to the full check";
         const bool got = L.validateGrownCell(id, j, strip);
         ASSERT_EQ(got, expected) << "separatrix " << j << " at extents " << ::testing::PrintToString(a);
         if (got) {
