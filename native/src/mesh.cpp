@@ -276,21 +276,24 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
 
   // 4. Manifold edges and consistent orientation, with the first offending element named.
   {
-    std::unordered_map<uint64_t, std::vector<int>> edgeFaces;
+    std::unordered_map<uint64_t, int> edgeFaceCount; // triangles per undirected edge (listed only for the error)
     std::unordered_map<uint64_t, int> directed;
-    edgeFaces.reserve(F.rows() * 2);
+    edgeFaceCount.reserve(F.rows() * 2);
     directed.reserve(F.rows() * 3);
     for (int f = 0; f < F.rows(); ++f) {
       for (int k = 0; k < 3; ++k) {
         int a = F(f, k), b = F(f, (k + 1) % 3);
-        edgeFaces[edgeKey(a, b)].push_back(f);
+        ++edgeFaceCount[edgeKey(a, b)];
       }
     }
     for (int f = 0; f < F.rows(); ++f) {
       for (int k = 0; k < 3; ++k) {
         int a = F(f, k), b = F(f, (k + 1) % 3);
-        const auto& faces = edgeFaces[edgeKey(a, b)];
-        if (faces.size() > 2) {
+        if (edgeFaceCount[edgeKey(a, b)] > 2) {
+          std::vector<int> faces;
+          for (int g = 0; g < F.rows(); ++g)
+            for (int j = 0; j < 3; ++j)
+              if (edgeKey(F(g, j), F(g, (j + 1) % 3)) == edgeKey(a, b)) faces.push_back(g);
           std::ostringstream os;
           os << "non-manifold edge between vertices " << mesh.vertexOrigin[a] << " and " << mesh.vertexOrigin[b]
              << ": shared by " << faces.size() << " triangles (";
