@@ -1471,6 +1471,31 @@ def write_report(args, info, entries, scaling, options_probe, variants_available
             lines.append("")
             lines.append(md_table(["level", "triangles", "baseline"] + pstages, rows))
             lines.append("")
+        # what the parametrization did per size: its cost is one sparse factorization per stiffening iteration
+        rows = []
+        for s in scaling["sizes"]:
+            if "error" in s:
+                continue
+            st = s.get("stats", {})
+            attempts = st.get("param_attempts") or []
+            iters = " + ".join(str(a.get("stiffening_iterations")) for a in attempts)
+            rows.append([s["level"], s["triangles"], st.get("fine_quads", DASH), len(attempts),
+                         " / ".join(str(a.get("name")) for a in attempts), iters or DASH,
+                         fmt(st.get("seconds_per_iteration")),
+                         fmt(seconds_of(s, "param")), fmt(seconds_of(s, "align"))])
+            add_csv("scaling", scaling["mesh"], "level%d" % s["level"], "param_solves", len(attempts))
+            add_csv("scaling", scaling["mesh"], "level%d" % s["level"], "stiffening_iterations_all",
+                    sum(a.get("stiffening_iterations") or 0 for a in attempts))
+        if rows:
+            lines.append("Parametrization work per size (the first run's): the solves run (attempts of the fallback "
+                         "chain, then the alignment's constrained solve), the stiffening iterations of each (one "
+                         "sparse Cholesky factorization per iteration, plus one for the continuous solve), and the "
+                         "kept solve's mean seconds per solve of the linear system (the continuous one includes the "
+                         "symbolic analysis):")
+            lines.append("")
+            lines.append(md_table(["level", "triangles", "fine quads", "solves", "which", "stiffening iterations",
+                                   "s per solve", "param s", "align s"], rows))
+            lines.append("")
         # growth exponent between consecutive sizes
         done = [s for s in scaling["sizes"] if "error" not in s and _num(seconds_of(s, "total"))]
         if len(done) >= 2:

@@ -27,7 +27,8 @@ def test_benchmark_writes_table_quadriflow_and_uv_rows(tmp_path):
     os.symlink(shared_mesh("cube.obj"), meshes / "cube.obj")
     out = tmp_path / "out"
     cmd = [bpy.app.binary_path, "--background", "--factory-startup", "--python-exit-code", "1", "--python", BENCHMARK,
-           "--", "--meshes", str(meshes), "--repeat", "1", "--out", str(out)]
+           "--", "--meshes", str(meshes), "--repeat", "1", "--out", str(out),
+           "--scaling", "--scaling-mesh", "cube", "--scaling-levels", "0"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     md = (out / "BENCHMARKS.md").read_text()
@@ -46,6 +47,14 @@ def test_benchmark_writes_table_quadriflow_and_uv_rows(tmp_path):
     assert value[("ours", "cube", "faces")] == "2028"
     assert value[("ours", "cube", "singularities")] == "8"
     assert float(value[("quadriflow", "cube", "seconds")]) > 0
+    # the scaling section: the cube itself at level 0, with what its parametrization did
+    lines = md.splitlines()
+    header = [i for i, line in enumerate(lines) if line.startswith("| level | triangles | fine quads | solves |")]
+    assert header, "no parametrization work table in the scaling section"
+    work = [c.strip() for c in lines[header[0] + 2].strip("|").split("|")]
+    assert work[:3] == ["0", "2028", "770"], work  # level, triangles, the cube's 770 fine quads
+    scaled = {(r["config"], r["metric"]): r["value"] for r in rows if r["section"] == "scaling"}
+    assert int(work[3]) >= 1 and int(scaled[("level0", "param_solves")]) == int(work[3])
 
 
 def test_quadriflow_run_that_exceeds_the_timeout_is_reported_not_waited_for(tmp_path):
