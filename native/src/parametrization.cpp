@@ -943,9 +943,9 @@ struct Untangler {
 /// triangles around `seedVertices`; `eps0` > 0 replaces the initial epsilon (small: the barrier keeps the topology of
 /// the start), and `folds` (if set) counts the fold vertices of a candidate: the repair is done only without them.
 int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpMat& Brow, Eigen::VectorXd& x,
-             double minDet, int rings,
-             int maxOuter, const ProgressCallback& progress, const std::vector<int>& seedVertices = {},
-             double eps0 = 0, const std::function<int(const Eigen::VectorXd&)>& folds = {}) {
+             double minDet, int rings, int maxOuter, const ProgressCallback& progress,
+             const std::vector<int>& seedVertices = {}, double eps0 = 0,
+             const std::function<int(const Eigen::VectorXd&)>& folds = {}) {
   RowMatrixXd J = jacobians(P, a, x);
   std::vector<char> inRegion(P.nf, 0);
   std::vector<int> front;
