@@ -684,6 +684,12 @@ RowMatrixXd jacobians(const Problem& P, const Assembly& a, const Eigen::VectorXd
   return J;
 }
 
+/// The Jacobian of one triangle, as the row of jacobians(): (B x + c0) / h on its four rows (B in row-major storage).
+Eigen::Vector4d faceJacobian(const Problem& P, const Assembly& a, const RowSpMat& Brow, const Eigen::VectorXd& x,
+                             int f) {
+  return (Brow.middleRows(4 * f, 4) * x + a.c0.segment<4>(4 * f)) / P.h;
+}
+
 double det2(const Eigen::Ref<const Eigen::RowVector4d>& j) { return j[0] * j[3] - j[1] * j[2]; }
 
 double energyOf(const Problem& P, const Assembly& a, const Eigen::VectorXd& x) {
@@ -1002,8 +1008,7 @@ int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpM
     }
     int bad = nFolds;
     for (int f : U.faces) {
-      Eigen::Vector4d Jf = (U.Brow.middleRows(4 * f, 4) * x + a.c0.segment<4>(4 * f)) / P.h;
-      bad += Jf[0] * Jf[3] - Jf[1] * Jf[2] < minDet;
+      bad += det2(faceJacobian(P, a, U.Brow, x, f).transpose()) < minDet;
     }
     if (bad < bestBad) bestBad = bad, sinceBest = 0;
     else if (++sinceBest >= 10) { // no progress: the configuration is locked by the integer constraints
@@ -1100,15 +1105,7 @@ std::pair<int, int> localBadChange(const Mesh& mesh, const Problem& P, const Ass
       for (SpMat::InnerIterator it(a.B, col); it; ++it) faces.push_back(int(it.row() / 4));
   std::sort(faces.begin(), faces.end());
   faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
-  auto det = [&](const Eigen::VectorXd& x, int f) { // as jacobians(): (B x + c0) / h, row by row
-    Eigen::Vector4d J;
-    for (int r = 0; r < 4; ++r) {
-      double s = 0;
-      for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it) s += it.value() * x[it.col()];
-      J[r] = (s + a.c0[4 * f + r]) / P.h;
-    }
-    return J[0] * J[3] - J[1] * J[2];
-  };
+  auto det = [&](const Eigen::VectorXd& x, int f) { return det2(faceJacobian(P, a, Brow, x, f).transpose()); };
   int bad = 0;
   for (int f : faces) {
     bad += det(x1, f) < minDet;

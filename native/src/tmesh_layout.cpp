@@ -407,6 +407,12 @@ bool PatchLayout::cellExtents(int f, std::vector<int>& ext) {
 namespace {
 // Sum over sectors of the same-label adjacencies inside them (and across the interior separatrices) that a valid
 // cell with these extents has: 2 per shared fine edge.
+int64_t cellArea(const std::vector<int>& ext, int k) {
+  int64_t total = 0;
+  for (int j = 0; j < k; ++j) total += int64_t(ext[j]) * ext[(j + 1) % int(ext.size())];
+  return total;
+}
+
 int expectedCellAdjacencies(const std::vector<int>& ext, int k, bool seedOnBoundary) {
   const int nsep = int(ext.size());
   int expectedAdj = 0;
@@ -425,9 +431,7 @@ bool PatchLayout::validateCell(int f) {
   std::vector<int> ext;
   if (!cellExtents(f, ext)) return false;
   const int nsep = int(ext.size());
-  int64_t total = 0;
-  for (int j = 0; j < k; ++j) total += int64_t(ext[j]) * ext[(j + 1) % nsep];
-  if (total != F.size) return false;
+  if (cellArea(ext, k) != F.size) return false;
   ++stampValue_;
   GridCheck check{*this, *quads_, stamp_, stampValue_};
   std::vector<std::vector<std::array<int, 2>>> grids(k);
@@ -451,9 +455,13 @@ bool PatchLayout::validateCell(int f) {
     }
   }
   if (sameLabelAdjacencies(*this, all, f) != expectedCellAdjacencies(ext, k, F.seedOnBoundary)) return false;
-  F.extent = ext;
-  shapeRecordedAt_[f] = labelChanges_[f];
+  recordCell(f, ext);
   return true;
+}
+
+void PatchLayout::recordCell(int face, const std::vector<int>& extent) {
+  faces_[face].extent = extent;
+  shapeRecordedAt_[face] = labelChanges_[face];
 }
 
 bool PatchLayout::validateGrownCell(int f, int js, const std::vector<int>& added) {
@@ -472,9 +480,7 @@ bool PatchLayout::validateGrownCell(int f, int js, const std::vector<int>& added
   const std::vector<int>& old = F.extent;
   for (int j = 0; j < nsep; ++j)
     if (ext[j] != old[j] + (j == js)) return validateFace(f); // not a growth across separatrix js alone
-  int64_t total = 0;
-  for (int j = 0; j < k; ++j) total += int64_t(ext[j]) * ext[(j + 1) % nsep];
-  if (total != F.size) return false;
+  if (cellArea(ext, k) != F.size) return false;
   // The full grid check on the sectors that did not change passes as before (stepping does not read labels, their
   // quads are still the cell's and distinct, and the added quads were no cell's). The sectors with a new column
   // (x extent js) or row (y extent js) are checked on the last old line and the new one, exactly as GridCheck does
@@ -548,8 +554,7 @@ bool PatchLayout::validateGrownCell(int f, int js, const std::vector<int>& added
     }
   }
   if (adjacencies != expectedCellAdjacencies(ext, k, F.seedOnBoundary)) return false;
-  F.extent = ext;
-  shapeRecordedAt_[f] = labelChanges_[f];
+  recordCell(f, ext);
   return true;
 }
 

@@ -153,6 +153,7 @@ private:
   bool stepRect(int face, const std::vector<FineEdge>& crossed, bool grows);
   bool rectCurrent(int face) const;
   void recordRect(int face, const std::array<int, 2>& origin, int length, int width);
+  void recordCell(int face, const std::vector<int>& extent);
 
   const QuadMesh* quads_;
   std::vector<int> label_;
