@@ -205,6 +205,8 @@ PYBIND11_MODULE(_native, m) {
       .def(py::init<>())
       .def_readwrite("unit_in_edge_lengths", &ParametrizationOptions::unitInEdgeLengths)
       .def_readwrite("max_stiffening_iterations", &ParametrizationOptions::maxStiffeningIterations)
+      .def_readwrite("stiffening_patience", &ParametrizationOptions::stiffeningPatience)
+      .def_readwrite("stiffening_min_gain", &ParametrizationOptions::stiffeningMinGain)
       .def_readwrite("stiffening_rate", &ParametrizationOptions::stiffeningRate)
       .def_readwrite("local_repair", &ParametrizationOptions::localRepair)
       .def_readwrite("max_release_passes", &ParametrizationOptions::maxReleasePasses)

@@ -22,6 +22,7 @@ struct CommonArgs {
   int minSharpComponent = tmesh::FeatureOptions{}.minSharpComponentEdges;
   double unit = tmesh::ParametrizationOptions{}.unitInEdgeLengths;
   int maxStiffening = tmesh::ParametrizationOptions{}.maxStiffeningIterations;
+  double stiffeningMinGain = tmesh::ParametrizationOptions{}.stiffeningMinGain;
   double maxAspect = tmesh::OptimizationOptions{}.maxAspect;
   double maxError = tmesh::OptimizationOptions{}.maxError;
   double penaltyWeight = tmesh::OptimizationOptions{}.penaltyWeight;
@@ -51,6 +52,10 @@ void addCommon(CLI::App* app, CommonArgs& args) {
       ->capture_default_str();
   app->add_option("--unit", args.unit, "fine quad size in mean edge lengths (> 0)")->capture_default_str();
   app->add_option("--max-stiffening", args.maxStiffening, "cap on stiffening iterations")->capture_default_str();
+  app->add_option("--stiffening-min-gain", args.stiffeningMinGain,
+                  "stiffening stops after 3 iterations that did not remove this fraction of the bad triangles "
+                  "(0: any decrease counts; 0.25 saves factorizations on large meshes)")
+      ->capture_default_str();
   app->add_option("--max-aspect", args.maxAspect,
                   "T-mesh optimization: bound on the patch aspect ratio (penalty above it; <= 0 off)")
       ->capture_default_str();
@@ -85,6 +90,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.features.minSharpComponentEdges = args.minSharpComponent;
   o.param.unitInEdgeLengths = args.unit;
   o.param.maxStiffeningIterations = args.maxStiffening;
+  o.param.stiffeningMinGain = args.stiffeningMinGain;
   o.optimize.maxAspect = args.maxAspect;
   o.optimize.maxError = args.maxError;
   o.optimize.penaltyWeight = args.penaltyWeight;

@@ -129,7 +129,7 @@ public:
     posX_.assign(nq, 0);
     posY_.assign(nq, 0);
     posC_.assign(nq, 0);
-    posStamp_.assign(nq, 0);
+    posBuild_.assign(nq, 0);
     stripStamp_.assign(nq, 0);
   }
 
@@ -230,6 +230,11 @@ private:
   struct Rect {
     std::array<int, 2> origin{{-1, -1}};
     int length = 0, width = 0;
+  };
+  struct Grid {
+    Rect rect;
+    uint64_t build = 0; ///< 0: none yet
+    std::vector<std::array<int, 2>> cells;
   };
   void saveRect(int f) {
     if (int(rects_.size()) <= f) rects_.resize(f + 1);
@@ -442,12 +447,78 @@ private:
     return strip;
   }
 
+  /// A face in front of a strip, in the frame its validation would give it (from its anchor quad, see
+  /// validateRect): cell (x, y) of that L x W grid is cell (cx, cy) of its committed grid turned by `turn` quarters.
   struct Front {
     int face = -1;
     int Lx = 0, Wy = 0;
-    std::vector<std::array<int, 2>> grid;
+    const std::array<int, 2>* grid = nullptr; ///< the face's committed grid (gridOf; its buffer)
+    int Lc = 0, Wc = 0, turn = 0;            ///< its size and the frame's turn from it
     bool alongY = false; ///< the strip grows along g's y
+    /// Position in this frame of committed cell (cx, cy).
+    std::array<int, 2> fromCommitted(int cx, int cy) const {
+      switch (turn) {
+      case 1: return {cy, Lc - 1 - cx};
+      case 2: return {Lc - 1 - cx, Wc - 1 - cy};
+      case 3: return {Wc - 1 - cy, cx};
+      default: return {cx, cy};
+      }
+    }
+    /// Frame of cell (x, y) in this frame.
+    std::array<int, 2> cell(int x, int y) const {
+      int cx = x, cy = y;
+      if (turn == 1) cx = Lc - 1 - y, cy = x;
+      if (turn == 2) cx = Lc - 1 - x, cy = Wc - 1 - y;
+      if (turn == 3) cx = y, cy = Wc - 1 - x;
+      const auto& c = grid[size_t(cy) * Lc + cx];
+      return {c[0], mod4(c[1] + turn)};
+    }
   };
+  /// The grid of a committed face, row by row, walked from its committed rectangle (rects_; every committed face is a
+  /// valid rectangle: run() and verifyTrial() checked it). A grid is a function of the rectangle's origin frame,
+  /// length and width, so it is kept until the face's committed rectangle changes; the quads' positions in it
+  /// (posX_, posY_, posC_) stay tagged with the build that wrote them (posBuild_).
+  const Grid& gridOf(int g) {
+    if (int(grids_.size()) <= g) grids_.resize(g + 1);
+    Grid& c = grids_[g];
+    const Rect& r = rects_[g];
+    if (c.build != 0 && c.rect.origin == r.origin && c.rect.length == r.length && c.rect.width == r.width) return c;
+    c.rect = r;
+    c.build = ++gridBuilds_;
+    c.cells.resize(size_t(r.length) * r.width);
+    std::array<int, 2> rowStart = r.origin;
+    for (int y = 0; y < r.width; ++y) {
+      if (y > 0) L_.step(rowStart, 1);
+      std::array<int, 2> cur = rowStart;
+      for (int xx = 0; xx < r.length; ++xx) {
+        if (xx > 0) L_.step(cur, 0);
+        c.cells[size_t(y) * r.length + xx] = cur;
+        posX_[cur[0]] = xx;
+        posY_[cur[0]] = y;
+        posC_[cur[0]] = cur[1];
+        posBuild_[cur[0]] = c.build;
+      }
+    }
+    return c;
+  }
+  /// Face g (committed) as a Front, in the frame of its anchor quad, which is recorded as its rectangle: what
+  /// validating it records (the anchor may have moved since the commit), without walking and checking its area.
+  bool frontOf(int g, Front& fr) {
+    const LayoutFace& F = L_.faces()[g];
+    if (F.kind != FaceKind::Rect || F.anyQuad < 0 || L_.label()[F.anyQuad] != g) return false;
+    const Grid& grid = gridOf(g);
+    const int a = F.anyQuad;
+    if (posBuild_[a] != grid.build) return false;
+    fr.face = g;
+    fr.grid = grid.cells.data();
+    fr.Lc = grid.rect.length;
+    fr.Wc = grid.rect.width;
+    fr.turn = mod4(-posC_[a]); // the anchor's frame {a, 0} is its committed frame turned by -posC_[a]
+    fr.Lx = fr.turn % 2 ? fr.Wc : fr.Lc;
+    fr.Wy = fr.turn % 2 ? fr.Lc : fr.Wc;
+    L_.setRect(g, fr.cell(0, 0), fr.Lx, fr.Wy);
+    return true;
+  }
   struct StripCell {
     int front, x, y; ///< index into fronts and the cell's position in that face's grid
   };
@@ -469,40 +540,28 @@ private:
     for (const auto& fr : x.strip[0]) G.push_back(L_.label()[fr[0]]);
     std::sort(G.begin(), G.end());
     G.erase(std::unique(G.begin(), G.end()), G.end());
-    ++posValue_;
     for (int g : G) {
       Front fr;
-      fr.face = g;
-      if (!L_.rectGrid(g, fr.grid)) return false;
-      fr.Lx = L_.faces()[g].length;
-      fr.Wy = L_.faces()[g].width;
-      const int id = int(x.fronts.size());
-      for (int y = 0; y < fr.Wy; ++y)
-        for (int xx = 0; xx < fr.Lx; ++xx) {
-          const auto& c = fr.grid[size_t(y) * fr.Lx + xx];
-          posX_[c[0]] = xx;
-          posY_[c[0]] = y;
-          posC_[c[0]] = c[1];
-          posStamp_[c[0]] = posValue_;
-          stripStamp_[c[0]] = -1 - id; // which front (the strip stamps are no longer needed)
-        }
-      x.fronts.push_back(std::move(fr));
+      if (!frontOf(g, fr)) return false;
+      x.fronts.push_back(fr);
     }
     x.where.resize(x.strip.size());
     for (size_t k = 0; k < x.strip.size(); ++k) {
       for (const auto& c : x.strip[k]) {
         const int q = c[0];
-        if (posStamp_[q] != posValue_) return false;
-        const int id = -1 - stripStamp_[q];
-        x.where[k].push_back({id, posX_[q], posY_[q]});
+        // frontRows gives every row's quad i the label of row 0's, one of G.
+        const int id = int(std::lower_bound(G.begin(), G.end(), L_.label()[q]) - G.begin());
+        if (id == int(G.size()) || G[id] != L_.label()[q] || posBuild_[q] != grids_[G[id]].build) return false;
+        const Front& fr = x.fronts[id];
+        const auto p = fr.fromCommitted(posX_[q], posY_[q]);
+        x.where[k].push_back({id, p[0], p[1]});
         if (k == 0) {
           // Direction of growth in g's grid: the side of q the strip continues through, relative to g's +x side.
-          const int gdir = mod4(mod4(c[1] + dir) - posC_[q]);
+          const int gdir = mod4(mod4(c[1] + dir) - mod4(posC_[q] + fr.turn));
           x.fronts[id].alongY = gdir == 1 || gdir == 3;
         }
       }
     }
-    ++stripValue_; // the stamps above were overwritten
     return true;
   }
 
@@ -550,8 +609,8 @@ private:
         if (p[1] <= p[0] || p[3] <= p[2]) continue;
         std::vector<int> quads;
         for (int y = p[2]; y < p[3]; ++y)
-          for (int xx = p[0]; xx < p[1]; ++xx) quads.push_back(fr.grid[size_t(y) * fr.Lx + xx][0]);
-        const auto& origin = fr.grid[size_t(p[2]) * fr.Lx + p[0]];
+          for (int xx = p[0]; xx < p[1]; ++xx) quads.push_back(fr.cell(xx, y)[0]);
+        const auto origin = fr.cell(p[0], p[2]);
         int face = fr.face;
         if (!kept) {
           L_.setAnchor(fr.face, quads.front()); // the first piece keeps g's label
@@ -820,8 +879,11 @@ private:
   std::unordered_set<uint64_t> evaluatedSets_;
   std::vector<Rect> rects_; ///< committed rectangle of every face
   std::vector<int> dirty_;  ///< faces whose recorded rectangle the current trial may have changed
-  std::vector<int> posX_, posY_, posC_, posStamp_, stripStamp_;
-  int posValue_ = 0, stripValue_ = 0;
+  std::vector<Grid> grids_; ///< per face: its committed grid (gridOf)
+  uint64_t gridBuilds_ = 0;
+  std::vector<int> posX_, posY_, posC_, stripStamp_;
+  std::vector<uint64_t> posBuild_;
+  int stripValue_ = 0;
 };
 
 } // namespace

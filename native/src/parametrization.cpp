@@ -1548,6 +1548,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   TMESH_REQUIRE(options.maxStiffeningIterations >= 0,
                 "maxStiffeningIterations must be >= 0, got " << options.maxStiffeningIterations);
   TMESH_REQUIRE(options.stiffeningPatience >= 1, "stiffeningPatience must be >= 1, got " << options.stiffeningPatience);
+  TMESH_REQUIRE(options.stiffeningMinGain >= 0 && options.stiffeningMinGain < 1,
+                "stiffeningMinGain must be in [0, 1), got " << options.stiffeningMinGain);
   TMESH_REQUIRE(options.stiffeningRate >= 0, "stiffeningRate must be >= 0, got " << options.stiffeningRate);
   TMESH_REQUIRE(options.minAreaRatio > 0 && options.minAreaRatio < 1,
                 "minAreaRatio must be in (0, 1), got " << options.minAreaRatio);
@@ -1663,6 +1665,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   out.repairSeconds = 0;
   out.integerResidual = out.featureResidual = 0;
   out.iterationSeconds.clear();
+  out.iterationBadTriangles.clear();
   Eliminator elim(priority);
   // Transitions: w_B - i^r w_A - t_e = 0 at both endpoints.
   for (int e : cutEdgeList) {
@@ -1875,23 +1878,29 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   auto countBad = [&](const Eigen::VectorXd& xs, int& flipped, int& degenerate) {
     return countBadTriangles(P, a, xs, minDet, flipped, degenerate);
   };
-  int flipped = 0, degenerate = 0, bestBad = INT_MAX, sinceBest = 0;
+  int flipped = 0, degenerate = 0, bestBad = INT_MAX, progressBad = INT_MAX, sinceProgress = 0;
   Eigen::VectorXd bestX;
   for (int iter = 0;; ++iter) {
     auto ts = Clock::now();
     x = solver.solve(weight);
     out.iterationSeconds.push_back(secondsSince(ts));
     RowMatrixXd J = countBad(x, flipped, degenerate);
-    if (iter == 0 && roundedBad < 0) roundedBad = flipped + degenerate;
-    if (flipped + degenerate < bestBad) {
-      bestBad = flipped + degenerate;
+    const int bad = flipped + degenerate;
+    out.iterationBadTriangles.push_back(bad);
+    if (iter == 0 && roundedBad < 0) roundedBad = bad;
+    if (bad < bestBad) {
+      bestBad = bad;
       bestX = x;
-      sinceBest = 0;
+    }
+    const int gain = progressBad == INT_MAX ? 1 : std::max(1, int(options.stiffeningMinGain * progressBad));
+    if (progressBad == INT_MAX || bad <= progressBad - gain) {
+      progressBad = bad;
+      sinceProgress = 0;
     } else {
-      ++sinceBest;
+      ++sinceProgress;
     }
     // Stop when clean, at the cap, or when stiffening stopped helping (the repair takes over from the best).
-    if (bestBad == 0 || iter >= options.maxStiffeningIterations || sinceBest >= options.stiffeningPatience) {
+    if (bestBad == 0 || iter >= options.maxStiffeningIterations || sinceProgress >= options.stiffeningPatience) {
       x = bestX;
       countBad(x, flipped, degenerate);
       break;
@@ -2053,6 +2062,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   attempt.flipsAfterRounding = std::max(roundedBad, 0);
   attempt.flipsBeforeRepair = out.flipsBeforeRepair;
   attempt.stiffeningIterations = out.stiffeningIterations;
+  attempt.iterationBadTriangles = out.iterationBadTriangles;
   attempt.flippedTriangles = out.flippedTriangles;
   attempt.degenerateTriangles = out.degenerateTriangles;
   attempt.angleDefectVertices = out.angleDefectVertices;

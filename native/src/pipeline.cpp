@@ -65,6 +65,7 @@ void recordParamStats(LayoutResult& result) {
   stats["stiffening_iterations"] = param.stiffeningIterations;
   const auto& it = param.iterationSeconds;
   if (!it.empty()) stats["seconds_per_iteration"] = std::accumulate(it.begin(), it.end(), 0.0) / double(it.size());
+  stats["stiffening_bad_triangles"] = param.iterationBadTriangles;
   stats["seam_residual"] = seamResidual(result.mesh, param);
   stats["param_fold_vertices"] = param.angleDefectVertices;
   stats["param_singularities"] = param.singularVertices.size();
@@ -81,6 +82,7 @@ void recordParamStats(LayoutResult& result) {
                         {"continuous_flips", a.continuousFlips},
                         {"flips_after_rounding", a.flipsAfterRounding},
                         {"stiffening_iterations", a.stiffeningIterations},
+                        {"stiffening_bad_triangles", a.iterationBadTriangles},
                         {"flips_before_repair", a.flipsBeforeRepair},
                         {"flipped_triangles", a.flippedTriangles},
                         {"degenerate_triangles", a.degenerateTriangles},

@@ -110,7 +110,7 @@ struct Regularizer {
           EdgeSet c2b = L.attachedSet(e2, true);
           ok = !c2b.edges.empty() && L.moveEdgeSet(c2b, d2);
         }
-        int tjAfter = ok ? L.countTJoints() : tj;
+        const int tjAfter = ok ? tj + L.tJointChangeSince(pos) : tj;
         if (!ok || tjAfter >= tj) {
           L.rollback(pos);
           continue;

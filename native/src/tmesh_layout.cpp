@@ -754,4 +754,30 @@ int PatchLayout::countTJoints() const {
   return n;
 }
 
+int PatchLayout::tJointChangeSince(size_t pos) {
+  std::vector<int> verts;
+  std::vector<std::pair<int, int>> current; // (quad, label now), one entry per relabelled quad
+  ++stampValue_;
+  for (size_t i = pos; i < undo_.size(); ++i) {
+    const int q = undo_[i].first;
+    if (stamp_[q] == stampValue_) continue;
+    stamp_[q] = stampValue_;
+    current.push_back({q, label_[q]});
+    for (int c = 0; c < 4; ++c) verts.push_back(quads_->Q(q, c));
+  }
+  std::sort(verts.begin(), verts.end());
+  verts.erase(std::unique(verts.begin(), verts.end()), verts.end());
+  auto count = [&]() {
+    int n = 0;
+    for (int v : verts)
+      if (isTJoint(v)) ++n;
+    return n;
+  };
+  const int after = count();
+  for (size_t i = undo_.size(); i-- > pos;) label_[undo_[i].first] = undo_[i].second; // ends at the oldest entry
+  const int before = count();
+  for (auto [q, l] : current) label_[q] = l;
+  return after - before;
+}
+
 } // namespace tmesh

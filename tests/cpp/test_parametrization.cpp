@@ -249,6 +249,11 @@ void checkParametrization(const Mesh& mesh, const Features& features, const Cros
                                     a.stiffeningIterations == param.stiffeningIterations);
   }
   EXPECT_LE(attemptSeconds, param.totalSeconds + 1e-6) << name;
+  // One bad-triangle count per solve of the kept pass: the first rounded solve and each stiffening iteration.
+  EXPECT_EQ(param.iterationBadTriangles.size(), size_t(param.stiffeningIterations) + 1) << name;
+  EXPECT_EQ(param.flipsBeforeRepair + param.degenerateBeforeRepair,
+            *std::min_element(param.iterationBadTriangles.begin(), param.iterationBadTriangles.end()))
+      << name << ": the repair starts from the best solve";
   // Each variant is solved once: the one-edge moves ("onto") tried early after failed moves are reused later, not
   // solved again (casting and rockerarm solve "onto" early; none of the shared meshes reaches the reuse yet).
   for (const char* variant : {"plain", "unmerged", "onto"})
@@ -314,6 +319,41 @@ TEST(Parametrization, RejectsBadInput) {
   CrossField wrong;
   wrong.faceDir = RowMatrixXd::Zero(3, 3);
   tmesh::testing::expectInvalid([&] { computeParametrization(mesh, features, wrong); }, "faceDir");
+}
+
+TEST(Parametrization, StiffeningMinGainStopsOnSmallDecreases) {
+  // sculpt.obj's first solve: 29 bad triangles after rounding, then 10, 8, 7, 8, 6, 9, 6, 8: most iterations remove
+  // a triangle or two. With a minimal gain of one half only 29 -> 10 is progress, and stiffening stops three
+  // iterations later; the local repair still leaves a clean map.
+  REQUIRE_SHARED();
+  Mesh mesh = tmesh::testing::loadShared("sculpt.obj");
+  Features features = detectFeatures(mesh);
+  CrossField field = computeCrossField(mesh, features);
+  const Parametrization every = computeParametrization(mesh, features, field);
+  ParametrizationOptions o;
+  o.stiffeningMinGain = 0.5;
+  const Parametrization gain = computeParametrization(mesh, features, field, o);
+  checkParametrization(mesh, features, field, gain, "sculpt.obj (min gain 0.5)");
+  ASSERT_FALSE(gain.attempts.empty());
+  ASSERT_FALSE(every.attempts.empty());
+  const auto& a = gain.attempts.front().iterationBadTriangles;
+  const auto& b = every.attempts.front().iterationBadTriangles;
+  ASSERT_GE(b.size(), 6u);
+  EXPECT_LT(a.size(), b.size());
+  // Same weights, so the same solves as far as the shorter run goes.
+  EXPECT_TRUE(std::equal(a.begin(), a.end(), b.begin()));
+  // It stops exactly when `patience` iterations in a row removed less than half of the count at the last progress.
+  const int patience = ParametrizationOptions{}.stiffeningPatience;
+  int progress = a.front(), since = 0;
+  for (size_t i = 1; i < a.size(); ++i) {
+    EXPECT_LT(since, patience) << "iteration " << i << " ran after the stop";
+    if (a[i] <= progress - std::max(1, int(0.5 * progress))) progress = a[i], since = 0;
+    else ++since;
+  }
+  EXPECT_TRUE(since == patience || *std::min_element(a.begin(), a.end()) == 0);
+  ParametrizationOptions bad;
+  bad.stiffeningMinGain = 1;
+  tmesh::testing::expectInvalid([&] { computeParametrization(mesh, features, field, bad); }, "stiffeningMinGain");
 }
 
 /// The real pipeline up to here: detected features, computed cross-field, parametrization, on every shared mesh.

@@ -450,20 +450,27 @@ TEST(TMesh, MovesRecordTheRectanglesAFullValidationFinds) {
     }
     return true;
   };
-  int moves = 0;
+  int moves = 0, tJointChanges = 0;
   for (int q = 0; q < qm.Q.rows(); ++q)
     for (int side = 0; side < 4; ++side) {
       if (!L.isTBoundary(q, side)) continue;
       const size_t start = L.mark();
+      const int tJoints = L.countTJoints();
       EdgeSet set = L.attachedSet({q, side}, true);
       for (int d = 0; d < 3 && L.moveEdgeSet(set, 1); ++d) {
         ++moves;
         EXPECT_TRUE(recordedMatchFull()) << "quad " << q << " side " << side << " after " << d + 1 << " steps";
+        // The regularization's local count of the change (the layout must stay as it is).
+        const size_t logged = L.mark();
+        EXPECT_EQ(L.tJointChangeSince(start), L.countTJoints() - tJoints) << "quad " << q << " side " << side;
+        EXPECT_EQ(L.mark(), logged);
+        tJointChanges += L.countTJoints() != tJoints;
       }
       L.rollback(start);
       ASSERT_TRUE(L.validateAll());
     }
   EXPECT_GT(moves, 48);
+  EXPECT_GT(tJointChanges, 0);
 }
 
 TEST(TMesh, GrownCellsValidateAsTheFullCheck) {

@@ -21,8 +21,13 @@ struct ParametrizationOptions {
   double unitInEdgeLengths = 1.0;
   /// Maximal number of stiffening iterations (>= 0).
   int maxStiffeningIterations = 20;
-  /// Stiffening stops early after this many iterations without fewer bad triangles than the best so far (>= 1).
+  /// Stiffening stops early after this many iterations without progress (>= 1); the best solve so far is kept.
   int stiffeningPatience = 3;
+  /// An iteration makes progress when it leaves fewer flipped / degenerate triangles than the count at the last
+  /// progress by at least this fraction of that count, and by at least one ([0, 1)). Past the first large drops the
+  /// counts fall by a triangle or two per factorization (holes3 subdivided to 754k: 17, 15, 14, 14, 10, 14, 12); the
+  /// local repair takes those. 0: any decrease is progress.
+  double stiffeningMinGain = 0;
   /// Growth of the per-triangle weight per stiffening iteration, per unit of distortion (>= 0, dimensionless).
   double stiffeningRate = 1.0;
   /// A triangle is degenerate when its parametric area is below this fraction of its target area
@@ -111,6 +116,7 @@ struct ParametrizationAttempt {
   int flipsAfterRounding = 0;   ///< flipped / degenerate triangles of the first rounded solve (first pass)
   int flipsBeforeRepair = 0;    ///< flipped triangles after stiffening, before the repair (kept pass)
   int stiffeningIterations = 0; ///< stiffening iterations (kept pass)
+  std::vector<int> iterationBadTriangles; ///< flipped + degenerate triangles after each solve (kept pass)
   int flippedTriangles = 0;     ///< flipped triangles of the attempt's result
   int degenerateTriangles = 0;  ///< degenerate triangles of the attempt's result
   int angleDefectVertices = 0;  ///< fold vertices of the attempt's result
@@ -130,6 +136,7 @@ struct Parametrization {
   int stiffeningIterations = 0;    ///< iterations run
   int flippedTriangles = 0;        ///< triangles with non-positive parametric area in the result
   std::vector<double> iterationSeconds; ///< time of each solve (initial + each stiffening iteration)
+  std::vector<int> iterationBadTriangles; ///< flipped + degenerate triangles after each of those solves
   std::vector<int> eliminationOrder; ///< systems of supernodal size: the variables (wedge components, then cut-edge
                                      ///<   translations) in the order the sparse factorization eliminated them;
                                      ///<   solveWithConstraints starts from it instead of ordering anew (else empty)

@@ -143,6 +143,9 @@ public:
   /// Interior regular vertex with exactly three incident T-mesh fine edges.
   bool isTJoint(int v) const;
   int countTJoints() const;
+  /// countTJoints() now minus countTJoints() at mark pos, counted on the vertices of the quads relabelled since then
+  /// (a vertex's status depends only on the labels of its quads). Leaves the layout unchanged.
+  int tJointChangeSince(size_t pos);
 
 private:
   bool validateRect(int face);
