@@ -1,6 +1,6 @@
 #include "tmesh/quad_mesh.h"
 
-#include <unordered_map>
+#include <vector>
 
 namespace tmesh {
 
@@ -11,32 +11,46 @@ void computeQuadTopology(QuadMesh& quads) {
   quads.adjacentQuad = RowMatrixXi::Constant(nq, 4, -1);
   quads.adjacentSide = RowMatrixXi::Constant(nq, 4, -1);
   quads.vertexValence = Eigen::VectorXi::Zero(nv);
-  std::unordered_map<uint64_t, int> directed; // (a -> b) -> 4 q + k
-  directed.reserve(size_t(nq) * 4);
-  auto key = [](int a, int b) { return (uint64_t(uint32_t(a)) << 32) | uint32_t(b); };
-  for (int q = 0; q < nq; ++q) {
+  // The sides leaving each vertex (4 q + k for side k of quad q, from corner k to corner k + 1), in (q, k) order.
+  for (int q = 0; q < nq; ++q)
     for (int k = 0; k < 4; ++k) {
-      int a = quads.Q(q, k), b = quads.Q(q, (k + 1) % 4);
+      const int a = quads.Q(q, k), b = quads.Q(q, (k + 1) % 4);
       TMESH_CHECK(a >= 0 && a < nv && b >= 0 && b < nv, "quad " << q << " has a corner out of range");
       TMESH_CHECK(a != b, "quad " << q << " has a repeated corner");
-      auto [it, inserted] = directed.emplace(key(a, b), 4 * q + k);
-      TMESH_CHECK(inserted, "quad side " << a << "->" << b << " is used twice in the same direction (quads "
-                                         << it->second / 4 << " and " << q << "): non-manifold or inconsistently "
-                                         << "oriented quad mesh");
       ++quads.vertexValence[a];
     }
+  std::vector<int> begin(size_t(nv) + 1, 0), sides(size_t(nq) * 4);
+  for (int v = 0; v < nv; ++v) begin[v + 1] = begin[v] + quads.vertexValence[v];
+  std::vector<int> fill(begin.begin(), begin.end() - 1);
+  for (int q = 0; q < nq; ++q)
+    for (int k = 0; k < 4; ++k) sides[fill[quads.Q(q, k)]++] = 4 * q + k;
+  auto head = [&](int s) { return quads.Q(s / 4, (s % 4 + 1) % 4); };
+  // The side a -> b of an earlier quad, or -1.
+  auto sameDirection = [&](int s) {
+    const int a = quads.Q(s / 4, s % 4), b = head(s);
+    for (int i = begin[a]; i < begin[a + 1] && sides[i] < s; ++i)
+      if (head(sides[i]) == b) return sides[i];
+    return -1;
+  };
+  for (int s = 0; s < 4 * nq; ++s) {
+    const int other = sameDirection(s);
+    TMESH_CHECK(other < 0, "quad side " << quads.Q(s / 4, s % 4) << "->" << head(s)
+                                        << " is used twice in the same direction (quads " << other / 4 << " and "
+                                        << s / 4 << "): non-manifold or inconsistently oriented quad mesh");
   }
   std::vector<char> onBoundary(nv, 0);
   for (int q = 0; q < nq; ++q) {
     for (int k = 0; k < 4; ++k) {
-      int a = quads.Q(q, k), b = quads.Q(q, (k + 1) % 4);
-      auto it = directed.find(key(b, a));
-      if (it == directed.end()) {
+      const int a = quads.Q(q, k), b = quads.Q(q, (k + 1) % 4);
+      int twin = -1; // the side b -> a (at most one: no side is used twice)
+      for (int i = begin[b]; i < begin[b + 1] && twin < 0; ++i)
+        if (head(sides[i]) == a) twin = sides[i];
+      if (twin < 0) {
         onBoundary[a] = onBoundary[b] = 1;
         continue;
       }
-      quads.adjacentQuad(q, k) = it->second / 4;
-      quads.adjacentSide(q, k) = it->second % 4;
+      quads.adjacentQuad(q, k) = twin / 4;
+      quads.adjacentSide(q, k) = twin % 4;
     }
   }
   quads.singularVertices.clear();

@@ -1117,3 +1117,41 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
 INSTANTIATE_TEST_SUITE_P(TMesh, TMeshShared,
                          ::testing::ValuesIn(tmesh::testing::sharedMeshParams()),
                          tmesh::testing::sharedMeshTestName);
+
+TEST(QuadTopology, AdjacencyIsSymmetricAndBadMeshesAreRejected) {
+  QuadMesh cube = cubeMesh(3); // closed: every side has exactly one twin, and twins point back
+  for (int q = 0; q < cube.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k) {
+      const int n = cube.adjacentQuad(q, k), s = cube.adjacentSide(q, k);
+      ASSERT_GE(n, 0) << "quad " << q << " side " << k;
+      EXPECT_EQ(cube.adjacentQuad(n, s), q);
+      EXPECT_EQ(cube.adjacentSide(n, s), k);
+      EXPECT_EQ(cube.Q(n, s), cube.Q(q, (k + 1) % 4)); // the twin runs the other way
+      EXPECT_EQ(cube.Q(n, (s + 1) % 4), cube.Q(q, k));
+    }
+  EXPECT_EQ(cube.singularVertices.size(), 8u); // the corners, valence 3
+  QuadMesh square = planarMesh({{0, 0}}, 2);   // open: the outer sides have none, boundary valence 2 is regular
+  int open = 0;
+  for (int q = 0; q < square.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k) open += square.adjacentQuad(q, k) < 0;
+  EXPECT_EQ(open, 8);
+  EXPECT_EQ(square.singularVertices.size(), 4u); // the square's corners: boundary valence 1
+  auto fails = [](QuadMesh qm, const std::string& needle) {
+    try {
+      computeQuadTopology(qm);
+      ADD_FAILURE() << "expected a failure containing '" << needle << "'";
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  QuadMesh twice = square;
+  twice.Q.conservativeResize(5, 4);
+  twice.Q.row(4) = twice.Q.row(1);
+  fails(twice, "used twice in the same direction (quads 1 and 4)");
+  QuadMesh flipped = square;
+  flipped.Q.row(2) = flipped.Q.row(2).reverse().eval();
+  fails(flipped, "used twice in the same direction");
+  QuadMesh range = square;
+  range.Q(3, 2) = int(range.V.rows());
+  fails(range, "quad 3 has a corner out of range");
+}
