@@ -25,7 +25,6 @@
 #include <cmath>
 #include <cstdint>
 #include <sstream>
-#include <unordered_map>
 
 namespace tmesh {
 namespace {
@@ -121,14 +120,6 @@ struct Key {
   i64 x, y;
   bool operator==(const Key& o) const { return type == o.type && id == o.id && x == o.x && y == o.y; }
 };
-struct KeyHash {
-  size_t operator()(const Key& k) const {
-    uint64_t h = uint64_t(k.type) * 0x9E3779B97F4A7C15ull ^ (uint64_t(uint32_t(k.id)) * 0xC2B2AE3D27D4EB4Full);
-    h ^= uint64_t(k.x) * 0x165667B19E3779F9ull + (h << 6) + (h >> 2);
-    h ^= uint64_t(k.y) * 0x27D4EB2F165667C5ull + (h << 6) + (h >> 2);
-    return size_t(h ^ (h >> 29));
-  }
-};
 
 struct Slot {
   Loc at;      ///< the grid point in the chart of the triangle the iso-line starts into
@@ -170,7 +161,11 @@ private:
   std::vector<char> sectorValid_; // per slot: kind of the sector from this slot to the next (ccw)
   std::vector<char> regular_;     // per vertex: interior with 360 degrees of parametric angle and trivial holonomy
   std::vector<int> slotOwner_;    // per slot: grid vertex
-  std::unordered_map<Key, int, KeyHash> gridIndex_;
+  // Grid points by owner: a vertex's (-1: none), and the range of those added while scanning triangle f (its interior
+  // points and the points on the edges whose canonical triangle it is), with their keys.
+  std::vector<int> vertexGrid_, faceGridBegin_;
+  std::vector<Key> gridKey_;
+  int gridPointAt(const Loc& L) const;
 
   P2 corner(int f, int k) const { return c_[3 * f + (k % 3)]; }
 
@@ -624,20 +619,24 @@ Xf Extractor::fanTransform(int f0, int k0, int target) const {
 
 void Extractor::findGridPoints() {
   auto add = [&](const Key& key, const Loc& loc) {
-    auto [it, inserted] = gridIndex_.emplace(key, int(grid_.size()));
-    TMESH_CHECK(inserted, "grid point found twice");
     GridVertex g;
     g.loc = loc;
     grid_.push_back(g);
+    gridKey_.push_back(key);
   };
   // Vertices at integer points.
+  vertexGrid_.assign(nV_, -1);
   for (int v = 0; v < nV_; ++v) {
     int c0 = canonCorner_[v];
     if (c0 < 0 || !isGridPoint(c_[c0])) continue;
+    vertexGrid_[v] = int(grid_.size());
     add(Key{2, v, 0, 0}, Loc{c0 / 3, 2, c0 % 3, c_[c0]});
   }
-  // Points inside triangles and on edges (each edge's points in the chart of its canonical triangle).
+  // Points inside triangles and on edges (each edge's points in the chart of its canonical triangle). Each (i, j) is
+  // classified once per triangle, so no key repeats.
+  faceGridBegin_.assign(size_t(nF_) + 1, int(grid_.size()));
   for (int f = 0; f < nF_; ++f) {
+    faceGridBegin_[f] = int(grid_.size());
     if (f % 4096 == 0) reportProgress(progress_, "quad extraction", 0.02 + 0.08 * f / nF_);
     P2 a = corner(f, 0), b = corner(f, 1), c = corner(f, 2);
     i64 i0 = -floorDiv(-std::min({a.x, b.x, c.x}), kUnit), i1 = floorDiv(std::max({a.x, b.x, c.x}), kUnit);
@@ -651,6 +650,17 @@ void Extractor::findGridPoints() {
           add(Key{1, edgeOf_[3 * f + L.idx], p.x, p.y}, L);
       }
   }
+  faceGridBegin_[nF_] = int(grid_.size());
+}
+
+/// The grid point at L (-1 if none): the vertex's, or one of those found in the triangle owning L's key.
+int Extractor::gridPointAt(const Loc& L) const {
+  const Key key = keyOf(L);
+  if (key.type == 2) return vertexGrid_[key.id];
+  const int f = key.type == 0 ? key.id : canonEdgeFace_[key.id];
+  for (int g = faceGridBegin_[f]; g < faceGridBegin_[f + 1]; ++g)
+    if (gridKey_[g] == key) return g;
+  return -1;
 }
 
 /// Outgoing iso-line directions of grid vertex g, counter-clockwise, and which sectors between them are quad corners.
@@ -755,10 +765,8 @@ QuadMesh Extractor::run() {
     TraceOut out;
     size_t before = crossed.size();
     if (trace(slots_[h].start, out, &crossed)) {
-      auto it = gridIndex_.find(keyOf(out.end));
-      TMESH_CHECK(it != gridIndex_.end(), "iso-line from grid point " << slotOwner_[h]
-                                                                      << " ends at a point that is not a grid point");
-      int b = it->second;
+      const int b = gridPointAt(out.end);
+      TMESH_CHECK(b >= 0, "iso-line from grid point " << slotOwner_[h] << " ends at a point that is not a grid point");
       Walk back;
       TMESH_CHECK(canonicalStart(out.end, -out.dir, true, back), "iso-line cannot be reversed");
       P2 backDir = back.Y - back.X;
@@ -842,8 +850,16 @@ QuadMesh Extractor::run() {
     bool keep = false;
   };
   std::vector<QuadInfo> info(faces.size());
-  std::unordered_map<Key, std::pair<int, Xf>, KeyHash> centreIndex; // centre location -> (face, key chart -> quadFace)
-  centreIndex.reserve(faces.size() * 2);
+  // Cell centres by owner (the triangle owning the key as in gridPointAt, or nF_ + the vertex), grouped as a CSR
+  // array after the traces: centre key, cell, and the chart change key chart -> cell.
+  struct Centre {
+    Key key;
+    int q;
+    Xf xf;
+  };
+  std::vector<Centre> centres;
+  centres.reserve(faces.size());
+  auto ownerOf = [&](const Key& k) { return k.type == 2 ? nF_ + k.id : k.type == 0 ? k.id : canonEdgeFace_[k.id]; };
   for (size_t q = 0; q < faces.size(); ++q) {
     if (q % 4096 == 0) reportProgress(progress_, "quad extraction", 0.6 + 0.25 * double(q) / double(faces.size()));
     const Slot& s0 = slots_[faces[q][0]];
@@ -857,10 +873,31 @@ QuadMesh Extractor::run() {
     int r = axisIndex(out.acc.dir(s0.dir));
     TMESH_CHECK(r >= 0, "quad " << q << ": side direction not on an axis");
     if (out.end.cls == 2 && !regular_[mesh_.F(out.end.f, out.end.idx)]) continue;
-    auto [it, inserted] = centreIndex.emplace(keyOf(out.end), std::make_pair(int(q), inverse(toKeyChart(out.end))));
-    if (!inserted) continue; // two cells with one centre: only around a defect
+    centres.push_back({keyOf(out.end), int(q), inverse(toKeyChart(out.end))});
     info[q] = QuadInfo{out.end.f, int(floorDiv(C.x, kUnit)), int(floorDiv(C.y, kUnit)), r, true};
   }
+  std::vector<int> centreBegin(size_t(nF_ + nV_) + 1, 0), centreAt(centres.size());
+  for (const Centre& c : centres) ++centreBegin[ownerOf(c.key) + 1];
+  for (int o = 0; o < nF_ + nV_; ++o) centreBegin[o + 1] += centreBegin[o];
+  {
+    std::vector<int> fill(centreBegin.begin(), centreBegin.end() - 1);
+    for (size_t i = 0; i < centres.size(); ++i) {
+      const int o = ownerOf(centres[i].key);
+      // Two cells with one centre (only around a defect): the first keeps it, the later one is dropped.
+      bool repeated = false;
+      for (int j = centreBegin[o]; j < fill[o] && !repeated; ++j) repeated = centres[centreAt[j]].key == centres[i].key;
+      if (repeated) info[centres[i].q].keep = false;
+      else centreAt[fill[o]++] = int(i);
+    }
+    for (int o = 0; o < nF_ + nV_; ++o) // the unused tail of a bucket (dropped repeats)
+      for (int j = fill[o]; j < centreBegin[o + 1]; ++j) centreAt[j] = -1;
+  }
+  auto centreOf = [&](const Key& k) -> const Centre* {
+    const int o = ownerOf(k);
+    for (int j = centreBegin[o]; j < centreBegin[o + 1] && centreAt[j] >= 0; ++j)
+      if (centres[centreAt[j]].key == k) return &centres[centreAt[j]];
+    return nullptr;
+  };
   std::vector<int> quadIndex(faces.size(), -1);
   int nq = 0;
   for (size_t q = 0; q < faces.size(); ++q) {
@@ -869,7 +906,7 @@ QuadMesh Extractor::run() {
   }
   for (int h = 0; h < nh; ++h)
     if (heFace[h] >= 0) heFace[h] = quadIndex[heFace[h]];
-  for (auto& entry : centreIndex) entry.second.first = quadIndex[entry.second.first];
+  for (Centre& c : centres) c.q = quadIndex[c.q];
   QuadMesh qm;
   qm.Q.resize(nq, 4);
   qm.quadFace.resize(nq);
@@ -908,11 +945,11 @@ QuadMesh Extractor::run() {
       w.f = f, w.mode = 0, w.X = cen, w.Y = target;
       if (!trace(w, out, nullptr)) continue;
     }
-    auto it = centreIndex.find(keyOf(out.end));
-    if (it == centreIndex.end()) continue;
-    int q = it->second.first;
+    const Centre* centre = centreOf(keyOf(out.end));
+    if (!centre) continue;
+    int q = centre->q;
     if (q < 0) continue;
-    Xf total = compose(it->second.second, compose(toKeyChart(out.end), out.acc));
+    Xf total = compose(centre->xf, compose(toKeyChart(out.end), out.acc));
     qm.triangleQuad[f] = q;
     for (int k = 0; k < 3; ++k) {
       P2 p = total(corner(f, k));
