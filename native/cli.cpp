@@ -53,8 +53,8 @@ void addCommon(CLI::App* app, CommonArgs& args) {
   app->add_option("--unit", args.unit, "fine quad size in mean edge lengths (> 0)")->capture_default_str();
   app->add_option("--max-stiffening", args.maxStiffening, "cap on stiffening iterations")->capture_default_str();
   app->add_option("--stiffening-min-gain", args.stiffeningMinGain,
-                  "stiffening stops after 3 iterations that did not remove this fraction of the bad triangles "
-                  "(0: any decrease counts; 0.25 saves factorizations on large meshes)")
+                  "after 3 stiffening iterations that did not remove this fraction of the bad triangles, try the "
+                  "local repair once and stop if it is clean (0: off; systems of 100k unknowns or more only)")
       ->capture_default_str();
   app->add_option("--max-aspect", args.maxAspect,
                   "T-mesh optimization: bound on the patch aspect ratio (penalty above it; <= 0 off)")

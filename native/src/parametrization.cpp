@@ -1550,6 +1550,9 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   TMESH_REQUIRE(options.stiffeningPatience >= 1, "stiffeningPatience must be >= 1, got " << options.stiffeningPatience);
   TMESH_REQUIRE(options.stiffeningMinGain >= 0 && options.stiffeningMinGain < 1,
                 "stiffeningMinGain must be in [0, 1), got " << options.stiffeningMinGain);
+  TMESH_REQUIRE(options.plateauRepairMaxBad >= 0 && options.plateauRepairMinUnknowns >= 0,
+                "plateauRepairMaxBad and plateauRepairMinUnknowns must be >= 0, got "
+                    << options.plateauRepairMaxBad << " and " << options.plateauRepairMinUnknowns);
   TMESH_REQUIRE(options.stiffeningRate >= 0, "stiffeningRate must be >= 0, got " << options.stiffeningRate);
   TMESH_REQUIRE(options.minAreaRatio > 0 && options.minAreaRatio < 1,
                 "minAreaRatio must be in (0, 1), got " << options.minAreaRatio);
@@ -1663,6 +1666,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   out.stiffeningIterations = 0;
   out.repairIterations = 0;
   out.repairSeconds = 0;
+  out.repairedAtPlateau = false;
   out.integerResidual = out.featureResidual = 0;
   out.iterationSeconds.clear();
   out.iterationBadTriangles.clear();
@@ -1878,7 +1882,29 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   auto countBad = [&](const Eigen::VectorXd& xs, int& flipped, int& degenerate) {
     return countBadTriangles(P, a, xs, minDet, flipped, degenerate);
   };
-  int flipped = 0, degenerate = 0, bestBad = INT_MAX, progressBad = INT_MAX, sinceProgress = 0;
+  // The local repair (step 1 of the README's list) of x: rings grow when the flips cannot be resolved inside them;
+  // an unfinished repair can make things worse, then the better map is kept.
+  const int repairCap = int(std::max(1.0, nf / 50000.0) * options.maxRepairIterations); // budget per 50k triangles
+  auto repair = [&](Eigen::VectorXd& xr, int& flips, int& degen) {
+    auto tr = Clock::now();
+    const Eigen::VectorXd beforeRepair = xr;
+    const int badBefore = flips + degen;
+    int iterations = 0;
+    for (int attempt = 0, rings = options.repairRings; attempt < 3 && flips + degen > 0; ++attempt, rings *= 2) {
+      const int budget = repairCap - iterations;
+      if (budget <= 0) break;
+      iterations += untangle(mesh, P, a, solver.rowMajorB(), xr, minDet, rings, budget, progress);
+      countBad(xr, flips, degen);
+    }
+    if (flips + degen > badBefore) {
+      xr = beforeRepair;
+      countBad(xr, flips, degen);
+    }
+    out.repairIterations += iterations;
+    out.repairSeconds += secondsSince(tr);
+  };
+  int flipped = 0, degenerate = 0, bestBad = INT_MAX, sinceBest = 0, progressBad = INT_MAX, sinceProgress = 0;
+  bool repaired = false, triedEarly = false;
   Eigen::VectorXd bestX;
   for (int iter = 0;; ++iter) {
     auto ts = Clock::now();
@@ -1891,6 +1917,9 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     if (bad < bestBad) {
       bestBad = bad;
       bestX = x;
+      sinceBest = 0;
+    } else {
+      ++sinceBest;
     }
     const int gain = progressBad == INT_MAX ? 1 : std::max(1, int(options.stiffeningMinGain * progressBad));
     if (progressBad == INT_MAX || bad <= progressBad - gain) {
@@ -1900,10 +1929,30 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
       ++sinceProgress;
     }
     // Stop when clean, at the cap, or when stiffening stopped helping (the repair takes over from the best).
-    if (bestBad == 0 || iter >= options.maxStiffeningIterations || sinceProgress >= options.stiffeningPatience) {
+    if (bestBad == 0 || iter >= options.maxStiffeningIterations || sinceBest >= options.stiffeningPatience) {
       x = bestX;
       countBad(x, flipped, degenerate);
       break;
+    }
+    // The counts fall by less than stiffeningMinGain: try the repair on the best map so far once; if it ends clean,
+    // that is the result, otherwise stiffening goes on as without the trial (the same solves and the same repair).
+    if (!triedEarly && options.stiffeningMinGain > 0 && options.localRepair &&
+        sinceProgress >= options.stiffeningPatience && bestBad <= options.plateauRepairMaxBad &&
+        a.B.cols() >= options.plateauRepairMinUnknowns) {
+      triedEarly = true;
+      Eigen::VectorXd trial = bestX;
+      int tf = 0, td = 0;
+      countBad(trial, tf, td);
+      const int startFlips = tf, startDegenerate = td;
+      repair(trial, tf, td);
+      if (tf + td == 0) {
+        out.flipsBeforeRepair = startFlips;
+        out.degenerateBeforeRepair = startDegenerate;
+        x = std::move(trial);
+        flipped = degenerate = 0;
+        repaired = out.repairedAtPlateau = true;
+        break;
+      }
     }
     reportProgress(progress, kStage, 0.4 + 0.5 * (iter + 1) / (options.maxStiffeningIterations + 1));
     // 4c. Stiffening: weights grow with the distortion |J - I|.
@@ -1915,25 +1964,10 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
       weight[f] += options.stiffeningRate * distortion;
     }
   }
-  out.flipsBeforeRepair = flipped;
-  out.degenerateBeforeRepair = degenerate;
-  if ((flipped > 0 || degenerate > 0) && options.localRepair) {
-    auto tr = Clock::now();
-    const Eigen::VectorXd beforeRepair = x;
-    const int badBefore = flipped + degenerate;
-    const int cap = int(std::max(1.0, nf / 50000.0) * options.maxRepairIterations); // budget per 50k triangles
-    // Grow the neighbourhood when the flips cannot be resolved inside it.
-    for (int attempt = 0, rings = options.repairRings; attempt < 3 && flipped + degenerate > 0; ++attempt, rings *= 2) {
-      int budget = cap - out.repairIterations;
-      if (budget <= 0) break;
-      out.repairIterations += untangle(mesh, P, a, solver.rowMajorB(), x, minDet, rings, budget, progress);
-      countBad(x, flipped, degenerate);
-    }
-    if (flipped + degenerate > badBefore) { // an unfinished repair can make things worse: keep the better map
-      x = beforeRepair;
-      countBad(x, flipped, degenerate);
-    }
-    out.repairSeconds = secondsSince(tr);
+  if (!repaired) {
+    out.flipsBeforeRepair = flipped;
+    out.degenerateBeforeRepair = degenerate;
+    if ((flipped > 0 || degenerate > 0) && options.localRepair) repair(x, flipped, degenerate);
   }
   // 4d. Cones folded into a branch point (see angleDefectVertices): lay their disks out again. On an otherwise clean
   // map; or when every triangle still flipped or degenerate has a corner within unfoldRings of a fold cone (a -1/4
@@ -2063,6 +2097,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   attempt.flipsBeforeRepair = out.flipsBeforeRepair;
   attempt.stiffeningIterations = out.stiffeningIterations;
   attempt.iterationBadTriangles = out.iterationBadTriangles;
+  attempt.repairedAtPlateau = out.repairedAtPlateau;
   attempt.flippedTriangles = out.flippedTriangles;
   attempt.degenerateTriangles = out.degenerateTriangles;
   attempt.angleDefectVertices = out.angleDefectVertices;

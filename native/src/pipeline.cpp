@@ -83,6 +83,7 @@ void recordParamStats(LayoutResult& result) {
                         {"flips_after_rounding", a.flipsAfterRounding},
                         {"stiffening_iterations", a.stiffeningIterations},
                         {"stiffening_bad_triangles", a.iterationBadTriangles},
+                        {"repaired_at_plateau", a.repairedAtPlateau},
                         {"flips_before_repair", a.flipsBeforeRepair},
                         {"flipped_triangles", a.flippedTriangles},
                         {"degenerate_triangles", a.degenerateTriangles},

@@ -321,17 +321,22 @@ TEST(Parametrization, RejectsBadInput) {
   tmesh::testing::expectInvalid([&] { computeParametrization(mesh, features, wrong); }, "faceDir");
 }
 
-TEST(Parametrization, StiffeningMinGainStopsOnSmallDecreases) {
-  // sculpt.obj's first solve: 29 bad triangles after rounding, then 10, 8, 7, 8, 6, 9, 6, 8: most iterations remove
-  // a triangle or two. With a minimal gain of one half only 29 -> 10 is progress, and stiffening stops three
-  // iterations later; the local repair still leaves a clean map.
+TEST(Parametrization, StiffeningMinGainRepairsAtThePlateau) {
+  // sculpt.obj's first solve: 29 bad triangles after rounding, then 10, 8, 7, 8, 6, 9, 6, 8: past 29 -> 10 most
+  // iterations remove a triangle or two. With a minimal gain of one half, the repair is tried after three iterations
+  // without removing half of the count; it ends clean there, so the solve stops four solves earlier than without.
   REQUIRE_SHARED();
   Mesh mesh = tmesh::testing::loadShared("sculpt.obj");
   Features features = detectFeatures(mesh);
   CrossField field = computeCrossField(mesh, features);
-  const Parametrization every = computeParametrization(mesh, features, field);
+  ParametrizationOptions none;
+  none.stiffeningMinGain = 0;
+  const Parametrization every = computeParametrization(mesh, features, field, none);
+  const Parametrization byDefault = computeParametrization(mesh, features, field);
+  EXPECT_EQ(byDefault.uv, every.uv); // below plateauRepairMinUnknowns the default changes nothing
   ParametrizationOptions o;
   o.stiffeningMinGain = 0.5;
+  o.plateauRepairMinUnknowns = 0; // sculpt's system is small: by default no trial runs on it
   const Parametrization gain = computeParametrization(mesh, features, field, o);
   checkParametrization(mesh, features, field, gain, "sculpt.obj (min gain 0.5)");
   ASSERT_FALSE(gain.attempts.empty());
@@ -339,18 +344,33 @@ TEST(Parametrization, StiffeningMinGainStopsOnSmallDecreases) {
   const auto& a = gain.attempts.front().iterationBadTriangles;
   const auto& b = every.attempts.front().iterationBadTriangles;
   ASSERT_GE(b.size(), 6u);
+  EXPECT_FALSE(every.attempts.front().repairedAtPlateau);
+  EXPECT_TRUE(gain.attempts.front().repairedAtPlateau);
   EXPECT_LT(a.size(), b.size());
   // Same weights, so the same solves as far as the shorter run goes.
   EXPECT_TRUE(std::equal(a.begin(), a.end(), b.begin()));
-  // It stops exactly when `patience` iterations in a row removed less than half of the count at the last progress.
+  // The trial came exactly when `patience` iterations in a row removed less than half of the count at the last one
+  // that did.
   const int patience = ParametrizationOptions{}.stiffeningPatience;
   int progress = a.front(), since = 0;
   for (size_t i = 1; i < a.size(); ++i) {
-    EXPECT_LT(since, patience) << "iteration " << i << " ran after the stop";
+    EXPECT_LT(since, patience) << "iteration " << i << " ran after the plateau";
     if (a[i] <= progress - std::max(1, int(0.5 * progress))) progress = a[i], since = 0;
     else ++since;
   }
-  EXPECT_TRUE(since == patience || *std::min_element(a.begin(), a.end()) == 0);
+  EXPECT_EQ(since, patience);
+  // A trial that does not end clean changes nothing: with the repair's budget at one iteration it cannot.
+  o.maxRepairIterations = 1;
+  ParametrizationOptions every1 = none;
+  every1.maxRepairIterations = 1;
+  const Parametrization g1 = computeParametrization(mesh, features, field, o);
+  const Parametrization e1 = computeParametrization(mesh, features, field, every1);
+  ASSERT_EQ(g1.attempts.size(), e1.attempts.size());
+  for (size_t i = 0; i < g1.attempts.size(); ++i) {
+    EXPECT_EQ(g1.attempts[i].iterationBadTriangles, e1.attempts[i].iterationBadTriangles) << i;
+    EXPECT_FALSE(g1.attempts[i].repairedAtPlateau) << i;
+  }
+  EXPECT_EQ(g1.uv, e1.uv);
   ParametrizationOptions bad;
   bad.stiffeningMinGain = 1;
   tmesh::testing::expectInvalid([&] { computeParametrization(mesh, features, field, bad); }, "stiffeningMinGain");

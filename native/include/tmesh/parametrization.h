@@ -21,13 +21,24 @@ struct ParametrizationOptions {
   double unitInEdgeLengths = 1.0;
   /// Maximal number of stiffening iterations (>= 0).
   int maxStiffeningIterations = 20;
-  /// Stiffening stops early after this many iterations without progress (>= 1); the best solve so far is kept.
+  /// Stiffening stops early after this many iterations without fewer bad triangles than the best so far (>= 1).
   int stiffeningPatience = 3;
-  /// An iteration makes progress when it leaves fewer flipped / degenerate triangles than the count at the last
-  /// progress by at least this fraction of that count, and by at least one ([0, 1)). Past the first large drops the
-  /// counts fall by a triangle or two per factorization (holes3 subdivided to 754k: 17, 15, 14, 14, 10, 14, 12); the
-  /// local repair takes those. 0: any decrease is progress.
-  double stiffeningMinGain = 0;
+  /// Past the first large drops the counts of flipped / degenerate triangles fall by a triangle or two per
+  /// factorization (holes3 subdivided to 754k: 74, 43, 17, 17, 15, 14, 14, 10, 14, 12, 12). When stiffeningPatience
+  /// iterations in a row did not remove this fraction ([0, 1)) of the count at the last one that did (and at least one
+  /// triangle), the local repair is tried once on the best map so far; if it ends clean, stiffening stops there.
+  /// Otherwise stiffening goes on exactly as without the trial. 0: no trial.
+  double stiffeningMinGain = 0.25;
+  /// The trial of stiffeningMinGain runs only when the best map so far has at most this many flipped / degenerate
+  /// triangles (>= 0): the repair is local and clears a few dozen scattered ones (holes3 at 754k: 14, rockerarm: 14,
+  /// casting: 20), while on maps with hundreds (rockerarm's and casting's first attempts: 83-210) it fails after its
+  /// whole budget (~1 s each there).
+  int plateauRepairMaxBad = 32;
+  /// ... and only on rounded systems of at least this many unknowns (>= 0; default: where the sparse solver switches
+  /// to CHOLMOD's supernodal factorization): a trial saves factorizations where one costs more than a repair (754k:
+  /// 1.4 s against ~0.5 s); on small systems (every shared mesh) a factorization costs 0.01-0.1 s, and trials that
+  /// fail on configurations the integers lock would only add time (rockerarm 15 -> 17 s with the same result).
+  int plateauRepairMinUnknowns = 100000;
   /// Growth of the per-triangle weight per stiffening iteration, per unit of distortion (>= 0, dimensionless).
   double stiffeningRate = 1.0;
   /// A triangle is degenerate when its parametric area is below this fraction of its target area
@@ -117,6 +128,7 @@ struct ParametrizationAttempt {
   int flipsBeforeRepair = 0;    ///< flipped triangles after stiffening, before the repair (kept pass)
   int stiffeningIterations = 0; ///< stiffening iterations (kept pass)
   std::vector<int> iterationBadTriangles; ///< flipped + degenerate triangles after each solve (kept pass)
+  bool repairedAtPlateau = false; ///< stiffening stopped at a plateau, repaired clean (kept pass; stiffeningMinGain)
   int flippedTriangles = 0;     ///< flipped triangles of the attempt's result
   int degenerateTriangles = 0;  ///< degenerate triangles of the attempt's result
   int angleDefectVertices = 0;  ///< fold vertices of the attempt's result
@@ -165,6 +177,8 @@ struct Parametrization {
   int angleDefectVertices = 0;     ///< interior vertices whose parametric angle sum is not their cone angle
                                    ///<   (4 - quarter index) * 90 degrees: folds that no flipped triangle shows
   int repairIterations = 0;        ///< outer iterations of the local repair (0 if it did not run)
+  bool repairedAtPlateau = false;  ///< the repair tried when the counts stopped falling by stiffeningMinGain made the
+                                   ///<   map clean, and stiffening stopped there (see stiffeningMinGain)
   int unfoldedCones = 0;           ///< fold cones whose disk was laid out again (unfoldRings)
   double repairSeconds = 0;        ///< wall time of the local repair
   double integerResidual = 0;      ///< max distance to the nearest integer of: translations, singular vertex
