@@ -166,6 +166,9 @@ private:
   std::vector<int> vertexGrid_, faceGridBegin_;
   std::vector<Key> gridKey_;
   int gridPointAt(const Loc& L) const;
+  /// Owner of a key: the triangle whose scan finds its point (for an edge, the edge's canonical triangle), or nF_ +
+  /// the vertex.
+  int ownerOf(const Key& k) const { return k.type == 2 ? nF_ + k.id : k.type == 0 ? k.id : canonEdgeFace_[k.id]; }
 
   P2 corner(int f, int k) const { return c_[3 * f + (k % 3)]; }
 
@@ -657,7 +660,7 @@ void Extractor::findGridPoints() {
 int Extractor::gridPointAt(const Loc& L) const {
   const Key key = keyOf(L);
   if (key.type == 2) return vertexGrid_[key.id];
-  const int f = key.type == 0 ? key.id : canonEdgeFace_[key.id];
+  const int f = ownerOf(key);
   for (int g = faceGridBegin_[f]; g < faceGridBegin_[f + 1]; ++g)
     if (gridKey_[g] == key) return g;
   return -1;
@@ -850,8 +853,8 @@ QuadMesh Extractor::run() {
     bool keep = false;
   };
   std::vector<QuadInfo> info(faces.size());
-  // Cell centres by owner (the triangle owning the key as in gridPointAt, or nF_ + the vertex), grouped as a CSR
-  // array after the traces: centre key, cell, and the chart change key chart -> cell.
+  // Cell centres by owner (ownerOf), grouped as a CSR array after the traces: centre key, cell, and the chart change
+  // key chart -> cell.
   struct Centre {
     Key key;
     int q;
@@ -859,7 +862,6 @@ QuadMesh Extractor::run() {
   };
   std::vector<Centre> centres;
   centres.reserve(faces.size());
-  auto ownerOf = [&](const Key& k) { return k.type == 2 ? nF_ + k.id : k.type == 0 ? k.id : canonEdgeFace_[k.id]; };
   for (size_t q = 0; q < faces.size(); ++q) {
     if (q % 4096 == 0) reportProgress(progress_, "quad extraction", 0.6 + 0.25 * double(q) / double(faces.size()));
     const Slot& s0 = slots_[faces[q][0]];
@@ -881,23 +883,18 @@ QuadMesh Extractor::run() {
   for (int o = 0; o < nF_ + nV_; ++o) centreBegin[o + 1] += centreBegin[o];
   {
     std::vector<int> fill(centreBegin.begin(), centreBegin.end() - 1);
-    for (size_t i = 0; i < centres.size(); ++i) {
-      const int o = ownerOf(centres[i].key);
-      // Two cells with one centre (only around a defect): the first keeps it, the later one is dropped.
-      bool repeated = false;
-      for (int j = centreBegin[o]; j < fill[o] && !repeated; ++j) repeated = centres[centreAt[j]].key == centres[i].key;
-      if (repeated) info[centres[i].q].keep = false;
-      else centreAt[fill[o]++] = int(i);
-    }
-    for (int o = 0; o < nF_ + nV_; ++o) // the unused tail of a bucket (dropped repeats)
-      for (int j = fill[o]; j < centreBegin[o + 1]; ++j) centreAt[j] = -1;
+    for (size_t i = 0; i < centres.size(); ++i) centreAt[fill[ownerOf(centres[i].key)]++] = int(i);
   }
+  // The first centre with key k (each bucket is in cell order).
   auto centreOf = [&](const Key& k) -> const Centre* {
     const int o = ownerOf(k);
-    for (int j = centreBegin[o]; j < centreBegin[o + 1] && centreAt[j] >= 0; ++j)
+    for (int j = centreBegin[o]; j < centreBegin[o + 1]; ++j)
       if (centres[centreAt[j]].key == k) return &centres[centreAt[j]];
     return nullptr;
   };
+  // Two cells with one centre (only around a defect): the first keeps it, the later one is dropped.
+  for (const Centre& c : centres)
+    if (centreOf(c.key) != &c) info[c.q].keep = false;
   std::vector<int> quadIndex(faces.size(), -1);
   int nq = 0;
   for (size_t q = 0; q < faces.size(); ++q) {

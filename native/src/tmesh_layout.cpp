@@ -137,24 +137,6 @@ void PatchLayout::truncateFaces(int count) {
   shapeRecordedAt_.resize(count);
 }
 
-bool PatchLayout::rectGrid(int face, std::vector<std::array<int, 2>>& grid) {
-  grid.clear();
-  if (face < 0 || face >= int(faces_.size()) || faces_[face].kind != FaceKind::Rect || !validateFace(face))
-    return false;
-  const LayoutFace& F = faces_[face];
-  grid.resize(size_t(F.length) * F.width);
-  std::array<int, 2> rowStart = F.origin;
-  for (int y = 0; y < F.width; ++y) {
-    if (y > 0) step(rowStart, 1);
-    std::array<int, 2> cur = rowStart;
-    for (int x = 0; x < F.length; ++x) {
-      if (x > 0) step(cur, 0);
-      grid[size_t(y) * F.length + x] = cur;
-    }
-  }
-  return true;
-}
-
 int PatchLayout::frameCorner(const std::array<int, 2>& frame, int a, int b) const {
   const int sa = mod4(frame[1] + a), sb = mod4(frame[1] + b);
   return quads_->Q(frame[0], mod4(sb - sa) == 1 ? sb : sa); // side k runs from corner k to corner k + 1
@@ -405,14 +387,15 @@ bool PatchLayout::cellExtents(int f, std::vector<int>& ext) {
 }
 
 namespace {
-// Sum over sectors of the same-label adjacencies inside them (and across the interior separatrices) that a valid
-// cell with these extents has: 2 per shared fine edge.
+// Quads of a cell with these extents: sector j is ext[j] x ext[j + 1].
 int64_t cellArea(const std::vector<int>& ext, int k) {
   int64_t total = 0;
   for (int j = 0; j < k; ++j) total += int64_t(ext[j]) * ext[(j + 1) % int(ext.size())];
   return total;
 }
 
+// Sum over sectors of the same-label adjacencies inside them (and across the interior separatrices) that a valid
+// cell with these extents has: 2 per shared fine edge.
 int expectedCellAdjacencies(const std::vector<int>& ext, int k, bool seedOnBoundary) {
   const int nsep = int(ext.size());
   int expectedAdj = 0;

@@ -111,9 +111,6 @@ public:
   /// those quads and the grown cell has the same extents but extent j + 1, only the new strip and its contact with
   /// the cell are checked (O(perimeter), the same answer as the full check); otherwise the full check.
   bool validateGrownCell(int face, int j, const std::vector<int>& added);
-  /// Frames of a valid Rect face, row by row (y major, x minor) from its origin: grid[y * length + x] has +x along
-  /// the face's length. Returns false (and leaves `grid` empty) if the face is not a valid rectangle.
-  bool rectGrid(int face, std::vector<std::array<int, 2>>& grid);
   /// Corner of a frame's quad between the sides leaving it in grid directions a and b (perpendicular).
   int frameCorner(const std::array<int, 2>& frame, int a, int b) const;
   /// Checks every live face and that every quad is covered; returns false with a reason.
