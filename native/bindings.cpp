@@ -181,7 +181,8 @@ PYBIND11_MODULE(_native, m) {
           [](MeshOptions& o, bool v) { o.repair = v ? RepairPolicy::Repair : RepairPolicy::Reject; },
           "repair degenerate/duplicate/unreferenced elements on a copy (True) or reject them (False)")
       .def_readwrite("degenerate_area_tolerance", &MeshOptions::degenerateAreaTolerance)
-      .def_readwrite("sharp_angle_degrees", &MeshOptions::sharpAngleDegrees);
+      .def_readwrite("sharp_angle_degrees", &MeshOptions::sharpAngleDegrees)
+      .def_readwrite("reorder_min_triangles", &MeshOptions::reorderMinTriangles);
 
   py::class_<FeatureOptions>(m, "FeatureOptions")
       .def(py::init<>())

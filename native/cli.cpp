@@ -16,6 +16,7 @@ struct CommonArgs {
   bool reject = false;
   bool triangulate = false;
   double sharpAngle = 35.0;
+  int reorderMinTriangles = tmesh::MeshOptions{}.reorderMinTriangles;
   double ridgeThreshold = tmesh::FeatureOptions{}.ridgeThreshold;
   double curvatureRadius = tmesh::FeatureOptions{}.curvatureRadius;
   double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
@@ -38,6 +39,9 @@ void addCommon(CLI::App* app, CommonArgs& args) {
                 "reject degenerate triangles, duplicate vertices/faces and unreferenced vertices instead of "
                 "repairing a copy");
   app->add_flag("--triangulate", args.triangulate, "fan-triangulate polygons instead of rejecting them");
+  app->add_option("--reorder-min-triangles", args.reorderMinTriangles,
+                  "re-index meshes with at least this many triangles for memory locality (< 0: never)")
+      ->capture_default_str();
   app->add_option("--sharp-angle", args.sharpAngle, "dihedral angle in degrees above which an edge is sharp")
       ->capture_default_str();
   app->add_option("--ridge-threshold", args.ridgeThreshold, "ridge strength threshold for salient vertices (<= 0 off)")
@@ -83,6 +87,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   tmesh::PipelineOptions o;
   o.mesh.repair = args.reject ? tmesh::RepairPolicy::Reject : tmesh::RepairPolicy::Repair;
   o.mesh.sharpAngleDegrees = args.sharpAngle;
+  o.mesh.reorderMinTriangles = args.reorderMinTriangles;
   o.features.sharpAngleDegrees = args.sharpAngle;
   o.features.ridgeThreshold = args.ridgeThreshold;
   o.features.curvatureRadius = args.curvatureRadius;

@@ -157,6 +157,56 @@ void computeStats(Mesh& mesh, const MeshOptions& options) {
   for (int f = 0; f < mesh.numFaces(); ++f) s.area += triangleArea(mesh.V, mesh.F(f, 0), mesh.F(f, 1), mesh.F(f, 2));
 }
 
+/// Spreads the low 21 bits of x to every third bit (bit i -> bit 3 i).
+uint64_t spreadBits3(uint64_t x) {
+  x &= 0x1fffff;
+  x = (x | x << 32) & 0x1f00000000ffffULL;
+  x = (x | x << 16) & 0x1f0000ff0000ffULL;
+  x = (x | x << 8) & 0x100f00f00f00f00fULL;
+  x = (x | x << 4) & 0x10c30c30c30c30c3ULL;
+  x = (x | x << 2) & 0x1249249249249249ULL;
+  return x;
+}
+
+/// Re-indexes triangles along a Morton (Z-order) curve through their centroids and vertices in the order the
+/// triangles first use them, so that elements close on the surface are close in memory; the corner order of each
+/// triangle is kept. The origin maps follow (ties keep the earlier order).
+void reorderForLocality(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>& vertexOrigin,
+                        std::vector<int>& faceOrigin) {
+  const int nf = int(F.rows()), nv = int(V.rows());
+  const Eigen::RowVector3d lo = V.colwise().minCoeff(), hi = V.colwise().maxCoeff();
+  const double extent = std::max((hi - lo).maxCoeff(), std::numeric_limits<double>::min());
+  const double cells = double((1 << 21) - 1) / extent;
+  std::vector<std::pair<uint64_t, int>> key(nf);
+  for (int f = 0; f < nf; ++f) {
+    const Eigen::RowVector3d c = (V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))) / 3.0 - lo;
+    uint64_t code = 0;
+    for (int d = 0; d < 3; ++d) code |= spreadBits3(uint64_t(std::clamp(c[d] * cells, 0.0, 2097151.0))) << d;
+    key[f] = {code, f};
+  }
+  std::sort(key.begin(), key.end());
+  std::vector<int> newVertex(nv, -1), vertexOrder;
+  vertexOrder.reserve(nv);
+  RowMatrixXi Fo(nf, 3);
+  std::vector<int> fo(nf);
+  for (int i = 0; i < nf; ++i) {
+    const int f = key[i].second;
+    fo[i] = faceOrigin[f];
+    for (int k = 0; k < 3; ++k) {
+      int& v = newVertex[F(f, k)];
+      if (v < 0) v = int(vertexOrder.size()), vertexOrder.push_back(F(f, k));
+      Fo(i, k) = v;
+    }
+  }
+  RowMatrixXd Vo(nv, 3);
+  std::vector<int> vo(nv);
+  for (int i = 0; i < nv; ++i) Vo.row(i) = V.row(vertexOrder[i]), vo[i] = vertexOrigin[vertexOrder[i]];
+  V = std::move(Vo);
+  F = std::move(Fo);
+  vertexOrigin = std::move(vo);
+  faceOrigin = std::move(fo);
+}
+
 } // namespace
 
 Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions& options) {
@@ -273,6 +323,8 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   for (int i = 0; i < F.rows(); ++i)
     for (int k = 0; k < 3; ++k) F(i, k) = newIndex[rep[Fin(keptFaces[i], k)]];
   mesh.faceOrigin = keptFaces;
+  if (options.reorderMinTriangles >= 0 && F.rows() >= options.reorderMinTriangles)
+    reorderForLocality(V, F, mesh.vertexOrigin, mesh.faceOrigin);
 
   // 4. Manifold edges and consistent orientation, with the first offending element named.
   {

@@ -636,12 +636,25 @@ void writeParamObj(const Mesh& mesh, const Parametrization& param, const std::st
   TMESH_REQUIRE(out, "cannot write '" << path << "'");
   out << "# input mesh with the global parametrization as per-corner UVs (parametric units)\n";
   out << std::setprecision(17);
-  for (int v = 0; v < mesh.numVertices(); ++v)
+  // Vertices and triangles in the caller's order (buildMesh may have re-indexed them; repair only drops or merges).
+  auto byOrigin = [](const std::vector<int>& origin) {
+    std::vector<int> order(origin.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&](int a, int b) { return origin[a] < origin[b]; });
+    return order;
+  };
+  const std::vector<int> vertices = byOrigin(mesh.vertexOrigin), faces = byOrigin(mesh.faceOrigin);
+  std::vector<int> written(vertices.size());
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    const int v = vertices[i];
+    written[v] = int(i) + 1;
     out << "v " << mesh.V(v, 0) << " " << mesh.V(v, 1) << " " << mesh.V(v, 2) << "\n";
-  for (int c = 0; c < param.uv.rows(); ++c) out << "vt " << param.uv(c, 0) << " " << param.uv(c, 1) << "\n";
-  for (int f = 0; f < mesh.numFaces(); ++f) {
+  }
+  for (int f : faces)
+    for (int k = 0; k < 3; ++k) out << "vt " << param.uv(3 * f + k, 0) << " " << param.uv(3 * f + k, 1) << "\n";
+  for (size_t i = 0; i < faces.size(); ++i) {
     out << "f";
-    for (int k = 0; k < 3; ++k) out << " " << mesh.F(f, k) + 1 << "/" << 3 * f + k + 1;
+    for (int k = 0; k < 3; ++k) out << " " << written[mesh.F(faces[i], k)] << "/" << 3 * i + k + 1;
     out << "\n";
   }
   TMESH_CHECK(out.good(), "writing " << path << " failed");

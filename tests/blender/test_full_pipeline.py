@@ -290,3 +290,43 @@ def test_fit_level_zero_writes_one_polygon_per_patch(scene):
     ids = np.empty(len(fit.data.polygons), dtype=np.int32)
     fit.data.attributes[mesh_io.ATTR_PATCH].data.foreach_get("value", ids)
     assert np.array_equal(ids, np.arange(stats["patches"]))
+
+
+def test_reindexed_mesh_reports_in_the_callers_order():
+    """A mesh the native side re-indexes for locality (mesh.reorder_min_triangles) comes back in the caller's order:
+    every corner's (u, v) and patch-local (s, t) keep the input triangles' orientation, and the singular vertices of a
+    subdivided cube are its eight corners, named by their input ids."""
+    from conftest import load_native
+
+    native = load_native()
+    verts = [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    V = np.array(verts, dtype=np.float64)
+    F = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], dtype=np.int32)
+    for _ in range(4):  # 1-to-4 midpoint splits: the new vertices after the old ones, as Blender's Subdivide
+        mid, pts, nxt = {}, list(map(tuple, V)), []
+
+        def m(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in mid:
+                mid[key] = len(pts)
+                pts.append(tuple((np.array(pts[a]) + np.array(pts[b])) / 2))
+            return mid[key]
+
+        for x, y, z in F.tolist():
+            a, b, c = m(x, y), m(y, z), m(z, x)
+            nxt += [(x, a, c), (y, b, a), (z, c, b), (a, b, c)]
+        V, F = np.array(pts, dtype=np.float64), np.array(nxt, dtype=np.int32)
+    opts = native.Options()
+    opts.until = "tmesh"
+    results = {}
+    for threshold in (0, -1):
+        opts.mesh.reorder_min_triangles = threshold
+        res = native.run(V, F, opts)
+        assert res.stats["flipped_triangles"] == 0
+        assert np.all(signed_areas(res.corner_uv) > 0), "corner (u, v) not in the input triangles' order"
+        assert np.all(res.triangle_patch >= 0)
+        assert np.all(signed_areas(res.corner_patch_uv) > 0)
+        assert sorted(res.singular_vertices.tolist()) == list(range(8))  # the cube's corners keep ids 0..7
+        results[threshold] = res
+    assert results[0].stats["euler_characteristic"] == results[-1].stats["euler_characteristic"] == 2

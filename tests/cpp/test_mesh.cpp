@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -230,4 +231,66 @@ TEST(MeshFiles, SharedMeshesLoadWithDocumentedStats) {
     EXPECT_EQ(m.stats.components, 1) << e.name;
     EXPECT_TRUE(m.warnings.empty()) << e.name;
   }
+}
+
+// Large meshes are re-indexed along the surface (MeshOptions::reorderMinTriangles); the origin maps lead back to
+// every input triangle with its corners in their order, and small meshes keep the caller's order.
+TEST(MeshReorder, SubdividedMeshIsReindexedAlongTheSurface) {
+  const auto base = tmesh::testing::torusMesh(24, 12);
+  const auto sub = tmesh::testing::subdivideMidpoint(base.first, base.second, 3); // 36864 triangles
+  const RowMatrixXd& V = sub.first;
+  const RowMatrixXi& F = sub.second;
+  // Mean spread of a triangle's corner indices, relative to the vertex count.
+  auto spread = [](const RowMatrixXi& T, int nv) {
+    double sum = 0;
+    for (int f = 0; f < T.rows(); ++f) sum += T.row(f).maxCoeff() - T.row(f).minCoeff();
+    return sum / T.rows() / nv;
+  };
+  MeshOptions keep;
+  EXPECT_LT(F.rows(), keep.reorderMinTriangles);
+  const Mesh kept = buildMesh(V, F, keep);
+  for (int i = 0; i < kept.numVertices(); ++i) ASSERT_EQ(kept.vertexOrigin[i], i);
+  for (int f = 0; f < kept.numFaces(); ++f) ASSERT_EQ(kept.faceOrigin[f], f);
+  EXPECT_EQ(kept.F, F);
+
+  MeshOptions always;
+  always.reorderMinTriangles = 0;
+  const Mesh m = buildMesh(V, F, always);
+  ASSERT_EQ(m.numFaces(), F.rows());
+  ASSERT_EQ(m.numVertices(), V.rows());
+  std::vector<int> seenV(V.rows(), 0), seenF(F.rows(), 0);
+  for (int v = 0; v < m.numVertices(); ++v) {
+    ++seenV[m.vertexOrigin[v]];
+    EXPECT_EQ(m.V.row(v), V.row(m.vertexOrigin[v]));
+  }
+  bool moved = false;
+  for (int f = 0; f < m.numFaces(); ++f) {
+    ++seenF[m.faceOrigin[f]];
+    moved = moved || m.faceOrigin[f] != f;
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(m.vertexOrigin[m.F(f, k)], F(m.faceOrigin[f], k)) << f << " " << k;
+  }
+  EXPECT_TRUE(moved);
+  EXPECT_EQ(std::count(seenV.begin(), seenV.end(), 1), V.rows()); // both maps are permutations
+  EXPECT_EQ(std::count(seenF.begin(), seenF.end(), 1), F.rows());
+  // The subdivision lists every level's midpoints after the older vertices; along the curve a triangle's corners
+  // are close in memory.
+  const double before = spread(F, int(V.rows())), after = spread(m.F, m.numVertices());
+  EXPECT_GT(before, 0.1);
+  EXPECT_LT(after, 0.02) << before;
+  // The same surface: statistics agree.
+  EXPECT_EQ(m.stats.eulerCharacteristic, kept.stats.eulerCharacteristic);
+  EXPECT_EQ(m.stats.edges, kept.stats.edges);
+  EXPECT_NEAR(m.stats.area, kept.stats.area, 1e-9 * kept.stats.area);
+  // Repair and re-indexing together: a duplicated triangle is dropped, the rest still map back.
+  RowMatrixXi F2(F.rows() + 1, 3);
+  F2 << F, F.row(7);
+  const Mesh r = buildMesh(V, F2, always);
+  EXPECT_EQ(r.numFaces(), F.rows());
+  for (int f = 0; f < r.numFaces(); ++f) {
+    ASSERT_LT(r.faceOrigin[f], F.rows());
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(r.vertexOrigin[r.F(f, k)], F2(r.faceOrigin[f], k));
+  }
+  MeshOptions never;
+  never.reorderMinTriangles = -1;
+  EXPECT_EQ(buildMesh(V, F, never).F, F);
 }

@@ -221,3 +221,63 @@ TEST(Cli, LayoutWritesJsonWithStats) {
   EXPECT_EQ(runCli("layout " + in.string() + " --out " + out.string() + " --align-aspect 0.5", &err), 2);
   EXPECT_NE(err.find("minAspect"), std::string::npos) << err;
 }
+
+// A re-indexed mesh (MeshOptions::reorderMinTriangles) reports in the caller's order: param.obj lists the input's
+// vertices and triangles as given, with each corner's (u, v), and layout.json's triangles are the input's.
+TEST(Pipeline, ReindexedMeshReportsInTheCallersOrder) {
+  const auto cube = tmesh::testing::cubeMesh(4);
+  const auto sub = tmesh::testing::subdivideMidpoint(cube.first, cube.second, 1);
+  const RowMatrixXd& V = sub.first;
+  const RowMatrixXi& F = sub.second;
+  PipelineOptions o;
+  o.until = Stage::TMesh;
+  o.mesh.reorderMinTriangles = 0;
+  const LayoutResult r = runPipeline(V, F, o);
+  ASSERT_TRUE(r.param && r.trianglePatches);
+  int moved = 0;
+  for (int f = 0; f < r.mesh.numFaces(); ++f) moved += r.mesh.faceOrigin[f] != f;
+  EXPECT_GT(moved, 0);
+  EXPECT_EQ(r.param->flippedTriangles, 0);
+  const fs::path dir = fs::temp_directory_path() / "tmesh_reindexed_out";
+  fs::remove_all(dir);
+  writeLayoutFiles(r, dir.string());
+  std::ifstream in(dir / "param.obj");
+  std::vector<Eigen::RowVector3d> pos;
+  std::vector<Eigen::RowVector2d> uv;
+  std::vector<std::array<int, 6>> faces;
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream ls(line);
+    std::string tag;
+    ls >> tag;
+    if (tag == "v") {
+      Eigen::RowVector3d p;
+      ls >> p[0] >> p[1] >> p[2];
+      pos.push_back(p);
+    } else if (tag == "vt") {
+      Eigen::RowVector2d t;
+      ls >> t[0] >> t[1];
+      uv.push_back(t);
+    } else if (tag == "f") {
+      std::array<int, 6> f{};
+      char slash;
+      for (int k = 0; k < 3; ++k) ls >> f[2 * k] >> slash >> f[2 * k + 1];
+      faces.push_back(f);
+    }
+  }
+  ASSERT_EQ(int(pos.size()), V.rows());
+  ASSERT_EQ(int(faces.size()), F.rows());
+  for (int v = 0; v < V.rows(); ++v) EXPECT_EQ(pos[v], V.row(v)) << v;
+  std::vector<int> meshFace(F.rows(), -1);
+  for (int f = 0; f < r.mesh.numFaces(); ++f) meshFace[r.mesh.faceOrigin[f]] = f;
+  for (int t = 0; t < F.rows(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(faces[t][2 * k] - 1, F(t, k)) << t;
+      const Eigen::RowVector2d expected = r.param->uv.row(3 * meshFace[t] + k);
+      EXPECT_EQ(uv[faces[t][2 * k + 1] - 1], expected) << t << " " << k;
+    }
+  // Per input triangle: the patch of its mesh triangle.
+  const auto j = layoutJson(r);
+  ASSERT_EQ(int(j["triangles"].size()), F.rows());
+  for (int t = 0; t < F.rows(); ++t) EXPECT_EQ(j["triangles"][t]["patch"], r.trianglePatches->patch[meshFace[t]]);
+  fs::remove_all(dir);
+}

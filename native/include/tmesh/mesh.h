@@ -38,6 +38,12 @@ struct MeshOptions {
   double degenerateAreaTolerance = 1e-12;
   /// Dihedral angle (degrees, in (0, 180)) above which an edge counts as sharp in the mesh statistics.
   double sharpAngleDegrees = 35.0;
+  /// Meshes with at least this many triangles (after repair) are re-indexed for memory locality: triangles along a
+  /// Z-order curve through their centroids, vertices in the order the triangles first use them (vertexOrigin /
+  /// faceOrigin map back). A subdivided mesh lists its new vertices after the old ones, so a triangle's corners lie
+  /// far apart in memory; in that order the stages that walk the mesh run up to twice as slow. Below the threshold
+  /// the mesh fits in the cache and keeps the caller's order. Negative: never.
+  int reorderMinTriangles = 100000;
 };
 
 /// Numbers describing a valid mesh (after repair).
