@@ -208,6 +208,7 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("max_stiffening_iterations", &ParametrizationOptions::maxStiffeningIterations)
       .def_readwrite("stiffening_patience", &ParametrizationOptions::stiffeningPatience)
       .def_readwrite("stiffening_min_gain", &ParametrizationOptions::stiffeningMinGain)
+      .def_readwrite("plateau_repair_patience", &ParametrizationOptions::plateauRepairPatience)
       .def_readwrite("plateau_repair_max_bad", &ParametrizationOptions::plateauRepairMaxBad)
       .def_readwrite("plateau_repair_min_unknowns", &ParametrizationOptions::plateauRepairMinUnknowns)
       .def_readwrite("stiffening_rate", &ParametrizationOptions::stiffeningRate)

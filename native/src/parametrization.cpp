@@ -1548,6 +1548,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   TMESH_REQUIRE(options.maxStiffeningIterations >= 0,
                 "maxStiffeningIterations must be >= 0, got " << options.maxStiffeningIterations);
   TMESH_REQUIRE(options.stiffeningPatience >= 1, "stiffeningPatience must be >= 1, got " << options.stiffeningPatience);
+  TMESH_REQUIRE(options.plateauRepairPatience >= 1,
+                "plateauRepairPatience must be >= 1, got " << options.plateauRepairPatience);
   TMESH_REQUIRE(options.stiffeningMinGain >= 0 && options.stiffeningMinGain < 1,
                 "stiffeningMinGain must be in [0, 1), got " << options.stiffeningMinGain);
   TMESH_REQUIRE(options.plateauRepairMaxBad >= 0 && options.plateauRepairMinUnknowns >= 0,
@@ -1937,7 +1939,7 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     // The counts fall by less than stiffeningMinGain: try the repair on the best map so far once; if it ends clean,
     // that is the result, otherwise stiffening goes on as without the trial (the same solves and the same repair).
     if (!triedEarly && options.stiffeningMinGain > 0 && options.localRepair &&
-        sinceProgress >= options.stiffeningPatience && bestBad <= options.plateauRepairMaxBad &&
+        sinceProgress >= options.plateauRepairPatience && bestBad <= options.plateauRepairMaxBad &&
         a.B.cols() >= options.plateauRepairMinUnknowns) {
       triedEarly = true;
       Eigen::VectorXd trial = bestX;
@@ -2230,7 +2232,16 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
           }
       }
       if (moves.size() == before) break;
-      current = solveOnce("fold moves " + std::to_string(moves.size()), opt, onto ? -1.0 : 0.0, moves);
+      // Moves the cut graph does not apply (across a feature edge, or undone by a merge) would repeat the last solve
+      // (casting subdivided once: two such solves of 80-100 s each).
+      const double ontoDistance = onto ? -1.0 : 0.0;
+      const auto cones = [&](const std::vector<std::array<int, 2>>& m) {
+        CutGraph g = buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, opt.mergeCloseSingularities,
+                                   ontoDistance, m);
+        return std::make_pair(std::move(g.quarter), std::move(g.matching));
+      };
+      if (cones(moves) == cones(current.setup.moves)) break;
+      current = solveOnce("fold moves " + std::to_string(moves.size()), opt, ontoDistance, moves);
       current.conesMovedOntoFeatures = onto;
       current.foldMoves = int(moves.size());
       if (key(current) < key(best)) {

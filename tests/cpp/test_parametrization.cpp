@@ -323,8 +323,9 @@ TEST(Parametrization, RejectsBadInput) {
 
 TEST(Parametrization, StiffeningMinGainRepairsAtThePlateau) {
   // sculpt.obj's first solve: 29 bad triangles after rounding, then 10, 8, 7, 8, 6, 9, 6, 8: past 29 -> 10 most
-  // iterations remove a triangle or two. With a minimal gain of one half, the repair is tried after three iterations
-  // without removing half of the count; it ends clean there, so the solve stops four solves earlier than without.
+  // iterations remove a triangle or two. With a minimal gain of one half, the repair is tried after two iterations
+  // (plateauRepairPatience) without removing half of the count; it ends clean there, so the solve stops after 29, 10,
+  // 8, 7: five solves earlier than without.
   REQUIRE_SHARED();
   Mesh mesh = tmesh::testing::loadShared("sculpt.obj");
   Features features = detectFeatures(mesh);
@@ -347,11 +348,12 @@ TEST(Parametrization, StiffeningMinGainRepairsAtThePlateau) {
   EXPECT_FALSE(every.attempts.front().repairedAtPlateau);
   EXPECT_TRUE(gain.attempts.front().repairedAtPlateau);
   EXPECT_LT(a.size(), b.size());
+  EXPECT_EQ(a.size(), 4u);
   // Same weights, so the same solves as far as the shorter run goes.
   EXPECT_TRUE(std::equal(a.begin(), a.end(), b.begin()));
   // The trial came exactly when `patience` iterations in a row removed less than half of the count at the last one
   // that did.
-  const int patience = ParametrizationOptions{}.stiffeningPatience;
+  const int patience = ParametrizationOptions{}.plateauRepairPatience;
   int progress = a.front(), since = 0;
   for (size_t i = 1; i < a.size(); ++i) {
     EXPECT_LT(since, patience) << "iteration " << i << " ran after the plateau";
@@ -419,6 +421,11 @@ TEST_P(ParametrizationShared, ComputedFieldGivesSeamlessInjectiveMap) {
   EXPECT_EQ(param.singularVertices, fieldSingular) << name;
   for (int v : fieldSingular) EXPECT_EQ(param.vertexQuarterIndex[v], fieldQ[v]) << name << " vertex " << v;
   EXPECT_EQ(fieldQ.sum(), param.vertexQuarterIndex.sum()) << name;
+  // A fold-move solve moved cones (moves the cut graph does not apply are not solved: they repeat the solve before).
+  for (size_t i = 1; i < param.attempts.size(); ++i)
+    if (param.attempts[i].name.rfind("fold moves", 0) == 0)
+      EXPECT_NE(param.attempts[i].iterationBadTriangles, param.attempts[i - 1].iterationBadTriangles)
+          << name << ": " << param.attempts[i].name;
 }
 
 INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationShared,

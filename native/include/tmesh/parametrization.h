@@ -24,11 +24,16 @@ struct ParametrizationOptions {
   /// Stiffening stops early after this many iterations without fewer bad triangles than the best so far (>= 1).
   int stiffeningPatience = 3;
   /// Past the first large drops the counts of flipped / degenerate triangles fall by a triangle or two per
-  /// factorization (holes3 subdivided to 754k: 74, 43, 17, 17, 15, 14, 14, 10, 14, 12, 12). When stiffeningPatience
-  /// iterations in a row did not remove this fraction ([0, 1)) of the count at the last one that did (and at least one
-  /// triangle), the local repair is tried once on the best map so far; if it ends clean, stiffening stops there.
-  /// Otherwise stiffening goes on exactly as without the trial. 0: no trial.
+  /// factorization (holes3 subdivided to 754k: 74, 43, 17, 17, 15, 14, 14, 10, 14, 12, 12). When
+  /// plateauRepairPatience iterations in a row did not remove this fraction ([0, 1)) of the count at the last one that
+  /// did (and at least one triangle), the local repair is tried once on the best map so far; if it ends clean,
+  /// stiffening stops there. Otherwise stiffening goes on exactly as without the trial. 0: no trial.
   double stiffeningMinGain = 0.25;
+  /// Iterations without that gain before the trial (>= 1). 2: holes3 at 754k (Z-ordered) 74, 38, 12, 16, 14 -> trial
+  /// and 65, 34, 18, 17, 18 -> trial in the alignment's solve (10 solves at 3), the same layout as at 3; at 1 the
+  /// trial on the 17 left after 74, 43, 17, 17 (original order) ended clean but with a fold vertex, and the fold
+  /// moves cost a second solve.
+  int plateauRepairPatience = 2;
   /// The trial of stiffeningMinGain runs only when the best map so far has at most this many flipped / degenerate
   /// triangles (>= 0): the repair is local and clears a few dozen scattered ones (holes3 at 754k: 14, rockerarm: 14,
   /// casting: 20), while on maps with hundreds (rockerarm's and casting's first attempts: 83-210) it fails after its
