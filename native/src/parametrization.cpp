@@ -560,7 +560,8 @@ Eigen::VectorXd targets(const Problem& P) {
 /// original one did on the larger system).
 class WeightedSolver {
 public:
-  WeightedSolver(const Problem& P, const Assembly& a, const std::vector<int>& freeOrder = {})
+  WeightedSolver(const Problem& P, const Assembly& a, const std::vector<int>& freeOrder = {},
+                 double maxFactorEntries = 0)
       : P_(P), a_(a), residual_(targets(P) - a.c0) {
     // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
     Brow_ = a.B;
@@ -613,7 +614,14 @@ public:
     }
     TMESH_CHECK(llt_.analyzePattern(H_, order.empty() ? nullptr : &order),
                 "parametrization: symbolic Cholesky analysis failed");
+    // The given order ignores couplings this system has and the larger one had not (the alignment's constraints
+    // join distant cones): past maxFactorEntries (> 0) it is dropped for METIS's own order.
+    if (!order.empty() && maxFactorEntries > 0 && llt_.factorEntries() > maxFactorEntries)
+      TMESH_CHECK(llt_.analyzePattern(H_), "parametrization: symbolic Cholesky analysis failed");
   }
+
+  /// Entries of the factor (supernodal sizes only, else 0).
+  double factorEntries() const { return llt_.factorEntries(); }
 
   Eigen::VectorXd solve(const std::vector<double>& weight) {
     Eigen::VectorXd D(4 * P_.nf);
@@ -1539,7 +1547,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
                                            double onto, const std::vector<std::array<int, 2>>& moves,
                                            const std::vector<ParamConstraint>& extra = {},
                                            const std::vector<char>& initialRelease = {},
-                                           const std::vector<int>& givenOrder = {}) {
+                                           const std::vector<int>& givenOrder = {},
+                                           double givenOrderFactorEntries = 0) {
   const auto t0 = Clock::now();
   const auto& om = mesh.om;
   const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
@@ -1830,9 +1839,13 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     std::vector<int> freeOrder; // the given order of the variables, in this problem's free variables
     for (int j : givenOrder)
       if (j < nVar && freeIndex[j] >= 0) freeOrder.push_back(freeIndex[j]);
-    WeightedSolver solver(P, a, freeOrder);
+    // Given an order (the alignment's solve, from the first one): kept while its factor is at most kGivenOrderSlack
+    // times the size that order had on the first system.
+    constexpr double kGivenOrderSlack = 1.25;
+    WeightedSolver solver(P, a, freeOrder, kGivenOrderSlack * givenOrderFactorEntries);
     Eigen::VectorXd x = solver.solve(weight);
     continuousOrder = solver.freeOrder();
+    out.eliminationFactorEntries = solver.factorEntries();
     out.eliminationOrder.clear();
     for (int i : continuousOrder) out.eliminationOrder.push_back(freeVar[i]);
     value = freeValues(a, x, value);
@@ -2272,7 +2285,7 @@ Parametrization solveWithConstraints(const Mesh& mesh, const Features& features,
   o.maxReleasePasses = 0; // (one more pass did not clean casting's constrained solves, at twice the time)
   Parametrization p = computeParametrizationOnce(mesh, features, field, o, progress, previous.setup.onto,
                                                  previous.setup.moves, constraints, previous.isReleasedFeatureEdge,
-                                                 previous.eliminationOrder);
+                                                 previous.eliminationOrder, previous.eliminationFactorEntries);
   p.releasedFeatureEdges = previous.releasedFeatureEdges;
   p.releasePasses = previous.releasePasses;
   TMESH_CHECK(p.isCutEdge == previous.isCutEdge && p.edgeRotation == previous.edgeRotation &&

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numeric>
 #include <vector>
 
 namespace {
@@ -98,6 +99,20 @@ TEST(SparseCholesky, AGivenOrderIsUsedAndReadBack) {
   // The analysis used the given order (postordered: a permutation that eliminates the same fill).
   EXPECT_EQ(given.order().size(), restricted.size());
   EXPECT_NE(given.order(), own.order());
+  // The predicted factor size, which the parametrization's constrained solve checks a handed-over order by: the
+  // induced order fills about as much as METIS's own (no more than on the larger system), the natural row-by-row
+  // order of the grid (a band of width m) several times as much.
+  EXPECT_GT(own.factorEntries(), double(B.nonZeros()));
+  EXPECT_LE(given.factorEntries(), big.factorEntries());
+  EXPECT_LT(given.factorEntries(), 1.25 * own.factorEntries());
+  std::vector<int> natural(B.rows());
+  std::iota(natural.begin(), natural.end(), 0);
+  Solver banded;
+  ASSERT_TRUE(banded.analyzePattern(B, &natural));
+  EXPECT_GT(banded.factorEntries(), 3 * own.factorEntries());
+  Solver simplicial;
+  ASSERT_TRUE(simplicial.compute(gridLaplacian(30, 1e-3)));
+  EXPECT_EQ(simplicial.factorEntries(), 0); // below the supernodal threshold: not predicted
   const std::vector<int> wrongSize(3, 0);
   Solver bad;
   EXPECT_THROW(bad.analyzePattern(B, &wrongSize), std::exception);

@@ -157,6 +157,8 @@ struct Parametrization {
   std::vector<int> eliminationOrder; ///< systems of supernodal size: the variables (wedge components, then cut-edge
                                      ///<   translations) in the order the sparse factorization eliminated them;
                                      ///<   solveWithConstraints starts from it instead of ordering anew (else empty)
+  double eliminationFactorEntries = 0; ///< entries of the continuous system's factor in that order (supernodal sizes;
+                                       ///<   solveWithConstraints orders anew when its factor would exceed 1.25x)
 
   // ---- diagnostics added by the parametrization stage ----
   std::vector<int> faceCombing;    ///< #F: the combed u direction of face f is CrossField::faceDir rotated by

@@ -51,6 +51,11 @@ public:
     m_info = m_analysisIsOk ? Eigen::Success : Eigen::NumericalIssue;
   }
 
+  /// Entries the numerical factor will hold (the supernodes' dense blocks), from the last analysis.
+  double factorEntries() const {
+    return m_cholmodFactor ? double(m_cholmodFactor->is_super ? m_cholmodFactor->xsize : m_cholmodFactor->nzmax) : 0;
+  }
+
   /// The elimination order of the last analysis (METIS's or the given one, postordered).
   std::vector<int> order() const {
     if (!m_cholmodFactor || !m_cholmodFactor->Perm) return {};
@@ -108,6 +113,9 @@ public:
   }
 
   bool supernodal() const { return supernodal_; }
+
+  /// Entries of the supernodal factor the last analysis predicts (0 below the threshold).
+  double factorEntries() const { return supernodal_ ? large_.factorEntries() : 0; }
 
   /// The supernodal analysis's elimination order (empty below the threshold).
   std::vector<int> order() const { return supernodal_ ? large_.order() : std::vector<int>{}; }
