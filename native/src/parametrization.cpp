@@ -1949,8 +1949,9 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
       countBad(x, flipped, degenerate);
       break;
     }
-    // The counts fall by less than stiffeningMinGain: try the repair on the best map so far once; if it ends clean,
-    // that is the result, otherwise stiffening goes on as without the trial (the same solves and the same repair).
+    // The counts fell by less than stiffeningMinGain for plateauRepairPatience iterations: try the repair on the best
+    // map so far once; if it ends clean, that is the result, otherwise stiffening goes on as without the trial (the
+    // same solves and the same repair).
     if (!triedEarly && options.stiffeningMinGain > 0 && options.localRepair &&
         sinceProgress >= options.plateauRepairPatience && bestBad <= options.plateauRepairMaxBad &&
         a.B.cols() >= options.plateauRepairMinUnknowns) {

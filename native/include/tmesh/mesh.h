@@ -6,7 +6,8 @@
 ///  - OpenMesh's vertex i is row i of V and its face f is row f of F, with the same corner order up to rotation.
 ///    Corner k of face f is the pair (f, F(f, k)); per-corner arrays are indexed 3 * f + k.
 ///  - Edge indices are OpenMesh edge indices (`mesh.om.edge_handle(h).idx()`).
-///  - `vertexOrigin` / `faceOrigin` map back to the caller's arrays (repair may merge, drop or re-index elements).
+///  - `vertexOrigin` / `faceOrigin` map back to the caller's arrays (repair may merge, drop or re-index elements, and
+///    large meshes are re-indexed for locality: MeshOptions::reorderMinTriangles).
 
 #include "tmesh/eigen.h"
 
