@@ -57,7 +57,7 @@ void addCommon(CLI::App* app, CommonArgs& args) {
   app->add_option("--unit", args.unit, "fine quad size in mean edge lengths (> 0)")->capture_default_str();
   app->add_option("--max-stiffening", args.maxStiffening, "cap on stiffening iterations")->capture_default_str();
   app->add_option("--stiffening-min-gain", args.stiffeningMinGain,
-                  "after 3 stiffening iterations that did not remove this fraction of the bad triangles, try the "
+                  "after 2 stiffening iterations that did not remove this fraction of the bad triangles, try the "
                   "local repair once and stop if it is clean (0: off; systems of 100k unknowns or more only)")
       ->capture_default_str();
   app->add_option("--max-aspect", args.maxAspect,

@@ -2232,6 +2232,16 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   auto tryFoldMoves = [&]() {
     std::vector<std::array<int, 2>> moves;
     Parametrization current = best; // the moves accumulate from the latest result, the best one is kept
+    // Cone indices and matchings the cut graph makes of a list of moves: moves it does not apply (across a feature
+    // edge, or undone by a merge) leave them as they were and would repeat the last solve (casting subdivided once:
+    // two such solves of 80-100 s each).
+    const double ontoDistance = onto ? -1.0 : 0.0;
+    const auto cones = [&](const std::vector<std::array<int, 2>>& m) {
+      CutGraph g = buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, opt.mergeCloseSingularities,
+                                 ontoDistance, m);
+      return std::make_pair(std::move(g.quarter), std::move(g.matching));
+    };
+    std::optional<decltype(cones(moves))> solvedCones; // of current's moves, built when first needed
     for (int pass = 0; pass < opt.maxFoldMovePasses && current.angleDefectVertices > 0; ++pass) {
       const std::vector<int> folds = angleDefectVertices(mesh, current.uv, current.vertexQuarterIndex);
       std::vector<char> isFold(mesh.numVertices(), 0);
@@ -2246,15 +2256,10 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
           }
       }
       if (moves.size() == before) break;
-      // Moves the cut graph does not apply (across a feature edge, or undone by a merge) would repeat the last solve
-      // (casting subdivided once: two such solves of 80-100 s each).
-      const double ontoDistance = onto ? -1.0 : 0.0;
-      const auto cones = [&](const std::vector<std::array<int, 2>>& m) {
-        CutGraph g = buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, opt.mergeCloseSingularities,
-                                   ontoDistance, m);
-        return std::make_pair(std::move(g.quarter), std::move(g.matching));
-      };
-      if (cones(moves) == cones(current.setup.moves)) break;
+      if (!solvedCones) solvedCones = cones(current.setup.moves);
+      auto next = cones(moves);
+      if (next == *solvedCones) break;
+      solvedCones = std::move(next);
       current = solveOnce("fold moves " + std::to_string(moves.size()), opt, ontoDistance, moves);
       current.conesMovedOntoFeatures = onto;
       current.foldMoves = int(moves.size());

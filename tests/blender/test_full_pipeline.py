@@ -298,25 +298,17 @@ def test_reindexed_mesh_reports_in_the_callers_order():
     subdivided cube are its eight corners, named by their input ids."""
     from conftest import load_native
 
+    if SCRIPTS_DIR not in sys.path:
+        sys.path.insert(0, SCRIPTS_DIR)
+    import benchmark
+
     native = load_native()
     verts = [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     V = np.array(verts, dtype=np.float64)
     F = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], dtype=np.int32)
     for _ in range(4):  # 1-to-4 midpoint splits: the new vertices after the old ones, as Blender's Subdivide
-        mid, pts, nxt = {}, list(map(tuple, V)), []
-
-        def m(a, b):
-            key = (min(a, b), max(a, b))
-            if key not in mid:
-                mid[key] = len(pts)
-                pts.append(tuple((np.array(pts[a]) + np.array(pts[b])) / 2))
-            return mid[key]
-
-        for x, y, z in F.tolist():
-            a, b, c = m(x, y), m(y, z), m(z, x)
-            nxt += [(x, a, c), (y, b, a), (z, c, b), (a, b, c)]
-        V, F = np.array(pts, dtype=np.float64), np.array(nxt, dtype=np.int32)
+        V, F = benchmark.subdivide(V, F)
     opts = native.Options()
     opts.until = "tmesh"
     results = {}
