@@ -431,7 +431,15 @@ CrossField computeCrossField(const Mesh& mesh, const Features& features, const C
     K.setFromTriplets(trip.begin(), trip.end());
     // Simplicial LDL^T for small meshes, CHOLMOD supernodal from detail::kSupernodalFromUnknowns on.
     detail::SparseCholesky<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> solver;
-    TMESH_CHECK(solver.compute(K), "cross field: factorization of the connection Laplacian failed");
+    // Both components of a vertex one after the other, in the mesh's vertex order (Mesh::eliminationOrder).
+    std::vector<int> order;
+    if (mesh.eliminationOrder.size() == size_t(nv) && K.rows() >= detail::kSupernodalFromUnknowns) {
+      order.reserve(K.rows());
+      for (int v : mesh.eliminationOrder)
+        if (freeIndex[v] >= 0) order.push_back(2 * freeIndex[v]), order.push_back(2 * freeIndex[v] + 1);
+    }
+    TMESH_CHECK(solver.analyzePattern(K, order.empty() ? nullptr : &order) && solver.factorize(K),
+                "cross field: factorization of the connection Laplacian failed");
     reportProgress(progress, stage, 0.5);
     Eigen::VectorXd x = solver.solve(rhs);
     TMESH_CHECK(x.allFinite(), "cross field: solve failed");

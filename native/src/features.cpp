@@ -220,7 +220,9 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     Eigen::SparseMatrix<double> M(nv, nv);
     M.setFromTriplets(trip.begin(), trip.end());
     detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> solver;
-    TMESH_CHECK(solver.compute(M), "features: the curvature smoothing system could not be factored");
+    const std::vector<int>* order = mesh.eliminationOrder.size() == size_t(nv) ? &mesh.eliminationOrder : nullptr;
+    TMESH_CHECK(solver.analyzePattern(M, order) && solver.factorize(M),
+                "features: the curvature smoothing system could not be factored");
     Eigen::VectorXd rhs(nv);
     for (int i = 0; i < 3; ++i)
       for (int j = i; j < 3; ++j) {

@@ -1,5 +1,6 @@
 #include "tmesh/mesh.h"
 
+#include "detail/sparse_cholesky.h"
 #include "detail/union_find.h"
 
 #include <OpenMesh/Core/IO/IOManager.hh>
@@ -433,7 +434,25 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   mesh.V = std::move(V);
   mesh.F = std::move(F);
   computeStats(mesh, options);
+  // 8. One elimination order for the large per-vertex systems of the stages (two unknowns per vertex reach the
+  // supernodal size at half its unknowns).
+  if (2 * Eigen::Index(mesh.numVertices()) >= detail::kSupernodalFromUnknowns)
+    mesh.eliminationOrder = vertexEliminationOrder(mesh);
   return mesh;
+}
+
+std::vector<int> vertexEliminationOrder(const Mesh& mesh) {
+  const int nv = mesh.numVertices();
+  // Lower-triangle pattern of the vertex graph: one entry per edge.
+  Eigen::SparseMatrix<double> pattern(nv, nv);
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(mesh.om.n_edges());
+  for (const auto& eh : mesh.om.edges()) {
+    const int a = eh.v0().idx(), b = eh.v1().idx();
+    entries.emplace_back(std::max(a, b), std::min(a, b), 1.0);
+  }
+  pattern.setFromTriplets(entries.begin(), entries.end());
+  return detail::nestedDissectionOrder(pattern);
 }
 
 double boundingDiagonal(const RowMatrixXd& V) {

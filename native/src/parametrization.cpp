@@ -560,8 +560,11 @@ Eigen::VectorXd targets(const Problem& P) {
 /// original one did on the larger system).
 class WeightedSolver {
 public:
+  /// Columns with more entries than this count as dense for `denseLast`.
+  static constexpr int kDenseDegree = 200;
+
   WeightedSolver(const Problem& P, const Assembly& a, const std::vector<int>& freeOrder = {},
-                 double maxFactorEntries = 0)
+                 double maxFactorEntries = 0, bool denseLast = false)
       : P_(P), a_(a), residual_(targets(P) - a.c0) {
     // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
     Brow_ = a.B;
@@ -606,10 +609,16 @@ public:
     std::vector<int> order;
     if (!freeOrder.empty()) {
       order.reserve(n);
-      std::vector<char> placed(n, 0);
+      std::vector<char> placed(n, 0), dense(n, 0);
+      if (denseLast) { // columns with more than kDenseDegree entries (wedges a whole cut branch refers to): last
+        std::vector<int> degree(n, 0);
+        for (int c = 0; c < n; ++c)
+          for (int k = outer[c]; k < outer[c + 1]; ++k) ++degree[c], ++degree[inner[k]];
+        for (int c = 0; c < n; ++c) dense[c] = degree[c] > kDenseDegree;
+      }
       for (int j : freeOrder)
-        if (a.column[j] >= 0) order.push_back(a.column[j]), placed[a.column[j]] = 1;
-      for (int c = 0; c < n; ++c) // unknowns fixed in the larger system (its gauge): last
+        if (a.column[j] >= 0 && !dense[a.column[j]]) order.push_back(a.column[j]), placed[a.column[j]] = 1;
+      for (int c = 0; c < n; ++c) // dense columns, and unknowns fixed in the larger system (its gauge): last
         if (!placed[c]) order.push_back(c);
     }
     TMESH_CHECK(llt_.analyzePattern(H_, order.empty() ? nullptr : &order),
@@ -1832,17 +1841,45 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   Eigen::VectorXd value = Eigen::VectorXd::Zero(nFree);
   std::vector<char> fixed(nFree, 0);
   fixed[gaugeU] = fixed[gaugeV] = 1;
-  std::vector<int> continuousOrder; // METIS's order of the continuous system, reused for the rounded one
+  std::vector<int> continuousOrder; // the continuous system's order (postordered), reused for the rounded one
   {
     auto ts = Clock::now();
     Assembly a = assemble(P, fixed, value);
     std::vector<int> freeOrder; // the given order of the variables, in this problem's free variables
     for (int j : givenOrder)
       if (j < nVar && freeIndex[j] >= 0) freeOrder.push_back(freeIndex[j]);
+    if (givenOrder.empty() && mesh.eliminationOrder.size() == size_t(nv) && nFree >= detail::kSupernodalFromUnknowns) {
+      // The mesh's vertex order (Mesh::eliminationOrder): at each vertex, u and v of its wedges and the translations
+      // of the cut edges leaving it; WeightedSolver moves the dense columns last. Saves a METIS run on the system.
+      auto byVertex = [&](const std::vector<int>& items, auto vertexOf, std::vector<int>& start) {
+        start.assign(nv + 1, 0);
+        for (int i : items) ++start[vertexOf(i) + 1];
+        for (int v = 0; v < nv; ++v) start[v + 1] += start[v];
+        std::vector<int> fill(start.begin(), start.end() - 1), sorted(items.size());
+        for (int i : items) sorted[fill[vertexOf(i)]++] = i;
+        return sorted;
+      };
+      std::vector<int> wedges(nw), wedgeStart, cutStart;
+      std::iota(wedges.begin(), wedges.end(), 0);
+      const std::vector<int> wedgesOf = byVertex(wedges, [&](int w) { return wedgeVertex[w]; }, wedgeStart);
+      const std::vector<int> cutsOf = byVertex(
+          cutEdgeList, [&](int e) { return om.from_vertex_handle(om.halfedge_handle(om.edge_handle(e), 0)).idx(); },
+          cutStart);
+      freeOrder.reserve(nFree);
+      auto place = [&](int j) {
+        if (freeIndex[j] >= 0) freeOrder.push_back(freeIndex[j]);
+      };
+      for (int v : mesh.eliminationOrder) {
+        for (int k = wedgeStart[v]; k < wedgeStart[v + 1]; ++k)
+          place(wedgeVar(wedgesOf[k], 0)), place(wedgeVar(wedgesOf[k], 1));
+        for (int k = cutStart[v]; k < cutStart[v + 1]; ++k)
+          place(transVar(cutsOf[k], 0)), place(transVar(cutsOf[k], 1));
+      }
+    }
     // Given an order (the alignment's solve, from the first one): kept while its factor is at most kGivenOrderSlack
     // times the size that order had on the first system.
     constexpr double kGivenOrderSlack = 1.25;
-    WeightedSolver solver(P, a, freeOrder, kGivenOrderSlack * givenOrderFactorEntries);
+    WeightedSolver solver(P, a, freeOrder, kGivenOrderSlack * givenOrderFactorEntries, givenOrder.empty());
     Eigen::VectorXd x = solver.solve(weight);
     continuousOrder = solver.freeOrder();
     out.eliminationFactorEntries = solver.factorEntries();

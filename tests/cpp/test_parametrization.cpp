@@ -463,3 +463,39 @@ INSTANTIATE_TEST_SUITE_P(Parametrization, ParametrizationScaling, ::testing::Val
                          [](const ::testing::TestParamInfo<int>& info) {
                            return "level" + std::to_string(info.param);
                          });
+
+// Large meshes carry one elimination order of their vertices (Mesh::eliminationOrder, METIS on the edge graph), and
+// the curvature smoothing, the cross field and the parametrization order their supernodal systems by it instead of
+// running METIS on each. A torus subdivided 4x (147k triangles, 74k vertices): the order is a permutation; the field
+// and the map come out as with each system's own METIS order (to roundoff); the factor stays within 1.25x of METIS's
+// own (the wedges a whole cut branch refers to go last: at their vertices they made the 754k factor 7x larger).
+TEST(ParametrizationOrder, LargeMeshesShareOneVertexOrder) {
+  const auto base = tmesh::testing::torusMesh(24, 12);
+  const auto small = tmesh::testing::subdivideMidpoint(base.first, base.second, 3); // 36864 triangles
+  EXPECT_TRUE(buildMesh(small.first, small.second).eliminationOrder.empty());
+  const auto sub = tmesh::testing::subdivideMidpoint(base.first, base.second, 4);
+  const Mesh mesh = buildMesh(sub.first, sub.second);
+  ASSERT_EQ(mesh.numFaces(), 147456);
+  ASSERT_EQ(int(mesh.eliminationOrder.size()), mesh.numVertices());
+  std::vector<int> seen(mesh.numVertices(), 0);
+  for (int v : mesh.eliminationOrder) ++seen[v];
+  EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), mesh.numVertices());
+  EXPECT_EQ(vertexEliminationOrder(mesh), mesh.eliminationOrder);
+
+  Mesh own = mesh; // each system orders itself
+  own.eliminationOrder.clear();
+  const Features features = detectFeatures(mesh), featuresOwn = detectFeatures(own);
+  ASSERT_EQ(features.curvatureMax.size(), featuresOwn.curvatureMax.size());
+  for (int v = 0; v < mesh.numVertices(); ++v)
+    ASSERT_NEAR(features.curvatureMax[v], featuresOwn.curvatureMax[v], 1e-8 * (1 + std::abs(features.curvatureMax[v])));
+  const CrossField field = computeCrossField(mesh, features), fieldOwn = computeCrossField(own, features);
+  EXPECT_EQ(field.vertexQuarterIndex, fieldOwn.vertexQuarterIndex);
+  EXPECT_LT((field.faceDir - fieldOwn.faceDir).cwiseAbs().maxCoeff(), 1e-6);
+  const Parametrization param = computeParametrization(mesh, features, field);
+  const Parametrization paramOwn = computeParametrization(own, features, field);
+  EXPECT_EQ(param.flippedTriangles, 0);
+  EXPECT_EQ(param.stiffeningIterations, paramOwn.stiffeningIterations);
+  EXPECT_LT((param.uv - paramOwn.uv).cwiseAbs().maxCoeff(), 1e-6);
+  ASSERT_GT(paramOwn.eliminationFactorEntries, 0); // supernodal size
+  EXPECT_LT(param.eliminationFactorEntries, 1.25 * paramOwn.eliminationFactorEntries);
+}

@@ -71,6 +71,11 @@ struct Mesh {
   std::vector<int> vertexOrigin;  ///< #V: index of each vertex in the caller's vertex array
   std::vector<int> faceOrigin;    ///< #F: index of each triangle in the caller's triangle array
   MeshStats stats;                ///< counts and measures of this mesh
+  /// #V or empty: a fill-reducing elimination order of the vertices (METIS nested dissection of the edge graph),
+  /// computed once by buildMesh for meshes whose per-vertex systems reach the supernodal solver's size (50k vertices
+  /// and more). The curvature smoothing, the cross field and the parametrization order their systems by it (unknowns
+  /// of a vertex and of its wedges one after the other) instead of running METIS on each; empty: each runs its own.
+  std::vector<int> eliminationOrder;
   std::vector<std::string> warnings; ///< what repair changed (empty if nothing)
 
   int numVertices() const { return int(V.rows()); }
@@ -85,6 +90,10 @@ struct Mesh {
 /// range, NaN/Inf coordinates, non-manifold edges, non-manifold (bowtie) vertices, inconsistent orientation, and
 /// (with RepairPolicy::Reject) degenerate triangles, duplicate vertices/faces and unreferenced vertices.
 Mesh buildMesh(const RowMatrixXd& V, const RowMatrixXi& F, const MeshOptions& options = {});
+
+/// METIS's nested-dissection order of the vertices of `mesh` on its edge graph (what buildMesh stores in
+/// Mesh::eliminationOrder for large meshes): a permutation of 0..#V-1, the first vertex to eliminate first.
+std::vector<int> vertexEliminationOrder(const Mesh& mesh);
 
 /// Reads OBJ / OFF / PLY / STL through OpenMesh's readers, keeping polygons as they are in the file.
 /// @param[out] V  #V by 3 positions

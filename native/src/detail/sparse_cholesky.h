@@ -64,6 +64,21 @@ public:
   }
 };
 
+/// METIS's nested-dissection order of the graph whose edges are the off-diagonal entries of the lower triangle of
+/// `pattern` (values ignored): the fill-reducing elimination order CHOLMOD's analysis would compute for it.
+inline std::vector<int> nestedDissectionOrder(const Eigen::SparseMatrix<double>& pattern) {
+  TMESH_CHECK(pattern.rows() == pattern.cols(), "nestedDissectionOrder: the pattern must be square");
+  cholmod_common common;
+  cholmod_start(&common);
+  common.print = 0;
+  cholmod_sparse S = Eigen::viewAsCholmod(pattern.selfadjointView<Eigen::Lower>());
+  std::vector<int> perm(pattern.rows());
+  const int ok = cholmod_metis(&S, nullptr, 0, 0, perm.data(), &common);
+  cholmod_finish(&common);
+  TMESH_CHECK(ok, "nestedDissectionOrder: METIS failed (out of memory?)");
+  return perm;
+}
+
 /// `Simplicial` is the Eigen simplicial solver used below the threshold (it reads the lower triangle).
 template <typename Simplicial>
 class SparseCholesky {
