@@ -431,9 +431,11 @@ CrossField computeCrossField(const Mesh& mesh, const Features& features, const C
     K.setFromTriplets(trip.begin(), trip.end());
     // Simplicial LDL^T for small meshes, CHOLMOD supernodal from detail::kSupernodalFromUnknowns on.
     detail::SparseCholesky<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> solver;
-    // Both components of a vertex one after the other, in the mesh's vertex order (Mesh::eliminationOrder).
+    // Both components of a vertex one after the other, in the mesh's vertex order (Mesh::eliminationOrder), when no
+    // vertex is fixed: fixed feature vertices cut the graph along the feature curves, which METIS uses as separators
+    // (fandisk subdivided twice: a 29 % larger factor in the vertex order).
     std::vector<int> order;
-    if (mesh.eliminationOrder.size() == size_t(nv) && K.rows() >= detail::kSupernodalFromUnknowns) {
+    if (mesh.eliminationOrder.size() == size_t(nv) && nFree == nv && K.rows() >= detail::kSupernodalFromUnknowns) {
       order.reserve(K.rows());
       for (int v : mesh.eliminationOrder)
         if (freeIndex[v] >= 0) order.push_back(2 * freeIndex[v]), order.push_back(2 * freeIndex[v] + 1);

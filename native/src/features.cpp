@@ -220,7 +220,10 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     Eigen::SparseMatrix<double> M(nv, nv);
     M.setFromTriplets(trip.begin(), trip.end());
     detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> solver;
-    const std::vector<int>* order = mesh.eliminationOrder.size() == size_t(nv) ? &mesh.eliminationOrder : nullptr;
+    // The mesh's vertex order fits this graph unless feature edges are missing from it (then METIS orders it: fandisk
+    // subdivided twice, the cross field's factor was 29 % larger in the vertex order).
+    const std::vector<int>* order =
+        mesh.eliminationOrder.size() == size_t(nv) && out.featureEdges.empty() ? &mesh.eliminationOrder : nullptr;
     TMESH_CHECK(solver.analyzePattern(M, order) && solver.factorize(M),
                 "features: the curvature smoothing system could not be factored");
     Eigen::VectorXd rhs(nv);

@@ -435,8 +435,9 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   mesh.F = std::move(F);
   computeStats(mesh, options);
   // 8. One elimination order for the large per-vertex systems of the stages (two unknowns per vertex reach the
-  // supernodal size at half its unknowns).
-  if (2 * Eigen::Index(mesh.numVertices()) >= detail::kSupernodalFromUnknowns)
+  // supernodal size at half its unknowns). The stages use it only on systems without feature curves, which change
+  // the graph; a mesh with sharp edges will have them.
+  if (2 * Eigen::Index(mesh.numVertices()) >= detail::kSupernodalFromUnknowns && mesh.stats.sharpEdges == 0)
     mesh.eliminationOrder = vertexEliminationOrder(mesh);
   return mesh;
 }

@@ -1848,9 +1848,12 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     std::vector<int> freeOrder; // the given order of the variables, in this problem's free variables
     for (int j : givenOrder)
       if (j < nVar && freeIndex[j] >= 0) freeOrder.push_back(freeIndex[j]);
-    if (givenOrder.empty() && mesh.eliminationOrder.size() == size_t(nv) && nFree >= detail::kSupernodalFromUnknowns) {
+    if (givenOrder.empty() && iso.empty() && mesh.eliminationOrder.size() == size_t(nv) &&
+        nFree >= detail::kSupernodalFromUnknowns) {
       // The mesh's vertex order (Mesh::eliminationOrder): at each vertex, u and v of its wedges and the translations
       // of the cut edges leaving it; WeightedSolver moves the dense columns last. Saves a METIS run on the system.
+      // Not with feature iso-lines: they merge the u (or v) of whole curves, which METIS orders the u and v graphs
+      // around separately (fandisk subdivided twice: the vertex order's factor was 30 % larger, u and v paired 21 %).
       auto byVertex = [&](const std::vector<int>& items, auto vertexOf, std::vector<int>& start) {
         start.assign(nv + 1, 0);
         for (int i : items) ++start[vertexOf(i) + 1];

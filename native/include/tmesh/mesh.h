@@ -72,9 +72,10 @@ struct Mesh {
   std::vector<int> faceOrigin;    ///< #F: index of each triangle in the caller's triangle array
   MeshStats stats;                ///< counts and measures of this mesh
   /// #V or empty: a fill-reducing elimination order of the vertices (METIS nested dissection of the edge graph),
-  /// computed once by buildMesh for meshes whose per-vertex systems reach the supernodal solver's size (50k vertices
-  /// and more). The curvature smoothing, the cross field and the parametrization order their systems by it (unknowns
-  /// of a vertex and of its wedges one after the other) instead of running METIS on each; empty: each runs its own.
+  /// computed once by buildMesh for meshes without sharp edges whose per-vertex systems reach the supernodal solver's
+  /// size (50k vertices and more). The curvature smoothing, the cross field and the parametrization order their
+  /// systems by it (unknowns of a vertex and of its wedges one after the other) when they have no feature curves
+  /// (those cut or merge the graph, and METIS's own order of the system is then much better); else each runs METIS.
   std::vector<int> eliminationOrder;
   std::vector<std::string> warnings; ///< what repair changed (empty if nothing)
 
