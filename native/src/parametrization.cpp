@@ -2242,7 +2242,14 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
       return *earlyOnto;
     }
   }
-  Parametrization best = solveOnce("plain", opt, 0.0, {});
+  // An "onto" that moved no cone (none is one edge from a feature curve) was the plain solve: it is not solved again
+  // (fandisk subdivided twice: the same four solves twice, ~10 s); tryOnto below then finds it no better, as before.
+  Parametrization best = [&] {
+    if (!earlyOnto || !earlyOnto->featureConeMoves.empty()) return solveOnce("plain", opt, 0.0, {});
+    Parametrization plain = *earlyOnto;
+    plain.setup.onto = 0.0;
+    return plain;
+  }();
   if (best.integerResidual > 1e-6 && opt.mergeCloseSingularities) {
     // KNOWN: on some meshes (a small sample part) the merges leave cone coordinates that no rounded variable fixes
     // (half-integers after the solve); solve without merging then.

@@ -422,6 +422,10 @@ TEST_P(ParametrizationShared, ComputedFieldGivesSeamlessInjectiveMap) {
   for (int v : fieldSingular) EXPECT_EQ(param.vertexQuarterIndex[v], fieldQ[v]) << name << " vertex " << v;
   EXPECT_EQ(fieldQ.sum(), param.vertexQuarterIndex.sum()) << name;
   // A fold-move solve moved cones (moves the cut graph does not apply are not solved: they repeat the solve before).
+  // "plain" after an "onto" that moved no cone would repeat it: then it is not solved.
+  for (size_t i = 1; i < param.attempts.size(); ++i)
+    if (param.attempts[i].name == "plain" && param.attempts[i - 1].name == "onto")
+      EXPECT_NE(param.attempts[i].iterationBadTriangles, param.attempts[i - 1].iterationBadTriangles) << name;
   for (size_t i = 1; i < param.attempts.size(); ++i)
     if (param.attempts[i].name.rfind("fold moves", 0) == 0)
       EXPECT_NE(param.attempts[i].iterationBadTriangles, param.attempts[i - 1].iterationBadTriangles)
