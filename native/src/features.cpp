@@ -220,8 +220,9 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     Eigen::SparseMatrix<double> M(nv, nv);
     M.setFromTriplets(trip.begin(), trip.end());
     detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> solver;
-    // The mesh's vertex order fits this graph unless feature edges are missing from it (then METIS orders it: fandisk
-    // subdivided twice, the cross field's factor was 29 % larger in the vertex order).
+    // The mesh's vertex order is this graph's own unless feature edges are missing from it; then METIS orders it, as
+    // the cross field and the parametrization do with feature curves (there the vertex order's factors were 29-30 %
+    // larger on fandisk subdivided twice; this system's was not measured).
     const std::vector<int>* order =
         mesh.eliminationOrder.size() == size_t(nv) && out.featureEdges.empty() ? &mesh.eliminationOrder : nullptr;
     TMESH_CHECK(solver.analyzePattern(M, order) && solver.factorize(M),
