@@ -608,6 +608,10 @@ def fmt(v, digits=3):
     return "%.*g" % (digits, v)
 
 
+def fmt2(v):
+    return DASH if v is None else "%.2f" % v
+
+
 def fmt_ratio(ours, paper):
     if not _num(ours) or not _num(paper) or paper == 0:
         return DASH
@@ -1119,50 +1123,82 @@ def benchmark_mesh(bpy, args, mesh, tmpdir, variants_available, packing):
 
 
 def run_scaling(args, tmpdir):
+    """The scaling series. The repeats run in rounds over the sizes (0, 1, 2, 3, 0, 1, 2, 3, ...) rather than one size
+    after the other, so that a slow stretch of the shared machine falls on every size alike and the growth between
+    sizes (the figure the series is for) is measured within each round."""
     path = os.path.join(args.meshes, args.scaling_mesh + ".obj")
     if not os.path.exists(path):
         return {"error": "scaling mesh not found: %s" % path}
     V, F = read_obj(path)
-    out = {"mesh": args.scaling_mesh, "sizes": []}
-    until = ""  # once a size fails and falls back to stage S, the larger sizes start at S
-    for level in [int(x) for x in args.scaling_levels.split(",") if x.strip()]:
-        tris = F.shape[0] * 4 ** level
-        if tris > args.scaling_max_triangles:
-            out["sizes"].append({"level": level, "triangles": tris,
-                                 "error": "skipped: above --scaling-max-triangles"})
-            continue
-        log("scaling: %s level %d (%d triangles)" % (args.scaling_mesh, level, tris))
-        rec = run_worker(path, tmpdir, "scaling_%d" % level, args.timeout, subdivide_levels=level, until=until,
-                         stage_memory=True)
-        repeats = args.scaling_repeat or args.repeat
-        if "error" not in rec and repeats > 1:
-            runs = [rec] + [run_worker(path, tmpdir, "scaling_%d_%d" % (level, k), args.timeout,
-                                       subdivide_levels=level, until=until, stage_memory=True)
-                            for k in range(1, repeats)]
+    out = {"mesh": args.scaling_mesh, "sizes": [], "rounds": "interleaved"}
+    levels = [int(x) for x in args.scaling_levels.split(",") if x.strip()]
+    repeats = args.scaling_repeat or args.repeat
+    runs = {}      # level -> records of its successful full (or as-at-the-smaller-size) runs
+    first = {}     # level -> its first record (the fallback's, if the full run failed)
+    until = ""     # once a size fails and falls back to stage S, the larger sizes start at S
+    until_of = {}  # level -> the stage its runs stop at
+    for k in range(repeats):
+        for level in levels:
+            tris = F.shape[0] * 4 ** level
+            if tris > args.scaling_max_triangles:
+                first.setdefault(level, {"level": level, "triangles": tris,
+                                         "error": "skipped: above --scaling-max-triangles"})
+                continue
+            if k > 0 and ("error" in first[level] or "failed_full_run" in first[level] and
+                          first[level]["failed_full_run"] != "as at the smaller size"):
+                continue  # failures and fallbacks are not repeated
+            log("scaling: %s level %d (%d triangles), round %d of %d" % (args.scaling_mesh, level, tris, k + 1,
+                                                                          repeats))
+            if k == 0:
+                until_of[level] = until
+            rec = run_worker(path, tmpdir, "scaling_%d_%d" % (level, k), args.timeout, subdivide_levels=level,
+                             until=until_of[level], stage_memory=True)
+            if k == 0:
+                if until and "error" not in rec:
+                    rec["fallback_until"] = until
+                    rec["failed_full_run"] = "as at the smaller size"
+                if "error" in rec:
+                    stages = STAGE_ORDER[: STAGE_ORDER.index(until)] if until else STAGE_ORDER[:-1]
+                    fallback = fallback_run(path, tmpdir, "scaling_%d" % level, args.timeout, rec["error"],
+                                            stages=stages, subdivide_levels=level, stage_memory=True)
+                    rec = fallback or rec
+                    until = rec.get("fallback_until", until)
+                rec["level"] = level
+                rec["triangles"] = tris
+                first[level] = rec
+            if "error" not in rec:
+                runs.setdefault(level, []).append(rec)
+            if "error" in rec:
+                log("  failed: %s" % rec["error"])
+            else:
+                log("  total %.2f s, peak %.0f MiB" % (seconds_of(rec, "total") or float("nan"),
+                                                        rec["peak_rss_mb"]))
+    for level in levels:
+        rec = first[level]
+        done = runs.get(level, [])
+        if len(done) > 1:
             peaks = {}
-            for r in runs:
+            for r in done:
                 for name, mib, _ in r.get("stage_peaks", []):
                     peaks[name] = max(peaks.get(name, 0), mib)
-            merged = merge_runs(runs)
+            merged = merge_runs(done)
             merged["stage_peaks"] = [[name, peaks[name], sec] for name, _, sec in rec.get("stage_peaks", [])]
+            merged["round_totals"] = [seconds_of(r, "total") for r in done]
+            for key in ("level", "triangles", "fallback_until", "failed_full_run"):
+                if key in rec:
+                    merged[key] = rec[key]
             rec = merged
-        if until and "error" not in rec:
-            rec["fallback_until"] = until
-            rec["failed_full_run"] = "as at the smaller size"
-        if "error" in rec:
-            stages = STAGE_ORDER[: STAGE_ORDER.index(until)] if until else STAGE_ORDER[:-1]
-            fallback = fallback_run(path, tmpdir, "scaling_%d" % level, args.timeout, rec["error"], stages=stages,
-                                    subdivide_levels=level, stage_memory=True)
-            rec = fallback or rec
-            until = rec.get("fallback_until", until)
-        rec["level"] = level
-        rec["triangles"] = tris
+        elif done:
+            rec["round_totals"] = [seconds_of(done[0], "total")]
         out["sizes"].append(rec)
-        if "error" in rec:
-            log("  failed: %s" % rec["error"])
-        else:
-            log("  total %.2f s, peak %.0f MiB" % (seconds_of(rec, "total") or float("nan"), rec["peak_rss_mb"]))
     return out
+
+
+def growth_exponent(t0, t1, n0, n1):
+    """k in t ~ n^k between two sizes (None where a time is missing or not positive)."""
+    if not (_num(t0) and _num(t1)) or t0 <= 0 or t1 <= 0 or n1 == n0:
+        return None
+    return math.log(t1 / t0) / math.log(n1 / n0)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -1479,7 +1515,7 @@ def write_report(args, info, entries, scaling, options_probe, variants_available
             st = s.get("stats", {})
             attempts = st.get("param_attempts") or []
             iters = " + ".join(str(a.get("stiffening_iterations")) for a in attempts)
-            rows.append([s["level"], s["triangles"], st.get("fine_quads", DASH), len(attempts),
+            rows.append([s["level"], s["triangles"], fmt(st.get("fine_quads")), len(attempts),
                          " / ".join(str(a.get("name")) for a in attempts), iters or DASH,
                          fmt(st.get("seconds_per_iteration")),
                          fmt(seconds_of(s, "param")), fmt(seconds_of(s, "align"))])
@@ -1496,12 +1532,58 @@ def write_report(args, info, entries, scaling, options_probe, variants_available
             lines.append(md_table(["level", "triangles", "fine quads", "solves", "which", "stiffening iterations",
                                    "s per solve", "param s", "align s"], rows))
             lines.append("")
-        # growth exponent between consecutive sizes
-        done = [s for s in scaling["sizes"] if "error" not in s and _num(seconds_of(s, "total"))]
+        # what the T-mesh stages did per size: the optimizer's cost is its operations times the size of the patches
+        # each one walks, so its growth follows the initial T-mesh's patch count as well as the mesh size
+        rows = []
+        for s in scaling["sizes"]:
+            if "error" in s:
+                continue
+            st = s.get("stats", {})
+            opt = st.get("optimization") if isinstance(st.get("optimization"), dict) else {}
+            ops = sum(opt.get(k) or 0 for k in ("refinements", "extensions", "relocations")) if opt else None
+            rows.append([s["level"], s["triangles"], fmt(st.get("fine_quads")), fmt(st.get("initial_patches")),
+                         fmt(st.get("patches")), fmt(st.get("t_joints")), fmt(ops), fmt(opt.get("evaluated")),
+                         fmt(seconds_of(s, "tmesh")), fmt(seconds_of(s, "optimize"))])
+            add_csv("scaling", scaling["mesh"], "level%d" % s["level"], "optimize_operations", ops)
+            add_csv("scaling", scaling["mesh"], "level%d" % s["level"], "optimize_evaluations", opt.get("evaluated"))
+        if rows and any(r[6] != DASH for r in rows):
+            lines.append("T-mesh work per size (the first run's): initial patches (Section 5.1's construction on the "
+                         "fine quads), patches after the optimization, the optimization's operations applied and the "
+                         "patch energies it evaluated (each evaluation walks a patch, so the cost per evaluation grows "
+                         "with the patches' size):")
+            lines.append("")
+            lines.append(md_table(["level", "triangles", "fine quads", "initial patches", "patches", "T-joints",
+                                   "operations", "evaluations", "tmesh s", "optimize s"], rows))
+            lines.append("")
+        # growth exponents: per stage between consecutive sizes, and of the total within each round
+        done = [s for s in scaling["sizes"] if "error" not in s and "fallback_until" not in s and
+                _num(seconds_of(s, "total"))]
         if len(done) >= 2:
             a, b = done[0], done[-1]
-            if seconds_of(a, "total") > 0:
-                k = math.log(seconds_of(b, "total") / seconds_of(a, "total")) / math.log(b["triangles"] / a["triangles"])
+            rows = []
+            pairs = list(zip(done, done[1:])) + ([(a, b)] if len(done) > 2 else [])
+            for s0, s1 in pairs:
+                n0, n1 = s0["triangles"], s1["triangles"]
+                row = ["%d -> %d" % (n0, n1)]
+                for k in stages:
+                    row.append(fmt2(growth_exponent(seconds_of(s0, k), seconds_of(s1, k), n0, n1)))
+                row.append(fmt2(growth_exponent(s0.get("cpu_seconds"), s1.get("cpu_seconds"), n0, n1)))
+                rounds = [growth_exponent(t0, t1, n0, n1)
+                          for t0, t1 in zip(s0.get("round_totals", []), s1.get("round_totals", []))]
+                rounds = [r for r in rounds if r is not None]
+                row.append(", ".join("%.2f" % r for r in rounds) or DASH)
+                rows.append(row)
+                add_csv("scaling", scaling["mesh"], "%d-%d" % (n0, n1), "growth_total",
+                        growth_exponent(seconds_of(s0, "total"), seconds_of(s1, "total"), n0, n1))
+            lines.append("Growth exponent k (time ~ F^k, F = triangles) of every stage's median seconds between "
+                         "consecutive sizes and from the smallest to the largest; \"total per round\": the total's "
+                         "exponent within each round of runs (the rounds go over all sizes in turn, so a slow stretch "
+                         "of the machine falls on every size of a round alike):")
+            lines.append("")
+            lines.append(md_table(["sizes"] + ["%s" % k for k in stages] + ["CPU", "total per round"], rows))
+            lines.append("")
+            k = growth_exponent(seconds_of(a, "total"), seconds_of(b, "total"), a["triangles"], b["triangles"])
+            if k is not None:
                 lines.append("Total time grows like F^%.2f from %d to %d triangles." % (k, a["triangles"],
                                                                                        b["triangles"]))
                 lines.append("")

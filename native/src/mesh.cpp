@@ -15,7 +15,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <map>
 #include <numeric>
 #include <unordered_map>
 
@@ -34,7 +33,6 @@ uint64_t edgeKey(int a, int b) {
   if (a > b) std::swap(a, b);
   return (uint64_t(uint32_t(a)) << 32) | uint32_t(b);
 }
-uint64_t directedKey(int a, int b) { return (uint64_t(uint32_t(a)) << 32) | uint32_t(b); }
 
 double triangleArea(const RowMatrixXd& V, int a, int b, int c) {
   Vec3 pa = V.row(a), pb = V.row(b), pc = V.row(c);
@@ -267,19 +265,49 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   std::vector<int> keptFaces;
   keptFaces.reserve(Fin.rows());
   {
-    std::map<std::array<int, 3>, int> seenFaces;
+    // Triangles with distinct corners, keyed by their sorted corners; grouped by the smallest (a counting sort),
+    // each group sorted by (key, triangle): a duplicate is an entry whose key equals the one before it, and the
+    // first triangle of a key is the one it duplicates. Linear in the triangles up to the groups' small sorts.
+    struct Keyed {
+      std::array<int, 3> key;
+      int face;
+    };
+    std::vector<int> start(size_t(nv) + 1, 0);
+    std::vector<char> valid(size_t(Fin.rows()), 0);
     int repeated = 0, duplicates = 0, exRepeated = -1, exDup = -1, exDupOf = -1;
     for (int f = 0; f < Fin.rows(); ++f) {
-      int a = rep[Fin(f, 0)], b = rep[Fin(f, 1)], c = rep[Fin(f, 2)];
+      const int a = rep[Fin(f, 0)], b = rep[Fin(f, 1)], c = rep[Fin(f, 2)];
       if (a == b || b == c || a == c) {
         if (repeated++ == 0) exRepeated = f;
         continue;
       }
-      std::array<int, 3> key{a, b, c};
-      std::sort(key.begin(), key.end());
-      auto [it, inserted] = seenFaces.emplace(key, f);
-      if (!inserted) {
-        if (duplicates++ == 0) exDup = f, exDupOf = it->second;
+      valid[f] = 1;
+      ++start[size_t(std::min({a, b, c})) + 1];
+    }
+    for (int v = 0; v < nv; ++v) start[v + 1] += start[v];
+    std::vector<Keyed> keyed(static_cast<size_t>(start[nv]));
+    {
+      std::vector<int> next(start.begin(), start.end() - 1);
+      for (int f = 0; f < Fin.rows(); ++f) {
+        if (!valid[f]) continue;
+        std::array<int, 3> key{rep[Fin(f, 0)], rep[Fin(f, 1)], rep[Fin(f, 2)]};
+        std::sort(key.begin(), key.end());
+        keyed[size_t(next[key[0]]++)] = {key, f};
+      }
+    }
+    std::vector<int> duplicateOf(size_t(Fin.rows()), -1);
+    for (int v = 0; v < nv; ++v) {
+      auto b = keyed.begin() + start[v], e = keyed.begin() + start[v + 1];
+      if (e - b < 2) continue;
+      std::sort(b, e, [](const Keyed& x, const Keyed& y) { return std::tie(x.key, x.face) < std::tie(y.key, y.face); });
+      for (auto it = b + 1; it != e; ++it)
+        if (it->key == (it - 1)->key)
+          duplicateOf[it->face] = duplicateOf[(it - 1)->face] >= 0 ? duplicateOf[(it - 1)->face] : (it - 1)->face;
+    }
+    for (int f = 0; f < Fin.rows(); ++f) {
+      if (!valid[f]) continue;
+      if (duplicateOf[f] >= 0) {
+        if (duplicates++ == 0) exDup = f, exDupOf = duplicateOf[f];
         continue;
       }
       keptFaces.push_back(f);
@@ -327,22 +355,37 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   if (options.reorderMinTriangles >= 0 && F.rows() >= options.reorderMinTriangles)
     reorderForLocality(V, F, mesh.vertexOrigin, mesh.faceOrigin);
 
-  // 4. Manifold edges and consistent orientation, with the first offending element named.
+  // 4. Manifold edges and consistent orientation, with the first offending element named. Half-edges are grouped
+  // by their first vertex (a counting sort), each group sorted by (second vertex, triangle): every lookup below is a
+  // binary search in one vertex's few half-edges, linear in the mesh and cache-friendly (hash maps of the edges were
+  // most of this stage's time from ~50k triangles on).
   {
-    std::unordered_map<uint64_t, int> edgeFaceCount; // triangles per undirected edge (listed only for the error)
-    std::unordered_map<uint64_t, int> directed;
-    edgeFaceCount.reserve(F.rows() * 2);
-    directed.reserve(F.rows() * 3);
-    for (int f = 0; f < F.rows(); ++f) {
-      for (int k = 0; k < 3; ++k) {
-        int a = F(f, k), b = F(f, (k + 1) % 3);
-        ++edgeFaceCount[edgeKey(a, b)];
-      }
+    const int nf = int(F.rows());
+    struct HalfEdge {
+      int to, face;
+    };
+    std::vector<int> start(size_t(nvOut) + 1, 0);
+    for (int f = 0; f < nf; ++f)
+      for (int k = 0; k < 3; ++k) ++start[size_t(F(f, k)) + 1];
+    for (int v = 0; v < nvOut; ++v) start[v + 1] += start[v];
+    std::vector<HalfEdge> out(static_cast<size_t>(start[nvOut]));
+    {
+      std::vector<int> next(start.begin(), start.end() - 1);
+      for (int f = 0; f < nf; ++f)
+        for (int k = 0; k < 3; ++k) out[size_t(next[F(f, k)]++)] = {F(f, (k + 1) % 3), f};
     }
-    for (int f = 0; f < F.rows(); ++f) {
+    const auto byTarget = [](const HalfEdge& x, const HalfEdge& y) { return std::tie(x.to, x.face) < std::tie(y.to, y.face); };
+    for (int v = 0; v < nvOut; ++v) std::sort(out.begin() + start[v], out.begin() + start[v + 1], byTarget);
+    // The half-edges from a to b: a range of a's group, ordered by triangle.
+    const auto halfEdges = [&](int a, int b) {
+      return std::equal_range(out.begin() + start[a], out.begin() + start[a + 1], HalfEdge{b, 0},
+                              [](const HalfEdge& x, const HalfEdge& y) { return x.to < y.to; });
+    };
+    for (int f = 0; f < nf; ++f) {
       for (int k = 0; k < 3; ++k) {
         int a = F(f, k), b = F(f, (k + 1) % 3);
-        if (edgeFaceCount[edgeKey(a, b)] > 2) {
+        const auto ab = halfEdges(a, b), ba = halfEdges(b, a);
+        if ((ab.second - ab.first) + (ba.second - ba.first) > 2) {
           std::vector<int> faces;
           for (int g = 0; g < F.rows(); ++g)
             for (int j = 0; j < 3; ++j)
@@ -354,9 +397,9 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
           os << ")";
           throw InvalidInput(os.str());
         }
-        auto [it, inserted] = directed.emplace(directedKey(a, b), f);
-        if (!inserted)
-          throw InvalidInput("inconsistent orientation: triangles " + std::to_string(mesh.faceOrigin[it->second]) +
+        const int firstFace = ab.first->face; // the first triangle that traverses a -> b
+        if (firstFace != f)
+          throw InvalidInput("inconsistent orientation: triangles " + std::to_string(mesh.faceOrigin[firstFace]) +
                              " and " + std::to_string(mesh.faceOrigin[f]) + " both traverse the edge from vertex " +
                              std::to_string(mesh.vertexOrigin[a]) + " to vertex " +
                              std::to_string(mesh.vertexOrigin[b]) +
@@ -365,12 +408,12 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
     }
     // 5. Non-manifold (bowtie) vertices: the triangles around a vertex must form a single fan.
     detail::UnionFind corners(3 * F.rows());
-    for (int f = 0; f < F.rows(); ++f) {
+    for (int f = 0; f < nf; ++f) {
       for (int k = 0; k < 3; ++k) {
         int a = F(f, k), b = F(f, (k + 1) % 3);
-        auto it = directed.find(directedKey(b, a));
-        if (it == directed.end()) continue;
-        int g = int(it->second);
+        const auto ba = halfEdges(b, a);
+        if (ba.first == ba.second) continue;
+        int g = ba.first->face;
         int ga = 0, gb = 0;
         for (int j = 0; j < 3; ++j) {
           if (F(g, j) == a) ga = j;
