@@ -219,7 +219,11 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     }
     Eigen::SparseMatrix<double> M(nv, nv);
     M.setFromTriplets(trip.begin(), trip.end());
-    detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> solver;
+    // Supernodal from 50k unknowns (vertices) on, where the two-unknown systems switch at the same vertex count:
+    // Eigen's simplicial factorization with AMD fills badly there (holes3 subdivided twice, 94k vertices: this stage
+    // 2.7-3.2 -> 1.9-2.4 s; joint subdivided once 4.7 -> 3.0 s).
+    detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> solver(
+        detail::kSupernodalFromUnknowns / 2);
     // The mesh's vertex order is this graph's own unless feature edges are missing from it; then METIS orders it, as
     // the cross field and the parametrization do with feature curves (there the vertex order's factors were 29-30 %
     // larger on fandisk subdivided twice; this system's was not measured).

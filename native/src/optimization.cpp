@@ -585,8 +585,11 @@ private:
 
   /// Grows face x.face across its side by d rows of the prepared strip. Each face g in front loses its part of the
   /// strip; what is left of g is cut into rectangles along the strip's sides (bands across the direction of growth
-  /// keep g's full width).
-  double extend(const Extension& x, int d) {
+  /// keep g's full width). build = false (without the geometric error only): the rows are relabelled and the grown
+  /// face is checked, but the pieces of the faces in front are not made, which costs their area per trial; their
+  /// energies follow from their sizes (sub-rectangles of valid rectangles, as when they are made), summed in the
+  /// order updateTrial would sum them, so the change is the same number. The caller must then only roll back.
+  double extend(const Extension& x, int d, bool build = true) {
     if (d < 1 || d > int(x.strip.size())) return kInf;
     const int f = x.face;
     std::vector<Box> box(x.fronts.size());
@@ -598,6 +601,24 @@ private:
       for (const auto& c : x.strip[k]) L_.setLabel(c[0], f);
     dirty_.push_back(f);
     for (const Front& fr : x.fronts) dirty_.push_back(fr.face);
+    if (!build) {
+      TMESH_CHECK(opt_.maxError <= 0, "T-mesh optimization: an unbuilt extension trial needs the energy of sizes");
+      L_.setAnchor(f, x.strip[d - 1].front()[0]);
+      if (!grownFaceValid(x, d)) return kInf;
+      const LayoutFace& F = L_.faces()[f];
+      double delta = sizeEnergy(F.length, F.width) - committed(f);
+      for (size_t id = 0; id < x.fronts.size(); ++id) {
+        const Front& fr = x.fronts[id];
+        bool kept = false;
+        for (const auto& p : piecesOf(fr, box[id])) {
+          if (p[1] <= p[0] || p[3] <= p[2]) continue;
+          delta += sizeEnergy(p[1] - p[0], p[3] - p[2]) - (kept ? 0.0 : committed(fr.face));
+          kept = true;
+        }
+        if (!kept) delta += 0.0 - committed(fr.face); // g is used up
+      }
+      return delta;
+    }
     std::vector<int> changed{f};
     std::vector<std::pair<int, Rect>> rects;
     for (size_t id = 0; id < x.fronts.size(); ++id) {
@@ -641,7 +662,7 @@ private:
     double bestDelta = kInf;
     auto tryRows = [&](int d) {
       const Trial t = begin();
-      const double delta = extend(x, d);
+      const double delta = extend(x, d, opt_.maxError > 0);
       end(t);
       if (delta < bestDelta || (delta == bestDelta && d < bestD)) bestDelta = delta, bestD = d;
     };

@@ -85,11 +85,15 @@ class SparseCholesky {
 public:
   using Matrix = Eigen::SparseMatrix<double>;
 
+  /// `supernodalFrom`: the size from which the supernodal factorization is used (kSupernodalFromUnknowns unless a
+  /// system's own measurements say otherwise).
+  explicit SparseCholesky(Eigen::Index supernodalFrom = kSupernodalFromUnknowns) : supernodalFrom_(supernodalFrom) {}
+
   /// Symbolic analysis of the (lower triangle of the) symmetric matrix A; false if it failed (out of memory).
   /// `order` (supernodal sizes only, ignored below the threshold): a fill-reducing elimination order to use instead of
   /// computing one, e.g. order() of a larger system with the same structure, restricted to this one's unknowns.
   bool analyzePattern(const Matrix& A, const std::vector<int>* order = nullptr) {
-    supernodal_ = A.rows() >= kSupernodalFromUnknowns;
+    supernodal_ = A.rows() >= supernodalFrom_;
     if (supernodal_) {
       TMESH_CHECK(!order || Eigen::Index(order->size()) == A.rows(), "SparseCholesky: the given order has "
                                                                           << order->size() << " entries for "
@@ -136,6 +140,7 @@ public:
   std::vector<int> order() const { return supernodal_ ? large_.order() : std::vector<int>{}; }
 
 private:
+  Eigen::Index supernodalFrom_;
   Simplicial small_;
   SupernodalLLT large_;
   bool supernodal_ = false;
