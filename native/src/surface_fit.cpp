@@ -377,34 +377,79 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
         LimitFactory::Create(*refiner, locations, nullptr, patchTable.get(), lopt));
     TMESH_CHECK(stencils && stencils->GetNumStencils() == ns,
                 "surface fit: OpenSubdiv did not build the limit stencils");
-    std::vector<Eigen::Triplet<double>> tp, tu, tv;
-    for (int i = 0; i < ns; ++i) {
-      const auto st = stencils->GetLimitStencil(i);
-      for (int j = 0; j < st.GetSize(); ++j) {
-        tp.emplace_back(i, st.GetVertexIndices()[j], st.GetWeights()[j]);
-        tu.emplace_back(i, st.GetVertexIndices()[j], st.GetDuWeights()[j]);
-        tv.emplace_back(i, st.GetVertexIndices()[j], st.GetDvWeights()[j]);
+    // Normal equations straight from the stencils. The samples of one ptex face (consecutive stencils) share most of
+    // their control points, so each face's block of A^T A is summed densely over the union of its samples' points and
+    // scattered once: a few triplets per face instead of one per stencil entry and a sparse product of A^T and A
+    // (which were three quarters of this stage at 754k triangles).
+    std::vector<Eigen::Triplet<double>> tn;
+    RowMatrixXd rhs = RowMatrixXd::Zero(nc, 3);
+    {
+      std::vector<int> local(nc, -1), support, li;
+      Eigen::MatrixXd block;
+      int first = 0;
+      for (const auto& group : samplesOfPtex) {
+        const int last = first + int(group.second.size());
+        support.clear();
+        for (int i = first; i < last; ++i) {
+          const auto st = stencils->GetLimitStencil(i);
+          for (int j = 0; j < st.GetSize(); ++j) {
+            const int c = st.GetVertexIndices()[j];
+            if (local[c] < 0) local[c] = int(support.size()), support.push_back(c);
+          }
+        }
+        const int k = int(support.size());
+        block.setZero(k, k);
+        for (int i = first; i < last; ++i) {
+          const auto st = stencils->GetLimitStencil(i);
+          const int* idx = st.GetVertexIndices();
+          const double* w = st.GetWeights();
+          const int n = st.GetSize();
+          li.resize(size_t(n));
+          for (int a = 0; a < n; ++a) li[size_t(a)] = local[idx[a]];
+          const double* p = target.data() + 3 * size_t(i);
+          for (int a = 0; a < n; ++a) {
+            double* r = rhs.data() + 3 * size_t(idx[a]);
+            r[0] += w[a] * p[0], r[1] += w[a] * p[1], r[2] += w[a] * p[2];
+            double* column = block.data() + size_t(li[size_t(a)]) * size_t(k);
+            for (int b = 0; b < n; ++b) column[li[size_t(b)]] += w[a] * w[b];
+          }
+        }
+        for (int b = 0; b < k; ++b)
+          for (int a = 0; a < k; ++a)
+            if (block(a, b) != 0) tn.emplace_back(support[a], support[b], block(a, b));
+        for (int c : support) local[c] = -1;
+        first = last;
       }
     }
-    Eigen::SparseMatrix<double> A(ns, nc), Au(ns, nc), Av(ns, nc);
-    A.setFromTriplets(tp.begin(), tp.end());
-    Au.setFromTriplets(tu.begin(), tu.end());
-    Av.setFromTriplets(tv.begin(), tv.end());
+    // The stencils applied to control points X (rows): A X, or its u / v derivative.
+    const auto apply = [&](const RowMatrixXd& X, int which) {
+      RowMatrixXd out = RowMatrixXd::Zero(ns, 3);
+      for (int i = 0; i < ns; ++i) {
+        const auto st = stencils->GetLimitStencil(i);
+        const double* w = which == 0 ? st.GetWeights() : which == 1 ? st.GetDuWeights() : st.GetDvWeights();
+        double* o = out.data() + 3 * size_t(i);
+        for (int j = 0; j < st.GetSize(); ++j) {
+          const double* x = X.data() + 3 * size_t(st.GetVertexIndices()[j]);
+          o[0] += w[j] * x[0], o[1] += w[j] * x[1], o[2] += w[j] * x[2];
+        }
+      }
+      return out;
+    };
     // Least squares: (A^T A + lambda L^T L) X = A^T P.
-    Eigen::SparseMatrix<double> N = A.transpose() * A;
+    Eigen::SparseMatrix<double> N(nc, nc);
+    N.setFromTriplets(tn.begin(), tn.end());
     const double scale = N.diagonal().sum() / std::max(nc, 1);
     N += (options.smoothing * scale) * LtL;
     detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>>> solver;
     TMESH_CHECK(solver.compute(N), "surface fit: the normal equations are not positive definite ("
                                        << nc << " control points)");
-    const RowMatrixXd rhs = A.transpose() * target;
     fit.controlPoints.resize(nc, 3);
     for (int c = 0; c < 3; ++c) {
       const Eigen::VectorXd x = solver.solve(rhs.col(c));
       TMESH_CHECK(x.allFinite(), "surface fit: the solve gave non-finite control points");
       fit.controlPoints.col(c) = x;
     }
-    const RowMatrixXd res = A * fit.controlPoints - target;
+    const RowMatrixXd res = apply(fit.controlPoints, 0) - target;
     const double sq = res.squaredNorm();
     if (sq < bestSquared) { // keep the best round (a correction may also make a few samples worse)
       bestSquared = sq;
@@ -414,7 +459,7 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
     if (round == options.parameterCorrections) break;
     // Parameter correction: one Gauss-Newton step of every sample towards its closest point on the surface, within
     // its ptex face.
-    const RowMatrixXd Su = Au * fit.controlPoints, Sv = Av * fit.controlPoints;
+    const RowMatrixXd Su = apply(fit.controlPoints, 1), Sv = apply(fit.controlPoints, 2);
     for (int i = 0; i < ns; ++i) {
       Eigen::Matrix<double, 3, 2> J;
       J.col(0) = Su.row(i).transpose();
