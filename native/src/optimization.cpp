@@ -131,6 +131,7 @@ public:
     posC_.assign(nq, 0);
     posBuild_.assign(nq, 0);
     stripStamp_.assign(nq, 0);
+    stripRow_.assign(nq, 0);
   }
 
   OptimizationStats stats;
@@ -437,7 +438,7 @@ private:
           if (lab < 0 || lab == f || stripStamp_[q] == stripValue_) ok = false;
           else if (k == 0) first[i] = lab;
           else if (lab != first[i]) ok = false;
-          if (ok) stripStamp_[q] = stripValue_;
+          if (ok) stripStamp_[q] = stripValue_, stripRow_[q] = k;
         }
       }
       if (!ok) break;
@@ -527,6 +528,13 @@ private:
     std::vector<std::vector<std::array<int, 2>>> strip;
     std::vector<std::vector<StripCell>> where;
     std::vector<Front> fronts;
+    int stamp = 0; ///< stripStamp_ value of the strip's quads (stripRow_ holds their row)
+    /// The checks of grownFaceValid that do not depend on the rows taken, per row, filled as trials reach them:
+    /// rowsChecked rows (from row -1, the face's own side) have rowOk[k + 1] (row k is a grid row without feature
+    /// sides between its columns, k >= 0) and farRegular[k + 1] (the vertices between its columns on its far side are
+    /// regular).
+    mutable std::vector<std::array<int, 2>> sideRow; ///< sideFrames of the face's side (stripValid)
+    mutable std::vector<char> rowOk, farRegular;
   };
 
   /// The strip in front of side j of f (up to maxRows) and where its quads sit in the faces in front.
@@ -534,6 +542,7 @@ private:
     x.face = f;
     x.side = j;
     x.strip = frontRows(f, j, maxRows);
+    x.stamp = stripValue_;
     if (x.strip.empty()) return false;
     const int dir = kOutDir[j];
     std::vector<int> G;
@@ -597,15 +606,15 @@ private:
       for (const StripCell& c : x.where[k]) box[c.front].add(c);
     for (const Box& b : box)
       if (!b.rectangular()) return kInf; // the strip's part is not a rectangle
-    for (int k = 0; k < d; ++k)
-      for (const auto& c : x.strip[k]) L_.setLabel(c[0], f);
-    dirty_.push_back(f);
-    for (const Front& fr : x.fronts) dirty_.push_back(fr.face);
     if (!build) {
       TMESH_CHECK(opt_.maxError <= 0, "T-mesh optimization: an unbuilt extension trial needs the energy of sizes");
-      L_.setAnchor(f, x.strip[d - 1].front()[0]);
-      if (!grownFaceValid(x, d)) return kInf;
-      const LayoutFace& F = L_.faces()[f];
+      // end() puts back the committed rectangles of these faces, as after a built trial (frontOf recorded the faces
+      // in front in their anchors' frames; later steps read the committed frames).
+      dirty_.push_back(f);
+      for (const Front& fr : x.fronts) dirty_.push_back(fr.face);
+      Rect grown;
+      if (!stripValid(x, d, grown)) return kInf;
+      const Rect& F = grown;
       double delta = sizeEnergy(F.length, F.width) - committed(f);
       for (size_t id = 0; id < x.fronts.size(); ++id) {
         const Front& fr = x.fronts[id];
@@ -619,6 +628,10 @@ private:
       }
       return delta;
     }
+    for (int k = 0; k < d; ++k)
+      for (const auto& c : x.strip[k]) L_.setLabel(c[0], f);
+    dirty_.push_back(f);
+    for (const Front& fr : x.fronts) dirty_.push_back(fr.face);
     std::vector<int> changed{f};
     std::vector<std::pair<int, Rect>> rects;
     for (size_t id = 0; id < x.fronts.size(); ++id) {
@@ -692,6 +705,56 @@ private:
       tryRows(d);
     }
     return {bestD, bestDelta};
+  }
+
+  /// grownFaceValid for the first d rows of x's strip without relabelling them: the checks that do not depend on the
+  /// labels are computed once per row of the strip (as trials reach it), and a quad is in the grown face if it is
+  /// f's or in one of the rows taken (its row in the strip, stripRow_). `grown` gets the grown rectangle.
+  bool stripValid(const Extension& x, int d, Rect& grown) {
+    TMESH_CHECK(x.stamp == stripValue_, "T-mesh optimization: the strip's row marks were overwritten");
+    const int f = x.face, j = x.side;
+    const LayoutFace& F = L_.faces()[f];
+    const int dir = kOutDir[j], along = (j == 0 || j == 2) ? 0 : 1;
+    if (x.sideRow.empty()) x.sideRow = sideFrames(f, j);
+    const std::vector<std::array<int, 2>>& side = x.sideRow;
+    const int n = int(side.size());
+    auto cell = [&](int k, int i) -> const std::array<int, 2>& { return k < 0 ? side[i] : x.strip[k][i]; };
+    // Row k's label-free checks (k = -1: f's own side row).
+    while (int(x.rowOk.size()) < d + 1) {
+      const int k = int(x.rowOk.size()) - 1;
+      bool ok = true, regular = true;
+      for (int i = 0; i + 1 < n; ++i) {
+        if (k >= 0 && ok) {
+          std::array<int, 2> next = cell(k, i);
+          if ((qm_.sideIsFeature.size() && qm_.sideIsFeature(next[0], mod4(next[1] + along)) != 0) ||
+              !L_.step(next, along) || next != cell(k, i + 1))
+            ok = false;
+        }
+        if (regular && !L_.vertexRegular(L_.frameCorner(cell(k, i), dir, along))) regular = false;
+      }
+      x.rowOk.push_back(ok);
+      x.farRegular.push_back(regular);
+    }
+    for (int k = -1; k < d; ++k) {
+      if (!x.rowOk[size_t(k + 1)]) return false;
+      if (k < d - 1 && !x.farRegular[size_t(k + 1)]) return false;
+    }
+    // Self-contact across the new boundary, with the labels the grown face would have.
+    const auto& label = L_.label();
+    auto beyondIsF = [&](const std::array<int, 2>& fr, int g) {
+      const int q = qm_.adjacentQuad(fr[0], mod4(fr[1] + g));
+      if (q < 0) return false;
+      return label[q] == f || (stripStamp_[q] == x.stamp && stripRow_[q] < d);
+    };
+    for (int i = 0; i < n; ++i)
+      if (beyondIsF(x.strip[d - 1][i], dir)) return false;
+    for (int k = 0; k < d; ++k)
+      if (beyondIsF(x.strip[k][0], mod4(along + 2)) || beyondIsF(x.strip[k][n - 1], along)) return false;
+    const bool grows = j == 1 || j == 2; // growing towards +x / +y keeps the origin
+    grown = {grows ? F.origin : x.strip[d - 1][0], F.length + (along == 1 ? d : 0), F.width + (along == 0 ? d : 0)};
+    LayoutFace G = F;
+    G.origin = grown.origin, G.length = grown.length, G.width = grown.width;
+    return cornersDistinct(G);
   }
 
   /// Whether face x.face grown by the first d rows of its strip (already relabelled) is a valid rectangle, checked
@@ -902,7 +965,7 @@ private:
   std::vector<int> dirty_;  ///< faces whose recorded rectangle the current trial may have changed
   std::vector<Grid> grids_; ///< per face: its committed grid (gridOf)
   uint64_t gridBuilds_ = 0;
-  std::vector<int> posX_, posY_, posC_, stripStamp_;
+  std::vector<int> posX_, posY_, posC_, stripStamp_, stripRow_;
   std::vector<uint64_t> posBuild_;
   int stripValue_ = 0;
 };
