@@ -399,6 +399,23 @@ private:
     return updateTrial({f, nf}, false);
   }
 
+  /// refine()'s energy change without the geometric error, from the halves' sizes (in updateTrial's order), without
+  /// walking the face and relabelling a half (O(area) per trial). It leaves what refine's rolled-back trial leaves:
+  /// the face's anchor at its rectangle's origin quad, and end() puts back its committed rectangle.
+  double refineBySize(int f, int axis) {
+    const LayoutFace F = L_.faces()[f];
+    const int n = axis == 0 ? F.length : F.width;
+    if (n < 2) return kInf;
+    const int m = n / 2;
+    L_.setAnchor(f, F.origin[0]);
+    dirty_.push_back(f);
+    const double first = sizeEnergy(axis == 0 ? m : F.length, axis == 0 ? F.width : m);
+    const double second = sizeEnergy(axis == 0 ? F.length - m : F.length, axis == 0 ? F.width : F.width - m);
+    double delta = first - committed(f);
+    delta += second - 0.0; // the new half has no committed energy
+    return delta;
+  }
+
   // ---- extension ----
   /// Frames of the cells along side j of a committed face, in order along the side.
   std::vector<std::array<int, 2>> sideFrames(int f, int j) const {
@@ -873,7 +890,7 @@ private:
       for (int axis = 0; axis < 2; ++axis) {
         if ((axis == 0 ? F.length : F.width) < 2) continue;
         const Trial t = begin();
-        const double d = refine(f, axis);
+        const double d = opt_.maxError > 0 ? refine(f, axis) : refineBySize(f, axis);
         end(t);
         push(f, OpKind::Refine, axis, 0, d);
       }
