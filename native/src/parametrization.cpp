@@ -916,6 +916,9 @@ struct Untangler {
     std::vector<Eigen::VectorXd> S, Y;
     Eigen::VectorXd g, gNew;
     double E = evaluate(x, &g, nullptr);
+    // The trial point: equal to x outside the region's unknowns throughout (only those are written, here and in x),
+    // so it is copied whole once instead of twice per iteration (the whole map's unknowns, for a region of a few).
+    Eigen::VectorXd xNew = x;
     for (int it = 0; it < maxIter; ++it) {
       Eigen::VectorXd q = -g;
       std::vector<double> alpha(S.size());
@@ -930,7 +933,6 @@ struct Untangler {
       }
       if (q.dot(g) >= 0) q = -g; // not a descent direction: fall back to steepest descent
       double step = S.empty() ? std::min(1.0, 0.1 / std::max(1e-30, q.cwiseAbs().maxCoeff())) : 1.0;
-      Eigen::VectorXd xNew = x;
       double ENew = E;
       bool accepted = false, haveGradient = false;
       for (int ls = 0; ls < 40; ++ls) {
@@ -948,7 +950,7 @@ struct Untangler {
       if (!haveGradient) evaluate(xNew, &gNew, nullptr);
       Eigen::VectorXd s(n), y = gNew - g;
       for (int i = 0; i < n; ++i) s[i] = xNew[opt[i]] - x[opt[i]];
-      x = xNew;
+      for (int i = 0; i < n; ++i) x[opt[i]] = xNew[opt[i]];
       double dE = E - ENew;
       E = ENew;
       g = gNew;
