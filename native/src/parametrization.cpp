@@ -27,10 +27,11 @@
 #include <complex>
 #include <deque>
 #include <functional>
-#include <tuple>
+#include <iterator>
 #include <numeric>
 #include <optional>
 #include <sstream>
+#include <tuple>
 
 namespace tmesh {
 namespace {
@@ -970,13 +971,19 @@ struct Untangler {
 int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpMat& Brow, Eigen::VectorXd& x,
              double minDet, int rings, int maxOuter, const ProgressCallback& progress,
              const std::vector<int>& seedVertices = {}, double eps0 = 0,
-             const std::function<int(const Eigen::VectorXd&)>& folds = {}) {
-  RowMatrixXd J = jacobians(P, a, x);
+             const std::function<int(const Eigen::VectorXd&)>& folds = {},
+             const std::vector<int>* candidates = nullptr) {
   std::vector<char> inRegion(P.nf, 0);
   std::vector<int> front;
   const auto& om = mesh.om;
-  for (int f = 0; f < P.nf; ++f)
-    if (det2(J.row(f)) < minDet) inRegion[f] = 1, front.push_back(f);
+  if (candidates) { // ascending, and every triangle with det J < minDet is among them: no pass over the mesh
+    for (int f : *candidates)
+      if (det2(faceJacobian(P, a, Brow, x, f).transpose()) < minDet) inRegion[f] = 1, front.push_back(f);
+  } else {
+    const RowMatrixXd J = jacobians(P, a, x);
+    for (int f = 0; f < P.nf; ++f)
+      if (det2(J.row(f)) < minDet) inRegion[f] = 1, front.push_back(f);
+  }
   for (int v : seedVertices)
     for (auto fh : om.vf_range(om.vertex_handle(v)))
       if (!inRegion[fh.idx()]) inRegion[fh.idx()] = 1, front.push_back(fh.idx());
@@ -1108,6 +1115,10 @@ int quarterBetween(const Vec2& from, const Vec2& to) {
 /// outside the disk; every entry set is reset before the next disk, so one allocation serves all cones.
 struct DiskIndex {
   std::vector<int> vertex, face, edge;
+  /// The triangles with det J < minDet of the current map, ascending (after the first unfoldCone; kept up to date by
+  /// it), so that the untangler's region needs no pass over the mesh.
+  bool badKnown = false;
+  std::vector<int> bad;
   explicit DiskIndex(const Mesh& mesh)
       : vertex(mesh.numVertices(), -1), face(mesh.numFaces(), -1), edge(mesh.numEdges(), -1) {}
 };
@@ -1162,13 +1173,29 @@ std::pair<int, int> localBadChange(const Mesh& mesh, const Problem& P, const Ass
 /// are stretched to the boundary's; then the untangler smooths the result with a small epsilon, so that the barrier
 /// keeps this unbranched start. Triangles touching another cone stay out of the disk (the transitions around that cone
 /// would move c's image). Kept only with fewer bad triangles, or as many and fewer fold vertices. Returns whether kept.
-/// Works on the disk only (`index` maps it): its cost does not grow with the mesh beyond the final comparison.
+/// Works on the disk only (`index` maps it, and keeps the map's bad triangles for the untangler's region): beyond the
+/// disk it copies and compares the unknowns (no Jacobians of the whole map after the first call).
 bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpMat& Brow, Eigen::VectorXd& x,
                 const Eigen::VectorXd& value, const Eigen::VectorXi& quarter, const std::vector<char>& isFold, int c,
                 int maxRings, double minDet, DiskIndex& index, const ProgressCallback& progress) {
   const auto& om = mesh.om;
   const double coneAngle = (4 - quarter[c]) * kHalfPi, kappa = 2 * M_PI / coneAngle;
   const Eigen::VectorXd before = x;
+  if (!index.badKnown) {
+    const RowMatrixXd J = jacobians(P, a, x);
+    for (int f = 0; f < P.nf; ++f)
+      if (det2(J.row(f)) < minDet) index.bad.push_back(f);
+    index.badKnown = true;
+  }
+  // Triangles that use the unknowns `cols`, ascending.
+  auto facesOf = [&](const std::vector<int>& cols) {
+    std::vector<int> faces;
+    for (int col : cols)
+      for (SpMat::InnerIterator it(a.B, col); it; ++it) faces.push_back(int(it.row() / 4));
+    std::sort(faces.begin(), faces.end());
+    faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+    return faces;
+  };
   auto corner = [&](int f, int v) { return cornerUvAt(P, a, before, value, 3 * f + cornerIndex(mesh, f, v)); };
   // The disk's vertices (local index = position), triangles and edges; reset before each radius and on return.
   std::vector<int> dv, candidates, df, de;
@@ -1451,6 +1478,7 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, const Row
       for (int k = 0; k < 3; ++k) lifted = lifted && (has[lf][k] || mesh.F(f, k) == c);
     }
     if (!lifted) continue;
+    std::vector<int> written; // the unknowns set below
     for (int f : order)
       for (int k = 0; k < 3; ++k) {
         const int v = mesh.F(f, k);
@@ -1462,7 +1490,10 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, const Row
         const int wedge = P.cornerWedge[3 * f + k];
         for (int d = 0; d < 2; ++d) {
           const auto& expr = P.wedgeExpr[2 * wedge + d];
-          if (expr.size() == 1 && expr[0].second == 1.0 && a.column[expr[0].first] >= 0) x[a.column[expr[0].first]] = p[d];
+          if (expr.size() == 1 && expr[0].second == 1.0 && a.column[expr[0].first] >= 0) {
+            x[a.column[expr[0].first]] = p[d];
+            written.push_back(a.column[expr[0].first]);
+          }
         }
       }
     // Fold vertices of the disk (angle sums over the triangles around its vertices only, in ascending order).
@@ -1488,8 +1519,25 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, const Row
         n += vSeen[lv] && !om.is_boundary(om.vertex_handle(dv[lv])) && isAngleDefect(sum[lv], quarter[dv[lv]]);
       return n;
     };
-    untangle(mesh, P, a, Brow, x, minDet, 0, 60, progress, inner, 0.01, diskFolds);
-    if (localBadChange(mesh, P, a, Brow, value, quarter, before, x, minDet) < std::make_pair(0, 0)) return true;
+    // The bad triangles now: the known ones (the map is `before` outside the written unknowns' triangles) and those.
+    std::vector<int> mayBeBad = facesOf(written);
+    mayBeBad.insert(mayBeBad.end(), index.bad.begin(), index.bad.end());
+    std::sort(mayBeBad.begin(), mayBeBad.end());
+    mayBeBad.erase(std::unique(mayBeBad.begin(), mayBeBad.end()), mayBeBad.end());
+    untangle(mesh, P, a, Brow, x, minDet, 0, 60, progress, inner, 0.01, diskFolds, &mayBeBad);
+    if (localBadChange(mesh, P, a, Brow, value, quarter, before, x, minDet) < std::make_pair(0, 0)) {
+      std::vector<int> changed;
+      for (Eigen::Index col = 0; col < x.size(); ++col)
+        if (x[col] != before[col]) changed.push_back(int(col));
+      std::vector<int> bad;
+      const std::vector<int> touched = facesOf(changed);
+      std::set_difference(index.bad.begin(), index.bad.end(), touched.begin(), touched.end(), std::back_inserter(bad));
+      for (int f : touched)
+        if (det2(faceJacobian(P, a, Brow, x, f).transpose()) < minDet) bad.push_back(f);
+      std::sort(bad.begin(), bad.end());
+      index.bad = std::move(bad);
+      return true;
+    }
     x = before;
     break; // the smallest disk that winds by the cone angle decides
   }
