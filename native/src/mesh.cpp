@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <fstream>
 #include <numeric>
+#include <tuple>
 #include <unordered_map>
 
 namespace tmesh {
@@ -374,7 +375,9 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
       for (int f = 0; f < nf; ++f)
         for (int k = 0; k < 3; ++k) out[size_t(next[F(f, k)]++)] = {F(f, (k + 1) % 3), f};
     }
-    const auto byTarget = [](const HalfEdge& x, const HalfEdge& y) { return std::tie(x.to, x.face) < std::tie(y.to, y.face); };
+    const auto byTarget = [](const HalfEdge& x, const HalfEdge& y) {
+      return std::tie(x.to, x.face) < std::tie(y.to, y.face);
+    };
     for (int v = 0; v < nvOut; ++v) std::sort(out.begin() + start[v], out.begin() + start[v + 1], byTarget);
     // The half-edges from a to b: a range of a's group, ordered by triangle.
     const auto halfEdges = [&](int a, int b) {
