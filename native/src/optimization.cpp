@@ -546,11 +546,10 @@ private:
     std::vector<std::vector<StripCell>> where;
     std::vector<Front> fronts;
     int stamp = 0; ///< stripStamp_ value of the strip's quads (stripRow_ holds their row)
-    /// The checks of grownFaceValid that do not depend on the rows taken, per row, filled as trials reach them:
-    /// rowsChecked rows (from row -1, the face's own side) have rowOk[k + 1] (row k is a grid row without feature
-    /// sides between its columns, k >= 0) and farRegular[k + 1] (the vertices between its columns on its far side are
-    /// regular).
-    mutable std::vector<std::array<int, 2>> sideRow; ///< sideFrames of the face's side (stripValid)
+    /// The checks of grownFaceValid that do not depend on the rows taken, per row from row -1 (the face's own side),
+    /// filled as trials reach them: rowOk[k + 1] (row k >= 0 is a grid row without feature sides between its
+    /// columns) and farRegular[k + 1] (the vertices between its columns on its far side are regular).
+    mutable std::vector<std::array<int, 2>> sideRow; ///< sideFrames of the face's side (grownFaceValid)
     mutable std::vector<char> rowOk, farRegular;
   };
 
@@ -611,10 +610,10 @@ private:
 
   /// Grows face x.face across its side by d rows of the prepared strip. Each face g in front loses its part of the
   /// strip; what is left of g is cut into rectangles along the strip's sides (bands across the direction of growth
-  /// keep g's full width). build = false (without the geometric error only): the rows are relabelled and the grown
-  /// face is checked, but the pieces of the faces in front are not made, which costs their area per trial; their
-  /// energies follow from their sizes (sub-rectangles of valid rectangles, as when they are made), summed in the
-  /// order updateTrial would sum them, so the change is the same number. The caller must then only roll back.
+  /// keep g's full width). build = false (without the geometric error only): the grown face is checked without
+  /// relabelling the rows, and the pieces of the faces in front are not made (their area per trial); their energies
+  /// follow from their sizes (sub-rectangles of valid rectangles, as when they are made), summed in the order
+  /// updateTrial would sum them, so the change is the same number. The caller must then only end() the trial.
   double extend(const Extension& x, int d, bool build = true) {
     if (d < 1 || d > int(x.strip.size())) return kInf;
     const int f = x.face;
@@ -630,7 +629,7 @@ private:
       dirty_.push_back(f);
       for (const Front& fr : x.fronts) dirty_.push_back(fr.face);
       Rect grown;
-      if (!stripValid(x, d, grown)) return kInf;
+      if (!grownFaceValid(x, d, grown)) return kInf;
       const Rect& F = grown;
       double delta = sizeEnergy(F.length, F.width) - committed(f);
       for (size_t id = 0; id < x.fronts.size(); ++id) {
@@ -675,7 +674,9 @@ private:
     }
     for (const auto& [face, r] : rects) L_.setRect(face, r.origin, r.length, r.width); // sub-rectangles of valid ones
     L_.setAnchor(f, x.strip[d - 1].front()[0]);
-    if (!grownFaceValid(x, d)) return kInf; // singular vertices, features or self-contact in the strip
+    Rect grown;
+    if (!grownFaceValid(x, d, grown)) return kInf; // singular vertices, features or self-contact in the strip
+    L_.setRect(f, grown.origin, grown.length, grown.width); // end() restores the committed one if the trial is dropped
     return updateTrial(changed, false);
   }
 
@@ -724,10 +725,13 @@ private:
     return {bestD, bestDelta};
   }
 
-  /// grownFaceValid for the first d rows of x's strip without relabelling them: the checks that do not depend on the
-  /// labels are computed once per row of the strip (as trials reach it), and a quad is in the grown face if it is
-  /// f's or in one of the rows taken (its row in the strip, stripRow_). `grown` gets the grown rectangle.
-  bool stripValid(const Extension& x, int d, Rect& grown) {
+  /// Whether face x.face grown by the first d rows of its strip is a valid rectangle, checked on the strip alone (the
+  /// face itself was valid): the strip is a grid, the vertices that become interior are regular, no interior side is
+  /// a feature (frontRows never crossed one between rows), the face touches itself only along the grid, and its
+  /// corners are distinct; `grown` gets the grown rectangle. The rows need not be relabelled: the checks that do not
+  /// depend on labels are made once per strip row (as trials reach it, kept in x), and a quad counts as the grown
+  /// face's if it is f's or in one of the rows taken (its row in the strip, stripRow_).
+  bool grownFaceValid(const Extension& x, int d, Rect& grown) {
     TMESH_CHECK(x.stamp == stripValue_, "T-mesh optimization: the strip's row marks were overwritten");
     const int f = x.face, j = x.side;
     const LayoutFace& F = L_.faces()[f];
@@ -772,47 +776,6 @@ private:
     LayoutFace G = F;
     G.origin = grown.origin, G.length = grown.length, G.width = grown.width;
     return cornersDistinct(G);
-  }
-
-  /// Whether face x.face grown by the first d rows of its strip (already relabelled) is a valid rectangle, checked
-  /// on the strip alone (the face itself was valid): the strip is a grid, the vertices that become interior are
-  /// regular, no interior side is a feature (frontRows never crossed one between rows), the face touches itself only
-  /// along the grid, and its corners are distinct. Records the grown rectangle.
-  bool grownFaceValid(const Extension& x, int d) {
-    const int f = x.face, j = x.side;
-    const LayoutFace F = L_.faces()[f];
-    const int dir = kOutDir[j], along = (j == 0 || j == 2) ? 0 : 1;
-    const std::vector<std::array<int, 2>> side = sideFrames(f, j);
-    const int n = int(side.size());
-    const auto& label = L_.label();
-    auto featureSide = [&](const std::array<int, 2>& fr, int g) {
-      return qm_.sideIsFeature.size() && qm_.sideIsFeature(fr[0], mod4(fr[1] + g)) != 0;
-    };
-    auto cell = [&](int k, int i) -> const std::array<int, 2>& { return k < 0 ? side[i] : x.strip[k][i]; };
-    for (int k = -1; k < d; ++k) {
-      for (int i = 0; i + 1 < n; ++i) {
-        if (k >= 0) {
-          std::array<int, 2> next = cell(k, i);
-          if (featureSide(next, along) || !L_.step(next, along) || next != cell(k, i + 1)) return false;
-        }
-        // The vertex between columns i and i + 1 on the far side of row k becomes interior unless k is the last row.
-        if (k < d - 1 && !L_.vertexRegular(L_.frameCorner(cell(k, i), dir, along))) return false;
-      }
-    }
-    // Self-contact across the new boundary: beyond the last row and beside the first and last columns.
-    auto beyondIsF = [&](const std::array<int, 2>& fr, int g) {
-      const int q = qm_.adjacentQuad(fr[0], mod4(fr[1] + g));
-      return q >= 0 && label[q] == f;
-    };
-    for (int i = 0; i < n; ++i)
-      if (beyondIsF(x.strip[d - 1][i], dir)) return false;
-    for (int k = 0; k < d; ++k)
-      if (beyondIsF(x.strip[k][0], mod4(along + 2)) || beyondIsF(x.strip[k][n - 1], along)) return false;
-    // The grown rectangle (end() restores the committed one if the trial is dropped) and its corners.
-    const bool grows = j == 1 || j == 2; // growing towards +x / +y keeps the origin
-    L_.setRect(f, grows ? F.origin : x.strip[d - 1][0], F.length + (along == 1 ? d : 0),
-               F.width + (along == 0 ? d : 0));
-    return cornersDistinct(L_.faces()[f]);
   }
 
   // ---- relocation ----
