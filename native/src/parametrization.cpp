@@ -1125,9 +1125,11 @@ struct DiskIndex {
 
 /// Bad triangles (det J < minDet) and fold vertices (angleDefectVertices) among those the change from `x0` to `x1`
 /// touches, after minus before: the change of badTriangles and of the fold count, without a pass over the mesh.
+/// `touched` (if given) gets those triangles, ascending.
 std::pair<int, int> localBadChange(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpMat& Brow,
                                    const Eigen::VectorXd& value, const Eigen::VectorXi& quarter,
-                                   const Eigen::VectorXd& x0, const Eigen::VectorXd& x1, double minDet) {
+                                   const Eigen::VectorXd& x0, const Eigen::VectorXd& x1, double minDet,
+                                   std::vector<int>* touched = nullptr) {
   const auto& om = mesh.om;
   std::vector<int> faces, vertices;
   for (Eigen::Index col = 0; col < x0.size(); ++col)
@@ -1161,6 +1163,7 @@ std::pair<int, int> localBadChange(const Mesh& mesh, const Problem& P, const Ass
       folds += (x == &x1 ? 1 : -1) * isAngleDefect(sum, quarter[v]);
     }
   }
+  if (touched) *touched = std::move(faces);
   return {bad, folds};
 }
 
@@ -1525,12 +1528,9 @@ bool unfoldCone(const Mesh& mesh, const Problem& P, const Assembly& a, const Row
     std::sort(mayBeBad.begin(), mayBeBad.end());
     mayBeBad.erase(std::unique(mayBeBad.begin(), mayBeBad.end()), mayBeBad.end());
     untangle(mesh, P, a, Brow, x, minDet, 0, 60, progress, inner, 0.01, diskFolds, &mayBeBad);
-    if (localBadChange(mesh, P, a, Brow, value, quarter, before, x, minDet) < std::make_pair(0, 0)) {
-      std::vector<int> changed;
-      for (Eigen::Index col = 0; col < x.size(); ++col)
-        if (x[col] != before[col]) changed.push_back(int(col));
+    std::vector<int> touched; // the triangles the unfolding changed
+    if (localBadChange(mesh, P, a, Brow, value, quarter, before, x, minDet, &touched) < std::make_pair(0, 0)) {
       std::vector<int> bad;
-      const std::vector<int> touched = facesOf(changed);
       std::set_difference(index.bad.begin(), index.bad.end(), touched.begin(), touched.end(), std::back_inserter(bad));
       for (int f : touched)
         if (det2(faceJacobian(P, a, Brow, x, f).transpose()) < minDet) bad.push_back(f);
