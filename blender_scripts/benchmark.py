@@ -1609,8 +1609,15 @@ def write_report(args, info, entries, scaling, options_probe, variants_available
 
     os.makedirs(os.path.join(args.out, "benchmarks"), exist_ok=True)
     md_path = os.path.join(args.out, "BENCHMARKS.md")
+    # keep the "## Corpus" section that scripts/corpus.py maintains between its markers
+    corpus = ""
+    if os.path.exists(md_path):
+        old = open(md_path).read()
+        b, e = old.find("<!-- corpus:begin -->"), old.find("<!-- corpus:end -->")
+        if b >= 0 and e > b:
+            corpus = "\n" + old[b:e + len("<!-- corpus:end -->")] + "\n"
     with open(md_path, "w") as f:
-        f.write("\n".join(lines).rstrip() + "\n")
+        f.write("\n".join(lines).rstrip() + "\n" + corpus)
     csv_path = os.path.join(args.out, "benchmarks", "results.csv")
     with open(csv_path, "w", newline="") as f:
         w = csv.writer(f)

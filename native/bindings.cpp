@@ -156,6 +156,27 @@ struct PyResult {
     for (const auto& q : result->tmesh->quadPatch) out.push_back(q.patch);
     return toArray<int>(out.data(), py::ssize_t(out.size()), 0);
   }
+  /// The refined mesh the per-triangle arrays refer to (a coarse input is refined: LayoutResult::refinement).
+  py::object refinedVertices() const {
+    if (!result->refinement) return py::none();
+    const RowMatrixXd& V = result->refinement->V;
+    return toArray<double>(V.data(), V.rows(), 3);
+  }
+  py::object refinedTriangles() const {
+    if (!result->refinement) return py::none();
+    const RowMatrixXi& F = result->refinement->F;
+    return toArray<int>(F.data(), F.rows(), 3);
+  }
+  py::object refinedTriangleOrigin() const {
+    if (!result->refinement) return py::none();
+    const auto& o = result->refinement->faceOrigin;
+    return toArray<int>(o.data(), py::ssize_t(o.size()), 0);
+  }
+  /// Sets the sizes of the caller's arrays: the input's, or the refined mesh's when the input was refined.
+  void setInputSizes(int vertices, int triangles) {
+    inputVertices = result->refinement ? int(result->refinement->V.rows()) : vertices;
+    inputTriangles = result->refinement ? int(result->refinement->F.rows()) : triangles;
+  }
   py::object singularIndices() const {
     if (!result->field) return py::none();
     std::vector<double> v;
@@ -182,7 +203,8 @@ PYBIND11_MODULE(_native, m) {
           "repair degenerate/duplicate/unreferenced elements on a copy (True) or reject them (False)")
       .def_readwrite("degenerate_area_tolerance", &MeshOptions::degenerateAreaTolerance)
       .def_readwrite("sharp_angle_degrees", &MeshOptions::sharpAngleDegrees)
-      .def_readwrite("reorder_min_triangles", &MeshOptions::reorderMinTriangles);
+      .def_readwrite("reorder_min_triangles", &MeshOptions::reorderMinTriangles)
+      .def_readwrite("min_triangles", &MeshOptions::minTriangles);
 
   py::class_<FeatureOptions>(m, "FeatureOptions")
       .def(py::init<>())
@@ -295,6 +317,12 @@ PYBIND11_MODULE(_native, m) {
       .def_property_readonly("fit_faces", &PyResult::fitFaces,
                              "control polygons (lists of control point ids); fit_face_patch gives their patches")
       .def_property_readonly("fit_face_patch", &PyResult::fitFacePatch, "(C,) patch of each control polygon (fit stage)")
+      .def_property_readonly("refined_vertices", &PyResult::refinedVertices,
+                             "(RV, 3) vertices of the refined mesh the per-triangle arrays refer to (None: not refined)")
+      .def_property_readonly("refined_triangles", &PyResult::refinedTriangles,
+                             "(RF, 3) triangles of the refined mesh (None: the input was not refined)")
+      .def_property_readonly("refined_triangle_origin", &PyResult::refinedTriangleOrigin,
+                             "(RF,) input triangle that each refined triangle lies in (None: not refined)")
       .def_property_readonly("fit_creases", &PyResult::fitCreases,
                              "(K, 2) control edges that are infinitely sharp creases (fit stage)");
 
@@ -309,12 +337,11 @@ PYBIND11_MODULE(_native, m) {
         PipelineOptions opts = options ? *options : PipelineOptions{};
         ProgressCallback cb = progressCallback(progress);
         PyResult out;
-        out.inputVertices = int(V.rows());
-        out.inputTriangles = int(F.rows());
         {
           py::gil_scoped_release release;
           out.result = std::make_shared<LayoutResult>(runPipeline(V, F, opts, E, cb));
         }
+        out.setInputSizes(int(V.rows()), int(F.rows()));
         return out;
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("options") = py::none(),

@@ -17,6 +17,7 @@ struct CommonArgs {
   bool triangulate = false;
   double sharpAngle = 35.0;
   int reorderMinTriangles = tmesh::MeshOptions{}.reorderMinTriangles;
+  int minTriangles = tmesh::MeshOptions{}.minTriangles;
   double ridgeThreshold = tmesh::FeatureOptions{}.ridgeThreshold;
   double curvatureRadius = tmesh::FeatureOptions{}.curvatureRadius;
   double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
@@ -36,11 +37,14 @@ struct CommonArgs {
 void addCommon(CLI::App* app, CommonArgs& args) {
   app->add_option("FILE", args.input, "input mesh (.obj, .off, .ply, .stl)")->required();
   app->add_flag("--reject", args.reject,
-                "reject degenerate triangles, duplicate vertices/faces and unreferenced vertices instead of "
-                "repairing a copy");
+                "reject degenerate triangles, duplicate vertices/faces, unreferenced vertices, non-manifold edges "
+                "and vertices and flipped triangles instead of repairing a copy");
   app->add_flag("--triangulate", args.triangulate, "fan-triangulate polygons instead of rejecting them");
   app->add_option("--reorder-min-triangles", args.reorderMinTriangles,
                   "re-index meshes with at least this many triangles for memory locality (< 0: never)")
+      ->capture_default_str();
+  app->add_option("--min-triangles", args.minTriangles,
+                  "refine a copy of a coarser mesh (midpoint subdivision) until it has this many triangles (0: never)")
       ->capture_default_str();
   app->add_option("--sharp-angle", args.sharpAngle, "dihedral angle in degrees above which an edge is sharp")
       ->capture_default_str();
@@ -88,6 +92,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.mesh.repair = args.reject ? tmesh::RepairPolicy::Reject : tmesh::RepairPolicy::Repair;
   o.mesh.sharpAngleDegrees = args.sharpAngle;
   o.mesh.reorderMinTriangles = args.reorderMinTriangles;
+  o.mesh.minTriangles = args.minTriangles;
   o.features.sharpAngleDegrees = args.sharpAngle;
   o.features.ridgeThreshold = args.ridgeThreshold;
   o.features.curvatureRadius = args.curvatureRadius;

@@ -311,19 +311,26 @@ def write_result_object(context, source, job):
     settings = job.settings
     name = source.name + RESULT_SUFFIX
 
-    if settings["result_topology"] == "POLYGONS":
+    refined = getattr(res, "refined_triangles", None)
+    if settings["result_topology"] == "POLYGONS" and refined is None:
         mesh, tri_loops, tri_poly = _polygon_copy(context, source, arrays, name)
     else:
-        # One polygon per triangle: per-triangle data maps 1:1; the source polygon is kept as an attribute.
-        mesh = mesh_io.mesh_from_triangles(name, arrays.vertices, arrays.triangles)
-        n_tri = arrays.triangles.shape[0]
+        # One polygon per triangle: per-triangle data maps 1:1; the source polygon is kept as an attribute. A coarse
+        # source was refined (or a part of it): the result is the refined mesh, each triangle inside a source one.
+        if refined is None:
+            vertices, triangles, source_poly = arrays.vertices, arrays.triangles, arrays.tri_poly
+        else:
+            vertices, triangles = res.refined_vertices, refined
+            source_poly = arrays.tri_poly[res.refined_triangle_origin]
+        mesh = mesh_io.mesh_from_triangles(name, vertices, triangles)
+        n_tri = triangles.shape[0]
         tri_loops = np.arange(3 * n_tri, dtype=np.int32).reshape(-1, 3)
         tri_poly = np.arange(n_tri, dtype=np.int32)
-        mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_SOURCE_POLYGON, arrays.tri_poly)
+        mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_SOURCE_POLYGON, source_poly)
         for material in source.data.materials:
             mesh.materials.append(material)
         if len(source.data.materials):
-            mesh.polygons.foreach_set("material_index", job.material_index[arrays.tri_poly])
+            mesh.polygons.foreach_set("material_index", job.material_index[source_poly])
 
     result = bpy.data.objects.new(name, mesh)
     collections = source.users_collection or (context.scene.collection,)
@@ -360,6 +367,9 @@ def write_result_object(context, source, job):
     result[PROP_STATS] = json.dumps(stats)
     result[PROP_STAGES] = ",".join(res.stages)
     warnings = list(res.warnings)
+    if settings["result_topology"] == "POLYGONS" and refined is not None:
+        warnings.append("the result has one polygon per triangle of the refined mesh: a refined mesh cannot keep "
+                        "the source polygons (set Min Triangles to 0 to keep them)")
     if job.unsupported:
         warnings.append("options not supported by this native build (ignored): " + ", ".join(job.unsupported))
     result[PROP_WARNINGS] = "\n".join(warnings)

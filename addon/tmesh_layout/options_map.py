@@ -14,7 +14,8 @@ UNTIL_ALL = "ALL"
 DEFAULTS = {
     # -- native options --
     "until": UNTIL_ALL,  # "ALL" or one of STAGES (last stage to run)
-    "repair": True,  # repair degenerate/duplicate/unreferenced elements on a copy (False = reject such meshes)
+    "repair": True,  # repair degenerate/duplicate/unreferenced/non-manifold/flipped elements on a copy (False = reject)
+    "min_triangles": 1000,  # a coarser mesh is refined (midpoint subdivision of a copy) to this many triangles (0 = never)
     "sharp_angle_degrees": 35.0,  # dihedral angle above which an edge is a sharp feature, degrees in [0, 180]
     "ridge_threshold": 1.0,  # ridge/valley detection threshold (>= 0, 0 disables curvature features)
     "salient_weight": 1.0,  # weight of salient directions in the cross-field energy (>= 0)
@@ -43,6 +44,7 @@ RESULT_TOPOLOGIES = ("TRIANGLES", "POLYGONS")
 NATIVE_KEYS = (
     "until",
     "repair",
+    "min_triangles",
     "sharp_angle_degrees",
     "ridge_threshold",
     "salient_weight",
@@ -57,7 +59,7 @@ NATIVE_KEYS = (
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
 # Settings the stages up to the first fine quad mesh depend on (the feature-marking ones change the feature edges
 # passed in); the others (alignment, optimization, fit, what is written) can reuse an earlier parametrization.
-EARLY_KEYS = ("repair", "sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "max_stiffening",
+EARLY_KEYS = ("repair", "min_triangles", "sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "max_stiffening",
               "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
 # Settings of the align stage: when only these (and later ones) change, the first parametrization is reused.
 ALIGN_KEYS = ("align_singularities", "align_aspect")
@@ -100,7 +102,7 @@ def normalized(values):
             raise ValueError("%s must be a number, got %r" % (key, out[key])) from None
         if out[key] != out[key]:
             raise ValueError("%s must not be NaN" % key)
-    for key in ("max_stiffening", "fit_level"):
+    for key in ("max_stiffening", "fit_level", "min_triangles"):
         try:
             out[key] = int(out[key])
         except (TypeError, ValueError):
@@ -111,6 +113,7 @@ def normalized(values):
     _check_range(out, "salient_weight", 0.0, None)
     _check_range(out, "crease_threshold", 0.0, 1.0)
     _check_range(out, "max_stiffening", 0, None)
+    _check_range(out, "min_triangles", 0, 10000000)
     _check_range(out, "max_error", 0.0, None)
     _check_range(out, "fit_level", 0, 1)
     _check_range(out, "align_aspect", 1.0, None)
@@ -131,6 +134,7 @@ def _check_range(values, key, low, high):
 # (setting, dotted attribute path on _native.Options)
 _NATIVE_FIELDS = (
     ("repair", "mesh.repair"),
+    ("min_triangles", "mesh.min_triangles"),
     ("sharp_angle_degrees", "mesh.sharp_angle_degrees"),
     ("sharp_angle_degrees", "features.sharp_angle_degrees"),
     ("ridge_threshold", "features.ridge_threshold"),

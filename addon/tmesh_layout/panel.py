@@ -26,6 +26,7 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         col.prop(settings, "ridge_threshold")
         col.prop(settings, "salient_weight")
         col.prop(settings, "param_unit")
+        col.prop(settings, "min_triangles")
         col.prop(settings, "max_stiffening")
         col.prop(settings, "align_singularities")
         row = col.row()

@@ -56,6 +56,16 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         min=1e-3,
         soft_max=20.0,
     )
+    min_triangles: IntProperty(
+        name="Min Triangles",
+        description="A mesh (or loose part) with fewer triangles is too coarse for the layout: a copy is refined by "
+        "midpoint subdivision, which keeps its shape, until it has this many; the result is the refined mesh "
+        "(0: never refine)",
+        default=_D["min_triangles"],
+        min=0,
+        max=10000000,
+        soft_max=100000,
+    )
     max_stiffening: IntProperty(
         name="Max Stiffening",
         description="Maximum stiffening iterations of the parametrization",

@@ -1,21 +1,15 @@
 #include "tmesh/mesh.h"
 
+#include "detail/mesh_repair.h"
 #include "detail/sparse_cholesky.h"
 #include "detail/union_find.h"
 
-#include <OpenMesh/Core/IO/IOManager.hh>
-#include <OpenMesh/Core/IO/MeshIO.hh>
-#include <OpenMesh/Core/IO/importer/BaseImporter.hh>
-
 #include <algorithm>
 #include <array>
-#include <cerrno>
 #include <cmath>
 #include <cstdlib>
-#include <cstring>
-#include <filesystem>
-#include <fstream>
 #include <numeric>
+#include <sstream>
 #include <tuple>
 #include <unordered_map>
 
@@ -207,6 +201,56 @@ void reorderForLocality(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>& vertex
   faceOrigin = std::move(fo);
 }
 
+/// Non-manifold edges split into sheets, orientation made consistent, bowtie vertices split (detail::repairTopology),
+/// each change a warning that names the first element in the caller's ids.
+void repairTopologyOf(const RowMatrixXi& Fin, const std::vector<int>& keptFaces, RowMatrixXd& V, RowMatrixXi& F,
+                      Mesh& mesh) {
+  std::vector<int> cornerSource(size_t(3) * F.rows());
+  for (int i = 0; i < F.rows(); ++i)
+    for (int k = 0; k < 3; ++k) cornerSource[size_t(3 * i + k)] = Fin(keptFaces[i], k);
+  const std::vector<int> namesBefore = mesh.vertexOrigin;
+  const auto report = detail::repairTopology(V, F, mesh.vertexOrigin, cornerSource, mesh.faceOrigin);
+  if (report.nonManifoldEdges > 0)
+    mesh.warnings.push_back("split " + std::to_string(report.nonManifoldEdges) +
+                            " non-manifold edges (shared by more than two triangles) into manifold sheets (first: "
+                            "between vertices " + std::to_string(namesBefore[report.exampleEdgeA]) + " and " +
+                            std::to_string(namesBefore[report.exampleEdgeB]) + ")");
+  if (report.reorientedTriangles > 0)
+    mesh.warnings.push_back("re-oriented " + std::to_string(report.reorientedTriangles) +
+                            " triangles to agree with their neighbours (flipped normals; first: triangle " +
+                            std::to_string(mesh.faceOrigin[report.exampleReoriented]) + ")");
+  if (report.splitVertices > 0 || report.addedVertices > 0)
+    mesh.warnings.push_back("split " + std::to_string(report.splitVertices) +
+                            " non-manifold vertices (bowties, whose triangles form several fans) into separate "
+                            "copies (" + std::to_string(report.addedVertices) + " vertices added; first: vertex " +
+                            std::to_string(mesh.vertexOrigin[std::max(report.exampleSplit, 0)]) + ")");
+}
+
+/// The mesh again without the zero-area triangles that no edge flip repaired (collinear corners with no flippable
+/// neighbour): they carry no surface, and dropping them leaves a slit of zero width. `mesh` holds the origins and
+/// warnings so far; (V, F) are its arrays after the flips.
+Mesh withoutDegenerateTriangles(const Mesh& mesh, const RowMatrixXd& V, const RowMatrixXi& F, double tol,
+                                const MeshOptions& options, const std::string& what) {
+  std::vector<int> kept;
+  int firstDropped = -1;
+  for (int f = 0; f < F.rows(); ++f) {
+    if (triangleArea(V, F(f, 0), F(f, 1), F(f, 2)) > tol) kept.push_back(f);
+    else if (firstDropped < 0) firstDropped = f;
+  }
+  TMESH_REQUIRE(!kept.empty(), what << "; every triangle has zero area");
+  RowMatrixXi K(Eigen::Index(kept.size()), 3);
+  for (size_t i = 0; i < kept.size(); ++i) K.row(Eigen::Index(i)) = F.row(kept[i]);
+  Mesh inner = buildMesh(V, K, options);
+  for (int& v : inner.vertexOrigin) v = mesh.vertexOrigin[v];
+  for (int& f : inner.faceOrigin) f = mesh.faceOrigin[kept[f]];
+  std::vector<std::string> warnings = mesh.warnings;
+  warnings.push_back(what + ": dropped the " + std::to_string(F.rows() - Eigen::Index(kept.size())) +
+                     " that no edge flip could repair (first: triangle " + std::to_string(mesh.faceOrigin[firstDropped]) +
+                     "; zero area, so no surface is lost)");
+  inner.warnings = std::move(warnings);
+  return inner;
+}
+
 } // namespace
 
 Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions& options) {
@@ -346,13 +390,14 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
     fixed << "removed " << unreferenced << " unreferenced vertices (first: " << exUnref << ")";
     repair.problem(unreferenced > 0, what.str(), fixed.str());
   }
-  const int nvOut = int(mesh.vertexOrigin.size());
-  RowMatrixXd V(nvOut, 3);
-  for (int i = 0; i < nvOut; ++i) V.row(i) = Vin.row(mesh.vertexOrigin[i]);
+  RowMatrixXd V(Eigen::Index(mesh.vertexOrigin.size()), 3);
+  for (int i = 0; i < V.rows(); ++i) V.row(i) = Vin.row(mesh.vertexOrigin[i]);
   RowMatrixXi F(int(keptFaces.size()), 3);
   for (int i = 0; i < F.rows(); ++i)
     for (int k = 0; k < 3; ++k) F(i, k) = newIndex[rep[Fin(keptFaces[i], k)]];
   mesh.faceOrigin = keptFaces;
+  if (options.repair == RepairPolicy::Repair) repairTopologyOf(Fin, keptFaces, V, F, mesh); // may add vertices
+  const int nvOut = int(V.rows());
   if (options.reorderMinTriangles >= 0 && F.rows() >= options.reorderMinTriangles)
     reorderForLocality(V, F, mesh.vertexOrigin, mesh.faceOrigin);
 
@@ -465,13 +510,12 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
       what << "triangle " << exDeg << " has zero area"
            << (degenerate > 1 ? " (and " + std::to_string(degenerate - 1) + " more)" : "");
       if (options.repair == RepairPolicy::Reject) throw InvalidInput(what.str());
-      int left = repairDegenerateByFlips(om, tol);
-      if (left > 0)
-        throw InvalidInput(what.str() + "; " + std::to_string(left) + " could not be repaired by edge flips");
+      const int left = repairDegenerateByFlips(om, tol);
       for (auto f : om.faces()) {
         int k = 0;
         for (auto v : om.fv_range(f)) F(f.idx(), k++) = v.idx();
       }
+      if (left > 0) return withoutDegenerateTriangles(mesh, V, F, tol, options, what.str());
       mesh.warnings.push_back("repaired " + std::to_string(degenerate) +
                               " zero-area triangles by edge flips (first: triangle " + std::to_string(exDeg) +
                               "); flipped triangles keep their original triangle ids");
@@ -485,6 +529,24 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   // the graph; a mesh with sharp edges will have them.
   if (2 * Eigen::Index(mesh.numVertices()) >= detail::kSupernodalFromUnknowns && mesh.stats.sharpEdges == 0)
     mesh.eliminationOrder = vertexEliminationOrder(mesh);
+  return mesh;
+}
+
+Mesh meshFromValidArrays(const RowMatrixXd& V, const RowMatrixXi& F, std::vector<int> vertexOrigin,
+                         std::vector<int> faceOrigin, const MeshOptions& options) {
+  Mesh mesh;
+  auto& om = mesh.om;
+  om.reserve(V.rows(), F.rows() * 3 / 2 + 3, F.rows());
+  for (int i = 0; i < V.rows(); ++i) om.add_vertex(TriMesh::Point(V(i, 0), V(i, 1), V(i, 2)));
+  for (int f = 0; f < F.rows(); ++f) {
+    auto fh = om.add_face(om.vertex_handle(F(f, 0)), om.vertex_handle(F(f, 1)), om.vertex_handle(F(f, 2)));
+    TMESH_CHECK(fh.is_valid() && fh.idx() == f, "triangle " << f << " does not fit a manifold mesh");
+  }
+  mesh.V = V;
+  mesh.F = F;
+  mesh.vertexOrigin = std::move(vertexOrigin);
+  mesh.faceOrigin = std::move(faceOrigin);
+  computeStats(mesh, options);
   return mesh;
 }
 
@@ -529,316 +591,6 @@ int cornerOf(const Mesh& mesh, int f, int v) {
   for (int k = 0; k < 3; ++k)
     if (mesh.F(f, k) == v) return k;
   TMESH_CHECK(false, "vertex " << v << " is not a corner of face " << f);
-}
-
-namespace {
-
-/// Collects the raw polygon soup from OpenMesh's readers without building topology, so that non-manifold input is
-/// reported by our validation instead of being silently dropped by OpenMesh's add_face.
-class SoupImporter : public OpenMesh::IO::BaseImporter {
-public:
-  using VertexHandle = OpenMesh::VertexHandle;
-  using HalfedgeHandle = OpenMesh::HalfedgeHandle;
-  using EdgeHandle = OpenMesh::EdgeHandle;
-  using FaceHandle = OpenMesh::FaceHandle;
-  std::vector<Eigen::Vector3d> points;
-  std::vector<std::vector<int>> faces;
-
-  VertexHandle add_vertex(const OpenMesh::Vec3f& p) override { return add_vertex(OpenMesh::Vec3d(p)); }
-  VertexHandle add_vertex(const OpenMesh::Vec3d& p) override {
-    points.emplace_back(p[0], p[1], p[2]);
-    return VertexHandle(int(points.size()) - 1);
-  }
-  VertexHandle add_vertex() override { return add_vertex(OpenMesh::Vec3d(0, 0, 0)); }
-  HalfedgeHandle add_edge(VertexHandle, VertexHandle) override { return HalfedgeHandle(); }
-  FaceHandle add_face(const VHandles& idx) override {
-    std::vector<int> f;
-    f.reserve(idx.size());
-    for (auto v : idx) f.push_back(v.idx());
-    faces.push_back(std::move(f));
-    return FaceHandle(int(faces.size()) - 1);
-  }
-  FaceHandle add_face(HalfedgeHandle) override { return FaceHandle(); }
-  void add_face_texcoords(FaceHandle, VertexHandle, const std::vector<OpenMesh::Vec2f>&) override {}
-  void add_face_texcoords(FaceHandle, VertexHandle, const std::vector<OpenMesh::Vec3f>&) override {}
-  void set_face_texindex(FaceHandle, int) override {}
-  void set_point(VertexHandle v, const OpenMesh::Vec3f& p) override {
-    if (v.idx() >= 0 && v.idx() < int(points.size())) points[v.idx()] = Eigen::Vector3d(p[0], p[1], p[2]);
-  }
-  void set_halfedge(VertexHandle, HalfedgeHandle) override {}
-  void set_normal(VertexHandle, const OpenMesh::Vec3f&) override {}
-  void set_normal(VertexHandle, const OpenMesh::Vec3d&) override {}
-  void set_color(VertexHandle, const OpenMesh::Vec3uc&) override {}
-  void set_color(VertexHandle, const OpenMesh::Vec4uc&) override {}
-  void set_color(VertexHandle, const OpenMesh::Vec3f&) override {}
-  void set_color(VertexHandle, const OpenMesh::Vec4f&) override {}
-  void set_texcoord(VertexHandle, const OpenMesh::Vec2f&) override {}
-  void set_status(VertexHandle, const OpenMesh::Attributes::StatusInfo&) override {}
-  void set_next(HalfedgeHandle, HalfedgeHandle) override {}
-  void set_face(HalfedgeHandle, FaceHandle) override {}
-  void request_face_texcoords2D() override {}
-  void set_texcoord(HalfedgeHandle, const OpenMesh::Vec2f&) override {}
-  void set_texcoord(VertexHandle, const OpenMesh::Vec3f&) override {}
-  void set_texcoord(HalfedgeHandle, const OpenMesh::Vec3f&) override {}
-  void set_status(HalfedgeHandle, const OpenMesh::Attributes::StatusInfo&) override {}
-  void set_color(EdgeHandle, const OpenMesh::Vec3uc&) override {}
-  void set_color(EdgeHandle, const OpenMesh::Vec4uc&) override {}
-  void set_color(EdgeHandle, const OpenMesh::Vec3f&) override {}
-  void set_color(EdgeHandle, const OpenMesh::Vec4f&) override {}
-  void set_status(EdgeHandle, const OpenMesh::Attributes::StatusInfo&) override {}
-  void set_normal(FaceHandle, const OpenMesh::Vec3f&) override {}
-  void set_normal(FaceHandle, const OpenMesh::Vec3d&) override {}
-  void set_color(FaceHandle, const OpenMesh::Vec3uc&) override {}
-  void set_color(FaceHandle, const OpenMesh::Vec4uc&) override {}
-  void set_color(FaceHandle, const OpenMesh::Vec3f&) override {}
-  void set_color(FaceHandle, const OpenMesh::Vec4f&) override {}
-  void set_status(FaceHandle, const OpenMesh::Attributes::StatusInfo&) override {}
-  void add_texture_information(int, std::string) override {}
-  size_t n_vertices() const override { return points.size(); }
-  size_t n_faces() const override { return faces.size(); }
-  size_t n_edges() const override { return 0; }
-};
-
-/// Strict ASCII OFF reader: OpenMesh's OFF reader leaves indices uninitialized on truncated files, so OFF is parsed
-/// here with every count checked.
-void readOff(const std::string& path, std::vector<Eigen::Vector3d>& points, std::vector<std::vector<int>>& faces) {
-  std::ifstream in(path);
-  TMESH_REQUIRE(in, "cannot read '" << path << "': cannot open the file");
-  std::string header;
-  in >> header;
-  TMESH_REQUIRE(header == "OFF" || header == "NOFF" || header == "COFF" || header == "CNOFF",
-                "cannot read '" << path << "': not an ASCII OFF file (header '" << header.substr(0, 16) << "')");
-  // Skip comments between the header and the counts.
-  auto skipComments = [&] {
-    in >> std::ws;
-    while (in.peek() == '#') {
-      std::string line;
-      std::getline(in, line);
-      in >> std::ws;
-    }
-  };
-  skipComments();
-  long nv = -1, nf = -1, ne = -1;
-  in >> nv >> nf >> ne;
-  TMESH_REQUIRE(in && nv >= 0 && nf >= 0, "cannot read '" << path << "': malformed counts line");
-  TMESH_REQUIRE(nv < (1L << 31) && nf < (1L << 31), "cannot read '" << path << "': counts are too large");
-  const bool normals = header.find('N') != std::string::npos, colors = header[0] == 'C';
-  // The counts are not trusted for allocation: a few bytes can claim 2^31 vertices. Grow as lines are read.
-  points.assign(size_t(std::min(nv, 1L << 16)), Eigen::Vector3d::Zero());
-  for (long i = 0; i < nv; ++i) {
-    skipComments();
-    std::string line;
-    std::getline(in, line);
-    std::istringstream ls(line);
-    double x, y, z;
-    ls >> x >> y >> z;
-    TMESH_REQUIRE(!ls.fail(), "cannot read '" << path << "': vertex " << i << " of " << nv
-                                              << " is missing or malformed (truncated file?)");
-    if (i >= long(points.size())) points.resize(std::min<size_t>(size_t(nv), 2 * points.size() + 1));
-    points[i] = Eigen::Vector3d(x, y, z);
-    (void)normals, (void)colors;
-  }
-  faces.assign(size_t(std::min(nf, 1L << 16)), {});
-  for (long f = 0; f < nf; ++f) {
-    skipComments();
-    std::string line;
-    std::getline(in, line);
-    std::istringstream ls(line);
-    long n = -1;
-    ls >> n;
-    TMESH_REQUIRE(!ls.fail() && n >= 0 && n < 1000000,
-                  "cannot read '" << path << "': face " << f << " of " << nf << " is missing or malformed (truncated file?)");
-    if (f >= long(faces.size())) faces.resize(std::min<size_t>(size_t(nf), 2 * faces.size() + 1));
-    faces[f].assign(size_t(std::min(n, 64L)), 0);
-    for (long k = 0; k < n; ++k) {
-      long v = -1;
-      ls >> v;
-      TMESH_REQUIRE(!ls.fail(), "cannot read '" << path << "': face " << f << " has fewer than " << n << " indices");
-      TMESH_REQUIRE(v >= 0 && v < nv, "cannot read '" << path << "': face " << f << " references vertex " << v
-                                                      << ", but the file has " << nv << " vertices");
-      if (k >= long(faces[f].size())) faces[f].resize(size_t(k) + 1);
-      faces[f][k] = int(v);
-    }
-  }
-}
-
-/// Strict OBJ reader (v and f lines; everything else is ignored). OpenMesh's OBJ reader silently skips a vertex line
-/// it cannot parse ("v 0 nan 0", "v 1 0"), which shifts the index of every later vertex, and drops faces with
-/// malformed indices; here both are errors naming the line, and non-finite coordinates reach buildMesh's check.
-void readObj(const std::string& path, std::vector<Eigen::Vector3d>& points, std::vector<std::vector<int>>& faces) {
-  std::ifstream in(path, std::ios::binary);
-  TMESH_REQUIRE(in, "cannot read '" << path << "': cannot open the file");
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  size_t pos = 0;
-  long lineNo = 0;
-  std::string line;
-  auto isSpace = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; };
-  while (pos < text.size()) {
-    // one logical line (a trailing backslash continues it)
-    line.clear();
-    const long firstLine = lineNo + 1;
-    for (;;) {
-      size_t end = text.find('\n', pos);
-      if (end == std::string::npos) end = text.size();
-      ++lineNo;
-      size_t stop = end;
-      while (stop > pos && isSpace(text[stop - 1])) --stop;
-      bool continued = stop > pos && text[stop - 1] == '\\';
-      line.append(text, pos, continued ? stop - 1 - pos : stop - pos);
-      pos = end + 1;
-      if (!continued || pos >= text.size()) break;
-      line.push_back(' ');
-    }
-    TMESH_REQUIRE(line.find('\0') == std::string::npos,
-                  "cannot read '" << path << "': line " << firstLine << " contains a NUL byte (not a text OBJ file)");
-    size_t i = 0;
-    while (i < line.size() && isSpace(line[i])) ++i;
-    if (i + 1 >= line.size() || !isSpace(line[i + 1]) || (line[i] != 'v' && line[i] != 'f')) continue;
-    const char kind = line[i];
-    const char* p = line.c_str() + i + 1;
-    if (kind == 'v') {
-      double xyz[3];
-      for (double& x : xyz) {
-        while (isSpace(*p)) ++p;
-        char* end = nullptr;
-        x = std::strtod(p, &end); // accepts nan / inf; out-of-range values become +-inf (rejected by buildMesh)
-        TMESH_REQUIRE(end != p && (*end == 0 || isSpace(*end)),
-                      "cannot read '" << path << "': line " << firstLine << ": vertex " << points.size()
-                                      << " needs three numeric coordinates, got '" << line.substr(i, 60) << "'");
-        p = end;
-      }
-      points.emplace_back(xyz[0], xyz[1], xyz[2]);
-    } else {
-      std::vector<int> face;
-      for (;;) {
-        while (isSpace(*p)) ++p;
-        if (*p == 0) break;
-        char* end = nullptr;
-        errno = 0;
-        long v = std::strtol(p, &end, 10);
-        TMESH_REQUIRE(end != p && errno == 0 && (*end == 0 || *end == '/' || isSpace(*end)),
-                      "cannot read '" << path << "': line " << firstLine << ": malformed face corner in '"
-                                      << line.substr(i, 60) << "'");
-        TMESH_REQUIRE(v != 0, "cannot read '" << path << "': line " << firstLine
-                                              << ": vertex index 0 (OBJ indices start at 1, or count back from -1)");
-        const long nvSoFar = long(points.size());
-        long index = v > 0 ? v - 1 : nvSoFar + v;
-        TMESH_REQUIRE(index >= 0 && index < (1L << 31) - 1,
-                      "cannot read '" << path << "': line " << firstLine << ": vertex index " << v
-                                      << " is out of range (" << nvSoFar << " vertices so far)");
-        face.push_back(int(index));
-        p = end;
-        while (*p != 0 && !isSpace(*p)) ++p; // texture / normal indices are ignored
-      }
-      faces.push_back(std::move(face));
-    }
-  }
-}
-
-/// Checks what OpenMesh's PLY and binary STL readers trust: a PLY header without end_header makes OpenMesh's reader
-/// allocate without bound (tens of GB for a three-line file), and element counts are used before any data is read.
-/// Element counts larger than the bytes after the header, and binary STL triangle counts that do not match the file
-/// size, are reported as truncated files.
-void precheckPlyOrStl(const std::string& path, const std::string& ext) {
-  std::ifstream in(path, std::ios::binary);
-  TMESH_REQUIRE(in, "cannot read '" << path << "': cannot open the file");
-  in.seekg(0, std::ios::end);
-  const long long size = in.tellg();
-  in.seekg(0);
-  if (ext == ".stl") {
-    char head[84] = {};
-    in.read(head, 84);
-    if (std::string(head, std::min<long long>(size, 5)) == "solid") return; // ASCII (or a binary one that says so)
-    TMESH_REQUIRE(size >= 84, "cannot read '" << path << "': too short for a binary STL file (" << size
-                                              << " bytes, the header alone has 84)");
-    uint32_t n = 0;
-    std::memcpy(&n, head + 80, 4);
-    TMESH_REQUIRE(84 + 50 * (long long)n == size, "cannot read '" << path << "': the binary STL header claims " << n
-                                                                  << " triangles (" << 84 + 50 * (long long)n
-                                                                  << " bytes) but the file has " << size
-                                                                  << " bytes (truncated or not an STL file)");
-    return;
-  }
-  std::string line;
-  std::getline(in, line);
-  if (!line.empty() && line.back() == '\r') line.pop_back();
-  TMESH_REQUIRE(line == "ply", "cannot read '" << path << "': not a PLY file (the first line is not 'ply')");
-  bool ended = false;
-  std::vector<std::pair<std::string, long long>> elements;
-  while (!ended && std::getline(in, line)) {
-    TMESH_REQUIRE(in.tellg() < (1 << 20) || in.tellg() < 0,
-                  "cannot read '" << path << "': no end_header in the first MiB (not a PLY file?)");
-    std::istringstream ls(line);
-    std::string word;
-    ls >> word;
-    if (word == "end_header") ended = true;
-    else if (word == "element") {
-      std::string name;
-      long long count = -1;
-      ls >> name >> count;
-      TMESH_REQUIRE(!ls.fail() && count >= 0, "cannot read '" << path << "': malformed PLY element line '"
-                                                              << line.substr(0, 60) << "'");
-      elements.emplace_back(name, count);
-    }
-  }
-  TMESH_REQUIRE(ended, "cannot read '" << path << "': the PLY header has no end_header line (truncated file?)");
-  const long long rest = size - (long long)in.tellg();
-  for (const auto& [name, count] : elements)
-    TMESH_REQUIRE(count <= rest, "cannot read '" << path << "': the header claims " << count << " " << name
-                                                 << " elements, but only " << rest
-                                                 << " bytes follow it (truncated file?)");
-}
-
-} // namespace
-
-void readMeshFile(const std::string& path, RowMatrixXd& V, std::vector<std::vector<int>>& faces) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  TMESH_REQUIRE(fs::exists(path, ec), "cannot read '" << path << "': no such file");
-  TMESH_REQUIRE(fs::is_regular_file(path, ec), "cannot read '" << path << "': not a regular file");
-  std::string ext = fs::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  TMESH_REQUIRE(ext == ".obj" || ext == ".off" || ext == ".ply" || ext == ".stl",
-                "cannot read '" << path << "': unsupported format '" << ext << "' (use .obj, .off, .ply or .stl)");
-  SoupImporter importer;
-  if (ext == ".off") {
-    readOff(path, importer.points, importer.faces);
-  } else if (ext == ".obj") {
-    readObj(path, importer.points, importer.faces);
-  } else {
-    precheckPlyOrStl(path, ext);
-    OpenMesh::IO::Options opt;
-    bool ok = OpenMesh::IO::IOManager().read(path, importer, opt);
-    TMESH_REQUIRE(ok, "cannot read '" << path << "': the file is malformed or truncated");
-  }
-  TMESH_REQUIRE(!importer.points.empty(), "cannot read '" << path << "': the file contains no vertices");
-  // OpenMesh's ASCII STL reader drops an incomplete last facet silently; with none complete, say so.
-  TMESH_REQUIRE(ext != ".stl" || !importer.faces.empty(),
-                "cannot read '" << path << "': the STL file contains no complete facet (truncated file?)");
-  const int nv = int(importer.points.size());
-  V.resize(nv, 3);
-  for (int i = 0; i < nv; ++i) V.row(i) = importer.points[i].transpose();
-  for (size_t f = 0; f < importer.faces.size(); ++f)
-    for (int v : importer.faces[f])
-      TMESH_REQUIRE(v >= 0 && v < nv, "cannot read '" << path << "': face " << f << " references vertex " << v
-                                                      << ", but the file has " << nv << " vertices");
-  faces = std::move(importer.faces);
-}
-
-RowMatrixXi trianglesFromPolygons(const std::vector<std::vector<int>>& faces, bool triangulate) {
-  size_t count = 0;
-  for (size_t f = 0; f < faces.size(); ++f) {
-    const auto& p = faces[f];
-    TMESH_REQUIRE(p.size() >= 3, "face " << f << " has " << p.size() << " corners; a face needs at least 3");
-    TMESH_REQUIRE(triangulate || p.size() == 3,
-                  "face " << f << " has " << p.size() << " corners, but triangles are required (triangulate first)");
-    count += p.size() - 2;
-  }
-  RowMatrixXi F(int(count), 3);
-  int row = 0;
-  for (const auto& p : faces)
-    for (size_t k = 1; k + 1 < p.size(); ++k) F.row(row++) << p[0], p[k], p[k + 1];
-  return F;
 }
 
 } // namespace tmesh

@@ -1,11 +1,14 @@
 #include "tmesh/pipeline.h"
 #include "tmesh/limits.h"
 
+#include "detail/components.h"
+
 #include <sys/resource.h>
 
 #include <algorithm>
 #include <chrono>
 #include <climits>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -55,6 +58,193 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
   }
   out.conservativeResize(rows, 2);
   return out;
+}
+
+/// Refines a coarse mesh (fewer than options.minTriangles triangles) by midpoint subdivision until it has enough,
+/// rebuilds result.mesh from the refined arrays and splits the user's feature edges with it.
+void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatrixXi& userEdges) {
+  constexpr int kMaxLevels = 8; // 4^8 = 65536 times the triangles: any mesh reaches minTriangles before
+  constexpr int kMaxMinTriangles = 10000000;
+  TMESH_REQUIRE(options.minTriangles >= 0 && options.minTriangles <= kMaxMinTriangles,
+                "option minTriangles must be in [0, " << kMaxMinTriangles << "], got " << options.minTriangles);
+  const Mesh& input = result.mesh;
+  if (options.minTriangles <= 0 || input.numFaces() >= options.minTriangles) return;
+  Refinement r;
+  r.V = input.V;
+  r.F = input.F;
+  r.faceOrigin = input.faceOrigin;
+  r.vertexOrigin = input.vertexOrigin;
+  std::vector<std::array<int, 2>> edges;
+  for (int i = 0; i < userEdges.rows(); ++i) edges.push_back({userEdges(i, 0), userEdges(i, 1)});
+  while (r.F.rows() < options.minTriangles && r.levels < kMaxLevels) {
+    MidpointSubdivision sub = subdivideMidpoint(r.V, r.F);
+    std::vector<int> faceOrigin(sub.parent.size());
+    for (size_t f = 0; f < faceOrigin.size(); ++f) faceOrigin[f] = r.faceOrigin[sub.parent[f]];
+    r.faceOrigin = std::move(faceOrigin);
+    r.vertexOrigin.resize(size_t(sub.V.rows()), -1);
+    std::vector<std::array<int, 2>> split;
+    for (const auto& [a, b] : edges) {
+      const int m = sub.midpoint(a, b);
+      if (m < 0) split.push_back({a, b}); // not an edge: the feature stage reports it
+      else split.push_back({a, m}), split.push_back({m, b});
+    }
+    edges = std::move(split);
+    r.V = std::move(sub.V);
+    r.F = std::move(sub.F);
+    ++r.levels;
+  }
+  MeshOptions refinedOptions = options;
+  refinedOptions.minTriangles = 0;
+  Mesh refined = buildMesh(r.V, r.F, refinedOptions);
+  refined.warnings.insert(refined.warnings.begin(), input.warnings.begin(), input.warnings.end());
+  refined.warnings.push_back("the mesh is coarse (" + std::to_string(input.numFaces()) + " triangles, fewer than " +
+                             std::to_string(options.minTriangles) + "): a copy was refined by " +
+                             std::to_string(r.levels) + " midpoint subdivisions into " +
+                             std::to_string(r.F.rows()) + " triangles, which the results refer to");
+  std::vector<int> toRefined(size_t(r.V.rows()), -1);
+  for (int v = 0; v < refined.numVertices(); ++v) toRefined[refined.vertexOrigin[v]] = v;
+  userEdges.resize(Eigen::Index(edges.size()), 2);
+  for (size_t i = 0; i < edges.size(); ++i) userEdges.row(Eigen::Index(i)) << toRefined[edges[i][0]], toRefined[edges[i][1]];
+  result.mesh = std::move(refined);
+  result.refinement = std::move(r);
+}
+
+/// Lays out each edge-connected component of result.mesh on its own and merges the parts (detail::mergeParts). A part
+/// that fails is a warning; only when every part fails is the first part's error thrown.
+LayoutResult layOutComponents(LayoutResult whole, const PipelineOptions& options, const RowMatrixXi& userEdges,
+                              nlohmann::ordered_json seconds, std::chrono::steady_clock::time_point start,
+                              const ProgressCallback& progress) {
+  const std::vector<std::vector<int>> components = detail::meshComponents(whole.mesh);
+  std::exception_ptr firstFailure;
+  for (const std::vector<int>& faces : components) {
+    ComponentPart part;
+    RowMatrixXd V;
+    RowMatrixXi F, edges;
+    detail::componentArrays(whole.mesh, faces, userEdges, part, V, F, edges);
+    try {
+      part.result = std::make_shared<LayoutResult>(runPipeline(V, F, options, edges, progress));
+    } catch (const AlgorithmFailure& e) {
+      part.error = e.what();
+      if (!firstFailure) firstFailure = std::current_exception();
+    } catch (const InvalidInput& e) {
+      part.error = e.what();
+      if (!firstFailure) firstFailure = std::current_exception();
+    }
+    whole.parts.push_back(std::move(part));
+  }
+  bool any = false;
+  for (const ComponentPart& part : whole.parts) any = any || part.result;
+  if (!any) std::rethrow_exception(firstFailure);
+  detail::mergeParts(whole, options.mesh);
+  for (const ComponentPart& part : whole.parts) {
+    if (!part.result || !part.result->stats.contains("seconds")) continue;
+    for (const auto& [stage, value] : part.result->stats["seconds"].items())
+      if (stage != "total" && stage != "info") seconds[stage] = seconds.value(stage, 0.0) + value.get<double>();
+  }
+  whole.stats["peak_rss_mb"] = peakRssMb();
+  seconds["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  whole.stats["seconds"] = seconds;
+  return whole;
+}
+
+/// rerunPipeline on a result of several parts: each part laid out before runs again from `from`, then they are merged.
+LayoutResult rerunComponents(const LayoutResult& previous, const PipelineOptions& options, Stage from,
+                             const ProgressCallback& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  LayoutResult whole;
+  whole.mesh = previous.mesh;
+  whole.warnings = previous.mesh.warnings;
+  for (const char* key : {"vertices", "triangles", "edges", "euler_characteristic", "boundary_loops", "components",
+                          "genus", "sharp_edges"})
+    if (previous.stats.contains(key)) whole.stats[key] = previous.stats[key];
+  std::exception_ptr firstFailure;
+  for (const ComponentPart& before : previous.parts) {
+    ComponentPart part = before;
+    if (before.result) {
+      try {
+        part.result = std::make_shared<LayoutResult>(rerunPipeline(*before.result, options, from, progress));
+      } catch (const AlgorithmFailure& e) {
+        part.result.reset();
+        part.error = e.what();
+        if (!firstFailure) firstFailure = std::current_exception();
+      }
+    }
+    whole.parts.push_back(std::move(part));
+  }
+  bool any = false;
+  for (const ComponentPart& part : whole.parts) any = any || part.result;
+  if (!any && firstFailure) std::rethrow_exception(firstFailure);
+  detail::mergeParts(whole, MeshOptions{});
+  nlohmann::ordered_json seconds = nlohmann::ordered_json::object();
+  for (const ComponentPart& part : whole.parts) {
+    if (!part.result || !part.result->stats.contains("seconds")) continue;
+    for (const auto& [stage, value] : part.result->stats["seconds"].items())
+      if (stage != "total" && stage != "rerun") seconds[stage] = seconds.value(stage, 0.0) + value.get<double>();
+  }
+  whole.stats["rerun_from"] = stageName(from);
+  whole.stats["peak_rss_mb"] = peakRssMb();
+  seconds["rerun"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  whole.stats["seconds"] = seconds;
+  return whole;
+}
+
+/// The message for a parametrization with flipped or degenerate triangles, naming the first one.
+std::string flippedMessage(const Mesh& mesh, const std::vector<int>& flipped) {
+  const int first = flipped.front();
+  const Eigen::RowVector3d centre =
+      (mesh.V.row(mesh.F(first, 0)) + mesh.V.row(mesh.F(first, 1)) + mesh.V.row(mesh.F(first, 2))) / 3.0;
+  std::ostringstream os;
+  os << "parametrization: " << flipped.size() << " triangles are flipped or degenerate (first: triangle "
+     << mesh.faceOrigin[first] << " near (" << centre(0) << ", " << centre(1) << ", " << centre(2)
+     << ")); the fine quad mesh needs a fold-free parametrization";
+  return os.str();
+}
+
+/// The param stage: the parametrization and its fine quads. When the attempt chain ends without a fold-free map (or
+/// fails) and later stages need the quads, the last resort is a finer grid: the unit is halved (four times the fine
+/// quads, as far as the resolution limit allows) and the chain runs again, with a warning. Returns the options the
+/// final parametrization ran with (the later solves use them too).
+ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
+                                          const ProgressCallback& progress) {
+  constexpr int kMaxHalvings = 2;
+  ParametrizationOptions used = options;
+  for (int halving = 0;; ++halving) {
+    std::string failure;
+    try {
+      result.param = computeParametrization(result.mesh, *result.features, *result.field, used, progress);
+      const std::vector<int> flipped = flippedTriangles(result.mesh, result.param->uv);
+      if (flipped.empty()) {
+        result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
+        break;
+      }
+      failure = flippedMessage(result.mesh, flipped);
+    } catch (const AlgorithmFailure& e) {
+      failure = e.what();
+    }
+    result.quads.reset();
+    ParametrizationOptions finer = used;
+    finer.unitInEdgeLengths *= 0.5;
+    bool fits = int(until) > int(Stage::Param) && halving < kMaxHalvings;
+    if (fits) {
+      try {
+        checkResolution(result.mesh, finer);
+      } catch (const InvalidInput&) {
+        fits = false;
+      }
+    }
+    if (!fits) {
+      if (int(until) > int(Stage::Param) || !result.param) throw AlgorithmFailure(failure);
+      result.warnings.push_back(failure + ": no quads extracted");
+      break;
+    }
+    result.warnings.push_back(failure + " at a unit of " + std::to_string(used.unitInEdgeLengths) +
+                              " mean edge lengths; solved again on a finer grid (unit " +
+                              std::to_string(finer.unitInEdgeLengths) + ", four times the fine quads)");
+    used = finer;
+  }
+  result.unitInEdgeLengths = used.unitInEdgeLengths;
+  result.stats["unit_in_edge_lengths"] = used.unitInEdgeLengths;
+  return used;
 }
 
 /// The stats of the parametrization and the fine quads (param stage; again after an applied alignment).
@@ -362,10 +552,22 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
   stats["genus"] = ms.genus;
   stats["sharp_edges"] = ms.sharpEdges;
   reportProgress(progress, "info", 1.0);
+  RowMatrixXi userEdges(0, 2);
+  if (int(until) >= int(Stage::Field)) {
+    userEdges = mapUserEdges(result.mesh, userFeatureEdges, int(V.rows()));
+    if (result.mesh.stats.components > 1)
+      return layOutComponents(std::move(result), options, userEdges, std::move(seconds), start, progress);
+    refineCoarseMesh(result, options.mesh, userEdges);
+    result.warnings = result.mesh.warnings;
+    stats["refinement_levels"] = result.refinement ? result.refinement->levels : 0;
+    if (result.refinement) {
+      stats["refined_vertices"] = result.mesh.numVertices();
+      stats["refined_triangles"] = result.mesh.numFaces();
+    }
+  }
   if (int(until) >= int(Stage::Param)) checkResolution(result.mesh, options.param); // refuse absurd resolutions
 
   if (int(until) >= int(Stage::Field)) {
-    RowMatrixXi userEdges = mapUserEdges(result.mesh, userFeatureEdges, int(V.rows()));
     StageTimer timer(seconds, "field");
     result.features = detectFeatures(result.mesh, options.features, userEdges, progress);
     result.field = computeCrossField(result.mesh, *result.features, options.field, progress);
@@ -377,31 +579,17 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     stats["index_sum"] = result.field->indexSum;
   }
 
+  PipelineOptions effective = options; // with the unit the parametrization ran at
   if (int(until) >= int(Stage::Param)) {
     StageTimer timer(seconds, "param");
-    result.param = computeParametrization(result.mesh, *result.features, *result.field, options.param, progress);
-    const std::vector<int> flippedList = flippedTriangles(result.mesh, result.param->uv);
-    if (!flippedList.empty()) {
-      const int first = flippedList.front();
-      const Eigen::RowVector3d centre = (result.mesh.V.row(result.mesh.F(first, 0)) +
-                                         result.mesh.V.row(result.mesh.F(first, 1)) +
-                                         result.mesh.V.row(result.mesh.F(first, 2))) / 3.0;
-      std::ostringstream os;
-      os << "parametrization: " << flippedList.size() << " triangles are flipped or degenerate (first: triangle "
-         << result.mesh.faceOrigin[first] << " near (" << centre(0) << ", " << centre(1) << ", " << centre(2)
-         << ")); the fine quad mesh needs a fold-free parametrization";
-      if (int(until) > int(Stage::Param)) throw AlgorithmFailure(os.str());
-      result.warnings.push_back(os.str() + ": no quads extracted");
-    } else {
-      result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
-    }
+    effective.param = runParametrization(result, options.param, until, progress);
     recordParamStats(result);
     timer.stop();
     result.stagesRun.push_back(Stage::Param);
   }
 
-  runAlignment(result, options, until, seconds, progress);
-  runLateStages(result, options, Stage::TMesh, until, seconds, progress);
+  runAlignment(result, effective, until, seconds, progress);
+  runLateStages(result, effective, Stage::TMesh, until, seconds, progress);
 
   stats["peak_rss_mb"] = peakRssMb();
   seconds["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -420,9 +608,14 @@ LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& 
   if (from == Stage::Optimize)
     TMESH_REQUIRE(previous.tmesh || previous.initialTMesh, "the earlier result has no T-mesh to optimize");
   if (from == Stage::Fit) TMESH_REQUIRE(previous.tmesh.has_value(), "the earlier result has no T-mesh to fit");
+  if (!previous.parts.empty()) return rerunComponents(previous, options, from, progress);
   const auto start = std::chrono::steady_clock::now();
   LayoutResult result;
   result.mesh = previous.mesh;
+  result.refinement = previous.refinement;
+  result.unitInEdgeLengths = previous.unitInEdgeLengths;
+  PipelineOptions effective = options; // the alignment's solve runs at the unit of the first one
+  if (previous.unitInEdgeLengths > 0) effective.param.unitInEdgeLengths = previous.unitInEdgeLengths;
   result.features = previous.features;
   result.field = previous.field;
   result.param = previous.param;
@@ -470,10 +663,10 @@ LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& 
       if (previous.stats["seconds"].contains(name)) seconds[name] = previous.stats["seconds"][name];
     }
   if (from == Stage::Align) {
-    runAlignment(result, options, until, seconds, progress);
-    runLateStages(result, options, Stage::TMesh, until, seconds, progress);
+    runAlignment(result, effective, until, seconds, progress);
+    runLateStages(result, effective, Stage::TMesh, until, seconds, progress);
   } else {
-    runLateStages(result, options, from, until, seconds, progress);
+    runLateStages(result, effective, from, until, seconds, progress);
   }
   result.stats["rerun_from"] = stageName(from);
   result.stats["peak_rss_mb"] = peakRssMb();
@@ -554,6 +747,13 @@ nlohmann::ordered_json layoutJson(const LayoutResult& result) {
   j["stats"] = result.stats;
   j["warnings"] = result.warnings;
   const Mesh& mesh = result.mesh;
+  if (result.refinement) {
+    // Every id below is of the refined mesh (refined.obj); triangle_origin maps its triangles to the input's.
+    j["refinement"] = {{"levels", result.refinement->levels},
+                       {"vertices", result.refinement->V.rows()},
+                       {"triangles", result.refinement->F.rows()},
+                       {"triangle_origin", result.refinement->faceOrigin}};
+  }
   if (result.features) {
     // Feature edges as vertex pairs in the caller's numbering.
     nlohmann::ordered_json edges = nlohmann::ordered_json::array();
@@ -716,6 +916,15 @@ void writeLayoutFiles(const LayoutResult& result, const std::string& directory) 
   out << layoutJson(result).dump(1) << "\n";
   TMESH_CHECK(out.good(), "writing layout.json failed");
   const fs::path dir(directory);
+  if (result.refinement) {
+    std::ofstream obj(dir / "refined.obj");
+    TMESH_REQUIRE(obj, "cannot write '" << (dir / "refined.obj").string() << "'");
+    obj << "# the refined mesh that every triangle and vertex id of layout.json refers to\n" << std::setprecision(17);
+    const Refinement& r = *result.refinement;
+    for (int v = 0; v < r.V.rows(); ++v) obj << "v " << r.V(v, 0) << " " << r.V(v, 1) << " " << r.V(v, 2) << "\n";
+    for (int f = 0; f < r.F.rows(); ++f) obj << "f " << r.F(f, 0) + 1 << " " << r.F(f, 1) + 1 << " " << r.F(f, 2) + 1 << "\n";
+    TMESH_CHECK(obj.good(), "writing refined.obj failed");
+  }
   if (result.param) writeParamObj(result.mesh, *result.param, (dir / "param.obj").string());
   if (result.quads) writeQuadsObj(*result.quads, (dir / "quads.obj").string());
   if (result.tmesh) {

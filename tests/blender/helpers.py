@@ -116,6 +116,26 @@ def non_manifold_fin(name):
     return obj
 
 
+def moebius_strip(name, n=24):
+    """A Moebius strip of 2 n triangles (no orientation exists, so no repair helps), as a new active object."""
+    import math
+
+    verts, faces = [], []
+    for i in range(n):
+        t = 2 * math.pi * i / n
+        for s in (-0.3, 0.3):
+            r = 1 + s * math.cos(t / 2)
+            verts.append((r * math.cos(t), r * math.sin(t), s * math.sin(t / 2)))
+    for i in range(n):
+        a, b = 2 * i, 2 * i + 1
+        if i + 1 < n:
+            c, d = 2 * i + 2, 2 * i + 3
+        else:  # the half twist: the last rung joins the first one turned over
+            c, d = 1, 0
+        faces += [(a, c, b), (b, c, d)]
+    return object_from_pydata(name, verts, faces)
+
+
 def make_active(obj):
     for o in bpy.context.view_layer.objects:
         o.select_set(False)

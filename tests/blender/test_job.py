@@ -91,6 +91,7 @@ def test_marked_edges_are_passed_as_features(scene):
     me.update()  # tags the depsgraph, as an edit in the UI does (the job reads the evaluated mesh)
 
     values = _values(scene)
+    values["min_triangles"] = 0  # the sphere's own edges (a refined sphere splits each marked edge in two)
     j = job.prepare_job(bpy.context, obj, values)
     assert j.features is not None and len(j.features) == 24
     res = j.run()
@@ -108,13 +109,22 @@ def test_result_polygons_map_to_source_polygons(scene):
 
     bpy.ops.mesh.primitive_cylinder_add(vertices=12)  # two 12-gons and 12 quads
     obj = bpy.context.active_object
-    result, _ = job.run_sync(bpy.context, obj, _values(scene))
-    me = result.data
-    src_poly = np.empty(len(me.polygons), dtype=np.int32)
-    me.attributes[mesh_io.ATTR_SOURCE_POLYGON].data.foreach_get("value", src_poly)
-    counts = np.bincount(src_poly, minlength=len(obj.data.polygons))
-    sizes = np.array([p.loop_total for p in obj.data.polygons])
-    assert np.array_equal(counts, sizes - 2)  # an n-gon becomes n - 2 triangles
+    for min_triangles in (0, 1000):
+        values = _values(scene)
+        values["min_triangles"] = min_triangles
+        result, res = job.run_sync(bpy.context, obj, values)
+        me = result.data
+        src_poly = np.empty(len(me.polygons), dtype=np.int32)
+        me.attributes[mesh_io.ATTR_SOURCE_POLYGON].data.foreach_get("value", src_poly)
+        counts = np.bincount(src_poly, minlength=len(obj.data.polygons))
+        sizes = np.array([p.loop_total for p in obj.data.polygons])
+        # An n-gon becomes n - 2 triangles, each refined into 4^levels (48 triangles are refined 3 times).
+        levels = res.stats["refinement_levels"]
+        assert levels == (0 if min_triangles == 0 else 3)
+        assert np.array_equal(counts, (sizes - 2) * 4**levels)
+        # The refined result lies on the source: its first vertices are the source's, the rest on its edges.
+        src = helpers.vertex_array(obj.data)
+        assert np.array_equal(helpers.vertex_array(me)[: len(src)], src)
 
 
 def test_polygon_result_keeps_source_polygons(scene):
@@ -127,6 +137,7 @@ def test_polygon_result_keeps_source_polygons(scene):
     sub.levels = 2
     values = _values(scene)
     values["result_topology"] = "POLYGONS"
+    values["min_triangles"] = 0  # a refined result cannot keep the source polygons
     result, res = job.run_sync(bpy.context, obj, values)
     me = result.data
     assert len(me.polygons) == 96 and all(p.loop_total == 4 for p in me.polygons)
@@ -141,6 +152,8 @@ def test_polygon_result_keeps_source_polygons(scene):
     assert result["tmesh_source"] == obj.name
 
     # Switching back replaces the polygon result with a triangle one.
-    result, _ = job.run_sync(bpy.context, obj, _values(scene))
+    values = _values(scene)
+    values["min_triangles"] = 0
+    result, _ = job.run_sync(bpy.context, obj, values)
     assert [o.name for o in job.find_result_objects(obj.name)] == [obj.name + "_tmesh"]
     assert len(result.data.polygons) == 192

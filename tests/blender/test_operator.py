@@ -40,11 +40,15 @@ def _run_and_check(obj):
     assert stats["components"] == 1
     assert stats["genus"] == (2 - expected["euler_characteristic"] - expected["boundary_loops"]) // 2
 
-    # The result is the triangulated copy: same vertices, one polygon per triangle, same V - E + F.
+    # The result is the triangulated copy (refined if the source is coarse: its vertices first, the rest on its
+    # edges): one polygon per triangle, same V - E + F.
     res_topo = helpers.topology(result.data)
-    assert res_topo["faces"] == expected["triangles"]
+    refined = stats.get("refinement_levels", 0) > 0
+    assert res_topo["faces"] == (stats["refined_triangles"] if refined else expected["triangles"])
+    assert res_topo["faces"] == expected["triangles"] * 4 ** stats.get("refinement_levels", 0)
     assert res_topo["euler_characteristic"] == expected["euler_characteristic"]
-    assert np.array_equal(helpers.vertex_array(result.data), before)
+    assert np.array_equal(helpers.vertex_array(result.data)[: len(before)], before)
+    assert len(helpers.vertex_array(result.data)) == (stats["refined_vertices"] if refined else len(before))
     if "singularities" in stats:
         # Poincare-Hopf: the indices of a cross field sum to the Euler characteristic.
         assert stats["index_sum"] == pytest.approx(expected["euler_characteristic"])
@@ -118,12 +122,12 @@ def test_rerun_replaces_the_previous_result(scene):
     assert first_mesh not in bpy.data.meshes or bpy.data.meshes[first_mesh].users > 0
 
 
-@pytest.mark.parametrize("make", ["non_manifold", "empty", "loose_edges_only"])
+@pytest.mark.parametrize("make", ["non_orientable", "empty", "loose_edges_only"])
 def test_bad_input_reports_error_and_leaves_scene_unchanged(scene, make):
     from tmesh_layout import operators
 
-    if make == "non_manifold":
-        helpers.non_manifold_fin("fin")
+    if make == "non_orientable":
+        helpers.moebius_strip("moebius")
     elif make == "empty":
         helpers.object_from_pydata("empty", [], [])
     else:
@@ -143,13 +147,34 @@ def test_bad_input_reports_error_and_leaves_scene_unchanged(scene, make):
     assert helpers.scene_state() == state
 
 
-def test_non_manifold_message_names_the_edge(scene):
+def test_non_manifold_input_is_repaired_or_named(scene):
+    """A fin on a plate (an edge of three triangles) is split into sheets on a copy, with a warning; with repair
+    off the error names the edge by Blender's vertex indices."""
     from tmesh_layout import operators
 
-    helpers.non_manifold_fin("fin")
+    obj = helpers.non_manifold_fin("fin")
+    before = helpers.vertex_array(obj.data).copy()
+    reports = helpers.Reports()
+    assert operators.execute_layout(bpy.context, reports) == {"FINISHED"}
+    assert any("non-manifold edges" in w for w in reports.of("WARNING")), reports.items
+    result = bpy.data.objects[obj.name + "_tmesh"]
+    assert helpers.topology(result.data)["nonmanifold_edges"] == 0
+    assert np.array_equal(helpers.vertex_array(obj.data), before)
+    assert helpers.topology(obj.data)["nonmanifold_edges"] == 1  # the source keeps its fin
+
+    bpy.context.scene.tmesh_layout.repair = False
     reports = helpers.Reports()
     assert operators.execute_layout(bpy.context, reports) == {"CANCELLED"}
-    assert "non-manifold" in reports.of("ERROR")[0]
+    assert "non-manifold edge between vertices 0 and 1" in reports.of("ERROR")[0]
+
+
+def test_non_orientable_message_says_so(scene):
+    from tmesh_layout import operators
+
+    helpers.moebius_strip("moebius")
+    reports = helpers.Reports()
+    assert operators.execute_layout(bpy.context, reports) == {"CANCELLED"}
+    assert "non-orientable" in reports.of("ERROR")[0]
 
 
 def test_bad_settings_report_error(scene):

@@ -162,9 +162,9 @@ def _expect_failure_leaves_everything(name, match, expect_error=True):
     _assert_same(before, _snapshot(name))  # back at "base": the marker is gone, nothing else changed
 
 
-def test_non_manifold_input_leaves_scene_source_and_undo_stack(scene):
-    obj = helpers.non_manifold_fin("safety_fin")
-    _expect_failure_leaves_everything(obj.name, "non-manifold edge")
+def test_non_orientable_input_leaves_scene_source_and_undo_stack(scene):
+    obj = helpers.moebius_strip("safety_moebius")
+    _expect_failure_leaves_everything(obj.name, "non-orientable")
 
 
 def test_invalid_option_from_native_code_leaves_everything(source):

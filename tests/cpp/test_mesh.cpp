@@ -50,13 +50,21 @@ TEST(MeshValidation, NonFiniteCoordinatesNameVertex) {
   expectInvalid([&] { buildMesh(V, quadF()); }, "vertex 2 has a non-finite coordinate");
 }
 
+// Non-manifold edges and vertices and flipped triangles are repaired by default (test_mesh_repair.cpp); with
+// RepairPolicy::Reject each is an error naming the first offending element.
+static MeshOptions rejecting() {
+  MeshOptions o;
+  o.repair = RepairPolicy::Reject;
+  return o;
+}
+
 TEST(MeshValidation, NonManifoldEdgeIsRejected) {
   // Three triangles around the edge (0, 1).
   RowMatrixXd V(5, 3);
   V << 0, 0, 0, 1, 0, 0, 0.5, 1, 0, 0.5, -1, 0, 0.5, 0, 1;
   RowMatrixXi F(3, 3);
   F << 0, 1, 2, 1, 0, 3, 0, 1, 4;
-  expectInvalid([&] { buildMesh(V, F); }, "non-manifold edge between vertices 0 and 1");
+  expectInvalid([&] { buildMesh(V, F, rejecting()); }, "non-manifold edge between vertices 0 and 1");
 }
 
 TEST(MeshValidation, BowtieVertexIsRejected) {
@@ -65,20 +73,21 @@ TEST(MeshValidation, BowtieVertexIsRejected) {
   V << 0, 0, 0, 1, 0, 0, 1, 1, 0, -1, 0, 0, -1, -1, 0;
   RowMatrixXi F(2, 3);
   F << 0, 1, 2, 0, 3, 4;
-  expectInvalid([&] { buildMesh(V, F); }, "non-manifold vertex 0");
+  expectInvalid([&] { buildMesh(V, F, rejecting()); }, "non-manifold vertex 0");
 }
 
 TEST(MeshValidation, InconsistentOrientationIsRejected) {
   RowMatrixXi F = quadF();
   F.row(1) << 0, 3, 2; // the flipped second triangle traverses 2 -> 0 like the first
-  expectInvalid([&] { buildMesh(quadV(), F); }, "inconsistent orientation");
+  expectInvalid([&] { buildMesh(quadV(), F, rejecting()); }, "inconsistent orientation");
 }
 
 TEST(MeshValidation, MoebiusStripIsRejectedAsNonOrientable) {
   const auto mesh_VF = tmesh::testing::moebiusStrip(12);
   const RowMatrixXd& V = mesh_VF.first;
   const RowMatrixXi& F = mesh_VF.second;
-  expectInvalid([&] { buildMesh(V, F); }, "non-orientable");
+  expectInvalid([&] { buildMesh(V, F, rejecting()); }, "non-orientable");
+  expectInvalid([&] { buildMesh(V, F); }, "non-orientable"); // no repair can orient it
 }
 
 TEST(MeshValidation, PolygonsAreRejectedUnlessTriangulated) {

@@ -164,7 +164,8 @@ TEST(Cli, ExitCodesDistinguishBadInputFromSuccess) {
   EXPECT_EQ(runCli("info " + quad.string(), &err), 2);
   EXPECT_NE(err.find("face 0 has 4 corners"), std::string::npos) << err;
   EXPECT_EQ(runCli("info " + quad.string() + " --triangulate"), 0);
-  EXPECT_EQ(runCli("info " + nonManifold.string(), &err), 2);
+  EXPECT_EQ(runCli("info " + nonManifold.string()), 0) << "repaired: split into sheets";
+  EXPECT_EQ(runCli("info " + nonManifold.string() + " --reject", &err), 2);
   EXPECT_NE(err.find("non-manifold edge"), std::string::npos) << err;
   EXPECT_EQ(runCli("info /nonexistent/file.obj", &err), 2);
   EXPECT_NE(err.find("no such file"), std::string::npos) << err;
@@ -232,6 +233,7 @@ TEST(Pipeline, ReindexedMeshReportsInTheCallersOrder) {
   PipelineOptions o;
   o.until = Stage::TMesh;
   o.mesh.reorderMinTriangles = 0;
+  o.mesh.minTriangles = 0; // 768 triangles: not refined, the re-indexing is what is tested
   const LayoutResult r = runPipeline(V, F, o);
   ASSERT_TRUE(r.param && r.trianglePatches);
   int moved = 0;

@@ -13,7 +13,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -198,9 +200,16 @@ TEST(RobustnessCli, ZeroAreaAndNeedleTriangles) {
   EXPECT_NE(warnings.find("zero-area"), std::string::npos) << warnings;
   expectRejected(sliver.string() + " --reject", "triangle 2 has zero area");
   fieldStats(sliver);
-  // An isolated zero-area triangle cannot be flipped away: rejected, naming it.
+  // An isolated zero-area triangle cannot be flipped away: it carries no surface and is dropped; when nothing else is
+  // left, the mesh is rejected, naming it.
   expectRejected(writeFile("collinear.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").string(),
-                 "could not be repaired");
+                 "triangle 0 has zero area; every triangle has zero area");
+  std::string dropped;
+  auto c = infoJson(writeFile("collinear_beside.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 0 0\nv 6 0 0\nv 7 0 0\n"
+                                                      "f 1 2 3\nf 4 5 6\n"),
+                    "", &dropped);
+  EXPECT_EQ(c["triangles"], 1);
+  EXPECT_NE(dropped.find("dropped the 1 that no edge flip could repair"), std::string::npos) << dropped;
   // A triangle with a repeated corner is dropped (or rejected).
   fs::path repeated = writeFile("repeated.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 1 2\n");
   EXPECT_EQ(infoJson(repeated)["triangles"], 1);
@@ -290,22 +299,34 @@ TEST(RobustnessCli, ScaleInvariance) {
 }
 
 TEST(RobustnessCli, NonManifoldAndNonOrientable) {
-  expectRejected(writeFile("nm_edge.obj", "v 0 0 0\nv 1 0 0\nv .5 1 0\nv .5 -1 0\nv .5 0 1\n"
-                                          "f 1 2 3\nf 2 1 4\nf 1 2 5\n")
-                     .string(),
-                 "non-manifold edge between vertices 0 and 1");
-  expectRejected(writeFile("bowtie.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv -1 0 0\nv -1 -1 0\nf 1 2 3\nf 1 4 5\n").string(),
-                 "non-manifold vertex 0");
-  // Two cubes sharing one corner vertex (a bowtie on a closed surface).
+  // Repaired on a copy by default (each repair a warning), rejected with --reject naming the first element; a
+  // non-orientable surface is an error either way.
+  auto repairedOrRejected = [](const fs::path& file, const std::string& repaired, const std::string& rejected) {
+    std::string warnings;
+    infoJson(file, "", &warnings);
+    EXPECT_NE(warnings.find(repaired), std::string::npos) << file << ": " << warnings;
+    expectRejected(file.string() + " --reject", rejected);
+  };
+  repairedOrRejected(writeFile("nm_edge.obj", "v 0 0 0\nv 1 0 0\nv .5 1 0\nv .5 -1 0\nv .5 0 1\n"
+                                              "f 1 2 3\nf 2 1 4\nf 1 2 5\n"),
+                     "split 1 non-manifold edges", "non-manifold edge between vertices 0 and 1");
+  repairedOrRejected(writeFile("bowtie.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv -1 0 0\nv -1 -1 0\nf 1 2 3\nf 1 4 5\n"),
+                     "split 1 non-manifold vertices", "non-manifold vertex 0");
+  // Two cubes sharing one corner vertex (a bowtie on a closed surface): two closed components after the split.
   auto cube = tmesh::testing::cubeMesh(1);
   RowMatrixXd V(2 * cube.first.rows(), 3);
   V << cube.first, (cube.first.array() + 1.0).matrix(); // corner (.5,.5,.5) of the first = (-.5,-.5,-.5)+1
   RowMatrixXi F(2 * cube.second.rows(), 3);
   F << cube.second, (cube.second.array() + int(cube.first.rows())).matrix();
-  expectRejected(writeObj("cubes_corner.obj", {V, F}).string(), "non-manifold vertex");
-  expectRejected(writeFile("flipped.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 4 3\n").string(),
-                 "inconsistent orientation");
+  const fs::path cubes = writeObj("cubes_corner.obj", {V, F});
+  repairedOrRejected(cubes, "non-manifold vertices", "are duplicates (same position)"); // merged first
+  auto two = infoJson(cubes);
+  EXPECT_EQ(two["components"], 2);
+  EXPECT_EQ(two["euler_characteristic"], 4);
+  repairedOrRejected(writeFile("flipped.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 4 3\n"),
+                     "re-oriented 1 triangles", "inconsistent orientation");
   expectRejected(writeObj("moebius.obj", tmesh::testing::moebiusStrip(16)).string(), "non-orientable");
+  expectRejected(writeObj("moebius.obj", tmesh::testing::moebiusStrip(16)).string() + " --reject", "non-orientable");
 }
 
 TEST(RobustnessCli, OpenBoundariesWithCorners) {
@@ -367,7 +388,10 @@ TEST(RobustnessCli, ElongatedThinShapes) {
   box.first.col(2) *= 0.001;
   auto b = fieldStats(writeObj("thinbox.obj", box));
   EXPECT_EQ(b["euler_characteristic"], 2);
-  EXPECT_EQ(b["feature_edges"], 12);
+  EXPECT_EQ(b["refinement_levels"], 4) << "12 triangles are refined to 3072";
+  EXPECT_EQ(b["feature_edges"], 12 * 16) << "each of the 12 box edges split into 16";
+  auto unrefined = fieldStats(writeObj("thinbox.obj", box), "--min-triangles 0");
+  EXPECT_EQ(unrefined["feature_edges"], 12);
   // A long thin tube (radius 1e-3, length 10), well-shaped triangles along it.
   auto [V, F] = tmesh::testing::torusMesh(400, 6, 10.0, 1e-3);
   auto t = fieldStats(writeObj("thintorus.obj", {V, F}));
@@ -409,6 +433,160 @@ TEST(RobustnessCli, MalformedAndTruncatedFiles) {
   std::string binStl(80, '\0');
   binStl += std::string("\x05\x00\x00\x00", 4) + std::string(30, '\0'); // claims 5 triangles, holds 0.6
   expectRejected(writeFile("trunc_bin.stl", binStl).string(), "cannot read");
+}
+
+namespace {
+
+/// Appends scalars to a binary PLY body in the given byte order.
+struct PlyBytes {
+  bool bigEndian = false;
+  std::string bytes;
+  template <class T> PlyBytes& put(T v) {
+    char b[sizeof(T)];
+    std::memcpy(b, &v, sizeof(T));
+    if (bigEndian) std::reverse(b, b + sizeof(T));
+    bytes.append(b, sizeof(T));
+    return *this;
+  }
+};
+
+/// The single triangle (0,0,0) (1,0,0) (0,1,0) as a binary little-endian PLY: header + 3 x 12 + 13 bytes.
+const std::string kPlyTriHeader = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                                  "property float y\nproperty float z\nelement face 1\n"
+                                  "property list uchar int vertex_indices\nend_header\n";
+std::string plyTriBody() {
+  PlyBytes b;
+  for (float c : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f})
+    b.put(c);
+  b.put(uint8_t(3)).put(int32_t(0)).put(int32_t(1)).put(int32_t(2));
+  return b.bytes;
+}
+
+/// `info --json` statistics without the timings.
+nlohmann::json infoCounts(const fs::path& file) {
+  nlohmann::json s = infoJson(file);
+  s.erase("seconds");
+  s.erase("peak_rss_mb");
+  return s;
+}
+
+} // namespace
+
+// The file found by scripts/fuzz.sh 300: a binary PLY whose format line is garbled; OpenMesh's PLY reader died with
+// SIGSEGV in can_u_read (exit 139). PLY is read by our own reader now, which rejects the header.
+TEST(RobustnessCli, GarbledPlyHeaderFromTheFuzzerIsRejected) {
+  const fs::path p = fs::path(TMESH_SHARED_MESHES) / "bad" / "ply_header_segv.ply";
+  if (!fs::exists(p)) GTEST_SKIP() << "not found: " << p;
+  expectRejected(p.string(), "garbled header");
+  expectRejected(p.string(), "line 2 of the PLY header");
+}
+
+TEST(RobustnessCli, MalformedPlyHeaders) {
+  const std::string body = plyTriBody();
+  ASSERT_EQ(runCli("info " + writeFile("tri_bin.ply", kPlyTriHeader + body).string()).code, 0);
+  auto header = [&](const std::string& from, const std::string& to) {
+    std::string h = kPlyTriHeader;
+    const size_t at = h.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return h.replace(at, from.size(), to);
+  };
+  struct Case {
+    const char* name;
+    std::string bytes;
+    const char* needle;
+  };
+  const Case cases[] = {
+      // the fuzzer's kind: non-text bytes in the format line, swallowing the next line's start
+      {"garbled_format", header("1.0\nel", std::string("1.\xd0\xf5\x9a\x9c", 6)) + body, "garbled header"},
+      {"nul_in_header", header("vertex 3", std::string("vertex\0 3", 9)) + body, "garbled header"},
+      {"format_version", header("1.0", "2.0") + body, "unsupported format"},
+      {"format_name", header("binary_little_endian", "binary_middle_endian") + body, "unsupported format"},
+      {"no_format", header("format binary_little_endian 1.0\n", "") + body, "before the format line"},
+      {"type", header("float y", "flaot y") + body, "unknown type"},
+      {"list_float_count", header("list uchar int", "list float int") + body, "integer count type"},
+      {"list_float_items", header("list uchar int", "list uchar float") + body, "integer item type"},
+      {"count_word", header("vertex 3", "vertex three") + body, "malformed PLY element line"},
+      {"count_negative", header("vertex 3", "vertex -3") + body, "malformed PLY element line"},
+      {"keyword", header("element face", "elemnt face") + body, "unknown keyword"},
+      {"property_first",
+       header("format binary_little_endian 1.0\n", "format binary_little_endian 1.0\nproperty float w\n") + body,
+       "before any element"},
+      {"no_z", header("property float z\n", "") + body, "no x, y and z"},
+      {"no_indices", header("vertex_indices", "vertex_ids") + body, "no vertex_indices"},
+      {"no_end_header", header("end_header\n", "") + body, "end_header"},
+      {"huge_count", header("vertex 3", "vertex 2000000000") + body, "truncated"},
+      {"truncated", kPlyTriHeader + body.substr(0, body.size() - 3), "face 0 of 1 (truncated"},
+      {"trailing", kPlyTriHeader + body + "garbage", "follow the last element"},
+      {"huge_list", header("list uchar int", "list uint int") + body, "truncated"},
+  };
+  for (const auto& c : cases)
+    expectRejected(writeFile(std::string("bad_") + c.name + ".ply", c.bytes).string(), c.needle);
+}
+
+TEST(RobustnessCli, ValidPlyFilesReadAsTheirObj) {
+  // a torus with coordinates exactly representable as floats, so every format holds the same numbers
+  auto [V, F] = tmesh::testing::torusMesh(12, 8);
+  V = V.cast<float>().cast<double>();
+  const fs::path obj = writeObj("ply_ref.obj", {V, F});
+  const std::string nv = std::to_string(V.rows()), nf = std::to_string(F.rows());
+  std::ostringstream ascii;
+  ascii << std::setprecision(17) << "ply\r\nformat ascii 1.0\r\ncomment written by the test\r\nelement vertex " << nv
+        << "\r\nproperty float x\r\nproperty float y\r\nproperty float z\r\nproperty uchar red\r\nelement face " << nf
+        << "\r\nproperty list uchar int vertex_indices\r\nend_header\r\n";
+  for (int i = 0; i < V.rows(); ++i)
+    ascii << V(i, 0) << " " << V(i, 1) << " " << V(i, 2) << " 255\n";
+  for (int f = 0; f < F.rows(); ++f)
+    ascii << "3 " << F(f, 0) << " " << F(f, 1) << " " << F(f, 2) << "\n";
+  // little endian: floats, normals and a colour per vertex, a flag per face, an edge element after the faces
+  PlyBytes le;
+  for (int i = 0; i < V.rows(); ++i) {
+    le.put(float(V(i, 0))).put(float(V(i, 1))).put(float(V(i, 2)));
+    le.put(0.f).put(0.f).put(1.f).put(uint8_t(1)).put(uint8_t(2)).put(uint8_t(3));
+  }
+  for (int f = 0; f < F.rows(); ++f)
+    le.put(uint8_t(3)).put(int32_t(F(f, 0))).put(int32_t(F(f, 1))).put(int32_t(F(f, 2))).put(uint8_t(7));
+  le.put(int32_t(0)).put(int32_t(1));
+  const std::string leHeader = "ply\nformat binary_little_endian 1.0\nobj_info test\nelement vertex " + nv +
+                               "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\n"
+                               "property float ny\nproperty float nz\nproperty uchar red\nproperty uchar green\n"
+                               "property uchar blue\nelement face " +
+                               nf +
+                               "\nproperty list uchar int vertex_indices\nproperty uchar flags\nelement edge 1\n"
+                               "property int vertex1\nproperty int vertex2\nend_header\n";
+  // big endian: doubles in the order z, x, y, uint32 indices (vertex_index), a material element first
+  PlyBytes be{true};
+  be.put(uint8_t(2)).put(int16_t(-1)).put(int16_t(5));
+  for (int i = 0; i < V.rows(); ++i)
+    be.put(V(i, 2)).put(V(i, 0)).put(V(i, 1));
+  for (int f = 0; f < F.rows(); ++f)
+    be.put(uint8_t(3)).put(uint32_t(F(f, 0))).put(uint32_t(F(f, 1))).put(uint32_t(F(f, 2)));
+  const std::string beHeader = "ply\nformat binary_big_endian 1.0\nelement material 1\n"
+                               "property list uchar short ids\nelement vertex " +
+                               nv + "\nproperty double z\nproperty float64 x\nproperty double y\nelement face " + nf +
+                               "\nproperty list uint8 uint32 vertex_index\nend_header\n";
+  RowMatrixXd V0;
+  std::vector<std::vector<int>> P0;
+  readMeshFile(obj.string(), V0, P0);
+  const nlohmann::json ref = infoCounts(obj);
+  EXPECT_EQ(ref["vertices"], V.rows());
+  const std::vector<std::pair<std::string, std::string>> files = {
+      {"ply_ascii.ply", ascii.str()}, {"ply_le.ply", leHeader + le.bytes}, {"ply_be.ply", beHeader + be.bytes}};
+  for (const auto& [name, bytes] : files) {
+    const fs::path p = writeFile(name, bytes);
+    RowMatrixXd V1;
+    std::vector<std::vector<int>> P1;
+    readMeshFile(p.string(), V1, P1);
+    EXPECT_TRUE(V1.rows() == V0.rows() && V1 == V0) << name << ": other vertices than the OBJ";
+    EXPECT_EQ(P1, P0) << name << ": other faces than the OBJ";
+    EXPECT_EQ(infoCounts(p), ref) << name;
+  }
+  // nan in an ASCII PLY now reaches buildMesh's check (OpenMesh's parser said "face 0 has 0 corners")
+  expectRejected(writeFile("ply_nan.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                          "property float y\nproperty float z\nelement face 1\n"
+                                          "property list uchar int vertex_indices\nend_header\n"
+                                          "0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n")
+                     .string(),
+                 "vertex 1 has a non-finite coordinate");
 }
 
 // ---------------------------------------------------------------------------------------------------------------

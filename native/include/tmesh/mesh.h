@@ -13,6 +13,7 @@
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,11 @@ struct MeshOptions {
   /// far apart in memory; in that order the stages that walk the mesh run up to twice as slow. Below the threshold
   /// the mesh fits in the cache and keeps the caller's order. Negative: never.
   int reorderMinTriangles = 100000;
+  /// A mesh with fewer triangles than this is too coarse to carry the field and the fine grid (Blender's cube: 12
+  /// triangles, every vertex a corner; no vertex is left free). runPipeline refines a copy by midpoint 1-to-4
+  /// subdivision, which keeps the surface exactly, until it has at least this many triangles; the results then refer
+  /// to the refined mesh (LayoutResult::refinement). 0: never refine.
+  int minTriangles = 1000;
 };
 
 /// Numbers describing a valid mesh (after repair).
@@ -92,9 +98,28 @@ struct Mesh {
 /// (with RepairPolicy::Reject) degenerate triangles, duplicate vertices/faces and unreferenced vertices.
 Mesh buildMesh(const RowMatrixXd& V, const RowMatrixXi& F, const MeshOptions& options = {});
 
+/// The half-edge mesh of arrays that are already a valid oriented 2-manifold (as buildMesh leaves them), without
+/// repair or re-indexing: rows stay rows. `vertexOrigin` / `faceOrigin` are stored as given.
+/// Throws AlgorithmFailure if the arrays are not manifold after all.
+Mesh meshFromValidArrays(const RowMatrixXd& V, const RowMatrixXi& F, std::vector<int> vertexOrigin,
+                         std::vector<int> faceOrigin, const MeshOptions& options = {});
+
 /// METIS's nested-dissection order of the vertices of `mesh` on its edge graph (what buildMesh stores in
 /// Mesh::eliminationOrder for large meshes): a permutation of 0..#V-1, the first vertex to eliminate first.
 std::vector<int> vertexEliminationOrder(const Mesh& mesh);
+
+/// Midpoint (1-to-4) subdivision: every edge split at its midpoint, every triangle into its three corner triangles and
+/// the middle one (counter-clockwise as the original); the surface is unchanged. The old vertices keep their indices,
+/// the midpoints follow them.
+struct MidpointSubdivision {
+  RowMatrixXd V;           ///< #V + #E by 3
+  RowMatrixXi F;           ///< 4 #F by 3: rows 4 f .. 4 f + 3 lie in triangle f
+  std::vector<int> parent; ///< #F': the triangle of the input each new triangle lies in
+  /// The midpoint vertex of the input edge (a, b), or -1 if (a, b) is not an edge of the input.
+  int midpoint(int a, int b) const;
+  std::vector<std::array<int, 3>> edgeMidpoints; ///< (smaller end, larger end, midpoint), sorted
+};
+MidpointSubdivision subdivideMidpoint(const RowMatrixXd& V, const RowMatrixXi& F);
 
 /// Reads OBJ / OFF / PLY / STL through OpenMesh's readers, keeping polygons as they are in the file.
 /// @param[out] V  #V by 3 positions

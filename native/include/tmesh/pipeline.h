@@ -45,12 +45,38 @@ struct PipelineOptions {
   std::optional<Stage> until;  ///< last stage to run; unset = every implemented stage
 };
 
+/// How a coarse input was refined before the field (MeshOptions::minTriangles). The refined mesh is what the results
+/// refer to: LayoutResult::mesh is built from (V, F), its vertexOrigin / faceOrigin index these rows, and every
+/// per-triangle output (patches, UVs, param.obj, layout.json's triangles) is over F's rows.
+struct Refinement {
+  int levels = 0;                ///< midpoint 1-to-4 subdivisions applied
+  RowMatrixXd V;                 ///< the refined mesh's vertices
+  RowMatrixXi F;                 ///< the refined mesh's triangles
+  std::vector<int> faceOrigin;   ///< #F: the caller's triangle that each refined triangle lies in
+  std::vector<int> vertexOrigin; ///< #V: the caller's vertex, or -1 for a vertex made by the refinement
+};
+
+struct LayoutResult;
+
+/// One edge-connected component of a mesh with several, laid out on its own (runPipeline).
+struct ComponentPart {
+  std::vector<int> callerVertices;      ///< per vertex of the part's input: the caller's vertex
+  std::vector<int> callerTriangles;     ///< per triangle of the part's input: the caller's triangle
+  RowMatrixXd V;                        ///< the part's input vertices (rows of the validated mesh)
+  RowMatrixXi F;                        ///< the part's input triangles
+  std::shared_ptr<const LayoutResult> result; ///< the part's own result; null if it could not be laid out
+  std::string error;                    ///< why not (empty if laid out)
+};
+
 /// Everything the pipeline produced. Stage outputs are present only for the stages that ran. `tmesh` (and
 /// `trianglePatches`) always describe the last T-mesh: the initial one after the tmesh stage, the optimized one after
 /// the optimize stage.
 struct LayoutResult {
   std::vector<Stage> stagesRun;              ///< in order
-  Mesh mesh;                                 ///< the validated (possibly repaired) input
+  Mesh mesh;                                 ///< the validated (possibly repaired, possibly refined) input
+  std::optional<Refinement> refinement;      ///< set when a coarse input was refined: the arrays results refer to
+  double unitInEdgeLengths = 0;              ///< param stage: the unit the parametrization ran at (the options' unit,
+                                             ///<   or a finer one when the coarser one gave no fold-free map)
   std::optional<Features> features;          ///< field stage
   std::optional<CrossField> field;           ///< field stage
   std::optional<Parametrization> param;      ///< param stage
@@ -66,6 +92,11 @@ struct LayoutResult {
   std::optional<SurfaceFit> fit;             ///< fit stage
   std::vector<size_t> stageWarningStart;     ///< per late stage (align, tmesh, optimize, fit): its first warning's index
   std::optional<TrianglePatchMap> trianglePatches; ///< tmesh stage: patch and patch-local (s, t) per mesh triangle
+  /// A mesh of several edge-connected components is laid out one component at a time. Then every output above is
+  /// the merge of the parts' (ids offset part after part, in this order; `mesh` is the concatenation of the parts'
+  /// meshes), the triangles of a part that could not be laid out have patch -1, and stats["parts"] lists each
+  /// part's stats. Empty for a mesh of one component.
+  std::vector<ComponentPart> parts;
   nlohmann::ordered_json stats;              ///< numbers under the documented keys (see README), "seconds" per stage
   std::vector<std::string> warnings;         ///< non-fatal problems (repairs, clamped options)
 };

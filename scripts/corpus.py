@@ -1,0 +1,513 @@
+#!/usr/bin/python3
+"""Corpus run: the CLI `tmesh layout` over every mesh of ../shared/meshes and ../shared/meshes/corpus, one at a time,
+each under a time limit, and an independent check of every layout it writes (docs/benchmark.md, "Corpus run").
+
+    scripts/corpus.sh [--timeout 120] [--only NAME[,NAME]] [--jobs 1] [--cli build/tmesh] [--no-write]
+
+Per mesh it runs `nice -n 10 CLI layout MESH --out DIR` and checks the written files, not the tool's own statistics:
+
+  uncovered  input triangles whose layout.json "triangles" entry has patch < 0 (or a patch id that does not exist,
+             or no entry at all); the input triangles are counted from the OBJ file itself
+  flipped    triangles of param.obj whose signed area in the per-corner vt is <= 0
+  holes      the tool's grid cells dropped by the quad extraction (stats "quad_dropped_cells") plus the fine quads of
+             quads.obj that no patch of layout.json lists ("free quads", counted here)
+  patches, T-joints  the entries of layout.json's "patches" and the T-mesh vertices of type "tjoint"
+
+A layout is valid when the CLI exits 0 and uncovered, flipped and holes are all 0. A mesh is a success when its
+layout is valid, or when it is one of EXPECTED_ERRORS (moebius: exit 2 with "orientable" in the message).
+
+Writes benchmarks/corpus.csv (one row per mesh) and the "## Corpus" section of BENCHMARKS.md (between the markers
+below; appended when they are absent; the rest of the file is left alone). With --only, the other meshes' rows are
+kept from the existing benchmarks/corpus.csv (each row has its own date and commit). `--self-check` tests the
+checking code on a synthetic layout without running the CLI.
+"""
+import argparse
+import concurrent.futures
+import csv
+import datetime
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MESH_DIRS = [("shared", os.path.join(REPO, "..", "shared", "meshes")),
+             ("corpus", os.path.join(REPO, "..", "shared", "meshes", "corpus"))]
+BEGIN, END = "<!-- corpus:begin -->", "<!-- corpus:end -->"
+# meshes that must fail with a clear error: name -> (exit code, text the message must contain)
+EXPECTED_ERRORS = {"moebius": (2, "orientable")}
+COLUMNS = ["mesh", "set", "triangles", "status", "exit", "valid", "success", "flipped", "uncovered", "holes",
+           "dropped_cells", "free_quads", "patches", "t_joints", "seconds", "cpu_seconds", "peak_rss_mb",
+           "tool_flipped", "tool_holes", "tool_t_joints", "message", "date", "commit"]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Checking a written layout
+# ---------------------------------------------------------------------------------------------------------------
+
+def _obj_faces(path, with_vt=False):
+    """Faces of an OBJ file as triangles (polygons fan-triangulated): vertex indices, and vt indices if asked
+    (0-based; negative indices resolved). Returns (V, F) or (V, VT, F, FT) as numpy arrays."""
+    verts, uvs, faces, ftex = [], [], [], []
+    with open(path, "r", errors="replace") as f:
+        for line in f:
+            if line.startswith("v "):
+                verts.append([float(x) for x in line.split()[1:4]])
+            elif line.startswith("vt "):
+                uvs.append([float(x) for x in line.split()[1:3]])
+            elif line.startswith("f "):
+                corners = line.split()[1:]
+                vi, ti = [], []
+                for c in corners:
+                    parts = c.split("/")
+                    v = int(parts[0])
+                    vi.append(v - 1 if v > 0 else len(verts) + v)
+                    if with_vt:
+                        t = int(parts[1]) if len(parts) > 1 and parts[1] else 0
+                        ti.append(t - 1 if t > 0 else (len(uvs) + t if t < 0 else -1))
+                for k in range(1, len(vi) - 1):
+                    faces.append([vi[0], vi[k], vi[k + 1]])
+                    if with_vt:
+                        ftex.append([ti[0], ti[k], ti[k + 1]])
+    V = np.array(verts, dtype=float).reshape(-1, 3)
+    F = np.array(faces, dtype=np.int64).reshape(-1, 3)
+    if not with_vt:
+        return V, F
+    return V, np.array(uvs, dtype=float).reshape(-1, 2), F, np.array(ftex, dtype=np.int64).reshape(-1, 3)
+
+
+def count_triangles(obj_path):
+    """Triangles of an input OBJ after fan triangulation (what the CLI's triangle ids refer to)."""
+    n = 0
+    with open(obj_path, "r", errors="replace") as f:
+        for line in f:
+            if line.startswith("f "):
+                n += max(0, len(line.split()) - 3)
+    return n
+
+
+def _quad_count(path):
+    with open(path, "r", errors="replace") as f:
+        return sum(1 for line in f if line.startswith("f "))
+
+
+def check_layout(out_dir, input_triangles):
+    """Checks the files `tmesh layout` wrote to out_dir against an input of input_triangles triangles.
+
+    Returns a dict: uncovered, flipped, free_quads, dropped_cells, holes, patches, t_joints, the tool's own numbers
+    (tool_flipped, tool_holes, tool_t_joints, tool_patches), and problems (a list of strings, empty when the files
+    are complete and consistent)."""
+    r = {"problems": []}
+    with open(os.path.join(out_dir, "layout.json")) as f:
+        layout = json.load(f)
+    stats = layout.get("stats", {})
+    patches = layout.get("patches")
+    n_patches = len(patches) if patches is not None else 0
+    r["patches"] = n_patches
+    if patches is None:
+        r["problems"].append("layout.json has no patches")
+
+    # (1) coverage of the input triangles
+    tris = layout.get("triangles") or []
+    ids = np.array([t.get("patch", -1) if isinstance(t, dict) else -1 for t in tris], dtype=np.int64)
+    uncovered = int(np.count_nonzero(ids < 0))
+    bad_ids = int(np.count_nonzero(ids >= n_patches))
+    if bad_ids:
+        r["problems"].append("%d triangles name a patch that does not exist" % bad_ids)
+    missing = max(0, input_triangles - len(tris))
+    if len(tris) != input_triangles:
+        r["problems"].append("layout.json has %d triangles, the input %d" % (len(tris), input_triangles))
+    r["uncovered"] = uncovered + bad_ids + missing
+
+    # (2) flipped triangles of the parametrization, from param.obj's per-corner vt
+    param = os.path.join(out_dir, "param.obj")
+    if os.path.exists(param):
+        _, VT, F, FT = _obj_faces(param, with_vt=True)
+        if len(F) and (FT.min() < 0 or FT.max() >= len(VT)):
+            r["problems"].append("param.obj has faces without valid vt")
+            r["flipped"] = len(F)
+        else:
+            a, b, c = VT[FT[:, 0]], VT[FT[:, 1]], VT[FT[:, 2]]
+            area2 = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+            r["flipped"] = int(np.count_nonzero(~(area2 > 0)))  # <= 0 or NaN
+    else:
+        r["problems"].append("no param.obj")
+        r["flipped"] = None
+
+    # (3) holes: the tool's dropped grid cells, and fine quads in no patch (counted here)
+    r["dropped_cells"] = stats.get("quad_dropped_cells")
+    quads = os.path.join(out_dir, "quads.obj")
+    if os.path.exists(quads) and patches is not None:
+        nq = _quad_count(quads)
+        used = np.zeros(nq, dtype=np.int64)
+        for p in patches:
+            q = np.asarray(p.get("quads", []), dtype=np.int64)
+            q = q[(q >= 0) & (q < nq)]
+            np.add.at(used, q, 1)
+        r["free_quads"] = int(np.count_nonzero(used == 0))
+        twice = int(np.count_nonzero(used > 1))
+        if twice:
+            r["problems"].append("%d fine quads are in more than one patch" % twice)
+    else:
+        r["free_quads"] = None
+        r["problems"].append("no quads.obj or no patches")
+    r["holes"] = (r["dropped_cells"] or 0) + (r["free_quads"] or 0)
+
+    # (4) T-joints of the T-mesh, and what the tool says
+    tm = layout.get("tmesh") or {}
+    r["t_joints"] = sum(1 for v in tm.get("vertices", []) if v.get("type") == "tjoint") if tm else None
+    r["tool_flipped"] = stats.get("flipped_triangles")
+    r["tool_t_joints"] = stats.get("t_joints")
+    r["tool_patches"] = stats.get("patches")
+    ts = tm.get("stats", {})
+    r["tool_holes"] = "dropped cells %s, defect vertices %s, T-mesh holes %s (closed %s, non-rectangular %s)" % (
+        stats.get("quad_dropped_cells"), stats.get("quad_defect_vertices"), ts.get("holes", stats.get("holes")),
+        ts.get("holesClosed"), ts.get("nonRectangularHoles"))
+    r["peak_rss_mb"] = stats.get("peak_rss_mb")
+    r["warnings"] = layout.get("warnings", [])
+    return r
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Running the CLI
+# ---------------------------------------------------------------------------------------------------------------
+
+def _first_error_line(text):
+    lines = [l.strip() for l in text.splitlines() if l.strip()]
+    for l in lines:
+        if "error" in l.lower() or "failure" in l.lower() or "failed" in l.lower():
+            return l
+    return lines[0] if lines else ""
+
+
+def run_cli(cli, mesh_path, out_dir, timeout, memory_limit_gb=0):
+    """Runs `nice -n 10 cli layout mesh --out out_dir` with a wall-clock limit. Returns (exit code or None on
+    timeout, signal number or None, wall seconds, CPU seconds, stderr text)."""
+    cmd = ["nice", "-n", "10"]
+    if memory_limit_gb and shutil.which("prlimit"):
+        cmd += ["prlimit", "--as=%d" % int(memory_limit_gb * 2 ** 30), "--"]
+    cmd += [cli, "layout", mesh_path, "--out", out_dir]
+    os.makedirs(out_dir, exist_ok=True)
+    err_path = os.path.join(out_dir, "stderr.txt")
+    with open(os.path.join(out_dir, "stdout.txt"), "wb") as out, open(err_path, "wb") as err:
+        t0 = time.monotonic()
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, start_new_session=True)
+        status, usage, timed_out = None, None, False
+        while True:
+            pid, st, ru = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                status, usage = st, ru
+                break
+            if time.monotonic() - t0 > timeout:
+                timed_out = True
+                for sig, grace in ((signal.SIGTERM, 3.0), (signal.SIGKILL, None)):
+                    try:
+                        os.killpg(proc.pid, sig)  # the session started for this run only
+                    except ProcessLookupError:
+                        pass
+                    t1 = time.monotonic()
+                    while grace is None or time.monotonic() - t1 < grace:
+                        pid, st, ru = os.wait4(proc.pid, os.WNOHANG)
+                        if pid:
+                            status, usage = st, ru
+                            break
+                        time.sleep(0.05)
+                    if status is not None:
+                        break
+                break
+            time.sleep(0.02)
+        seconds = time.monotonic() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)  # reaped above: keep Popen from waiting again
+    with open(err_path, "r", errors="replace") as f:
+        stderr = f.read()
+    cpu = usage.ru_utime + usage.ru_stime if usage else None
+    if timed_out:
+        return None, None, seconds, cpu, stderr
+    if os.WIFSIGNALED(status):
+        return None, os.WTERMSIG(status), seconds, cpu, stderr
+    return os.WEXITSTATUS(status), None, seconds, cpu, stderr
+
+
+def run_mesh(name, set_name, path, cli, timeout, work, memory_limit_gb=0, keep=False):
+    """Runs and checks one mesh; returns its table row (a dict with COLUMNS)."""
+    row = {c: "" for c in COLUMNS}
+    row.update(mesh=name, set=set_name, triangles=count_triangles(path))
+    out_dir = os.path.join(work, set_name + "_" + name)
+    shutil.rmtree(out_dir, ignore_errors=True)
+    code, sig, seconds, cpu, stderr = run_cli(cli, path, out_dir, timeout, memory_limit_gb)
+    row.update(seconds=round(seconds, 2), cpu_seconds=round(cpu, 2) if cpu is not None else "")
+    row["exit"] = code if code is not None else ("signal %d" % sig if sig else "timeout")
+    expected = EXPECTED_ERRORS.get(name)
+    message = _first_error_line(stderr)
+    if code is None and sig is None:
+        row.update(status="timeout", valid="no", message="did not finish in %g s" % timeout)
+    elif sig is not None:
+        row.update(status="crash", valid="no", message="killed by signal %d (%s)%s" % (
+            sig, signal.Signals(sig).name, (": " + message) if message else ""))
+    elif code != 0:
+        row.update(status={1: "internal failure", 2: "rejected", 3: "cancelled"}.get(code, "exit %d" % code),
+                   valid="no", message=message)
+    else:
+        row["status"] = "finished"
+        try:
+            c = check_layout(out_dir, row["triangles"])
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            row.update(valid="no", message="cannot check the layout: %s" % e)
+        else:
+            for k in ("flipped", "uncovered", "holes", "dropped_cells", "free_quads", "patches", "t_joints",
+                      "peak_rss_mb", "tool_flipped", "tool_holes", "tool_t_joints"):
+                row[k] = "" if c.get(k) is None else c[k]
+            ok = (c["uncovered"] == 0 and c["flipped"] == 0 and c["holes"] == 0 and not c["problems"])
+            row["valid"] = "yes" if ok else "no"
+            notes = list(c["problems"])
+            if c["tool_flipped"] is not None and c["tool_flipped"] != c["flipped"]:
+                notes.append("the tool reports %s flipped" % c["tool_flipped"])
+            if c["tool_t_joints"] is not None and c["t_joints"] is not None and c["tool_t_joints"] != c["t_joints"]:
+                notes.append("the tool reports %s T-joints" % c["tool_t_joints"])
+            if not ok and c["warnings"]:
+                notes.append("warning: " + str(c["warnings"][0]))
+            row["message"] = "; ".join(notes)
+    if expected is not None:
+        want_code, want_text = expected
+        row["success"] = "yes" if (code == want_code and want_text in stderr) else "no"
+        note = "expected: exit %d naming '%s'" % (want_code, want_text)
+        row["message"] = (row["message"] + " (" + note + ")") if row["message"] else note
+    else:
+        row["success"] = "yes" if row["valid"] == "yes" else "no"
+    if not keep:
+        shutil.rmtree(out_dir, ignore_errors=True)
+    return row
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Output
+# ---------------------------------------------------------------------------------------------------------------
+
+def _md_cell(v):
+    s = str(v).replace("|", "\\|").replace("\n", " ")
+    return s if len(s) <= 240 else s[:237] + "..."
+
+
+def markdown_section(rows, meta):
+    ok = sum(1 for r in rows if r["success"] == "yes")
+    valid = sum(1 for r in rows if r["valid"] == "yes")
+    finished = sum(1 for r in rows if r["status"] == "finished")
+    n = len(rows)
+    L = [BEGIN, "## Corpus", "",
+         "Generated by `scripts/corpus.sh` (`scripts/corpus.py`; docs/benchmark.md, \"Corpus run\"): `tmesh layout` "
+         "with default options on every `.obj` of `../shared/meshes` and `../shared/meshes/corpus`, one run each, "
+         "layouts checked from the written files. Do not edit by hand.", ""]
+    for k, v in meta.items():
+        L.append("- %s: %s" % (k, v))
+    L += ["", "**Success rate: %d of %d (%.1f%%)**; %d finished, %d valid layouts%s." % (
+        ok, n, 100.0 * ok / n if n else 0.0, finished, valid,
+        "".join("; %s counts as a success with its expected error" % m for m in sorted(EXPECTED_ERRORS)
+                if any(r["mesh"] == m for r in rows))), ""]
+    head = ["mesh", "triangles", "status", "valid", "flipped", "uncovered", "holes", "patches", "T-joints",
+            "seconds", "message"]
+    keys = ["mesh", "triangles", "status", "valid", "flipped", "uncovered", "holes", "patches", "t_joints",
+            "seconds", "message"]
+    L.append("| " + " | ".join(head) + " |")
+    L.append("|" + "---|" * len(head))
+    for r in rows:
+        cells = []
+        for k in keys:
+            v = r.get(k, "")
+            if k == "mesh":
+                v = ("corpus/" if r.get("set") == "corpus" else "") + str(v)
+            if k == "valid" and r.get("success") == "yes" and r.get("valid") != "yes":
+                v = "expected error"
+            cells.append(_md_cell("–" if v == "" else v))
+        L.append("| " + " | ".join(cells) + " |")
+    L += ["", "holes = grid cells the quad extraction dropped (the tool's `quad_dropped_cells`) + fine quads of "
+          "`quads.obj` in no patch (counted by the script); flipped = triangles of `param.obj` with signed vt area "
+          "<= 0; uncovered = input triangles whose `layout.json` patch is -1 (or missing). "
+          "`benchmarks/corpus.csv` has every column, the tool's own counts and the CPU seconds.", END]
+    return "\n".join(L) + "\n"
+
+
+def replace_section(text, section):
+    """text with the part between BEGIN and END (markers included) replaced by section, or section appended."""
+    b, e = text.find(BEGIN), text.find(END)
+    if b >= 0 and e > b:
+        return text[:b] + section.rstrip("\n") + text[e + len(END):]
+    return text.rstrip("\n") + "\n\n" + section
+
+
+def read_csv(path):
+    if not os.path.exists(path):
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def write_csv(path, rows):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+
+def list_meshes():
+    meshes = []
+    for set_name, d in MESH_DIRS:
+        if not os.path.isdir(d):
+            print("corpus: %s not found (%s): skipped" % (set_name, os.path.normpath(d)), file=sys.stderr)
+            continue
+        for fn in sorted(os.listdir(d)):
+            if fn.endswith(".obj") and os.path.isfile(os.path.join(d, fn)):
+                meshes.append((fn[:-4], set_name, os.path.join(d, fn)))
+    return meshes
+
+
+def _commit():
+    try:
+        h = subprocess.run(["git", "-C", REPO, "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                           timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", REPO, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return h + (" + working tree changes" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def self_check():
+    """Checks check_layout and replace_section on a synthetic layout (no CLI). Exits 1 on a mismatch."""
+    with tempfile.TemporaryDirectory() as d:
+        # 3 triangles; triangle 1 is flipped in vt, triangle 2 has patch -1; 3 fine quads, quad 2 in no patch
+        with open(os.path.join(d, "param.obj"), "w") as f:
+            f.write("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvt 1 1\n"
+                    "f 1/1 2/2 3/3\nf 2/2 3/3 4/4\nf 2/2 4/4 3/3\n")
+        with open(os.path.join(d, "quads.obj"), "w") as f:
+            f.write("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\nf 1 2 3 4\nf 1 2 3 4\n")
+        layout = {"stats": {"flipped_triangles": 0, "quad_dropped_cells": 2, "t_joints": 1},
+                  "tmesh": {"vertices": [{"type": "tjoint"}, {"type": "regular"}]},
+                  "patches": [{"quads": [0]}, {"quads": [1]}],
+                  "triangles": [{"patch": 0}, {"patch": 1}, {"patch": -1}]}
+        with open(os.path.join(d, "layout.json"), "w") as f:
+            json.dump(layout, f)
+        c = check_layout(d, 3)
+        want = {"uncovered": 1, "flipped": 1, "free_quads": 1, "dropped_cells": 2, "holes": 3, "patches": 2,
+                "t_joints": 1}
+        bad = {k: (c[k], v) for k, v in want.items() if c[k] != v}
+        c4 = check_layout(d, 4)  # one input triangle more than layout.json lists
+        if c4["uncovered"] != 2 or not c4["problems"]:
+            bad["missing triangle"] = (c4["uncovered"], 2)
+    text = "# B\n\nintro\n" + BEGIN + "\nold\n" + END + "\n\n## After\n"
+    t2 = replace_section(text, BEGIN + "\nnew\n" + END + "\n")
+    if "old" in t2 or "new" not in t2 or "## After" not in t2 or t2.count(BEGIN) != 1:
+        bad["replace_section"] = (t2, "")
+    t3 = replace_section("# B\n", BEGIN + "\nx\n" + END + "\n")
+    if not t3.startswith("# B\n\n" + BEGIN):
+        bad["append"] = (t3, "")
+    if bad:
+        print("corpus self-check FAILED: " + "; ".join("%s: got %r, want %r" % (k, g, w) for k, (g, w) in bad.items()))
+        return 1
+    print("corpus self-check passed")
+    return 0
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--timeout", type=float, default=120.0, help="seconds per mesh (default 120)")
+    p.add_argument("--only", default="", help="comma-separated mesh names (file names without .obj)")
+    p.add_argument("--jobs", type=int, default=1, help="meshes run at the same time (default 1)")
+    p.add_argument("--cli", default=os.path.join(REPO, "build", "tmesh"), help="the tmesh executable")
+    p.add_argument("--no-write", action="store_true", help="print the table only; write no file")
+    p.add_argument("--out", default=REPO, help="folder of BENCHMARKS.md and benchmarks/corpus.csv (default: repo)")
+    p.add_argument("--keep", default="", help="keep every layout in this folder (default: a temporary one, removed)")
+    p.add_argument("--memory-limit-gb", type=float, default=8.0,
+                   help="address-space limit of each CLI run (prlimit --as; 0 = none; default 8)")
+    p.add_argument("--self-check", action="store_true", help="test the checking code on a synthetic layout and exit")
+    args = p.parse_args(argv)
+    if args.self_check:
+        return self_check()
+    cli = os.path.abspath(args.cli)
+    if not os.access(cli, os.X_OK):
+        print("corpus: the CLI %s does not exist (build it, or pass --cli)" % cli, file=sys.stderr)
+        return 2
+    meshes = list_meshes()
+    only = [s.strip() for s in args.only.split(",") if s.strip()]
+    if only:
+        unknown = set(only) - {m[0] for m in meshes}
+        if unknown:
+            print("corpus: unknown mesh(es): %s" % ", ".join(sorted(unknown)), file=sys.stderr)
+            return 2
+        meshes = [m for m in meshes if m[0] in only]
+    if not meshes:
+        print("corpus: no meshes found", file=sys.stderr)
+        return 2
+
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    commit = _commit()
+    load0 = os.getloadavg()[0]
+    work = os.path.abspath(args.keep) if args.keep else tempfile.mkdtemp(prefix="tmesh_corpus_")
+    os.makedirs(work, exist_ok=True)
+    rows = [None] * len(meshes)
+    t_start = time.monotonic()
+    try:
+        with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            futures = {pool.submit(run_mesh, n, s, path, cli, args.timeout, work, args.memory_limit_gb,
+                                   bool(args.keep)): i for i, (n, s, path) in enumerate(meshes)}
+            for fut in concurrent.futures.as_completed(futures):
+                i = futures[fut]
+                r = fut.result()
+                r.update(date=date, commit=commit)
+                rows[i] = r
+                print("%-22s %6s tris  %-16s valid=%-3s flipped=%-4s uncovered=%-5s holes=%-4s patches=%-4s "
+                      "T=%-4s %7.1f s  %s" % (r["mesh"], r["triangles"], r["status"], r["valid"], r["flipped"],
+                                              r["uncovered"], r["holes"], r["patches"], r["t_joints"],
+                                              r["seconds"], r["message"][:100]), flush=True)
+    finally:
+        if not args.keep:
+            shutil.rmtree(work, ignore_errors=True)
+    wall = time.monotonic() - t_start
+
+    csv_path = os.path.join(args.out, "benchmarks", "corpus.csv")
+    all_rows = rows
+    kept = 0
+    if only and not args.no_write:  # keep the other meshes' rows of the last full run
+        new = {(r["set"], r["mesh"]): r for r in rows}
+        old = read_csv(csv_path)
+        merged = [new.pop((r.get("set"), r.get("mesh")), None) or r for r in old]
+        kept = len(merged) - (len(rows) - len(new))
+        order = {(s, n): i for i, (n, s, _) in enumerate(list_meshes())}
+        all_rows = sorted(merged + list(new.values()),
+                          key=lambda r: order.get((r.get("set"), r.get("mesh")), len(order)))
+    meta = {"Date": date + ("" if not kept else " (%d of %d rows; the other %d from earlier runs, see their date "
+                                                 "in benchmarks/corpus.csv)" % (len(rows), len(all_rows), kept)),
+            "Commit": commit or "–",
+            "CLI": "`%s` (built %s)" % (os.path.relpath(cli, REPO), datetime.datetime.fromtimestamp(
+                os.path.getmtime(cli), datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")),
+            "Limits": "%g s wall clock per mesh, `nice -n 10`%s, %d at a time" % (
+                args.timeout, ", %g GiB address space" % args.memory_limit_gb if args.memory_limit_gb else "",
+                max(1, args.jobs)),
+            "Machine": "%d cores, load average %.2f at the start, %.2f at the end; the run took %.0f s" % (
+                os.cpu_count() or 0, load0, os.getloadavg()[0], wall)}
+    section = markdown_section(all_rows, meta)
+    print()
+    print(section)
+    if args.no_write:
+        return 0
+    write_csv(csv_path, all_rows)
+    md_path = os.path.join(args.out, "BENCHMARKS.md")
+    text = open(md_path).read() if os.path.exists(md_path) else "# Benchmarks\n"
+    with open(md_path + ".tmp", "w") as f:
+        f.write(replace_section(text, section))
+    os.replace(md_path + ".tmp", md_path)
+    print("wrote %s and %s" % (md_path, csv_path))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,256 @@
+// What a Blender user brings: non-manifold edges and vertices, flipped triangles, coarse meshes and loose parts.
+// buildMesh repairs the first three on a copy (with warnings); runPipeline refines coarse meshes and lays out each
+// component on its own. Checked on real geometry: the repaired mesh is a manifold whose triangles are all the
+// input's, every result triangle is in a patch, and the merged T-mesh of several parts validates.
+#include "test_meshes.h"
+
+#include "tmesh/pipeline.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <numeric>
+#include <set>
+
+using namespace tmesh;
+namespace fs = std::filesystem;
+
+namespace {
+
+bool hasWarning(const std::vector<std::string>& warnings, const std::string& needle) {
+  return std::any_of(warnings.begin(), warnings.end(),
+                     [&](const std::string& w) { return w.find(needle) != std::string::npos; });
+}
+
+/// Every input triangle is in the repaired mesh exactly once (repairs of topology never drop a triangle).
+void expectAllTrianglesKept(const Mesh& m, int inputTriangles) {
+  std::vector<int> origin = m.faceOrigin;
+  std::sort(origin.begin(), origin.end());
+  std::vector<int> all(inputTriangles);
+  std::iota(all.begin(), all.end(), 0);
+  EXPECT_EQ(origin, all);
+}
+
+/// The 12-triangle cube of Blender's default scene (every vertex a corner, no vertex free).
+tmesh::testing::MeshArrays blenderCube(double shift = 0) {
+  RowMatrixXd V(8, 3);
+  V << -1, -1, -1, 1, -1, -1, 1, 1, -1, -1, 1, -1, -1, -1, 1, 1, -1, 1, 1, 1, 1, -1, 1, 1;
+  V.col(0).array() += shift;
+  RowMatrixXi F(12, 3);
+  F << 0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7;
+  return {V, F};
+}
+
+/// Every triangle of the result (refined or not) has a patch, and the patches tile the fine quads.
+void expectEveryTriangleInAPatch(const LayoutResult& r) {
+  ASSERT_TRUE(r.trianglePatches && r.tmesh && r.quads);
+  for (int f = 0; f < r.trianglePatches->patch.size(); ++f) ASSERT_GE(r.trianglePatches->patch[f], 0) << f;
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+}
+
+} // namespace
+
+TEST(MeshRepair, NonManifoldEdgeIsSplitIntoSheets) {
+  // A plate of two triangles across the edge (0, 1) and a fin standing on that edge: the plate stays whole (its
+  // triangles continue each other), the fin gets its own copies of 0 and 1.
+  RowMatrixXd V(5, 3);
+  V << 0, 0, 0, 1, 0, 0, 0.5, 1, 0, 0.5, -1, 0, 0.5, 0, 1;
+  RowMatrixXi F(3, 3);
+  F << 0, 1, 2, 1, 0, 3, 0, 1, 4;
+  const Mesh m = buildMesh(V, F);
+  expectAllTrianglesKept(m, 3);
+  EXPECT_TRUE(hasWarning(m.warnings, "split 1 non-manifold edges")) << m.warnings.front();
+  EXPECT_EQ(m.stats.components, 2);
+  EXPECT_EQ(m.numVertices(), 7);
+  // The plate's triangles share an edge in the result; the fin shares none with them.
+  int plateA = -1, plateB = -1, fin = -1;
+  for (int f = 0; f < m.numFaces(); ++f) (m.faceOrigin[f] == 0 ? plateA : m.faceOrigin[f] == 1 ? plateB : fin) = f;
+  auto shared = [&](int f, int g) {
+    int n = 0;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) n += m.F(f, i) == m.F(g, j);
+    return n;
+  };
+  EXPECT_EQ(shared(plateA, plateB), 2);
+  EXPECT_EQ(shared(plateA, fin), 0);
+  EXPECT_EQ(shared(plateB, fin), 0);
+  for (int v = 0; v < m.numVertices(); ++v) EXPECT_TRUE(m.V.row(v) == V.row(m.vertexOrigin[v])) << v;
+}
+
+TEST(MeshRepair, BowtieVertexIsSplitPerFan) {
+  RowMatrixXd V(5, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, -1, 0, 0, -1, -1, 0;
+  RowMatrixXi F(2, 3);
+  F << 0, 1, 2, 0, 3, 4;
+  const Mesh m = buildMesh(V, F);
+  expectAllTrianglesKept(m, 2);
+  EXPECT_TRUE(hasWarning(m.warnings, "split 1 non-manifold vertices")) << m.warnings.front();
+  EXPECT_EQ(m.numVertices(), 6);
+  EXPECT_EQ(m.stats.components, 2);
+  EXPECT_EQ(std::count(m.vertexOrigin.begin(), m.vertexOrigin.end(), 0), 2);
+}
+
+TEST(MeshRepair, MergingCoincidentVerticesNeverMakesABowtie) {
+  // Two triangles touching at a point that the input lists twice (vertices 0 and 5, as Suzanne's eyes do): the merge
+  // of duplicates is undone where it would make a bowtie, each copy keeping the caller's own id.
+  RowMatrixXd V(6, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, -1, 0, 0, -1, -1, 0, 0, 0, 0;
+  RowMatrixXi F(2, 3);
+  F << 0, 1, 2, 5, 3, 4;
+  const Mesh m = buildMesh(V, F);
+  EXPECT_EQ(m.numVertices(), 6);
+  std::vector<int> origin = m.vertexOrigin;
+  std::sort(origin.begin(), origin.end());
+  EXPECT_EQ(origin, (std::vector<int>{0, 1, 2, 3, 4, 5}));
+}
+
+TEST(MeshRepair, FlippedTrianglesAreReorientedToTheMajority) {
+  // Blender's cube with two of its twelve triangles reversed: the ten keep their orientation, the two are turned.
+  auto [V, F] = blenderCube();
+  std::swap(F(3, 1), F(3, 2));
+  std::swap(F(8, 1), F(8, 2));
+  const Mesh m = buildMesh(V, F);
+  EXPECT_TRUE(hasWarning(m.warnings, "re-oriented 2 triangles")) << m.warnings.front();
+  const auto [V0, F0] = blenderCube();
+  for (int f = 0; f < m.numFaces(); ++f) {
+    const int o = m.faceOrigin[f];
+    // Same cyclic order as the unflipped cube's triangle.
+    bool same = false;
+    for (int r = 0; r < 3; ++r)
+      same = same || (m.F(f, 0) == F0(o, r) && m.F(f, 1) == F0(o, (r + 1) % 3) && m.F(f, 2) == F0(o, (r + 2) % 3));
+    EXPECT_TRUE(same) << o;
+  }
+  EXPECT_EQ(m.stats.eulerCharacteristic, 2);
+}
+
+TEST(MeshRepair, CorpusMeshesAreRepairedExceptTheMoebiusStrip) {
+  const fs::path corpus = fs::path(TMESH_SHARED_MESHES) / "corpus";
+  if (!fs::is_directory(corpus)) GTEST_SKIP() << "no corpus at " << corpus << " (../shared/meshes/corpus)";
+  int checked = 0;
+  for (const auto& entry : fs::directory_iterator(corpus)) {
+    if (entry.path().extension() != ".obj") continue;
+    RowMatrixXd V;
+    std::vector<std::vector<int>> polys;
+    readMeshFile(entry.path().string(), V, polys);
+    const RowMatrixXi F = trianglesFromPolygons(polys, false);
+    const std::string name = entry.path().stem().string();
+    ++checked;
+    if (name == "moebius") {
+      tmesh::testing::expectInvalid([&] { buildMesh(V, F); }, "non-orientable");
+      continue;
+    }
+    Mesh m;
+    ASSERT_NO_THROW(m = buildMesh(V, F)) << name;
+    // A manifold: OpenMesh took every triangle; chi and genus are consistent.
+    EXPECT_EQ(int(m.om.n_faces()), m.numFaces()) << name;
+    EXPECT_EQ(m.stats.eulerCharacteristic, 2 * m.stats.components - 2 * m.stats.genus - m.stats.boundaryLoops)
+        << name;
+  }
+  EXPECT_GT(checked, 50);
+}
+
+TEST(CoarseMesh, BlenderCubeIsRefinedAndLaidOut) {
+  const auto [V, F] = blenderCube();
+  const LayoutResult r = runPipeline(V, F);
+  ASSERT_TRUE(r.refinement);
+  EXPECT_EQ(r.refinement->levels, 4); // 12 -> 3072 triangles, the first count of at least 1000
+  EXPECT_EQ(r.refinement->F.rows(), 12 * 256);
+  EXPECT_EQ(r.mesh.numFaces(), 12 * 256);
+  EXPECT_EQ(r.stats["refinement_levels"], 4);
+  EXPECT_TRUE(hasWarning(r.warnings, "refined by 4 midpoint subdivisions"));
+  // The refined mesh lies on the input: every refined triangle inside its input triangle (same plane, centroid
+  // inside), and the input's vertices are kept.
+  for (int f = 0; f < r.refinement->F.rows(); ++f) {
+    const int o = r.refinement->faceOrigin[f];
+    ASSERT_GE(o, 0);
+    ASSERT_LT(o, 12);
+    const Eigen::RowVector3d a = V.row(F(o, 0)), b = V.row(F(o, 1)), c = V.row(F(o, 2));
+    const Eigen::RowVector3d n = (b - a).cross(c - a);
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR((r.refinement->V.row(r.refinement->F(f, k)) - a).dot(n), 0.0, 1e-12);
+  }
+  for (int v = 0; v < 8; ++v) EXPECT_EQ(r.refinement->vertexOrigin[v], v);
+  expectEveryTriangleInAPatch(r);
+  EXPECT_EQ(r.tmesh->patches.size(), 6u); // one patch per side
+  EXPECT_EQ(r.param->flippedTriangles, 0);
+  // layout.json's triangles are the refined ones, with the map back to the input.
+  const auto j = layoutJson(r);
+  EXPECT_EQ(j["triangles"].size(), size_t(12 * 256));
+  EXPECT_EQ(j["refinement"]["triangle_origin"].size(), size_t(12 * 256));
+}
+
+TEST(CoarseMesh, RefinementCanBeTurnedOffAndLeavesFineMeshesAlone) {
+  const auto [V, F] = tmesh::testing::cubeMesh(10); // 1200 triangles
+  PipelineOptions o;
+  o.until = Stage::Field;
+  EXPECT_FALSE(runPipeline(V, F, o).refinement);
+  o.mesh.minTriangles = 4000;
+  const LayoutResult r = runPipeline(V, F, o);
+  ASSERT_TRUE(r.refinement);
+  EXPECT_EQ(r.refinement->levels, 1);
+  EXPECT_EQ(r.field->indexSum, 2.0);
+}
+
+TEST(LoosePartsTest, EachComponentIsLaidOutAndMerged) {
+  // Two Blender cubes side by side and a lone triangle, in one mesh.
+  const auto [V1, F1] = blenderCube();
+  const auto [V2, F2] = blenderCube(3.0);
+  RowMatrixXd V(19, 3);
+  V << V1, V2, Eigen::RowVector3d(10, 0, 0), Eigen::RowVector3d(11, 0, 0), Eigen::RowVector3d(10, 1, 0);
+  RowMatrixXi F(25, 3);
+  F << F1, (F2.array() + 8).matrix(), Eigen::RowVector3i(16, 17, 18);
+  const LayoutResult r = runPipeline(V, F);
+  ASSERT_EQ(r.parts.size(), 3u);
+  for (const auto& part : r.parts) EXPECT_TRUE(part.result) << part.error;
+  EXPECT_EQ(r.parts[0].F.rows(), 12);
+  EXPECT_EQ(r.parts[2].F.rows(), 1);
+  ASSERT_TRUE(r.tmesh && r.quads && r.trianglePatches);
+  // The merged T-mesh is valid on the merged fine quads, and the patches are the parts' together.
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  size_t patches = 0, quads = 0;
+  for (const auto& part : r.parts) patches += part.result->tmesh->patches.size(), quads += part.result->quads->Q.rows();
+  EXPECT_EQ(r.tmesh->patches.size(), patches);
+  EXPECT_EQ(size_t(r.quads->Q.rows()), quads);
+  EXPECT_EQ(r.stats["patches"], patches);
+  EXPECT_EQ(r.stats["parts"].size(), 3u);
+  // Each cube is six patches, with ids unique across the parts; the parts' triangles map to their own patches.
+  std::set<int> first, second;
+  ASSERT_TRUE(r.refinement);
+  for (int f = 0; f < r.mesh.numFaces(); ++f) {
+    const int origin = r.refinement->faceOrigin[f], patch = r.trianglePatches->patch[f];
+    if (origin < 12) first.insert(patch);
+    else if (origin < 24) second.insert(patch);
+  }
+  EXPECT_EQ(first.size(), 6u);
+  EXPECT_EQ(second.size(), 6u);
+  for (int p : first) EXPECT_EQ(second.count(p), 0u);
+  // The fitted surfaces of the parts, together.
+  ASSERT_TRUE(r.fit);
+  EXPECT_EQ(r.fit->controlFacePatch.size(), r.fit->controlFaces.size());
+  EXPECT_LT(r.fit->l2, 1e-2);
+  // A rerun from the optimization reruns every part.
+  PipelineOptions o;
+  o.optimize.maxAspect = 2;
+  const LayoutResult again = rerunPipeline(r, o, Stage::Optimize);
+  ASSERT_EQ(again.parts.size(), 3u);
+  EXPECT_EQ(validateTMesh(*again.quads, *again.tmesh), "");
+  EXPECT_EQ(again.stats["rerun_from"], "optimize");
+}
+
+TEST(LoosePartsTest, TheOrderOfComponentsDoesNotChangeTheLayout) {
+  const auto [V1, F1] = blenderCube();
+  const auto [V2, F2] = blenderCube(3.0);
+  RowMatrixXd V(16, 3);
+  V << V1, V2;
+  RowMatrixXi A(24, 3), B(24, 3);
+  A << F1, (F2.array() + 8).matrix();
+  B << (F2.array() + 8).matrix(), F1; // the second cube's triangles first
+  PipelineOptions o;
+  o.until = Stage::TMesh;
+  const LayoutResult ra = runPipeline(V, A, o), rb = runPipeline(V, B, o);
+  ASSERT_EQ(ra.parts.size(), 2u);
+  // Parts are ordered by size, then by position: the cube at the origin first either way.
+  EXPECT_EQ(ra.parts[0].callerTriangles.front(), 0);
+  EXPECT_EQ(rb.parts[0].callerTriangles.front(), 12);
+  EXPECT_EQ(ra.tmesh->patches.size(), rb.tmesh->patches.size());
+}
