@@ -2,13 +2,20 @@
 """Corpus run: the CLI `tmesh layout` over every mesh of ../shared/meshes and ../shared/meshes/corpus, one at a time,
 each under a time limit, and an independent check of every layout it writes (docs/benchmark.md, "Corpus run").
 
-    scripts/corpus.sh [--timeout 120] [--only NAME[,NAME]] [--jobs 1] [--cli build/tmesh] [--no-write]
+    scripts/corpus.sh [--timeout 120] [--only NAME[,NAME]] [--jobs 1] [--cli build/tmesh] [--no-write] [--keep DIR]
+                      [--commit TEXT]
 
 Per mesh it runs `nice -n 10 CLI layout MESH --out DIR` and checks the written files, not the tool's own statistics:
 
-  uncovered  input triangles whose layout.json "triangles" entry has patch < 0 (or a patch id that does not exist,
-             or no entry at all); the input triangles are counted from the OBJ file itself
-  flipped    triangles of param.obj whose signed area in the per-corner vt is <= 0
+  uncovered  triangles whose layout.json "triangles" entry has patch < 0 (or a patch id that does not exist, or no
+             entry at all), plus input triangles that no refined triangle comes from. The input triangles are counted
+             from the OBJ file itself; a coarse mesh (or loose part) is refined by midpoint subdivision first, and
+             then layout.json's "refinement" (refined.obj) is the mesh every triangle id and param.obj refer to:
+             its triangle_origin must cover every input triangle, and the refined triangles of each input triangle
+             must add up to its area
+  flipped    triangles of param.obj whose signed area in the per-corner vt is <= 0; the triangles of a part that
+             failed (stats "parts", status "failed": its edge-connected component in refined.obj) have no
+             parametrization and are left out (they are uncovered)
   holes      the tool's grid cells dropped by the quad extraction (stats "quad_dropped_cells") plus the fine quads of
              quads.obj that no patch of layout.json lists ("free quads", counted here)
   patches, T-joints  the entries of layout.json's "patches" and the T-mesh vertices of type "tjoint"
@@ -42,9 +49,10 @@ MESH_DIRS = [("shared", os.path.join(REPO, "..", "shared", "meshes")),
 BEGIN, END = "<!-- corpus:begin -->", "<!-- corpus:end -->"
 # meshes that must fail with a clear error: name -> (exit code, text the message must contain)
 EXPECTED_ERRORS = {"moebius": (2, "orientable")}
-COLUMNS = ["mesh", "set", "triangles", "status", "exit", "valid", "success", "flipped", "uncovered", "holes",
-           "dropped_cells", "free_quads", "patches", "t_joints", "seconds", "cpu_seconds", "peak_rss_mb",
-           "tool_flipped", "tool_holes", "tool_t_joints", "message", "date", "commit"]
+COLUMNS = ["mesh", "set", "triangles", "refined_triangles", "refinement_levels", "status", "exit", "valid",
+           "success", "flipped", "uncovered", "holes", "dropped_cells", "free_quads", "patches", "t_joints", "parts",
+           "failed_parts", "seconds", "cpu_seconds", "peak_rss_mb", "tool_flipped", "tool_holes", "tool_t_joints",
+           "unit", "param_attempts", "message", "date", "commit"]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -97,13 +105,71 @@ def _quad_count(path):
         return sum(1 for line in f if line.startswith("f "))
 
 
-def check_layout(out_dir, input_triangles):
-    """Checks the files `tmesh layout` wrote to out_dir against an input of input_triangles triangles.
+def _triangle_areas(V, F):
+    """3D areas of the triangles F of vertices V."""
+    if not len(F):
+        return np.zeros(0)
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
 
-    Returns a dict: uncovered, flipped, free_quads, dropped_cells, holes, patches, t_joints, the tool's own numbers
-    (tool_flipped, tool_holes, tool_t_joints, tool_patches), and problems (a list of strings, empty when the files
-    are complete and consistent)."""
+
+def _edge_components(F):
+    """Edge-connected components of the triangles F: one label per triangle (the smallest triangle id of its
+    component)."""
+    n = len(F)
+    if not n:
+        return np.zeros(0, dtype=np.int64)
+    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    e.sort(axis=1)
+    t = np.tile(np.arange(n, dtype=np.int64), 3)
+    order = np.lexsort((e[:, 1], e[:, 0]))
+    e, t = e[order], t[order]
+    same = np.all(e[1:] == e[:-1], axis=1)
+    a, b = t[:-1][same], t[1:][same]  # triangles sharing an edge (consecutive in the sorted edge list)
+    label = np.arange(n, dtype=np.int64)
+    while True:  # min-label propagation with pointer jumping
+        old = label.copy()
+        m = np.minimum(label[a], label[b])
+        np.minimum.at(label, a, m)
+        np.minimum.at(label, b, m)
+        label = label[label]
+        if np.array_equal(label, old):
+            return label
+
+
+def _main_warning(warnings, r):
+    """The warning that best explains an invalid layout: a failed part, then dropped cells / holes, then flips."""
+    keys = []
+    if r.get("failed_parts"):
+        keys.append("has no layout")
+    if r.get("holes"):
+        keys.append("left as holes")
+    if r.get("flipped") or r.get("uncovered"):
+        keys += ["flipped", "fail", "error"]
+    keys += ["left as holes", "has no layout", "fail", "hole"]
+    for k in keys:
+        for w in warnings:
+            if k in str(w):
+                return str(w)
+    return str(warnings[0]) if warnings else ""
+
+
+def check_layout(out_dir, input_triangles, input_path=None):
+    """Checks the files `tmesh layout` wrote to out_dir against an input of input_triangles triangles (the OBJ at
+    input_path, if given, also checks "refinement"'s triangle_origin by the areas).
+
+    A coarse mesh (or loose part) is refined by midpoint subdivision first: layout.json's "refinement" then gives
+    the refined mesh (also refined.obj) that every triangle id of layout.json and every face of param.obj refers to,
+    and triangle_origin, the input triangle of each refined triangle. Counts are then over the refined triangles.
+
+    Returns a dict: refined_triangles (what the ids refer to), refinement_levels, uncovered, flipped, free_quads,
+    dropped_cells, holes, patches, t_joints, parts / failed_parts (the tool's stats["parts"]; failed ones as
+    (index, input triangles, error)), failed_part_triangles (refined triangles of the failed parts' components:
+    counted as uncovered, not as flipped), the tool's own numbers (tool_flipped, tool_holes, tool_t_joints,
+    tool_patches), warnings, main_warning and problems (a list of strings, empty when the files are complete and
+    consistent)."""
     r = {"problems": []}
+    prob = r["problems"]
     with open(os.path.join(out_dir, "layout.json")) as f:
         layout = json.load(f)
     stats = layout.get("stats", {})
@@ -111,36 +177,124 @@ def check_layout(out_dir, input_triangles):
     n_patches = len(patches) if patches is not None else 0
     r["patches"] = n_patches
     if patches is None:
-        r["problems"].append("layout.json has no patches")
+        prob.append("layout.json has no patches")
 
-    # (1) coverage of the input triangles
+    # (0) the mesh the ids refer to: the input, or its refinement
+    ref = layout.get("refinement")
+    refined_obj = os.path.join(out_dir, "refined.obj")
+    RV = RF = None
+    if os.path.exists(refined_obj):
+        RV, RF = _obj_faces(refined_obj)
+    if ref is not None:
+        origin = np.asarray(ref.get("triangle_origin", []), dtype=np.int64).reshape(-1)
+        n_ref = len(origin)
+        r["refinement_levels"] = ref.get("levels")
+        if ref.get("triangles") != n_ref:
+            prob.append("refinement: %s triangles but %d triangle_origin entries" % (ref.get("triangles"), n_ref))
+        if RF is None:
+            prob.append("refinement without refined.obj")
+        else:
+            if len(RF) != n_ref:
+                prob.append("refined.obj has %d triangles, triangle_origin %d" % (len(RF), n_ref))
+            if ref.get("vertices") != len(RV):
+                prob.append("refined.obj has %d vertices, refinement %s" % (len(RV), ref.get("vertices")))
+        bad_origin = int(np.count_nonzero((origin < 0) | (origin >= input_triangles)))
+        if bad_origin:
+            prob.append("%d triangle_origin entries are no input triangle" % bad_origin)
+        hit = np.zeros(input_triangles, dtype=bool)
+        hit[origin[(origin >= 0) & (origin < input_triangles)]] = True
+        not_refined = int(np.count_nonzero(~hit))
+        if not_refined:
+            prob.append("%d input triangles have no refined triangle (first: %d)" % (
+                not_refined, int(np.nonzero(~hit)[0][0])))
+        # the refined triangles of an input triangle cover it: their areas add up to its area
+        if input_path and RF is not None and len(RF) == n_ref and not bad_origin:
+            IV, IF = _obj_faces(input_path)
+            if len(IF) == input_triangles:
+                a_in = _triangle_areas(IV, IF)
+                a_sum = np.zeros(input_triangles)
+                np.add.at(a_sum, origin, _triangle_areas(RV, RF))
+                tol = 1e-6 * a_in + 1e-12 * max(float(a_in.max()) if len(a_in) else 0.0, 1e-300)
+                off = np.nonzero(hit & (np.abs(a_sum - a_in) > tol))[0]
+                if len(off):
+                    prob.append("%d input triangles differ in area from their refined triangles (first: %d)" % (
+                        len(off), int(off[0])))
+    else:
+        origin = np.arange(input_triangles, dtype=np.int64)
+        n_ref = input_triangles
+        not_refined = 0
+        r["refinement_levels"] = 0
+        if RF is not None:
+            prob.append("refined.obj without a refinement in layout.json")
+    r["refined_triangles"] = n_ref
+
+    # (1) coverage of the (refined) triangles
     tris = layout.get("triangles") or []
     ids = np.array([t.get("patch", -1) if isinstance(t, dict) else -1 for t in tris], dtype=np.int64)
-    uncovered = int(np.count_nonzero(ids < 0))
+    if len(ids) > n_ref:
+        ids = ids[:n_ref]
     bad_ids = int(np.count_nonzero(ids >= n_patches))
     if bad_ids:
-        r["problems"].append("%d triangles name a patch that does not exist" % bad_ids)
-    missing = max(0, input_triangles - len(tris))
-    if len(tris) != input_triangles:
-        r["problems"].append("layout.json has %d triangles, the input %d" % (len(tris), input_triangles))
-    r["uncovered"] = uncovered + bad_ids + missing
+        prob.append("%d triangles name a patch that does not exist" % bad_ids)
+    if len(tris) != n_ref:
+        prob.append("layout.json has %d triangles, the %s mesh %d" % (
+            len(tris), "refined" if ref is not None else "input", n_ref))
+    covered = np.zeros(n_ref, dtype=bool)
+    covered[:len(ids)] = (ids >= 0) & (ids < n_patches)
+    r["uncovered"] = int(np.count_nonzero(~covered)) + not_refined
 
-    # (2) flipped triangles of the parametrization, from param.obj's per-corner vt
+    # (2) the tool's parts (meshes of several components); a failed part's triangles keep patch -1
+    parts = stats.get("parts") or []
+    r["parts"] = len(parts)
+    r["failed_parts"] = [(i, p.get("triangles"), str(p.get("error", "")).splitlines()[0] if p.get("error") else "")
+                         for i, p in enumerate(parts) if p.get("status") != "laid out"]
+
+    # (3) flipped triangles of the parametrization, from param.obj's per-corner vt
     param = os.path.join(out_dir, "param.obj")
+    r["failed_part_triangles"] = 0
     if os.path.exists(param):
-        _, VT, F, FT = _obj_faces(param, with_vt=True)
+        PV, VT, F, FT = _obj_faces(param, with_vt=True)
+        if len(F) != n_ref:
+            prob.append("param.obj has %d triangles, layout.json's mesh %d" % (len(F), n_ref))
+        elif RF is not None and len(RF) == len(F):
+            # the same triangles as refined.obj (vertex numbering may differ): corner positions
+            d = np.abs(PV[F] - RV[RF]).max() if len(F) else 0.0
+            scale = max(float(np.abs(RV).max()) if len(RV) else 0.0, 1.0)
+            if d > 1e-9 * scale:
+                prob.append("param.obj's triangles are not refined.obj's (corners up to %.3g apart)" % d)
         if len(F) and (FT.min() < 0 or FT.max() >= len(VT)):
-            r["problems"].append("param.obj has faces without valid vt")
+            prob.append("param.obj has faces without valid vt")
             r["flipped"] = len(F)
         else:
             a, b, c = VT[FT[:, 0]], VT[FT[:, 1]], VT[FT[:, 2]]
             area2 = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-            r["flipped"] = int(np.count_nonzero(~(area2 > 0)))  # <= 0 or NaN
+            flipped = ~(area2 > 0)  # <= 0 or NaN
+            # a failed part has no parametrization (all vt 0): its component of the mesh is left out of the
+            # flipped count (its triangles are uncovered)
+            if r["failed_parts"] and len(F) == n_ref:
+                comp = _edge_components(RF if RF is not None and len(RF) == len(F) else F)
+                skip = np.zeros(len(F), dtype=bool)
+                for i, n_tri, _ in r["failed_parts"]:
+                    first = parts[i].get("first_triangle")
+                    seeds = np.nonzero(origin == first)[0] if first is not None else []
+                    if not len(seeds):
+                        prob.append("failed part %d: its first triangle %s has no refined triangle" % (i, first))
+                        continue
+                    in_part = np.isin(comp, np.unique(comp[seeds]))
+                    if n_tri is not None and len(np.unique(origin[in_part])) != n_tri:
+                        prob.append("failed part %d: %s triangles, its component %d" % (
+                            i, n_tri, len(np.unique(origin[in_part]))))
+                    if np.any(covered[in_part]):
+                        prob.append("failed part %d has triangles in patches" % i)
+                    skip |= in_part
+                r["failed_part_triangles"] = int(np.count_nonzero(skip))
+                flipped &= ~skip
+            r["flipped"] = int(np.count_nonzero(flipped))
     else:
-        r["problems"].append("no param.obj")
+        prob.append("no param.obj")
         r["flipped"] = None
 
-    # (3) holes: the tool's dropped grid cells, and fine quads in no patch (counted here)
+    # (4) holes: the tool's dropped grid cells, and fine quads in no patch (counted here)
     r["dropped_cells"] = stats.get("quad_dropped_cells")
     quads = os.path.join(out_dir, "quads.obj")
     if os.path.exists(quads) and patches is not None:
@@ -153,13 +307,13 @@ def check_layout(out_dir, input_triangles):
         r["free_quads"] = int(np.count_nonzero(used == 0))
         twice = int(np.count_nonzero(used > 1))
         if twice:
-            r["problems"].append("%d fine quads are in more than one patch" % twice)
+            prob.append("%d fine quads are in more than one patch" % twice)
     else:
         r["free_quads"] = None
-        r["problems"].append("no quads.obj or no patches")
+        prob.append("no quads.obj or no patches")
     r["holes"] = (r["dropped_cells"] or 0) + (r["free_quads"] or 0)
 
-    # (4) T-joints of the T-mesh, and what the tool says
+    # (5) T-joints of the T-mesh, and what the tool says
     tm = layout.get("tmesh") or {}
     r["t_joints"] = sum(1 for v in tm.get("vertices", []) if v.get("type") == "tjoint") if tm else None
     r["tool_flipped"] = stats.get("flipped_triangles")
@@ -171,6 +325,7 @@ def check_layout(out_dir, input_triangles):
         ts.get("holesClosed"), ts.get("nonRectangularHoles"))
     r["peak_rss_mb"] = stats.get("peak_rss_mb")
     r["warnings"] = layout.get("warnings", [])
+    r["main_warning"] = _main_warning(r["warnings"], r)
     return r
 
 
@@ -234,6 +389,18 @@ def run_cli(cli, mesh_path, out_dir, timeout, memory_limit_gb=0):
     return os.WEXITSTATUS(status), None, seconds, cpu, stderr
 
 
+def _param_summary(row, out_dir):
+    """The tool's unit and parametrization attempts (name: flipped after the attempt), when layout.json exists."""
+    try:
+        with open(os.path.join(out_dir, "layout.json")) as f:
+            stats = json.load(f).get("stats", {})
+    except (OSError, ValueError):
+        return
+    row["unit"] = stats.get("unit_in_edge_lengths", "")
+    row["param_attempts"] = ", ".join("%s: %s flipped" % (a.get("name"), a.get("flipped_triangles"))
+                                      for a in stats.get("param_attempts") or [])
+
+
 def run_mesh(name, set_name, path, cli, timeout, work, memory_limit_gb=0, keep=False):
     """Runs and checks one mesh; returns its table row (a dict with COLUMNS)."""
     row = {c: "" for c in COLUMNS}
@@ -256,23 +423,35 @@ def run_mesh(name, set_name, path, cli, timeout, work, memory_limit_gb=0, keep=F
     else:
         row["status"] = "finished"
         try:
-            c = check_layout(out_dir, row["triangles"])
-        except (OSError, ValueError, KeyError, TypeError) as e:
+            c = check_layout(out_dir, row["triangles"], path)
+        except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
             row.update(valid="no", message="cannot check the layout: %s" % e)
         else:
-            for k in ("flipped", "uncovered", "holes", "dropped_cells", "free_quads", "patches", "t_joints",
-                      "peak_rss_mb", "tool_flipped", "tool_holes", "tool_t_joints"):
+            for k in ("refined_triangles", "refinement_levels", "flipped", "uncovered", "holes", "dropped_cells",
+                      "free_quads", "patches", "t_joints", "parts", "peak_rss_mb", "tool_flipped", "tool_holes",
+                      "tool_t_joints"):
                 row[k] = "" if c.get(k) is None else c[k]
+            row["failed_parts"] = len(c["failed_parts"])
             ok = (c["uncovered"] == 0 and c["flipped"] == 0 and c["holes"] == 0 and not c["problems"])
             row["valid"] = "yes" if ok else "no"
             notes = list(c["problems"])
+            for i, n_tri, err in c["failed_parts"][:2]:
+                notes.append("part %d of %d (%s input triangles) failed: %s" % (i + 1, c["parts"], n_tri, err))
+            if len(c["failed_parts"]) > 2:
+                notes.append("%d more failed parts" % (len(c["failed_parts"]) - 2))
             if c["tool_flipped"] is not None and c["tool_flipped"] != c["flipped"]:
                 notes.append("the tool reports %s flipped" % c["tool_flipped"])
             if c["tool_t_joints"] is not None and c["t_joints"] is not None and c["tool_t_joints"] != c["t_joints"]:
                 notes.append("the tool reports %s T-joints" % c["tool_t_joints"])
-            if not ok and c["warnings"]:
-                notes.append("warning: " + str(c["warnings"][0]))
+            if not ok and c["main_warning"]:
+                w = c["main_warning"]
+                if c["failed_parts"] and "has no layout" in w:  # named above; another cause of the laid-out parts
+                    w = _main_warning([x for x in c["warnings"] if "has no layout" not in str(x)],
+                                      dict(c, failed_parts=[])) if (c["holes"] or c["flipped"]) else ""
+                if w:
+                    notes.append("warning: " + w)
             row["message"] = "; ".join(notes)
+    _param_summary(row, out_dir)
     if expected is not None:
         want_code, want_text = expected
         row["success"] = "yes" if (code == want_code and want_text in stderr) else "no"
@@ -309,10 +488,10 @@ def markdown_section(rows, meta):
         ok, n, 100.0 * ok / n if n else 0.0, finished, valid,
         "".join("; %s counts as a success with its expected error" % m for m in sorted(EXPECTED_ERRORS)
                 if any(r["mesh"] == m for r in rows))), ""]
-    head = ["mesh", "triangles", "status", "valid", "flipped", "uncovered", "holes", "patches", "T-joints",
-            "seconds", "message"]
-    keys = ["mesh", "triangles", "status", "valid", "flipped", "uncovered", "holes", "patches", "t_joints",
-            "seconds", "message"]
+    head = ["mesh", "triangles", "refined", "status", "valid", "flipped", "uncovered", "holes", "patches",
+            "T-joints", "seconds", "message"]
+    keys = ["mesh", "triangles", "refined_triangles", "status", "valid", "flipped", "uncovered", "holes", "patches",
+            "t_joints", "seconds", "message"]
     L.append("| " + " | ".join(head) + " |")
     L.append("|" + "---|" * len(head))
     for r in rows:
@@ -321,13 +500,18 @@ def markdown_section(rows, meta):
             v = r.get(k, "")
             if k == "mesh":
                 v = ("corpus/" if r.get("set") == "corpus" else "") + str(v)
+            if k == "refined_triangles" and str(r.get("refinement_levels", "")) in ("", "0"):
+                v = ""
             if k == "valid" and r.get("success") == "yes" and r.get("valid") != "yes":
                 v = "expected error"
             cells.append(_md_cell("–" if v == "" else v))
         L.append("| " + " | ".join(cells) + " |")
     L += ["", "holes = grid cells the quad extraction dropped (the tool's `quad_dropped_cells`) + fine quads of "
-          "`quads.obj` in no patch (counted by the script); flipped = triangles of `param.obj` with signed vt area "
-          "<= 0; uncovered = input triangles whose `layout.json` patch is -1 (or missing). "
+          "`quads.obj` in no patch (counted by the script); refined = triangles after the midpoint subdivision of a "
+          "coarse mesh or part (`layout.json` \"refinement\"), which flipped and uncovered then count; flipped = "
+          "triangles of `param.obj` with signed vt area <= 0 (a failed part's left out: it is uncovered); "
+          "uncovered = triangles whose `layout.json` patch is -1 (or missing), and input triangles no refined "
+          "triangle comes from. "
           "`benchmarks/corpus.csv` has every column, the tool's own counts and the CPU seconds.", END]
     return "\n".join(L) + "\n"
 
@@ -402,6 +586,54 @@ def self_check():
         c4 = check_layout(d, 4)  # one input triangle more than layout.json lists
         if c4["uncovered"] != 2 or not c4["problems"]:
             bad["missing triangle"] = (c4["uncovered"], 2)
+    with tempfile.TemporaryDirectory() as d:
+        # refined layout: input triangle 0 (a coarse part) refined once into 4 triangles, one flipped in vt and one
+        # at patch -1; input triangle 1 (a loose part) failed: kept unrefined, vt all 0, patch -1
+        inp = os.path.join(d, "input.obj")
+        with open(inp, "w") as f:
+            f.write("v 0 0 0\nv 2 0 0\nv 0 2 0\nv 10 0 0\nv 11 0 0\nv 10 1 0\nf 1 2 3\nf 4 5 6\n")
+        verts = "v 0 0 0\nv 2 0 0\nv 0 2 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 10 0 0\nv 11 0 0\nv 10 1 0\n"
+        faces = [(1, 4, 6), (4, 2, 5), (6, 5, 3), (4, 5, 6), (7, 8, 9)]
+        with open(os.path.join(d, "refined.obj"), "w") as f:
+            f.write("# refined\n" + verts + "".join("f %d %d %d\n" % t for t in faces))
+        vt = [(0, 0), (2, 0), (0, 2), (1, 0), (1, 1), (0, 1), (0, 0), (0, 0), (0, 0)]
+        with open(os.path.join(d, "param.obj"), "w") as f:
+            f.write(verts + "".join("vt %g %g\n" % u for u in vt) + "f 1/1 4/4 6/6\nf 4/4 2/2 5/5\n"
+                    "f 6/6 5/5 3/3\nf 4/4 5/6 6/5\nf 7/7 8/8 9/9\n")
+        with open(os.path.join(d, "quads.obj"), "w") as f:
+            f.write("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\nf 1 2 3 4\n")
+        layout = {"stats": {"flipped_triangles": 1, "quad_dropped_cells": 0, "t_joints": 0, "parts": [
+                      {"triangles": 1, "first_triangle": 0, "status": "laid out"},
+                      {"triangles": 1, "first_triangle": 1, "status": "failed", "error": "parametrization: x"}]},
+                  "tmesh": {"vertices": [{"type": "regular"}]},
+                  "patches": [{"quads": [0]}, {"quads": [1]}],
+                  "refinement": {"levels": 1, "vertices": 9, "triangles": 5, "triangle_origin": [0, 0, 0, 0, 1]},
+                  "triangles": [{"patch": 0}, {"patch": 0}, {"patch": 1}, {"patch": -1}, {"patch": -1}]}
+        with open(os.path.join(d, "layout.json"), "w") as f:
+            json.dump(layout, f)
+        c = check_layout(d, 2, inp)
+        want = {"refined_triangles": 5, "refinement_levels": 1, "uncovered": 2, "flipped": 1,
+                "failed_part_triangles": 1, "parts": 2, "holes": 0, "problems": []}
+        bad.update({"refined " + k: (c[k], v) for k, v in want.items() if c[k] != v})
+        if [p[0] for p in c["failed_parts"]] != [1]:
+            bad["failed_parts"] = (c["failed_parts"], [(1, 1, "parametrization: x")])
+        # triangle_origin that misses input triangle 1 (and so gives triangle 0 too much area)
+        layout["refinement"]["triangle_origin"] = [0, 0, 0, 0, 0]
+        layout["stats"]["parts"] = []
+        with open(os.path.join(d, "layout.json"), "w") as f:
+            json.dump(layout, f)
+        c = check_layout(d, 2, inp)
+        if c["uncovered"] != 3 or not any("no refined triangle" in p for p in c["problems"]) or \
+                not any("differ in area" in p for p in c["problems"]):
+            bad["origin not covering"] = (c["uncovered"], c["problems"])
+        # the old expectation, one entry per input triangle, is a mismatch once refined
+        layout["refinement"]["triangle_origin"] = [0, 0, 0, 0, 1]
+        layout["triangles"] = layout["triangles"][:2]
+        with open(os.path.join(d, "layout.json"), "w") as f:
+            json.dump(layout, f)
+        c = check_layout(d, 2, inp)
+        if c["uncovered"] != 3 or not any("layout.json has 2 triangles" in p for p in c["problems"]):
+            bad["short triangles list"] = (c["uncovered"], c["problems"])
     text = "# B\n\nintro\n" + BEGIN + "\nold\n" + END + "\n\n## After\n"
     t2 = replace_section(text, BEGIN + "\nnew\n" + END + "\n")
     if "old" in t2 or "new" not in t2 or "## After" not in t2 or t2.count(BEGIN) != 1:
@@ -428,6 +660,8 @@ def main(argv=None):
     p.add_argument("--keep", default="", help="keep every layout in this folder (default: a temporary one, removed)")
     p.add_argument("--memory-limit-gb", type=float, default=8.0,
                    help="address-space limit of each CLI run (prlimit --as; 0 = none; default 8)")
+    p.add_argument("--commit", default="",
+                   help="the commit the CLI was built from, for the report (default: this checkout's HEAD)")
     p.add_argument("--self-check", action="store_true", help="test the checking code on a synthetic layout and exit")
     args = p.parse_args(argv)
     if args.self_check:
@@ -449,7 +683,7 @@ def main(argv=None):
         return 2
 
     date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    commit = _commit()
+    commit = args.commit or _commit()
     load0 = os.getloadavg()[0]
     work = os.path.abspath(args.keep) if args.keep else tempfile.mkdtemp(prefix="tmesh_corpus_")
     os.makedirs(work, exist_ok=True)

@@ -162,21 +162,41 @@ uint64_t spreadBits3(uint64_t x) {
   return x;
 }
 
-/// Re-indexes triangles along a Morton (Z-order) curve through their centroids and vertices in the order the
-/// triangles first use them, so that elements close on the surface are close in memory; the corner order of each
-/// triangle is kept. The origin maps follow (ties keep the earlier order).
-void reorderForLocality(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>& vertexOrigin,
+/// Re-indexes the mesh into an order of its geometry alone, so that the same surface gives the same arrays (and the
+/// same layout) whatever the order of the caller's triangles and vertices, and elements close on the surface are
+/// close in memory: triangles along a Morton (Z-order) curve through their centroids (equal codes by the centroid,
+/// then by the corners' positions), each triangle's corners rotated to start at its lowest corner (x, then y, then
+/// z; the orientation is kept), vertices in the order the triangles first use them. The origin maps follow.
+void reorderCanonically(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>& vertexOrigin,
                         std::vector<int>& faceOrigin) {
   const int nf = int(F.rows()), nv = int(V.rows());
   const Eigen::RowVector3d lo = V.colwise().minCoeff(), hi = V.colwise().maxCoeff();
   const double extent = std::max((hi - lo).maxCoeff(), std::numeric_limits<double>::min());
   const double cells = double((1 << 21) - 1) / extent;
-  std::vector<std::pair<uint64_t, int>> key(nf);
+  using Point = std::array<double, 3>;
+  const auto point = [&](int v) { return Point{V(v, 0), V(v, 1), V(v, 2)}; };
+  // Rotation of each triangle: corner 0 at its lowest position.
+  std::vector<int> first(nf, 0);
+  for (int f = 0; f < nf; ++f)
+    for (int k = 1; k < 3; ++k)
+      if (point(F(f, k)) < point(F(f, first[f]))) first[f] = k;
+  struct Key {
+    uint64_t code;
+    Point centroid;
+    std::array<Point, 3> corners;
+    int face;
+    bool operator<(const Key& o) const {
+      return std::tie(code, centroid, corners, face) < std::tie(o.code, o.centroid, o.corners, o.face);
+    }
+  };
+  std::vector<Key> key(nf);
   for (int f = 0; f < nf; ++f) {
-    const Eigen::RowVector3d c = (V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))) / 3.0 - lo;
+    const Eigen::RowVector3d c = (V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))) / 3.0;
     uint64_t code = 0;
-    for (int d = 0; d < 3; ++d) code |= spreadBits3(uint64_t(std::clamp(c[d] * cells, 0.0, 2097151.0))) << d;
-    key[f] = {code, f};
+    for (int d = 0; d < 3; ++d)
+      code |= spreadBits3(uint64_t(std::clamp((c[d] - lo[d]) * cells, 0.0, 2097151.0))) << d;
+    key[f] = {code, {c[0], c[1], c[2]}, {}, f};
+    for (int k = 0; k < 3; ++k) key[f].corners[k] = point(F(f, (first[f] + k) % 3));
   }
   std::sort(key.begin(), key.end());
   std::vector<int> newVertex(nv, -1), vertexOrder;
@@ -184,11 +204,12 @@ void reorderForLocality(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>& vertex
   RowMatrixXi Fo(nf, 3);
   std::vector<int> fo(nf);
   for (int i = 0; i < nf; ++i) {
-    const int f = key[i].second;
+    const int f = key[i].face;
     fo[i] = faceOrigin[f];
     for (int k = 0; k < 3; ++k) {
-      int& v = newVertex[F(f, k)];
-      if (v < 0) v = int(vertexOrder.size()), vertexOrder.push_back(F(f, k));
+      const int old = F(f, (first[f] + k) % 3);
+      int& v = newVertex[old];
+      if (v < 0) v = int(vertexOrder.size()), vertexOrder.push_back(old);
       Fo(i, k) = v;
     }
   }
@@ -399,7 +420,7 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   if (options.repair == RepairPolicy::Repair) repairTopologyOf(Fin, keptFaces, V, F, mesh); // may add vertices
   const int nvOut = int(V.rows());
   if (options.reorderMinTriangles >= 0 && F.rows() >= options.reorderMinTriangles)
-    reorderForLocality(V, F, mesh.vertexOrigin, mesh.faceOrigin);
+    reorderCanonically(V, F, mesh.vertexOrigin, mesh.faceOrigin);
 
   // 4. Manifold edges and consistent orientation, with the first offending element named. Half-edges are grouped
   // by their first vertex (a counting sort), each group sorted by (second vertex, triangle): every lookup below is a

@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <numeric>
+#include <random>
 
 using namespace tmesh;
 using tmesh::testing::expectInvalid;
@@ -25,6 +27,17 @@ RowMatrixXi quadF() {
   RowMatrixXi F(2, 3);
   F << 0, 1, 2, 0, 2, 3;
   return F;
+}
+
+/// Triangle f of `m` has the corners of the caller's triangle faceOrigin[f] of F, in the same cyclic order.
+bool sameCycle(const Mesh& m, int f, const RowMatrixXi& F) {
+  const int o = m.faceOrigin[f];
+  for (int r = 0; r < 3; ++r) {
+    bool same = true;
+    for (int k = 0; k < 3; ++k) same = same && m.vertexOrigin[m.F(f, k)] == F(o, (k + r) % 3);
+    if (same) return true;
+  }
+  return false;
 }
 
 } // namespace
@@ -242,8 +255,8 @@ TEST(MeshFiles, SharedMeshesLoadWithDocumentedStats) {
   }
 }
 
-// Large meshes are re-indexed along the surface (MeshOptions::reorderMinTriangles); the origin maps lead back to
-// every input triangle with its corners in their order, and small meshes keep the caller's order.
+// Meshes are re-indexed along the surface (MeshOptions::reorderMinTriangles); the origin maps lead back to every
+// input triangle with its corners in their cyclic order, and meshes below the threshold keep the caller's order.
 TEST(MeshReorder, SubdividedMeshIsReindexedAlongTheSurface) {
   const auto base = tmesh::testing::torusMesh(24, 12);
   const auto sub = tmesh::testing::subdivideMidpoint(base.first, base.second, 3); // 36864 triangles
@@ -276,7 +289,7 @@ TEST(MeshReorder, SubdividedMeshIsReindexedAlongTheSurface) {
   for (int f = 0; f < m.numFaces(); ++f) {
     ++seenF[m.faceOrigin[f]];
     moved = moved || m.faceOrigin[f] != f;
-    for (int k = 0; k < 3; ++k) ASSERT_EQ(m.vertexOrigin[m.F(f, k)], F(m.faceOrigin[f], k)) << f << " " << k;
+    ASSERT_TRUE(sameCycle(m, f, F)) << f;
   }
   EXPECT_TRUE(moved);
   EXPECT_EQ(std::count(seenV.begin(), seenV.end(), 1), V.rows()); // both maps are permutations
@@ -297,9 +310,35 @@ TEST(MeshReorder, SubdividedMeshIsReindexedAlongTheSurface) {
   EXPECT_EQ(r.numFaces(), F.rows());
   for (int f = 0; f < r.numFaces(); ++f) {
     ASSERT_LT(r.faceOrigin[f], F.rows());
-    for (int k = 0; k < 3; ++k) ASSERT_EQ(r.vertexOrigin[r.F(f, k)], F2(r.faceOrigin[f], k));
+    ASSERT_TRUE(sameCycle(r, f, F2)) << f;
   }
   MeshOptions never;
   never.reorderMinTriangles = -1;
   EXPECT_EQ(buildMesh(V, F, never).F, F);
+}
+
+// The re-indexed mesh depends on the geometry alone: the same surface with its triangles and vertices shuffled and
+// each triangle's corners rotated gives the same arrays, so every stage after it gives the same layout.
+TEST(MeshReorder, ShuffledInputGivesTheSameMesh) {
+  const auto [V, F] = tmesh::testing::icosphere(3);
+  MeshOptions always;
+  always.reorderMinTriangles = 0;
+  const Mesh a = buildMesh(V, F, always);
+  std::mt19937 rng(5);
+  std::vector<int> vperm(V.rows()), fperm(F.rows());
+  std::iota(vperm.begin(), vperm.end(), 0);
+  std::iota(fperm.begin(), fperm.end(), 0);
+  std::shuffle(vperm.begin(), vperm.end(), rng);
+  std::shuffle(fperm.begin(), fperm.end(), rng);
+  RowMatrixXd Vs(V.rows(), 3);
+  for (int v = 0; v < V.rows(); ++v) Vs.row(vperm[v]) = V.row(v);
+  RowMatrixXi Fs(F.rows(), 3);
+  for (int f = 0; f < F.rows(); ++f) {
+    const int r = int(rng() % 3);
+    for (int k = 0; k < 3; ++k) Fs(fperm[f], k) = vperm[F(f, (k + r) % 3)];
+  }
+  const Mesh b = buildMesh(Vs, Fs, always);
+  EXPECT_EQ(a.V, b.V);
+  EXPECT_EQ(a.F, b.F);
+  for (int f = 0; f < a.numFaces(); ++f) EXPECT_EQ(fperm[a.faceOrigin[f]], b.faceOrigin[f]);
 }

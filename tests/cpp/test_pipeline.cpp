@@ -271,12 +271,24 @@ TEST(Pipeline, ReindexedMeshReportsInTheCallersOrder) {
   for (int v = 0; v < V.rows(); ++v) EXPECT_EQ(pos[v], V.row(v)) << v;
   std::vector<int> meshFace(F.rows(), -1);
   for (int f = 0; f < r.mesh.numFaces(); ++f) meshFace[r.mesh.faceOrigin[f]] = f;
-  for (int t = 0; t < F.rows(); ++t)
-    for (int k = 0; k < 3; ++k) {
-      ASSERT_EQ(faces[t][2 * k] - 1, F(t, k)) << t;
-      const Eigen::RowVector2d expected = r.param->uv.row(3 * meshFace[t] + k);
-      EXPECT_EQ(uv[faces[t][2 * k + 1] - 1], expected) << t << " " << k;
+  for (int t = 0; t < F.rows(); ++t) {
+    // The corners in their cyclic order (the re-indexing starts each triangle at its lowest corner); each with the
+    // (u, v) of that corner of the mesh triangle.
+    int rot = -1;
+    for (int r0 = 0; r0 < 3 && rot < 0; ++r0) {
+      bool same = true;
+      for (int k = 0; k < 3; ++k) same = same && faces[t][2 * ((k + r0) % 3)] - 1 == F(t, k);
+      if (same) rot = r0;
     }
+    ASSERT_GE(rot, 0) << t;
+    for (int k = 0; k < 3; ++k) {
+      const int c = (k + rot) % 3, v = faces[t][2 * c] - 1;
+      int mk = 0;
+      while (r.mesh.vertexOrigin[r.mesh.F(meshFace[t], mk)] != v) ++mk;
+      const Eigen::RowVector2d expected = r.param->uv.row(3 * meshFace[t] + mk);
+      EXPECT_EQ(uv[faces[t][2 * c + 1] - 1], expected) << t << " " << k;
+    }
+  }
   // Per input triangle: the patch of its mesh triangle.
   const auto j = layoutJson(r);
   ASSERT_EQ(int(j["triangles"].size()), F.rows());

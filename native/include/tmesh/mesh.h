@@ -40,11 +40,15 @@ struct MeshOptions {
   double degenerateAreaTolerance = 1e-12;
   /// Dihedral angle (degrees, in (0, 180)) above which an edge counts as sharp in the mesh statistics.
   double sharpAngleDegrees = 35.0;
-  /// Meshes with at least this many triangles (after repair) are re-indexed for memory locality: triangles along a
-  /// Z-order curve through their centroids, vertices in the order the triangles first use them (vertexOrigin /
-  /// faceOrigin map back). A subdivided mesh lists its new vertices after the old ones, so a triangle's corners lie
-  /// far apart in memory; in that order the stages that walk the mesh run up to twice as slow. Below the threshold
-  /// the mesh fits in the cache and keeps the caller's order. Negative: never.
+  /// Meshes with at least this many triangles (after repair) are re-indexed into an order of their geometry alone:
+  /// triangles along a Z-order curve through their centroids (ties by position), each triangle's corners from its
+  /// lowest one, vertices in the order the triangles first use them (vertexOrigin / faceOrigin map back). The same
+  /// surface then gives the same layout whatever the order of the caller's triangles and vertices (every tie-break of
+  /// the stages is by index), and elements close on the surface are close in memory (a subdivided mesh lists its new
+  /// vertices after the old ones; in that order the stages that walk the mesh run up to twice as slow). 0: every
+  /// mesh. Negative: never (the caller's order; the layout may then differ between orders by tie-breaks). Smaller
+  /// meshes keep the caller's order by default: on them the layout still depends on the order (docs/robustness.md,
+  /// "Order independence").
   int reorderMinTriangles = 100000;
   /// A mesh with fewer triangles than this is too coarse to carry the field and the fine grid (Blender's cube: 12
   /// triangles, every vertex a corner; no vertex is left free). runPipeline refines a copy by midpoint 1-to-4
