@@ -27,6 +27,7 @@ find_package(OpenMesh REQUIRED)  # Debian's package has no version file
 find_package(OpenSubdiv REQUIRED) # cmake/FindOpenSubdiv.cmake: Debian's own config is broken
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+find_package(Threads REQUIRED)
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
 add_library(tmesh_cholmod INTERFACE)
@@ -40,7 +41,7 @@ add_library(tmesh STATIC ${TMESH_SOURCES})
 target_include_directories(tmesh PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/native/include"
                                  PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/native/src")
 target_link_libraries(tmesh PUBLIC Eigen3::Eigen OpenMeshCore OpenMeshTools OpenSubdiv::osdCPU
-                                   nlohmann_json::nlohmann_json tmesh_cholmod)
+                                   nlohmann_json::nlohmann_json tmesh_cholmod Threads::Threads)
 target_compile_definitions(tmesh PUBLIC _USE_MATH_DEFINES)
 target_compile_options(tmesh PRIVATE -Wall -Wextra -Wno-unused-parameter)
 

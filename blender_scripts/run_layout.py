@@ -51,6 +51,8 @@ def parse_args(argv):
     p.add_argument("--ridge-threshold", type=float, default=d["ridge_threshold"])
     p.add_argument("--salient-weight", type=float, default=d["salient_weight"])
     p.add_argument("--param-unit", type=float, default=d["param_unit"], help="in mean edge lengths")
+    p.add_argument("--min-triangles", type=int, default=d["min_triangles"],
+                   help="refine a copy of a coarser mesh (or loose part) to this many triangles (0: never)")
     p.add_argument("--max-stiffening", type=int, default=d["max_stiffening"])
     p.add_argument("--no-align", dest="align_singularities", action="store_false",
                    help="no singularity alignment (one parametrization solve)")
@@ -81,7 +83,8 @@ def child_argv(args, path, out_dir):
     """The command line of a child run for one input, with this run's options."""
     argv = ["--input", path, "--out", out_dir, "--until", args.until, "--sharp-angle", repr(args.sharp_angle),
             "--ridge-threshold", repr(args.ridge_threshold), "--salient-weight", repr(args.salient_weight),
-            "--param-unit", repr(args.param_unit), "--max-stiffening", str(args.max_stiffening),
+            "--param-unit", repr(args.param_unit), "--min-triangles", str(args.min_triangles),
+            "--max-stiffening", str(args.max_stiffening),
             "--align-aspect", repr(args.align_aspect),
             "--max-aspect", repr(args.max_aspect), "--max-error", repr(args.max_error),
             "--fit-level", str(args.fit_level),
@@ -117,6 +120,7 @@ def settings_from_args(args):
             "ridge_threshold": args.ridge_threshold,
             "salient_weight": args.salient_weight,
             "param_unit": args.param_unit,
+            "min_triangles": args.min_triangles,
             "max_stiffening": args.max_stiffening,
             "align_singularities": args.align_singularities,
             "align_aspect": args.align_aspect,

@@ -14,8 +14,8 @@ Per mesh it runs `nice -n 10 CLI layout MESH --out DIR` and checks the written f
              its triangle_origin must cover every input triangle, and the refined triangles of each input triangle
              must add up to its area
   flipped    triangles of param.obj whose signed area in the per-corner vt is <= 0; the triangles of a part that
-             failed (stats "parts", status "failed": its edge-connected component in refined.obj) have no
-             parametrization and are left out (they are uncovered)
+             failed (stats "parts", status "failed") have no parametrization (patch -1 and every vt (0, 0)) and are
+             left out (they are uncovered)
   holes      the tool's grid cells dropped by the quad extraction (stats "quad_dropped_cells") plus the fine quads of
              quads.obj that no patch of layout.json lists ("free quads", counted here)
   patches, T-joints  the entries of layout.json's "patches" and the T-mesh vertices of type "tjoint"
@@ -164,8 +164,8 @@ def check_layout(out_dir, input_triangles, input_path=None):
 
     Returns a dict: refined_triangles (what the ids refer to), refinement_levels, uncovered, flipped, free_quads,
     dropped_cells, holes, patches, t_joints, parts / failed_parts (the tool's stats["parts"]; failed ones as
-    (index, input triangles, error)), failed_part_triangles (refined triangles of the failed parts' components:
-    counted as uncovered, not as flipped), the tool's own numbers (tool_flipped, tool_holes, tool_t_joints,
+    (index, input triangles, error)), failed_part_triangles (triangles without a parametrization, patch -1 and
+    every vt (0, 0): counted as uncovered, not as flipped), the tool's own numbers (tool_flipped, tool_holes, tool_t_joints,
     tool_patches), warnings, main_warning and problems (a list of strings, empty when the files are complete and
     consistent)."""
     r = {"problems": []}
@@ -216,6 +216,13 @@ def check_layout(out_dir, input_triangles, input_path=None):
                 np.add.at(a_sum, origin, _triangle_areas(RV, RF))
                 tol = 1e-6 * a_in + 1e-12 * max(float(a_in.max()) if len(a_in) else 0.0, 1e-300)
                 off = np.nonzero(hit & (np.abs(a_sum - a_in) > tol))[0]
+                if len(off):  # a repair's edge flip moves area between neighbours: compare such groups' sums
+                    comp = _edge_components(IF[off])
+                    d_in, d_ref, g_tol = np.zeros(len(off)), np.zeros(len(off)), np.zeros(len(off))
+                    np.add.at(d_in, comp, a_in[off])
+                    np.add.at(d_ref, comp, a_sum[off])
+                    np.add.at(g_tol, comp, tol[off])
+                    off = off[(np.abs(d_ref - d_in) > g_tol)[comp]]
                 if len(off):
                     prob.append("%d input triangles differ in area from their refined triangles (first: %d)" % (
                         len(off), int(off[0])))
@@ -269,26 +276,17 @@ def check_layout(out_dir, input_triangles, input_path=None):
             a, b, c = VT[FT[:, 0]], VT[FT[:, 1]], VT[FT[:, 2]]
             area2 = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
             flipped = ~(area2 > 0)  # <= 0 or NaN
-            # a failed part has no parametrization (all vt 0): its component of the mesh is left out of the
-            # flipped count (its triangles are uncovered)
-            if r["failed_parts"] and len(F) == n_ref:
-                comp = _edge_components(RF if RF is not None and len(RF) == len(F) else F)
-                skip = np.zeros(len(F), dtype=bool)
+            # a part without a layout (stats "parts" status "failed", also one inside a part) has no
+            # parametrization: every corner's vt is (0, 0) and its patch is -1; those triangles are uncovered, not
+            # flipped
+            if len(F) == n_ref:
+                none = np.all(VT[FT] == 0.0, axis=(1, 2)) & ~covered
+                r["failed_part_triangles"] = int(np.count_nonzero(none))
+                flipped &= ~none
                 for i, n_tri, _ in r["failed_parts"]:
                     first = parts[i].get("first_triangle")
-                    seeds = np.nonzero(origin == first)[0] if first is not None else []
-                    if not len(seeds):
-                        prob.append("failed part %d: its first triangle %s has no refined triangle" % (i, first))
-                        continue
-                    in_part = np.isin(comp, np.unique(comp[seeds]))
-                    if n_tri is not None and len(np.unique(origin[in_part])) != n_tri:
-                        prob.append("failed part %d: %s triangles, its component %d" % (
-                            i, n_tri, len(np.unique(origin[in_part]))))
-                    if np.any(covered[in_part]):
-                        prob.append("failed part %d has triangles in patches" % i)
-                    skip |= in_part
-                r["failed_part_triangles"] = int(np.count_nonzero(skip))
-                flipped &= ~skip
+                    if first is not None and np.any(covered[origin == first]):
+                        prob.append("failed part %d has triangles in patches (first: %s)" % (i + 1, first))
             r["flipped"] = int(np.count_nonzero(flipped))
     else:
         prob.append("no param.obj")
@@ -634,6 +632,29 @@ def self_check():
         c = check_layout(d, 2, inp)
         if c["uncovered"] != 3 or not any("layout.json has 2 triangles" in p for p in c["problems"]):
             bad["short triangles list"] = (c["uncovered"], c["problems"])
+    with tempfile.TemporaryDirectory() as d:
+        # a repair's edge flip (diagonal 0-2 -> 1-3 of a quad): the two triangles' areas trade places, which is no
+        # mismatch; a wrong triangle_origin (both from triangle 0) is
+        inp = os.path.join(d, "input.obj")
+        verts = "v 0 0 0\nv 2 0 0\nv 2 1 0\nv 0 3 0\n"
+        with open(inp, "w") as f:
+            f.write(verts + "f 1 2 3\nf 1 3 4\n")
+        with open(os.path.join(d, "refined.obj"), "w") as f:
+            f.write(verts + "f 1 2 4\nf 2 3 4\n")
+        with open(os.path.join(d, "param.obj"), "w") as f:
+            f.write(verts + "vt 0 0\nvt 2 0\nvt 2 1\nvt 0 3\nf 1/1 2/2 4/4\nf 2/2 3/3 4/4\n")
+        with open(os.path.join(d, "quads.obj"), "w") as f:
+            f.write("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n")
+        layout = {"stats": {"quad_dropped_cells": 0}, "tmesh": {"vertices": []}, "patches": [{"quads": [0]}],
+                  "refinement": {"levels": 0, "vertices": 4, "triangles": 2, "triangle_origin": [0, 1]},
+                  "triangles": [{"patch": 0}, {"patch": 0}]}
+        for origin, ok in (([0, 1], True), ([0, 0], False)):
+            layout["refinement"]["triangle_origin"] = origin
+            with open(os.path.join(d, "layout.json"), "w") as f:
+                json.dump(layout, f)
+            c = check_layout(d, 2, inp)
+            if any("differ in area" in p for p in c["problems"]) == ok or c["flipped"] != 0:
+                bad["edge flip, origin %s" % origin] = (c["problems"], c["flipped"])
     text = "# B\n\nintro\n" + BEGIN + "\nold\n" + END + "\n\n## After\n"
     t2 = replace_section(text, BEGIN + "\nnew\n" + END + "\n")
     if "old" in t2 or "new" not in t2 or "## After" not in t2 or t2.count(BEGIN) != 1:

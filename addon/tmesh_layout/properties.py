@@ -25,7 +25,8 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
     until: EnumProperty(name="Until", description="Last pipeline stage to run", items=UNTIL_ITEMS, default="ALL")
     repair: BoolProperty(
         name="Repair Mesh",
-        description="Repair degenerate, duplicate and unreferenced elements on a copy (off: reject such meshes)",
+        description="Repair a copy: merge duplicate vertices, drop degenerate and duplicate triangles, split "
+        "non-manifold edges and vertices, make the normals consistent (off: reject such meshes)",
         default=_D["repair"],
     )
     sharp_angle_degrees: FloatProperty(

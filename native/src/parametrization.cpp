@@ -1987,8 +1987,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
   auto countBad = [&](const Eigen::VectorXd& xs, int& flipped, int& degenerate) {
     return countBadTriangles(P, a, xs, minDet, flipped, degenerate);
   };
-  // The local repair (step 1 of the README's list) of x: rings grow when the flips cannot be resolved inside them;
-  // an unfinished repair can make things worse, then the better map is kept.
+  // The local repair (step 1 of the list in docs/parametrization.md) of x: rings grow when the flips cannot be
+  // resolved inside them; an unfinished repair can make things worse, then the better map is kept.
   const int repairCap = int(std::max(1.0, nf / 50000.0) * options.maxRepairIterations); // budget per 50k triangles
   auto repair = [&](Eigen::VectorXd& xr, int& flips, int& degen) {
     auto tr = Clock::now();

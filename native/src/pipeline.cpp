@@ -8,7 +8,11 @@
 #include <algorithm>
 #include <chrono>
 #include <climits>
+#include <atomic>
 #include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -109,32 +113,72 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
   result.refinement = std::move(r);
 }
 
-/// Lays out each edge-connected component of result.mesh on its own and merges the parts (detail::mergeParts). A part
-/// that fails is a warning; only when every part fails is the first part's error thrown.
+/// Runs job(i) for i in [0, count) on up to `threads` threads (each index once, results by index, so the outcome does
+/// not depend on the scheduling). Progress calls are serialized. The first exception other than a part's own
+/// failure (which job records) is rethrown after every thread has stopped; a Cancelled stops the others at their next
+/// progress call.
+void forEachPart(size_t count, unsigned threads, const ProgressCallback& progress,
+                 const std::function<void(size_t, const ProgressCallback&)>& job) {
+  std::mutex progressMutex;
+  std::atomic<bool> stop{false};
+  const ProgressCallback serialized = [&](std::string_view stage, double fraction) {
+    if (stop) return false;
+    std::lock_guard<std::mutex> lock(progressMutex);
+    return !progress || progress(stage, fraction);
+  };
+  std::atomic<size_t> next{0};
+  std::exception_ptr failure;
+  std::mutex failureMutex;
+  auto work = [&] {
+    for (size_t i = next++; i < count && !stop; i = next++) {
+      try {
+        job(i, serialized);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(failureMutex);
+        if (!failure) failure = std::current_exception();
+        stop = true;
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < std::min<size_t>(threads, count); ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+}
+
+/// Lays out each edge-connected component of result.mesh on its own (in parallel, one part per core) and merges the
+/// parts (detail::mergeParts). A part that fails is a warning; only when every part fails is the first part's error
+/// thrown.
 LayoutResult layOutComponents(LayoutResult whole, const PipelineOptions& options, const RowMatrixXi& userEdges,
                               nlohmann::ordered_json seconds, std::chrono::steady_clock::time_point start,
                               const ProgressCallback& progress) {
   const std::vector<std::vector<int>> components = detail::meshComponents(whole.mesh);
-  std::exception_ptr firstFailure;
-  for (const std::vector<int>& faces : components) {
-    ComponentPart part;
-    RowMatrixXd V;
-    RowMatrixXi F, edges;
-    detail::componentArrays(whole.mesh, faces, userEdges, part, V, F, edges);
-    try {
-      part.result = std::make_shared<LayoutResult>(runPipeline(V, F, options, edges, progress));
-    } catch (const AlgorithmFailure& e) {
-      part.error = e.what();
-      if (!firstFailure) firstFailure = std::current_exception();
-    } catch (const InvalidInput& e) {
-      part.error = e.what();
-      if (!firstFailure) firstFailure = std::current_exception();
-    }
-    whole.parts.push_back(std::move(part));
-  }
+  std::vector<ComponentPart> parts(components.size());
+  std::vector<RowMatrixXd> V(components.size());
+  std::vector<RowMatrixXi> F(components.size()), edges(components.size());
+  for (size_t i = 0; i < components.size(); ++i)
+    detail::componentArrays(whole.mesh, components[i], userEdges, parts[i], V[i], F[i], edges[i]);
+  std::vector<std::exception_ptr> failures(components.size());
+  forEachPart(components.size(), std::max(1u, std::thread::hardware_concurrency()), progress,
+              [&](size_t i, const ProgressCallback& partProgress) {
+                try {
+                  parts[i].result = std::make_shared<LayoutResult>(runPipeline(V[i], F[i], options, edges[i],
+                                                                               partProgress));
+                } catch (const AlgorithmFailure& e) {
+                  parts[i].error = e.what();
+                  failures[i] = std::current_exception();
+                } catch (const InvalidInput& e) {
+                  parts[i].error = e.what();
+                  failures[i] = std::current_exception();
+                }
+              });
+  whole.parts = std::move(parts);
   bool any = false;
   for (const ComponentPart& part : whole.parts) any = any || part.result;
-  if (!any) std::rethrow_exception(firstFailure);
+  if (!any)
+    for (const auto& f : failures)
+      if (f) std::rethrow_exception(f);
   detail::mergeParts(whole, options.mesh);
   for (const ComponentPart& part : whole.parts) {
     if (!part.result || !part.result->stats.contains("seconds")) continue;
@@ -157,23 +201,26 @@ LayoutResult rerunComponents(const LayoutResult& previous, const PipelineOptions
   for (const char* key : {"vertices", "triangles", "edges", "euler_characteristic", "boundary_loops", "components",
                           "genus", "sharp_edges"})
     if (previous.stats.contains(key)) whole.stats[key] = previous.stats[key];
-  std::exception_ptr firstFailure;
-  for (const ComponentPart& before : previous.parts) {
-    ComponentPart part = before;
-    if (before.result) {
-      try {
-        part.result = std::make_shared<LayoutResult>(rerunPipeline(*before.result, options, from, progress));
-      } catch (const AlgorithmFailure& e) {
-        part.result.reset();
-        part.error = e.what();
-        if (!firstFailure) firstFailure = std::current_exception();
-      }
-    }
-    whole.parts.push_back(std::move(part));
-  }
+  whole.parts = previous.parts;
+  std::vector<std::exception_ptr> failures(whole.parts.size());
+  forEachPart(whole.parts.size(), std::max(1u, std::thread::hardware_concurrency()), progress,
+              [&](size_t i, const ProgressCallback& partProgress) {
+                ComponentPart& part = whole.parts[i];
+                if (!part.result) return;
+                try {
+                  part.result = std::make_shared<LayoutResult>(rerunPipeline(*part.result, options, from,
+                                                                             partProgress));
+                } catch (const AlgorithmFailure& e) {
+                  part.result.reset();
+                  part.error = e.what();
+                  failures[i] = std::current_exception();
+                }
+              });
   bool any = false;
   for (const ComponentPart& part : whole.parts) any = any || part.result;
-  if (!any && firstFailure) std::rethrow_exception(firstFailure);
+  if (!any)
+    for (const auto& f : failures)
+      if (f) std::rethrow_exception(f);
   detail::mergeParts(whole, MeshOptions{});
   nlohmann::ordered_json seconds = nlohmann::ordered_json::object();
   for (const ComponentPart& part : whole.parts) {
@@ -202,11 +249,13 @@ std::string flippedMessage(const Mesh& mesh, const std::vector<int>& flipped) {
 
 /// The param stage: the parametrization and its fine quads. When the attempt chain ends without a fold-free map (or
 /// fails) and later stages need the quads, the last resort is a finer grid: the unit is halved (four times the fine
-/// quads, as far as the resolution limit allows) and the chain runs again, with a warning. Returns the options the
-/// final parametrization ran with (the later solves use them too).
+/// quads) and the chain runs again, with a warning, at most twice and while the finer grid stays small enough that
+/// the chain's solves take seconds, not minutes (kLastResortMaxFineQuads: fandisk has 5k fine quads, joint 20k).
+/// Returns the options the final parametrization ran with (the later solves use them too).
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
                                           const ProgressCallback& progress) {
   constexpr int kMaxHalvings = 2;
+  constexpr double kLastResortMaxFineQuads = 1e5;
   ParametrizationOptions used = options;
   for (int halving = 0;; ++halving) {
     std::string failure;
@@ -224,14 +273,8 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
     result.quads.reset();
     ParametrizationOptions finer = used;
     finer.unitInEdgeLengths *= 0.5;
-    bool fits = int(until) > int(Stage::Param) && halving < kMaxHalvings;
-    if (fits) {
-      try {
-        checkResolution(result.mesh, finer);
-      } catch (const InvalidInput&) {
-        fits = false;
-      }
-    }
+    const bool fits = int(until) > int(Stage::Param) && halving < kMaxHalvings &&
+                      estimateFineQuads(result.mesh, finer) <= kLastResortMaxFineQuads;
     if (!fits) {
       if (int(until) > int(Stage::Param) || !result.param) throw AlgorithmFailure(failure);
       result.warnings.push_back(failure + ": no quads extracted");

@@ -215,6 +215,44 @@ def test_unexpected_python_exception_in_callback_does_not_kill_blender(source, m
     _expect_failure_leaves_everything(source.name, "ZeroDivisionError")
 
 
+def _loose_parts_source():
+    """Two ico spheres joined into one object: its parts are laid out on two native threads."""
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, location=(-2, 0, 0))
+    first = bpy.context.active_object
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, location=(2, 0, 0))
+    second = bpy.context.active_object
+    first.select_set(True)
+    second.select_set(True)
+    bpy.context.view_layer.objects.active = first
+    bpy.ops.object.join()
+    first.name = first.data.name = "safety_parts"
+    helpers.make_active(first)
+    return first
+
+
+def test_exception_from_the_callback_of_a_part_leaves_everything(scene, monkeypatch):
+    """The callback raising on a part's thread: the other part stops, the exception reaches the operator."""
+    from tmesh_layout import job
+
+    obj = _loose_parts_source()
+
+    def raising(self, stage, fraction):
+        if stage != "info":
+            raise RuntimeError(BOOM)
+        return True
+
+    monkeypatch.setattr(job.Job, "progress", raising)
+    _expect_failure_leaves_everything(obj.name, BOOM)
+
+
+def test_cancelling_a_job_of_several_parts_leaves_everything(scene, monkeypatch):
+    from tmesh_layout import job
+
+    obj = _loose_parts_source()
+    monkeypatch.setattr(job.Job, "progress", lambda self, stage, fraction: stage == "info")
+    _expect_failure_leaves_everything(obj.name, "", expect_error=False)
+
+
 # ---- (b) cancelled jobs --------------------------------------------------------------------------------------
 
 

@@ -97,7 +97,7 @@ struct LayoutResult {
   /// meshes), the triangles of a part that could not be laid out have patch -1, and stats["parts"] lists each
   /// part's stats. Empty for a mesh of one component.
   std::vector<ComponentPart> parts;
-  nlohmann::ordered_json stats;              ///< numbers under the documented keys (see README), "seconds" per stage
+  nlohmann::ordered_json stats;              ///< numbers under the documented keys (docs/layout-format.md), "seconds" per stage
   std::vector<std::string> warnings;         ///< non-fatal problems (repairs, clamped options)
 };
 
@@ -122,7 +122,7 @@ LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& 
 /// Human-readable report: validation warnings and statistics.
 std::string formatReport(const LayoutResult& result);
 
-/// The layout.json document (see README, "Output format").
+/// The layout.json document (docs/layout-format.md).
 nlohmann::ordered_json layoutJson(const LayoutResult& result);
 
 /// Writes DIR/layout.json and the other files of the stages that ran (creates DIR).
