@@ -165,8 +165,8 @@ def check_layout(out_dir, input_triangles, input_path=None):
     Returns a dict: refined_triangles (what the ids refer to), refinement_levels, uncovered, flipped, free_quads,
     dropped_cells, holes, patches, t_joints, parts / failed_parts (the tool's stats["parts"]; failed ones as
     (index, input triangles, error)), failed_part_triangles (triangles without a parametrization, patch -1 and
-    every vt (0, 0): counted as uncovered, not as flipped), the tool's own numbers (tool_flipped, tool_holes, tool_t_joints,
-    tool_patches), warnings, main_warning and problems (a list of strings, empty when the files are complete and
+    every vt (0, 0): counted as uncovered, not as flipped), the tool's own numbers (tool_flipped, tool_holes,
+    tool_t_joints, tool_patches), warnings, main_warning and problems (a list of strings, empty when the files are complete and
     consistent)."""
     r = {"problems": []}
     prob = r["problems"]

@@ -313,6 +313,10 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
     first.reserve(nv);
     int count = 0, exampleA = -1, exampleB = -1;
     for (int i = 0; i < nv; ++i) {
+      if (!options.mergeDuplicateVertices) {
+        rep[i] = i;
+        continue;
+      }
       std::array<double, 3> p{Vin(i, 0) + 0.0, Vin(i, 1) + 0.0, Vin(i, 2) + 0.0};
       auto [it, inserted] = first.emplace(p, i);
       rep[i] = it->second;

@@ -1883,7 +1883,9 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
         !roundable[freeIndex[b]])
       gauge = w;
   }
-  TMESH_CHECK(gauge >= 0, "no free vertex to fix the translation gauge");
+  if (gauge < 0)
+    throw AlgorithmFailure("parametrization: no vertex is free of the feature curves and boundaries (every vertex "
+                           "fixes an iso-value), so the map has nothing to solve for; a finer mesh would have");
   const int gaugeU = freeIndex[wedgeVar(gauge, 0)], gaugeV = freeIndex[wedgeVar(gauge, 1)];
 
   // 4a. Continuous solve (gauge vertex at the origin).

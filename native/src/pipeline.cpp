@@ -64,15 +64,15 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
   return out;
 }
 
-/// Refines a coarse mesh (fewer than options.minTriangles triangles) by midpoint subdivision until it has enough,
-/// rebuilds result.mesh from the refined arrays and splits the user's feature edges with it.
+/// Refines a coarse mesh (fewer than options.minTriangles triangles, or no vertex off the sharp edges and the
+/// boundary) by midpoint subdivision until it has enough and a free vertex, rebuilds result.mesh from the refined
+/// arrays and splits the user's feature edges with it. minTriangles 0: never.
 void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatrixXi& userEdges) {
   constexpr int kMaxLevels = 8; // 4^8 = 65536 times the triangles: any mesh reaches minTriangles before
   constexpr int kMaxMinTriangles = 10000000;
   TMESH_REQUIRE(options.minTriangles >= 0 && options.minTriangles <= kMaxMinTriangles,
                 "option minTriangles must be in [0, " << kMaxMinTriangles << "], got " << options.minTriangles);
   const Mesh& input = result.mesh;
-  if (options.minTriangles <= 0 || input.numFaces() >= options.minTriangles) return;
   Refinement r;
   r.V = input.V;
   r.F = input.F;
@@ -80,7 +80,24 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
   r.vertexOrigin = input.vertexOrigin;
   std::vector<std::array<int, 2>> edges;
   for (int i = 0; i < userEdges.rows(); ++i) edges.push_back({userEdges(i, 0), userEdges(i, 1)});
-  while (r.F.rows() < options.minTriangles && r.levels < kMaxLevels) {
+  // A mesh whose every vertex lies on a sharp edge or the boundary (a CAD tessellation: flat faces fanned between
+  // their outlines) leaves the parametrization no free vertex: refine it too, until a midpoint is free.
+  const double sharpAngle = options.sharpAngleDegrees * M_PI / 180.0;
+  auto hasFreeVertex = [&](const RowMatrixXd& V, const RowMatrixXi& F) {
+    const Mesh m = meshFromValidArrays(V, F, {}, {}, options);
+    std::vector<char> onFeature(size_t(m.numVertices()), 0);
+    for (auto e : m.om.edges())
+      if (m.om.is_boundary(e) || dihedralAngle(m, e.idx()) > sharpAngle) {
+        auto h = m.om.halfedge_handle(e, 0);
+        onFeature[m.om.from_vertex_handle(h).idx()] = onFeature[m.om.to_vertex_handle(h).idx()] = 1;
+      }
+    return std::find(onFeature.begin(), onFeature.end(), 0) != onFeature.end();
+  };
+  if (options.minTriangles <= 0) return; // never
+  const bool lockedInput = !hasFreeVertex(input.V, input.F);
+  if (!lockedInput && input.numFaces() >= options.minTriangles) return;
+  bool locked = lockedInput;
+  while ((r.F.rows() < options.minTriangles || locked) && r.levels < kMaxLevels) {
     MidpointSubdivision sub = subdivideMidpoint(r.V, r.F);
     std::vector<int> faceOrigin(sub.parent.size());
     for (size_t f = 0; f < faceOrigin.size(); ++f) faceOrigin[f] = r.faceOrigin[sub.parent[f]];
@@ -96,15 +113,20 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
     r.V = std::move(sub.V);
     r.F = std::move(sub.F);
     ++r.levels;
+    if (locked) locked = !hasFreeVertex(r.V, r.F);
   }
   MeshOptions refinedOptions = options;
   refinedOptions.minTriangles = 0;
+  refinedOptions.mergeDuplicateVertices = false; // the copies the repair split stay apart
   Mesh refined = buildMesh(r.V, r.F, refinedOptions);
   refined.warnings.insert(refined.warnings.begin(), input.warnings.begin(), input.warnings.end());
-  refined.warnings.push_back("the mesh is coarse (" + std::to_string(input.numFaces()) + " triangles, fewer than " +
-                             std::to_string(options.minTriangles) + "): a copy was refined by " +
-                             std::to_string(r.levels) + " midpoint subdivisions into " +
-                             std::to_string(r.F.rows()) + " triangles, which the results refer to");
+  const std::string why = lockedInput && input.numFaces() >= options.minTriangles
+                              ? "every vertex lies on a sharp edge or the boundary"
+                              : std::to_string(input.numFaces()) + " triangles, fewer than " +
+                                    std::to_string(options.minTriangles);
+  refined.warnings.push_back("the mesh is coarse (" + why + "): a copy was refined by " + std::to_string(r.levels) +
+                             " midpoint subdivisions into " + std::to_string(r.F.rows()) +
+                             " triangles, which the results refer to");
   std::vector<int> toRefined(size_t(r.V.rows()), -1);
   for (int v = 0; v < refined.numVertices(); ++v) toRefined[refined.vertexOrigin[v]] = v;
   userEdges.resize(Eigen::Index(edges.size()), 2);
@@ -160,10 +182,12 @@ LayoutResult layOutComponents(LayoutResult whole, const PipelineOptions& options
   for (size_t i = 0; i < components.size(); ++i)
     detail::componentArrays(whole.mesh, components[i], userEdges, parts[i], V[i], F[i], edges[i]);
   std::vector<std::exception_ptr> failures(components.size());
+  PipelineOptions partOptions = options;
+  partOptions.mesh.mergeDuplicateVertices = false; // a part of a repaired mesh: its split copies stay apart
   forEachPart(components.size(), std::max(1u, std::thread::hardware_concurrency()), progress,
               [&](size_t i, const ProgressCallback& partProgress) {
                 try {
-                  parts[i].result = std::make_shared<LayoutResult>(runPipeline(V[i], F[i], options, edges[i],
+                  parts[i].result = std::make_shared<LayoutResult>(runPipeline(V[i], F[i], partOptions, edges[i],
                                                                                partProgress));
                 } catch (const AlgorithmFailure& e) {
                   parts[i].error = e.what();

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <numeric>
 #include <set>
@@ -253,4 +254,46 @@ TEST(LoosePartsTest, TheOrderOfComponentsDoesNotChangeTheLayout) {
   EXPECT_EQ(ra.parts[0].callerTriangles.front(), 0);
   EXPECT_EQ(rb.parts[0].callerTriangles.front(), 12);
   EXPECT_EQ(ra.tmesh->patches.size(), rb.tmesh->patches.size());
+}
+
+namespace {
+
+/// A CAD-style tessellation: an n-sided prism whose sides are split into two triangles each and whose caps are fans
+/// from one rim vertex, so every vertex lies on a rim (a sharp edge) and none is free.
+tmesh::testing::MeshArrays fannedPrism(int n) {
+  RowMatrixXd V(2 * n, 3);
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * M_PI * i / n;
+    V.row(i) << std::cos(a), std::sin(a), 0;
+    V.row(n + i) << std::cos(a), std::sin(a), 1;
+  }
+  std::vector<Eigen::RowVector3i> tris;
+  for (int i = 0; i < n; ++i) {
+    const int j = (i + 1) % n;
+    tris.emplace_back(i, j, n + j);
+    tris.emplace_back(i, n + j, n + i);
+  }
+  for (int i = 1; i + 1 < n; ++i) {
+    tris.emplace_back(0, i + 1, i);             // bottom, facing -z
+    tris.emplace_back(n, n + i, n + i + 1);     // top, facing +z
+  }
+  RowMatrixXi F(Eigen::Index(tris.size()), 3);
+  for (size_t f = 0; f < tris.size(); ++f) F.row(Eigen::Index(f)) = tris[f];
+  return {V, F};
+}
+
+} // namespace
+
+TEST(CoarseMesh, AMeshWithoutAFreeVertexIsRefined) {
+  const auto [V, F] = fannedPrism(260); // 1036 triangles, every vertex on a rim
+  ASSERT_GE(F.rows(), 1000);
+  PipelineOptions o;
+  o.until = Stage::Param;
+  const LayoutResult r = runPipeline(V, F, o);
+  ASSERT_TRUE(r.refinement);
+  EXPECT_EQ(r.refinement->levels, 1);
+  EXPECT_TRUE(hasWarning(r.warnings, "every vertex lies on a sharp edge or the boundary"));
+  EXPECT_EQ(r.field->indexSum, 2.0);
+  ASSERT_TRUE(r.param);
+  EXPECT_EQ(r.param->flippedTriangles, 0);
 }

@@ -36,6 +36,10 @@ enum class RepairPolicy {
 struct MeshOptions {
   /// Degenerate (zero-area) triangles, duplicate vertices, duplicate faces and unreferenced vertices.
   RepairPolicy repair = RepairPolicy::Repair;
+  /// Vertices at exactly the same position are merged into the first (with RepairPolicy::Repair), except where that
+  /// would make a non-manifold vertex. Off for arrays that are already a repaired mesh (a loose part, a refined
+  /// copy): the copies a split made stay apart.
+  bool mergeDuplicateVertices = true;
   /// Relative area below which a triangle counts as degenerate: area < degenerateAreaTolerance * (mean edge length)^2.
   double degenerateAreaTolerance = 1e-12;
   /// Dihedral angle (degrees, in (0, 180)) above which an edge counts as sharp in the mesh statistics.
@@ -53,7 +57,8 @@ struct MeshOptions {
   /// A mesh with fewer triangles than this is too coarse to carry the field and the fine grid (Blender's cube: 12
   /// triangles, every vertex a corner; no vertex is left free). runPipeline refines a copy by midpoint 1-to-4
   /// subdivision, which keeps the surface exactly, until it has at least this many triangles; the results then refer
-  /// to the refined mesh (LayoutResult::refinement). 0: never refine.
+  /// to the refined mesh (LayoutResult::refinement). So is a mesh whose every vertex lies on a sharp edge or the
+  /// boundary (a CAD tessellation), until a vertex is free. 0: never refine.
   int minTriangles = 1000;
 };
 
