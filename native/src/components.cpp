@@ -40,12 +40,13 @@ std::vector<std::vector<int>> meshComponents(const Mesh& mesh) {
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return key[a] < key[b]; });
   std::vector<std::vector<int>> sorted;
-  for (size_t i : order) sorted.push_back(std::move(components[i]));
+  for (size_t i : order)
+    sorted.push_back(std::move(components[i]));
   return sorted;
 }
 
-void componentArrays(const Mesh& mesh, const std::vector<int>& faces, const RowMatrixXi& userEdges,
-                     ComponentPart& part, RowMatrixXd& V, RowMatrixXi& F, RowMatrixXi& partEdges) {
+void componentArrays(const Mesh& mesh, const std::vector<int>& faces, const RowMatrixXi& userEdges, ComponentPart& part,
+                     RowMatrixXd& V, RowMatrixXi& F, RowMatrixXi& partEdges) {
   std::vector<int> local(size_t(mesh.numVertices()), -1);
   std::vector<int> vertices;
   F.resize(Eigen::Index(faces.size()), 3);
@@ -62,14 +63,16 @@ void componentArrays(const Mesh& mesh, const std::vector<int>& faces, const RowM
     part.callerVertices.push_back(mesh.vertexOrigin[vertices[i]]);
   }
   part.callerTriangles.clear();
-  for (int f : faces) part.callerTriangles.push_back(mesh.faceOrigin[f]);
+  for (int f : faces)
+    part.callerTriangles.push_back(mesh.faceOrigin[f]);
   std::vector<std::array<int, 2>> inside;
   for (int r = 0; r < userEdges.rows(); ++r) {
     const int a = local[userEdges(r, 0)], b = local[userEdges(r, 1)];
     if (a >= 0 && b >= 0) inside.push_back({a, b});
   }
   partEdges.resize(Eigen::Index(inside.size()), 2);
-  for (size_t i = 0; i < inside.size(); ++i) partEdges.row(Eigen::Index(i)) << inside[i][0], inside[i][1];
+  for (size_t i = 0; i < inside.size(); ++i)
+    partEdges.row(Eigen::Index(i)) << inside[i][0], inside[i][1];
   part.V = V;
   part.F = F;
 }
@@ -84,36 +87,42 @@ struct Offsets {
 };
 
 /// The rows of `src` (or `rows` rows of zeros where the part has no such output) appended to `dst`.
-template <typename M>
-void appendRows(M& dst, const M* src, Eigen::Index rows, Eigen::Index cols) {
+template <typename M> void appendRows(M& dst, const M* src, Eigen::Index rows, Eigen::Index cols) {
   const Eigen::Index r = dst.rows();
   dst.conservativeResize(r + rows, cols);
-  if (src && src->rows() == rows) dst.bottomRows(rows) = *src;
-  else dst.bottomRows(rows).setZero();
+  if (src && src->rows() == rows)
+    dst.bottomRows(rows) = *src;
+  else
+    dst.bottomRows(rows).setZero();
 }
 
 template <typename T>
 void appendVector(std::vector<T>& dst, const std::vector<T>* src, size_t count, T filler, T offset = T()) {
   for (size_t i = 0; i < count; ++i) {
-    if (!src || src->size() != count) dst.push_back(filler);
-    else dst.push_back((*src)[i] + offset);
+    if (!src || src->size() != count)
+      dst.push_back(filler);
+    else
+      dst.push_back((*src)[i] + offset);
   }
 }
 
 /// Per-edge values of a part moved to the merged edges.
-template <typename T>
-void scatterEdges(std::vector<T>& dst, const std::vector<T>* src, const Offsets& o) {
+template <typename T> void scatterEdges(std::vector<T>& dst, const std::vector<T>* src, const Offsets& o) {
   if (!src) return;
-  for (size_t e = 0; e < src->size() && e < o.edge.size(); ++e) dst[size_t(o.edge[e])] = (*src)[e];
+  for (size_t e = 0; e < src->size() && e < o.edge.size(); ++e)
+    dst[size_t(o.edge[e])] = (*src)[e];
 }
 
-int shift(int id, int offset) { return id >= 0 ? id + offset : id; }
+int shift(int id, int offset) {
+  return id >= 0 ? id + offset : id;
+}
 
 void mergeFeatures(Features& out, const Features* p, const Mesh& pm, const Offsets& o) {
   const size_t nv = size_t(pm.numVertices());
   scatterEdges(out.isFeatureEdge, p ? &p->isFeatureEdge : nullptr, o);
   if (p)
-    for (int e : p->featureEdges) out.featureEdges.push_back(o.edge[size_t(e)]);
+    for (int e : p->featureEdges)
+      out.featureEdges.push_back(o.edge[size_t(e)]);
   appendVector(out.isFeatureCorner, p ? &p->isFeatureCorner : nullptr, nv, char(0));
   appendVector(out.featureDegree, p ? &p->featureDegree : nullptr, nv, 0);
   appendRows(out.principalMin, p ? &p->principalMin : nullptr, Eigen::Index(nv), 3);
@@ -147,7 +156,8 @@ void mergeField(CrossField& out, const CrossField* p, const Mesh& pm, const Offs
   }
   appendRows(out.vertexQuarterIndex, p ? &p->vertexQuarterIndex : nullptr, nv, 1);
   if (!p) return;
-  for (Singularity s : p->singularities) s.vertex += o.vertex, out.singularities.push_back(s);
+  for (Singularity s : p->singularities)
+    s.vertex += o.vertex, out.singularities.push_back(s);
   out.indexSum += p->indexSum;
   out.unconstrainedComponents += p->unconstrainedComponents;
   out.smoothnessEnergy += p->smoothnessEnergy;
@@ -164,9 +174,12 @@ void mergeParam(Parametrization& out, const Parametrization* p, const Mesh& pm, 
   scatterEdges(out.isReleasedFeatureEdge, &p->isReleasedFeatureEdge, o);
   for (size_t e = 0; e < o.edge.size() && Eigen::Index(e) < p->edgeTranslation.rows(); ++e)
     out.edgeTranslation.row(o.edge[e]) = p->edgeTranslation.row(Eigen::Index(e));
-  for (auto m : p->singularityMerges) out.singularityMerges.push_back({m[0] + o.vertex, m[1] + o.vertex});
-  for (int v : p->singularVertices) out.singularVertices.push_back(v + o.vertex);
-  for (auto m : p->featureConeMoves) out.featureConeMoves.push_back({m[0] + o.vertex, m[1] + o.vertex});
+  for (auto m : p->singularityMerges)
+    out.singularityMerges.push_back({m[0] + o.vertex, m[1] + o.vertex});
+  for (int v : p->singularVertices)
+    out.singularVertices.push_back(v + o.vertex);
+  for (auto m : p->featureConeMoves)
+    out.featureConeMoves.push_back({m[0] + o.vertex, m[1] + o.vertex});
   if (first) out.scale = p->scale, out.setup = p->setup;
   out.stiffeningIterations = std::max(out.stiffeningIterations, p->stiffeningIterations);
   out.iterationSeconds.insert(out.iterationSeconds.end(), p->iterationSeconds.begin(), p->iterationSeconds.end());
@@ -220,7 +233,8 @@ void mergeQuads(QuadMesh& out, const QuadMesh* q, const Mesh& pm, const Offsets&
     appendRows(out.adjacentSide, &q->adjacentSide, nq, 4);
     appendRows(out.sideIsFeature, &q->sideIsFeature, nq, 4);
     appendRows(out.vertexValence, &q->vertexValence, nqv, 1);
-    for (int v : q->singularVertices) out.singularVertices.push_back(v + o.quadVertex);
+    for (int v : q->singularVertices)
+      out.singularVertices.push_back(v + o.quadVertex);
     out.danglingIsoLines += q->danglingIsoLines;
     out.droppedCells += q->droppedCells;
     out.defectVertices += q->defectVertices;
@@ -228,7 +242,8 @@ void mergeQuads(QuadMesh& out, const QuadMesh* q, const Mesh& pm, const Offsets&
   for (Eigen::Index f = 0; f < nf; ++f) {
     std::vector<int> quads;
     if (q && size_t(f) < q->triangleQuads.size())
-      for (int x : q->triangleQuads[size_t(f)]) quads.push_back(x + o.quad);
+      for (int x : q->triangleQuads[size_t(f)])
+        quads.push_back(x + o.quad);
     out.triangleQuads.push_back(std::move(quads));
   }
   Eigen::VectorXi tq = q ? Eigen::VectorXi(q->triangleQuad.unaryExpr([&](int x) { return shift(x, o.quad); }))
@@ -238,23 +253,32 @@ void mergeQuads(QuadMesh& out, const QuadMesh* q, const Mesh& pm, const Offsets&
 }
 
 void mergeTMesh(TMesh& out, const TMesh& t, const Offsets& o) {
-  for (TMeshVertex v : t.vertices) v.quadVertex += o.quadVertex, out.vertices.push_back(v);
+  for (TMeshVertex v : t.vertices)
+    v.quadVertex += o.quadVertex, out.vertices.push_back(v);
   for (TMeshEdge e : t.edges) {
     e.v0 += o.tvertex, e.v1 += o.tvertex;
-    for (int& p : e.patches) p = shift(p, o.patch);
-    for (FineEdge& f : e.fineEdges) f.quad = shift(f.quad, o.quad);
+    for (int& p : e.patches)
+      p = shift(p, o.patch);
+    for (FineEdge& f : e.fineEdges)
+      f.quad = shift(f.quad, o.quad);
     out.edges.push_back(std::move(e));
   }
   for (TMeshPatch p : t.patches) {
-    for (int& c : p.corners) c += o.tvertex;
-    for (int& v : p.boundaryLoop) v += o.tvertex;
+    for (int& c : p.corners)
+      c += o.tvertex;
+    for (int& v : p.boundaryLoop)
+      v += o.tvertex;
     for (auto& side : p.sides)
-      for (int& e : side) e += o.tedge;
-    for (int& q : p.quads) q += o.quad;
+      for (int& e : side)
+        e += o.tedge;
+    for (int& q : p.quads)
+      q += o.quad;
     out.patches.push_back(std::move(p));
   }
-  for (QuadInPatch q : t.quadPatch) q.patch = shift(q.patch, o.patch), out.quadPatch.push_back(q);
-  for (int v : t.quadVertexToTVertex) out.quadVertexToTVertex.push_back(shift(v, o.tvertex));
+  for (QuadInPatch q : t.quadPatch)
+    q.patch = shift(q.patch, o.patch), out.quadPatch.push_back(q);
+  for (int v : t.quadVertexToTVertex)
+    out.quadVertexToTVertex.push_back(shift(v, o.tvertex));
   TMeshStats& s = out.stats;
   const TMeshStats& a = t.stats;
   s.seeds += a.seeds, s.seedsSkipped += a.seedsSkipped, s.expectedSplitCells += a.expectedSplitCells;
@@ -270,15 +294,19 @@ void mergeFit(SurfaceFit& out, const SurfaceFit& f, const Offsets& o, double par
               double& sumSquares) {
   appendRows(out.controlPoints, &f.controlPoints, f.controlPoints.rows(), 3);
   for (auto face : f.controlFaces) {
-    for (int& v : face) v += o.controlPoint;
+    for (int& v : face)
+      v += o.controlPoint;
     out.controlFaces.push_back(std::move(face));
   }
-  for (int p : f.controlFacePatch) out.controlFacePatch.push_back(shift(p, o.patch));
-  for (auto c : f.creases) out.creases.push_back({c[0] + o.controlPoint, c[1] + o.controlPoint});
+  for (int p : f.controlFacePatch)
+    out.controlFacePatch.push_back(shift(p, o.patch));
+  for (auto c : f.creases)
+    out.creases.push_back({c[0] + o.controlPoint, c[1] + o.controlPoint});
   appendRows(out.previewV, &f.previewV, f.previewV.rows(), 3);
   RowMatrixXi pq = f.previewQ.array() + o.previewVertex;
   appendRows(out.previewQ, &pq, pq.rows(), 4);
-  for (int p : f.previewPatch) out.previewPatch.push_back(shift(p, o.patch));
+  for (int p : f.previewPatch)
+    out.previewPatch.push_back(shift(p, o.patch));
   // Errors are relative to each part's diagonal: back to lengths, then relative to the whole mesh's.
   const double l2 = f.l2 * partDiagonal, linf = f.linf * partDiagonal;
   sumSquares += l2 * l2 * f.samples;
@@ -289,7 +317,8 @@ void mergeFit(SurfaceFit& out, const SurfaceFit& f, const Offsets& o, double par
 }
 
 void mergeAlignment(SingularityAlignment& out, const SingularityAlignment& a, const Offsets& o) {
-  for (SingularPair p : a.pairs) p.from += o.vertex, p.to += o.vertex, out.pairs.push_back(std::move(p));
+  for (SingularPair p : a.pairs)
+    p.from += o.vertex, p.to += o.vertex, out.pairs.push_back(std::move(p));
   AlignmentStats& s = out.stats;
   const AlignmentStats& b = a.stats;
   s.cones += b.cones, s.pairs += b.pairs, s.alignedBefore += b.alignedBefore, s.selected += b.selected;
@@ -311,12 +340,33 @@ void mergeOptimization(OptimizationStats& s, const OptimizationStats& b) {
 }
 
 /// Counts summed over the parts' stats into the whole's (keys the parts have).
-const char* const kSummedStats[] = {
-    "feature_edges", "salient_vertices", "singularities", "index_sum", "flipped_triangles", "fine_quads",
-    "quad_singularities", "quad_dropped_cells", "quad_defect_vertices", "param_fold_vertices", "param_singularities",
-    "align_pairs", "align_constraints", "align_redundant", "aligned_pairs", "patches", "tmesh_vertices", "t_joints",
-    "initial_cells", "holes", "initial_patches", "initial_t_joints", "fit_control_points", "fit_samples",
-    "fit_creases", "stiffening_iterations"};
+const char* const kSummedStats[] = {"feature_edges",
+                                    "salient_vertices",
+                                    "singularities",
+                                    "index_sum",
+                                    "flipped_triangles",
+                                    "fine_quads",
+                                    "quad_singularities",
+                                    "quad_dropped_cells",
+                                    "quad_defect_vertices",
+                                    "param_fold_vertices",
+                                    "param_singularities",
+                                    "align_pairs",
+                                    "align_constraints",
+                                    "align_redundant",
+                                    "aligned_pairs",
+                                    "align_solves",
+                                    "patches",
+                                    "tmesh_vertices",
+                                    "t_joints",
+                                    "initial_cells",
+                                    "holes",
+                                    "initial_patches",
+                                    "initial_t_joints",
+                                    "fit_control_points",
+                                    "fit_samples",
+                                    "fit_creases",
+                                    "stiffening_iterations"};
 
 /// The merged mesh's arrays and each vertex's and triangle's caller id.
 struct MergedArrays {
@@ -447,8 +497,8 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
       appendRows(whole.trianglePatches->st, t ? &t->st : nullptr, 3 * Eigen::Index(m.numFaces()), 2);
     }
     if (r && r->unitInEdgeLengths > 0)
-      whole.unitInEdgeLengths = whole.unitInEdgeLengths > 0 ? std::min(whole.unitInEdgeLengths, r->unitInEdgeLengths)
-                                                            : r->unitInEdgeLengths;
+      whole.unitInEdgeLengths =
+          whole.unitInEdgeLengths > 0 ? std::min(whole.unitInEdgeLengths, r->unitInEdgeLengths) : r->unitInEdgeLengths;
 
     // Warnings and stats, each naming the part by its size and first triangle (the caller's id).
     const std::string name = "component " + std::to_string(i + 1) + " of " + std::to_string(parts.size()) + " (" +
@@ -456,8 +506,12 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
                              std::to_string(part.callerTriangles.front()) + ")";
     nlohmann::ordered_json js = {{"triangles", part.F.rows()}, {"first_triangle", part.callerTriangles.front()}};
     if (r) {
-      for (const std::string& w : r->warnings) whole.warnings.push_back(name + ": " + w);
-      js["status"] = "laid out";
+      for (const std::string& w : r->warnings)
+        whole.warnings.push_back(name + ": " + w);
+      // A part that its own repair split again is itself of parts: some of those may have failed.
+      const bool partly =
+          std::any_of(r->parts.begin(), r->parts.end(), [](const ComponentPart& p) { return !p.result; });
+      js["status"] = partly ? "partly laid out" : "laid out";
       js["stats"] = r->stats;
     } else {
       whole.warnings.push_back(name + " has no layout, its triangles keep patch -1: " + part.error);
@@ -474,7 +528,8 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
       o.tedge += int(r->tmesh->edges.size());
       o.patch += int(r->tmesh->patches.size());
     }
-    if (r && r->fit) o.controlPoint += int(r->fit->controlPoints.rows()), o.previewVertex += int(r->fit->previewV.rows());
+    if (r && r->fit)
+      o.controlPoint += int(r->fit->controlPoints.rows()), o.previewVertex += int(r->fit->previewV.rows());
     if (r) first = false;
   }
   if (whole.features) std::sort(whole.features->featureEdges.begin(), whole.features->featureEdges.end());
@@ -487,7 +542,8 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
   stats["refinement_levels"] = arrays.levels;
   if (arrays.levels > 0) stats["refined_vertices"] = mesh.numVertices(), stats["refined_triangles"] = mesh.numFaces();
   int laidOut = 0;
-  for (const auto& part : parts) laidOut += part.result != nullptr;
+  for (const auto& part : parts)
+    laidOut += part.result != nullptr;
   stats["parts_laid_out"] = laidOut;
   for (const char* key : kSummedStats) {
     double sum = 0;
@@ -501,8 +557,10 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
       sum += v.get<double>();
     }
     if (!any) continue;
-    if (integral) stats[key] = (long long)std::llround(sum);
-    else stats[key] = sum;
+    if (integral)
+      stats[key] = (long long)std::llround(sum);
+    else
+      stats[key] = sum;
   }
   if (whole.unitInEdgeLengths > 0) stats["unit_in_edge_lengths"] = whole.unitInEdgeLengths;
   if (whole.param) stats["seam_residual"] = seamResidual(mesh, *whole.param);

@@ -37,7 +37,8 @@ MidpointSubdivision subdivideMidpoint(const RowMatrixXd& V, const RowMatrixXi& F
     out.F.row(4 * f + 1) << ab, b, bc;
     out.F.row(4 * f + 2) << ca, bc, c;
     out.F.row(4 * f + 3) << ab, bc, ca;
-    for (int i = 0; i < 4; ++i) out.parent[size_t(4 * f + i)] = f;
+    for (int i = 0; i < 4; ++i)
+      out.parent[size_t(4 * f + i)] = f;
   }
   return out;
 }

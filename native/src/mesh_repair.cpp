@@ -6,8 +6,8 @@
 #include <array>
 #include <numeric>
 #include <queue>
-#include <utility>
 #include <tuple>
+#include <utility>
 
 namespace tmesh::detail {
 namespace {
@@ -42,7 +42,8 @@ public:
 private:
   std::pair<int, int> find(int x) {
     int p = 0, r = x;
-    while (parent_[r] != r) p ^= parity_[r], r = parent_[r];
+    while (parent_[r] != r)
+      p ^= parity_[r], r = parent_[r];
     for (int y = x, py = p; parent_[y] != y;) { // compress: point every node on the path at the root
       const int next = parent_[y], pnext = py ^ parity_[y];
       parent_[y] = r, parity_[y] = char(py);
@@ -70,11 +71,11 @@ std::vector<Side> sidesByEdge(const RowMatrixXi& F) {
 }
 
 /// Calls visit(first, last) for each edge's range of sides.
-template <typename Visit>
-void forEachEdge(const std::vector<Side>& sides, Visit visit) {
+template <typename Visit> void forEachEdge(const std::vector<Side>& sides, Visit visit) {
   for (size_t s = 0; s < sides.size();) {
     size_t e = s + 1;
-    while (e < sides.size() && sides[e].lo == sides[s].lo && sides[e].hi == sides[s].hi) ++e;
+    while (e < sides.size() && sides[e].lo == sides[s].lo && sides[e].hi == sides[s].hi)
+      ++e;
     visit(s, e);
     s = e;
   }
@@ -110,7 +111,8 @@ std::vector<int> glueSides(const RowMatrixXd& V, const RowMatrixXi& F, TopologyR
     }
     std::vector<std::tuple<double, size_t, size_t>> pairs;
     for (size_t i = 0; i < dir.size(); ++i)
-      for (size_t j = i + 1; j < dir.size(); ++j) pairs.emplace_back(dir[i].dot(dir[j]), i, j);
+      for (size_t j = i + 1; j < dir.size(); ++j)
+        pairs.emplace_back(dir[i].dot(dir[j]), i, j);
     std::sort(pairs.begin(), pairs.end());
     std::vector<char> used(dir.size(), 0);
     for (const auto& [dot, i, j] : pairs) {
@@ -153,15 +155,18 @@ std::vector<char> orientComponents(const RowMatrixXi& F, const std::vector<int>&
           queue.push(g);
         } else if (flip[g] != want) {
           throw InvalidInput("the surface is non-orientable (a Moebius strip or similar): no choice of normals makes "
-                             "triangles " + std::to_string(faceNames[f]) + " and " + std::to_string(faceNames[g]) +
+                             "triangles " +
+                             std::to_string(faceNames[f]) + " and " + std::to_string(faceNames[g]) +
                              " and their neighbours agree; such a surface has no quad layout");
         }
       }
     }
     size_t flipped = 0;
-    for (int f : component) flipped += flip[f];
+    for (int f : component)
+      flipped += flip[f];
     if (2 * flipped > component.size())
-      for (int f : component) flip[f] ^= 1;
+      for (int f : component)
+        flip[f] ^= 1;
   }
   return flip;
 }
@@ -205,7 +210,7 @@ std::vector<int> orientAndSplit(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>
     }
   // One vertex per fan: the first fan of a vertex (in corner order) keeps it, every other gets a copy.
   const int nv = int(V.rows());
-  std::vector<int> fanOwner(nv, -1);      // the fan root that keeps the vertex
+  std::vector<int> fanOwner(nv, -1); // the fan root that keeps the vertex
   std::vector<int> vertexOfFan(size_t(3) * nf, -1);
   std::vector<int> fanSource(size_t(3) * nf, -1);
   for (int c = 0; c < 3 * nf; ++c) {
@@ -240,9 +245,11 @@ std::vector<int> orientAndSplit(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>
   report.addedVertices += int(added.size());
   if (!added.empty()) {
     V.conservativeResize(nv + Eigen::Index(added.size()), 3);
-    for (size_t i = 0; i < added.size(); ++i) V.row(nv + Eigen::Index(i)) << added[i][0], added[i][1], added[i][2];
+    for (size_t i = 0; i < added.size(); ++i)
+      V.row(nv + Eigen::Index(i)) << added[i][0], added[i][1], added[i][2];
   }
-  for (int c = 0; c < 3 * nf; ++c) F(c / 3, c % 3) = vertexOfFan[fans.find(c)];
+  for (int c = 0; c < 3 * nf; ++c)
+    F(c / 3, c % 3) = vertexOfFan[fans.find(c)];
   return glued;
 }
 

@@ -46,7 +46,8 @@ tmesh::testing::MeshArrays blenderCube(double shift = 0) {
 /// Every triangle of the result (refined or not) has a patch, and the patches tile the fine quads.
 void expectEveryTriangleInAPatch(const LayoutResult& r) {
   ASSERT_TRUE(r.trianglePatches && r.tmesh && r.quads);
-  for (int f = 0; f < r.trianglePatches->patch.size(); ++f) ASSERT_GE(r.trianglePatches->patch[f], 0) << f;
+  for (int f = 0; f < r.trianglePatches->patch.size(); ++f)
+    ASSERT_GE(r.trianglePatches->patch[f], 0) << f;
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
 }
 
@@ -66,17 +67,20 @@ TEST(MeshRepair, NonManifoldEdgeIsSplitIntoSheets) {
   EXPECT_EQ(m.numVertices(), 7);
   // The plate's triangles share an edge in the result; the fin shares none with them.
   int plateA = -1, plateB = -1, fin = -1;
-  for (int f = 0; f < m.numFaces(); ++f) (m.faceOrigin[f] == 0 ? plateA : m.faceOrigin[f] == 1 ? plateB : fin) = f;
+  for (int f = 0; f < m.numFaces(); ++f)
+    (m.faceOrigin[f] == 0 ? plateA : m.faceOrigin[f] == 1 ? plateB : fin) = f;
   auto shared = [&](int f, int g) {
     int n = 0;
     for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) n += m.F(f, i) == m.F(g, j);
+      for (int j = 0; j < 3; ++j)
+        n += m.F(f, i) == m.F(g, j);
     return n;
   };
   EXPECT_EQ(shared(plateA, plateB), 2);
   EXPECT_EQ(shared(plateA, fin), 0);
   EXPECT_EQ(shared(plateB, fin), 0);
-  for (int v = 0; v < m.numVertices(); ++v) EXPECT_TRUE(m.V.row(v) == V.row(m.vertexOrigin[v])) << v;
+  for (int v = 0; v < m.numVertices(); ++v)
+    EXPECT_TRUE(m.V.row(v) == V.row(m.vertexOrigin[v])) << v;
 }
 
 TEST(MeshRepair, BowtieVertexIsSplitPerFan) {
@@ -145,8 +149,7 @@ TEST(MeshRepair, CorpusMeshesAreRepairedExceptTheMoebiusStrip) {
     ASSERT_NO_THROW(m = buildMesh(V, F)) << name;
     // A manifold: OpenMesh took every triangle; chi and genus are consistent.
     EXPECT_EQ(int(m.om.n_faces()), m.numFaces()) << name;
-    EXPECT_EQ(m.stats.eulerCharacteristic, 2 * m.stats.components - 2 * m.stats.genus - m.stats.boundaryLoops)
-        << name;
+    EXPECT_EQ(m.stats.eulerCharacteristic, 2 * m.stats.components - 2 * m.stats.genus - m.stats.boundaryLoops) << name;
   }
   EXPECT_GT(checked, 50);
 }
@@ -168,9 +171,11 @@ TEST(CoarseMesh, BlenderCubeIsRefinedAndLaidOut) {
     ASSERT_LT(o, 12);
     const Eigen::RowVector3d a = V.row(F(o, 0)), b = V.row(F(o, 1)), c = V.row(F(o, 2));
     const Eigen::RowVector3d n = (b - a).cross(c - a);
-    for (int k = 0; k < 3; ++k) EXPECT_NEAR((r.refinement->V.row(r.refinement->F(f, k)) - a).dot(n), 0.0, 1e-12);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR((r.refinement->V.row(r.refinement->F(f, k)) - a).dot(n), 0.0, 1e-12);
   }
-  for (int v = 0; v < 8; ++v) EXPECT_EQ(r.refinement->vertexOrigin[v], v);
+  for (int v = 0; v < 8; ++v)
+    EXPECT_EQ(r.refinement->vertexOrigin[v], v);
   expectEveryTriangleInAPatch(r);
   EXPECT_EQ(r.tmesh->patches.size(), 6u); // one patch per side
   EXPECT_EQ(r.param->flippedTriangles, 0);
@@ -202,14 +207,16 @@ TEST(LoosePartsTest, EachComponentIsLaidOutAndMerged) {
   F << F1, (F2.array() + 8).matrix(), Eigen::RowVector3i(16, 17, 18);
   const LayoutResult r = runPipeline(V, F);
   ASSERT_EQ(r.parts.size(), 3u);
-  for (const auto& part : r.parts) EXPECT_TRUE(part.result) << part.error;
+  for (const auto& part : r.parts)
+    EXPECT_TRUE(part.result) << part.error;
   EXPECT_EQ(r.parts[0].F.rows(), 12);
   EXPECT_EQ(r.parts[2].F.rows(), 1);
   ASSERT_TRUE(r.tmesh && r.quads && r.trianglePatches);
   // The merged T-mesh is valid on the merged fine quads, and the patches are the parts' together.
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
   size_t patches = 0, quads = 0;
-  for (const auto& part : r.parts) patches += part.result->tmesh->patches.size(), quads += part.result->quads->Q.rows();
+  for (const auto& part : r.parts)
+    patches += part.result->tmesh->patches.size(), quads += part.result->quads->Q.rows();
   EXPECT_EQ(r.tmesh->patches.size(), patches);
   EXPECT_EQ(size_t(r.quads->Q.rows()), quads);
   EXPECT_EQ(r.stats["patches"], patches);
@@ -219,12 +226,15 @@ TEST(LoosePartsTest, EachComponentIsLaidOutAndMerged) {
   ASSERT_TRUE(r.refinement);
   for (int f = 0; f < r.mesh.numFaces(); ++f) {
     const int origin = r.refinement->faceOrigin[f], patch = r.trianglePatches->patch[f];
-    if (origin < 12) first.insert(patch);
-    else if (origin < 24) second.insert(patch);
+    if (origin < 12)
+      first.insert(patch);
+    else if (origin < 24)
+      second.insert(patch);
   }
   EXPECT_EQ(first.size(), 6u);
   EXPECT_EQ(second.size(), 6u);
-  for (int p : first) EXPECT_EQ(second.count(p), 0u);
+  for (int p : first)
+    EXPECT_EQ(second.count(p), 0u);
   // The fitted surfaces of the parts, together.
   ASSERT_TRUE(r.fit);
   EXPECT_EQ(r.fit->controlFacePatch.size(), r.fit->controlFaces.size());
@@ -274,11 +284,12 @@ tmesh::testing::MeshArrays fannedPrism(int n) {
     tris.emplace_back(i, n + j, n + i);
   }
   for (int i = 1; i + 1 < n; ++i) {
-    tris.emplace_back(0, i + 1, i);             // bottom, facing -z
-    tris.emplace_back(n, n + i, n + i + 1);     // top, facing +z
+    tris.emplace_back(0, i + 1, i);         // bottom, facing -z
+    tris.emplace_back(n, n + i, n + i + 1); // top, facing +z
   }
   RowMatrixXi F(Eigen::Index(tris.size()), 3);
-  for (size_t f = 0; f < tris.size(); ++f) F.row(Eigen::Index(f)) = tris[f];
+  for (size_t f = 0; f < tris.size(); ++f)
+    F.row(Eigen::Index(f)) = tris[f];
   return {V, F};
 }
 

@@ -13,8 +13,8 @@ std::vector<std::vector<int>> meshComponents(const Mesh& mesh);
 
 /// The part's input arrays: the component's vertices in the order its triangles first use them, and its triangles.
 /// `userEdges` (mesh vertex pairs) is narrowed to the edges inside the component. Fills the caller ids of `part`.
-void componentArrays(const Mesh& mesh, const std::vector<int>& faces, const RowMatrixXi& userEdges,
-                     ComponentPart& part, RowMatrixXd& V, RowMatrixXi& F, RowMatrixXi& partEdges);
+void componentArrays(const Mesh& mesh, const std::vector<int>& faces, const RowMatrixXi& userEdges, ComponentPart& part,
+                     RowMatrixXd& V, RowMatrixXi& F, RowMatrixXi& partEdges);
 
 /// Merges whole.parts into the outputs of `whole` (mesh, refinement, every stage output, stats and warnings).
 /// Throws the first part's error when no part was laid out.
