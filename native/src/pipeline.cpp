@@ -169,6 +169,38 @@ void forEachPart(size_t count, unsigned threads, const ProgressCallback& progres
   if (failure) std::rethrow_exception(failure);
 }
 
+/// Runs one part's job; a part's own failure (AlgorithmFailure, InvalidInput) becomes its error and `failure`.
+template <typename Job>
+void runPart(ComponentPart& part, std::exception_ptr& failure, Job job) {
+  try {
+    part.result = std::make_shared<LayoutResult>(job());
+  } catch (const AlgorithmFailure& e) {
+    part.result.reset(), part.error = e.what(), failure = std::current_exception();
+  } catch (const InvalidInput& e) {
+    part.result.reset(), part.error = e.what(), failure = std::current_exception();
+  }
+}
+
+/// Throws the first part's failure when no part was laid out.
+void rethrowIfNoPartLaidOut(const std::vector<ComponentPart>& parts, const std::vector<std::exception_ptr>& failures) {
+  for (const ComponentPart& part : parts)
+    if (part.result) return;
+  for (const auto& f : failures)
+    if (f) std::rethrow_exception(f);
+}
+
+/// Adds the parts' seconds per stage to `seconds` (not their own totals; not "info" when `seconds` has the whole
+/// mesh's own).
+void addPartSeconds(const std::vector<ComponentPart>& parts, nlohmann::ordered_json& seconds) {
+  const bool ownInfo = seconds.contains("info");
+  for (const ComponentPart& part : parts) {
+    if (!part.result || !part.result->stats.contains("seconds")) continue;
+    for (const auto& [stage, value] : part.result->stats["seconds"].items())
+      if (stage != "total" && stage != "rerun" && !(ownInfo && stage == "info"))
+        seconds[stage] = seconds.value(stage, 0.0) + value.get<double>();
+  }
+}
+
 /// Lays out each edge-connected component of result.mesh on its own (in parallel, one part per core) and merges the
 /// parts (detail::mergeParts). A part that fails is a warning; only when every part fails is the first part's error
 /// thrown.
@@ -186,29 +218,13 @@ LayoutResult layOutComponents(LayoutResult whole, const PipelineOptions& options
   partOptions.mesh.mergeDuplicateVertices = false; // a part of a repaired mesh: its split copies stay apart
   forEachPart(components.size(), std::max(1u, std::thread::hardware_concurrency()), progress,
               [&](size_t i, const ProgressCallback& partProgress) {
-                try {
-                  parts[i].result = std::make_shared<LayoutResult>(runPipeline(V[i], F[i], partOptions, edges[i],
-                                                                               partProgress));
-                } catch (const AlgorithmFailure& e) {
-                  parts[i].error = e.what();
-                  failures[i] = std::current_exception();
-                } catch (const InvalidInput& e) {
-                  parts[i].error = e.what();
-                  failures[i] = std::current_exception();
-                }
+                runPart(parts[i], failures[i],
+                        [&] { return runPipeline(V[i], F[i], partOptions, edges[i], partProgress); });
               });
   whole.parts = std::move(parts);
-  bool any = false;
-  for (const ComponentPart& part : whole.parts) any = any || part.result;
-  if (!any)
-    for (const auto& f : failures)
-      if (f) std::rethrow_exception(f);
+  rethrowIfNoPartLaidOut(whole.parts, failures);
   detail::mergeParts(whole, options.mesh);
-  for (const ComponentPart& part : whole.parts) {
-    if (!part.result || !part.result->stats.contains("seconds")) continue;
-    for (const auto& [stage, value] : part.result->stats["seconds"].items())
-      if (stage != "total" && stage != "info") seconds[stage] = seconds.value(stage, 0.0) + value.get<double>();
-  }
+  addPartSeconds(whole.parts, seconds);
   whole.stats["peak_rss_mb"] = peakRssMb();
   seconds["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   whole.stats["seconds"] = seconds;
@@ -231,27 +247,13 @@ LayoutResult rerunComponents(const LayoutResult& previous, const PipelineOptions
               [&](size_t i, const ProgressCallback& partProgress) {
                 ComponentPart& part = whole.parts[i];
                 if (!part.result) return;
-                try {
-                  part.result = std::make_shared<LayoutResult>(rerunPipeline(*part.result, options, from,
-                                                                             partProgress));
-                } catch (const AlgorithmFailure& e) {
-                  part.result.reset();
-                  part.error = e.what();
-                  failures[i] = std::current_exception();
-                }
+                const std::shared_ptr<const LayoutResult> before = part.result;
+                runPart(part, failures[i], [&] { return rerunPipeline(*before, options, from, partProgress); });
               });
-  bool any = false;
-  for (const ComponentPart& part : whole.parts) any = any || part.result;
-  if (!any)
-    for (const auto& f : failures)
-      if (f) std::rethrow_exception(f);
+  rethrowIfNoPartLaidOut(whole.parts, failures);
   detail::mergeParts(whole, MeshOptions{});
   nlohmann::ordered_json seconds = nlohmann::ordered_json::object();
-  for (const ComponentPart& part : whole.parts) {
-    if (!part.result || !part.result->stats.contains("seconds")) continue;
-    for (const auto& [stage, value] : part.result->stats["seconds"].items())
-      if (stage != "total" && stage != "rerun") seconds[stage] = seconds.value(stage, 0.0) + value.get<double>();
-  }
+  addPartSeconds(whole.parts, seconds);
   whole.stats["rerun_from"] = stageName(from);
   whole.stats["peak_rss_mb"] = peakRssMb();
   seconds["rerun"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -989,7 +991,8 @@ void writeLayoutFiles(const LayoutResult& result, const std::string& directory) 
     obj << "# the refined mesh that every triangle and vertex id of layout.json refers to\n" << std::setprecision(17);
     const Refinement& r = *result.refinement;
     for (int v = 0; v < r.V.rows(); ++v) obj << "v " << r.V(v, 0) << " " << r.V(v, 1) << " " << r.V(v, 2) << "\n";
-    for (int f = 0; f < r.F.rows(); ++f) obj << "f " << r.F(f, 0) + 1 << " " << r.F(f, 1) + 1 << " " << r.F(f, 2) + 1 << "\n";
+    for (int f = 0; f < r.F.rows(); ++f)
+      obj << "f " << r.F(f, 0) + 1 << " " << r.F(f, 1) + 1 << " " << r.F(f, 2) + 1 << "\n";
     TMESH_CHECK(obj.good(), "writing refined.obj failed");
   }
   if (result.param) writeParamObj(result.mesh, *result.param, (dir / "param.obj").string());
