@@ -28,6 +28,8 @@ find_package(OpenSubdiv REQUIRED) # cmake/FindOpenSubdiv.cmake: Debian's own con
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
+find_package(CGAL REQUIRED) # header-only: isotropic remeshing and its AABB tree (mesh_remesh.cpp)
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
 add_library(tmesh_cholmod INTERFACE)
@@ -37,11 +39,23 @@ target_link_libraries(tmesh_cholmod INTERFACE "${CHOLMOD_LIBRARY}")
 # ---- native library: one source per pipeline stage ----
 file(GLOB TMESH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/native/src/*.cpp"
      "${CMAKE_CURRENT_SOURCE_DIR}/native/src/detail/*.cpp")
-add_library(tmesh STATIC ${TMESH_SOURCES})
+# CGAL's headers want -frounding-math: only the remeshing's own object gets it, the stages keep their arithmetic.
+list(FILTER TMESH_SOURCES EXCLUDE REGEX "/mesh_remesh\\.cpp$")
+add_library(tmesh_remesh OBJECT native/src/mesh_remesh.cpp)
+target_include_directories(tmesh_remesh PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/native/include"
+                                                "${CMAKE_CURRENT_SOURCE_DIR}/native/src")
+target_link_libraries(tmesh_remesh PRIVATE CGAL::CGAL Eigen3::Eigen)
+target_compile_definitions(tmesh_remesh PRIVATE _USE_MATH_DEFINES)
+target_compile_options(tmesh_remesh PRIVATE -Wall -Wextra -Wno-unused-parameter)
+find_library(GMP_LIBRARY gmp REQUIRED)
+find_library(MPFR_LIBRARY mpfr REQUIRED)
+find_library(GMPXX_LIBRARY gmpxx REQUIRED)
+add_library(tmesh STATIC ${TMESH_SOURCES} $<TARGET_OBJECTS:tmesh_remesh>)
 target_include_directories(tmesh PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/native/include"
                                  PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/native/src")
 target_link_libraries(tmesh PUBLIC Eigen3::Eigen OpenMeshCore OpenMeshTools OpenSubdiv::osdCPU
                                    nlohmann_json::nlohmann_json tmesh_cholmod Threads::Threads)
+target_link_libraries(tmesh PRIVATE ${MPFR_LIBRARY} ${GMPXX_LIBRARY} ${GMP_LIBRARY})
 target_compile_definitions(tmesh PUBLIC _USE_MATH_DEFINES)
 target_compile_options(tmesh PRIVATE -Wall -Wextra -Wno-unused-parameter)
 

@@ -53,6 +53,8 @@ def parse_args(argv):
     p.add_argument("--param-unit", type=float, default=d["param_unit"], help="in mean edge lengths")
     p.add_argument("--min-triangles", type=int, default=d["min_triangles"],
                    help="refine a copy of a coarser mesh (or loose part) to this many triangles (0: never)")
+    p.add_argument("--remesh", default=d["remesh"], choices=options_map.REMESH_POLICIES,
+                   help="isotropic remeshing of a copy, feature curves kept: auto (a mesh of slivers), always, never")
     p.add_argument("--max-stiffening", type=int, default=d["max_stiffening"])
     p.add_argument("--no-align", dest="align_singularities", action="store_false",
                    help="no singularity alignment (one parametrization solve)")
@@ -84,6 +86,7 @@ def child_argv(args, path, out_dir):
     argv = ["--input", path, "--out", out_dir, "--until", args.until, "--sharp-angle", repr(args.sharp_angle),
             "--ridge-threshold", repr(args.ridge_threshold), "--salient-weight", repr(args.salient_weight),
             "--param-unit", repr(args.param_unit), "--min-triangles", str(args.min_triangles),
+            "--remesh", args.remesh,
             "--max-stiffening", str(args.max_stiffening),
             "--align-aspect", repr(args.align_aspect),
             "--max-aspect", repr(args.max_aspect), "--max-error", repr(args.max_error),
@@ -121,6 +124,7 @@ def settings_from_args(args):
             "salient_weight": args.salient_weight,
             "param_unit": args.param_unit,
             "min_triangles": args.min_triangles,
+            "remesh": args.remesh,
             "max_stiffening": args.max_stiffening,
             "align_singularities": args.align_singularities,
             "align_aspect": args.align_aspect,

@@ -204,7 +204,14 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("degenerate_area_tolerance", &MeshOptions::degenerateAreaTolerance)
       .def_readwrite("sharp_angle_degrees", &MeshOptions::sharpAngleDegrees)
       .def_readwrite("reorder_min_triangles", &MeshOptions::reorderMinTriangles)
-      .def_readwrite("min_triangles", &MeshOptions::minTriangles);
+      .def_readwrite("min_triangles", &MeshOptions::minTriangles)
+      .def_property(
+          "remesh", [](const MeshOptions& o) { return std::string(remeshPolicyName(o.remesh)); },
+          [](MeshOptions& o, const std::string& v) { o.remesh = parseRemeshPolicy(v); },
+          "'auto' (remesh a copy of a mesh of slivers), 'always' or 'never'")
+      .def_readonly_static("sliver_angle_degrees", &MeshOptions::kSliverAngleDegrees)
+      .def_readonly_static("sliver_share", &MeshOptions::kSliverShare)
+      .def_readonly_static("remesh_min_triangles", &MeshOptions::kRemeshMinTriangles);
 
   py::class_<FeatureOptions>(m, "FeatureOptions")
       .def(py::init<>())

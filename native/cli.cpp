@@ -18,6 +18,7 @@ struct CommonArgs {
   double sharpAngle = 35.0;
   int reorderMinTriangles = tmesh::MeshOptions{}.reorderMinTriangles;
   int minTriangles = tmesh::MeshOptions{}.minTriangles;
+  std::string remesh = tmesh::remeshPolicyName(tmesh::MeshOptions{}.remesh);
   double ridgeThreshold = tmesh::FeatureOptions{}.ridgeThreshold;
   double curvatureRadius = tmesh::FeatureOptions{}.curvatureRadius;
   double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
@@ -45,6 +46,11 @@ void addCommon(CLI::App* app, CommonArgs& args) {
       ->capture_default_str();
   app->add_option("--min-triangles", args.minTriangles,
                   "refine a copy of a coarser mesh (midpoint subdivision) until it has this many triangles (0: never)")
+      ->capture_default_str();
+  app->add_option("--remesh", args.remesh,
+                  "remesh a copy isotropically, feature curves kept: auto = when more than 5% of the triangles have "
+                  "an angle under 5 degrees (a CAD tessellation), always, never")
+      ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str();
   app->add_option("--sharp-angle", args.sharpAngle, "dihedral angle in degrees above which an edge is sharp")
       ->capture_default_str();
@@ -93,6 +99,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.mesh.sharpAngleDegrees = args.sharpAngle;
   o.mesh.reorderMinTriangles = args.reorderMinTriangles;
   o.mesh.minTriangles = args.minTriangles;
+  o.mesh.remesh = tmesh::parseRemeshPolicy(args.remesh);
   o.features.sharpAngleDegrees = args.sharpAngle;
   o.features.ridgeThreshold = args.ridgeThreshold;
   o.features.curvatureRadius = args.curvatureRadius;

@@ -16,6 +16,7 @@ DEFAULTS = {
     "until": UNTIL_ALL,  # "ALL" or one of STAGES (last stage to run)
     "repair": True,  # repair degenerate/duplicate/unreferenced/non-manifold/flipped elements on a copy (False = reject)
     "min_triangles": 1000,  # a coarser mesh is refined (midpoint subdivision of a copy) to this many triangles (0 = never)
+    "remesh": "auto",  # isotropic remeshing of a copy, feature curves kept: "auto" (a mesh of slivers), "always", "never"
     "sharp_angle_degrees": 35.0,  # dihedral angle above which an edge is a sharp feature, degrees in [0, 180]
     "ridge_threshold": 1.0,  # ridge/valley detection threshold (>= 0, 0 disables curvature features)
     "salient_weight": 1.0,  # weight of salient directions in the cross-field energy (>= 0)
@@ -40,11 +41,13 @@ DEFAULTS = {
     "result_topology": "TRIANGLES",  # result mesh: "TRIANGLES" (exact, one polygon per triangle) or "POLYGONS"
 }
 RESULT_TOPOLOGIES = ("TRIANGLES", "POLYGONS")
+REMESH_POLICIES = ("auto", "always", "never")
 
 NATIVE_KEYS = (
     "until",
     "repair",
     "min_triangles",
+    "remesh",
     "sharp_angle_degrees",
     "ridge_threshold",
     "salient_weight",
@@ -59,7 +62,7 @@ NATIVE_KEYS = (
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
 # Settings the stages up to the first fine quad mesh depend on (the feature-marking ones change the feature edges
 # passed in); the others (alignment, optimization, fit, what is written) can reuse an earlier parametrization.
-EARLY_KEYS = ("repair", "min_triangles", "sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "max_stiffening",
+EARLY_KEYS = ("repair", "min_triangles", "remesh", "sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "max_stiffening",
               "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
 # Settings of the align stage: when only these (and later ones) change, the first parametrization is reused.
 ALIGN_KEYS = ("align_singularities", "align_aspect")
@@ -90,8 +93,12 @@ def normalized(values):
     if topology not in RESULT_TOPOLOGIES:
         raise ValueError("result_topology must be one of %s, got %r" % (", ".join(RESULT_TOPOLOGIES), out["result_topology"]))
     out["result_topology"] = topology
+    remesh = str(out["remesh"]).lower()
+    if remesh not in REMESH_POLICIES:
+        raise ValueError("remesh must be one of %s, got %r" % (", ".join(REMESH_POLICIES), out["remesh"]))
+    out["remesh"] = remesh
     for key in ("repair", "align_singularities") + ADDON_KEYS:
-        if key in ("crease_threshold", "result_topology"):
+        if key in ("crease_threshold", "result_topology", "remesh"):
             continue
         out[key] = bool(out[key])
     for key in ("sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "crease_threshold",
@@ -135,6 +142,7 @@ def _check_range(values, key, low, high):
 _NATIVE_FIELDS = (
     ("repair", "mesh.repair"),
     ("min_triangles", "mesh.min_triangles"),
+    ("remesh", "mesh.remesh"),
     ("sharp_angle_degrees", "mesh.sharp_angle_degrees"),
     ("sharp_angle_degrees", "features.sharp_angle_degrees"),
     ("ridge_threshold", "features.ridge_threshold"),

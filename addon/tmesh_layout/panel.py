@@ -27,6 +27,7 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         col.prop(settings, "salient_weight")
         col.prop(settings, "param_unit")
         col.prop(settings, "min_triangles")
+        col.prop(settings, "remesh")
         col.prop(settings, "max_stiffening")
         col.prop(settings, "align_singularities")
         row = col.row()

@@ -67,6 +67,18 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         max=10000000,
         soft_max=100000,
     )
+    remesh: EnumProperty(
+        name="Remesh",
+        description="Remesh a copy into even triangles before the layout, sharp edges, boundaries and marked edges "
+        "kept on their curves; the result is the remeshed mesh",
+        items=(
+            ("auto", "Auto", "Remesh a mesh of long thin triangles (a CAD tessellation: more than 5% of the "
+             "triangles with an angle under 5 degrees)"),
+            ("always", "Always", "Remesh every mesh"),
+            ("never", "Never", "Lay out the mesh's own triangles"),
+        ),
+        default=_D["remesh"],
+    )
     max_stiffening: IntProperty(
         name="Max Stiffening",
         description="Maximum stiffening iterations of the parametrization",

@@ -374,6 +374,9 @@ struct MergedArrays {
   RowMatrixXi F;
   std::vector<int> callerVertex, callerTriangle;
   int levels = 0;
+  bool remeshed = false;
+  double edgeLength = 0; // the largest remeshing target among the parts
+  bool refined() const { return levels > 0 || remeshed; }
 };
 
 MergedArrays mergedArrays(const std::vector<ComponentPart>& parts) {
@@ -387,7 +390,11 @@ MergedArrays mergedArrays(const std::vector<ComponentPart>& parts) {
     appendRows(m.V, &V, V.rows(), 3);
     appendRows(m.F, &F, F.rows(), 3);
     const Refinement* ref = r && r->refinement ? &*r->refinement : nullptr;
-    if (ref) m.levels = std::max(m.levels, ref->levels);
+    if (ref) {
+      m.levels = std::max(m.levels, ref->levels);
+      m.remeshed = m.remeshed || ref->remeshed;
+      m.edgeLength = std::max(m.edgeLength, ref->edgeLength);
+    }
     for (Eigen::Index v = 0; v < V.rows(); ++v) {
       int row = r ? r->mesh.vertexOrigin[size_t(v)] : int(v);
       if (ref) row = ref->vertexOrigin[size_t(row)];
@@ -415,9 +422,11 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
   MergedArrays arrays = mergedArrays(parts);
   const double diagonal = whole.mesh.stats.diagonal;
   std::vector<int> vertexOrigin = arrays.callerVertex, faceOrigin = arrays.callerTriangle;
-  if (arrays.levels > 0) {
+  if (arrays.refined()) {
     Refinement ref;
     ref.levels = arrays.levels;
+    ref.remeshed = arrays.remeshed;
+    ref.edgeLength = arrays.edgeLength;
     ref.V = arrays.V;
     ref.F = arrays.F;
     ref.faceOrigin = arrays.callerTriangle;
@@ -540,7 +549,8 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
   // Stats: the whole mesh's, the parts' counts summed, and each part's own.
   auto& stats = whole.stats;
   stats["refinement_levels"] = arrays.levels;
-  if (arrays.levels > 0) stats["refined_vertices"] = mesh.numVertices(), stats["refined_triangles"] = mesh.numFaces();
+  if (arrays.remeshed) stats["remeshed"] = true;
+  if (arrays.refined()) stats["refined_vertices"] = mesh.numVertices(), stats["refined_triangles"] = mesh.numFaces();
   int laidOut = 0;
   for (const auto& part : parts)
     laidOut += part.result != nullptr;

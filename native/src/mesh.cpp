@@ -618,4 +618,19 @@ int cornerOf(const Mesh& mesh, int f, int v) {
   TMESH_CHECK(false, "vertex " << v << " is not a corner of face " << f);
 }
 
+const char* remeshPolicyName(RemeshPolicy policy) {
+  switch (policy) {
+  case RemeshPolicy::Auto: return "auto";
+  case RemeshPolicy::Always: return "always";
+  case RemeshPolicy::Never: return "never";
+  }
+  return "auto";
+}
+
+RemeshPolicy parseRemeshPolicy(const std::string& name) {
+  for (RemeshPolicy p : {RemeshPolicy::Auto, RemeshPolicy::Always, RemeshPolicy::Never})
+    if (name == remeshPolicyName(p)) return p;
+  throw InvalidInput("remesh must be 'auto', 'always' or 'never', got '" + name + "'");
+}
+
 } // namespace tmesh

@@ -2,6 +2,7 @@
 #include "tmesh/limits.h"
 
 #include "detail/components.h"
+#include "detail/mesh_prepare.h"
 
 #include <sys/resource.h>
 
@@ -41,99 +42,6 @@ private:
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
   bool stopped_ = false;
 };
-
-/// Maps the caller's vertex pairs to mesh vertex pairs (repair may have merged or re-indexed vertices).
-RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inputVertices) {
-  if (userEdges.rows() == 0) return RowMatrixXi(0, 2);
-  TMESH_REQUIRE(userEdges.cols() == 2, "feature edges must be a #K by 2 array of vertex pairs, got "
-                                           << userEdges.rows() << " by " << userEdges.cols());
-  std::vector<int> toMesh(inputVertices, -1);
-  for (int i = 0; i < mesh.numVertices(); ++i) toMesh[mesh.vertexOrigin[i]] = i;
-  // merged duplicates map to their representative: find it through the representative's position
-  RowMatrixXi out(userEdges.rows(), 2);
-  int rows = 0;
-  for (int r = 0; r < userEdges.rows(); ++r) {
-    int a = userEdges(r, 0), b = userEdges(r, 1);
-    TMESH_REQUIRE(a >= 0 && a < inputVertices && b >= 0 && b < inputVertices,
-                  "feature edge " << r << " (" << a << ", " << b << ") references a vertex out of range (the mesh has "
-                                  << inputVertices << " vertices)");
-    if (toMesh[a] < 0 || toMesh[b] < 0) continue; // vertex removed by repair (unreferenced or merged)
-    out.row(rows++) << toMesh[a], toMesh[b];
-  }
-  out.conservativeResize(rows, 2);
-  return out;
-}
-
-/// Refines a coarse mesh (fewer than options.minTriangles triangles, or no vertex off the sharp edges and the
-/// boundary) by midpoint subdivision until it has enough and a free vertex, rebuilds result.mesh from the refined
-/// arrays and splits the user's feature edges with it. minTriangles 0: never.
-void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatrixXi& userEdges) {
-  constexpr int kMaxLevels = 8; // 4^8 = 65536 times the triangles: any mesh reaches minTriangles before
-  constexpr int kMaxMinTriangles = 10000000;
-  TMESH_REQUIRE(options.minTriangles >= 0 && options.minTriangles <= kMaxMinTriangles,
-                "option minTriangles must be in [0, " << kMaxMinTriangles << "], got " << options.minTriangles);
-  const Mesh& input = result.mesh;
-  Refinement r;
-  r.V = input.V;
-  r.F = input.F;
-  r.faceOrigin = input.faceOrigin;
-  r.vertexOrigin = input.vertexOrigin;
-  std::vector<std::array<int, 2>> edges;
-  for (int i = 0; i < userEdges.rows(); ++i) edges.push_back({userEdges(i, 0), userEdges(i, 1)});
-  // A mesh whose every vertex lies on a sharp edge or the boundary (a CAD tessellation: flat faces fanned between
-  // their outlines) leaves the parametrization no free vertex: refine it too, until a midpoint is free.
-  const double sharpAngle = options.sharpAngleDegrees * M_PI / 180.0;
-  auto hasFreeVertex = [&](const RowMatrixXd& V, const RowMatrixXi& F) {
-    const Mesh m = meshFromValidArrays(V, F, {}, {}, options);
-    std::vector<char> onFeature(size_t(m.numVertices()), 0);
-    for (auto e : m.om.edges())
-      if (m.om.is_boundary(e) || dihedralAngle(m, e.idx()) > sharpAngle) {
-        auto h = m.om.halfedge_handle(e, 0);
-        onFeature[m.om.from_vertex_handle(h).idx()] = onFeature[m.om.to_vertex_handle(h).idx()] = 1;
-      }
-    return std::find(onFeature.begin(), onFeature.end(), 0) != onFeature.end();
-  };
-  if (options.minTriangles <= 0) return; // never
-  const bool lockedInput = !hasFreeVertex(input.V, input.F);
-  if (!lockedInput && input.numFaces() >= options.minTriangles) return;
-  bool locked = lockedInput;
-  while ((r.F.rows() < options.minTriangles || locked) && r.levels < kMaxLevels) {
-    MidpointSubdivision sub = subdivideMidpoint(r.V, r.F);
-    std::vector<int> faceOrigin(sub.parent.size());
-    for (size_t f = 0; f < faceOrigin.size(); ++f) faceOrigin[f] = r.faceOrigin[sub.parent[f]];
-    r.faceOrigin = std::move(faceOrigin);
-    r.vertexOrigin.resize(size_t(sub.V.rows()), -1);
-    std::vector<std::array<int, 2>> split;
-    for (const auto& [a, b] : edges) {
-      const int m = sub.midpoint(a, b);
-      if (m < 0) split.push_back({a, b}); // not an edge: the feature stage reports it
-      else split.push_back({a, m}), split.push_back({m, b});
-    }
-    edges = std::move(split);
-    r.V = std::move(sub.V);
-    r.F = std::move(sub.F);
-    ++r.levels;
-    if (locked) locked = !hasFreeVertex(r.V, r.F);
-  }
-  MeshOptions refinedOptions = options;
-  refinedOptions.minTriangles = 0;
-  refinedOptions.mergeDuplicateVertices = false; // the copies the repair split stay apart
-  Mesh refined = buildMesh(r.V, r.F, refinedOptions);
-  refined.warnings.insert(refined.warnings.begin(), input.warnings.begin(), input.warnings.end());
-  const std::string why = lockedInput && input.numFaces() >= options.minTriangles
-                              ? "every vertex lies on a sharp edge or the boundary"
-                              : std::to_string(input.numFaces()) + " triangles, fewer than " +
-                                    std::to_string(options.minTriangles);
-  refined.warnings.push_back("the mesh is coarse (" + why + "): a copy was refined by " + std::to_string(r.levels) +
-                             " midpoint subdivisions into " + std::to_string(r.F.rows()) +
-                             " triangles, which the results refer to");
-  std::vector<int> toRefined(size_t(r.V.rows()), -1);
-  for (int v = 0; v < refined.numVertices(); ++v) toRefined[refined.vertexOrigin[v]] = v;
-  userEdges.resize(Eigen::Index(edges.size()), 2);
-  for (size_t i = 0; i < edges.size(); ++i) userEdges.row(Eigen::Index(i)) << toRefined[edges[i][0]], toRefined[edges[i][1]];
-  result.mesh = std::move(refined);
-  result.refinement = std::move(r);
-}
 
 /// Runs job(i) for i in [0, count) on up to `threads` threads (each index once, results by index, so the outcome does
 /// not depend on the scheduling). Progress calls are serialized. The first exception other than a part's own
@@ -623,12 +531,13 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
   reportProgress(progress, "info", 1.0);
   RowMatrixXi userEdges(0, 2);
   if (int(until) >= int(Stage::Field)) {
-    userEdges = mapUserEdges(result.mesh, userFeatureEdges, int(V.rows()));
+    userEdges = detail::mapUserEdges(result.mesh, userFeatureEdges, int(V.rows()));
     if (result.mesh.stats.components > 1)
       return layOutComponents(std::move(result), options, userEdges, std::move(seconds), start, progress);
-    refineCoarseMesh(result, options.mesh, userEdges);
+    detail::prepareMesh(result, options.mesh, options.features.cornerAngleDegrees, userEdges);
     result.warnings = result.mesh.warnings;
     stats["refinement_levels"] = result.refinement ? result.refinement->levels : 0;
+    if (result.refinement && result.refinement->remeshed) stats["remeshed"] = true;
     if (result.refinement) {
       stats["refined_vertices"] = result.mesh.numVertices();
       stats["refined_triangles"] = result.mesh.numFaces();
@@ -819,6 +728,8 @@ nlohmann::ordered_json layoutJson(const LayoutResult& result) {
   if (result.refinement) {
     // Every id below is of the refined mesh (refined.obj); triangle_origin maps its triangles to the input's.
     j["refinement"] = {{"levels", result.refinement->levels},
+                       {"remeshed", result.refinement->remeshed},
+                       {"edge_length", result.refinement->edgeLength},
                        {"vertices", result.refinement->V.rows()},
                        {"triangles", result.refinement->F.rows()},
                        {"triangle_origin", result.refinement->faceOrigin}};

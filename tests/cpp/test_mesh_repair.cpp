@@ -300,6 +300,7 @@ TEST(CoarseMesh, AMeshWithoutAFreeVertexIsRefined) {
   ASSERT_GE(F.rows(), 1000);
   PipelineOptions o;
   o.until = Stage::Param;
+  o.mesh.remesh = RemeshPolicy::Never; // its fans are needles: Auto remeshes it (test_mesh_remesh.cpp)
   const LayoutResult r = runPipeline(V, F, o);
   ASSERT_TRUE(r.refinement);
   EXPECT_EQ(r.refinement->levels, 1);

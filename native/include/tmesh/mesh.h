@@ -33,6 +33,17 @@ enum class RepairPolicy {
   Reject  ///< throw InvalidInput naming the first offending element
 };
 
+enum class RemeshPolicy {
+  Auto,   ///< remesh a copy of a mesh of poorly shaped triangles (MeshOptions::remesh) (default)
+  Always, ///< remesh a copy of every mesh
+  Never   ///< lay out the caller's triangles (refined only where MeshOptions::minTriangles asks)
+};
+
+/// "auto", "always", "never" (the names the CLI, the Python module and the add-on use).
+const char* remeshPolicyName(RemeshPolicy policy);
+/// The policy of a name remeshPolicyName gives; InvalidInput naming the choices for any other.
+RemeshPolicy parseRemeshPolicy(const std::string& name);
+
 struct MeshOptions {
   /// Degenerate (zero-area) triangles, duplicate vertices, duplicate faces and unreferenced vertices.
   RepairPolicy repair = RepairPolicy::Repair;
@@ -60,6 +71,17 @@ struct MeshOptions {
   /// to the refined mesh (LayoutResult::refinement). So is a mesh whose every vertex lies on a sharp edge or the
   /// boundary (a CAD tessellation), until a vertex is free. 0: never refine.
   int minTriangles = 1000;
+  /// A mesh of needles and caps (a CAD tessellation: long thin triangles fanned between feature curves) gives the
+  /// field and the parametrization ill-conditioned systems and triangles with every corner on a feature curve.
+  /// runPipeline then remeshes a copy isotropically (CGAL's isotropic_remeshing; the sharp edges, the boundary and the
+  /// caller's feature edges stay on their curves, their corners stay put, every vertex lies on the input surface)
+  /// into about max(#triangles, kRemeshMinTriangles) triangles; the results refer to the remeshed copy
+  /// (LayoutResult::refinement, faceOrigin: the caller's triangle nearest each one). Auto remeshes when more than
+  /// kSliverShare of the triangles have a smallest angle under kSliverAngleDegrees.
+  RemeshPolicy remesh = RemeshPolicy::Auto;
+  static constexpr double kSliverAngleDegrees = 5.0;
+  static constexpr double kSliverShare = 0.05;
+  static constexpr int kRemeshMinTriangles = 20000;
 };
 
 /// Numbers describing a valid mesh (after repair).

@@ -45,14 +45,17 @@ struct PipelineOptions {
   std::optional<Stage> until;  ///< last stage to run; unset = every implemented stage
 };
 
-/// How a coarse input was refined before the field (MeshOptions::minTriangles). The refined mesh is what the results
+/// How a coarse input was refined (MeshOptions::minTriangles) or a mesh of slivers remeshed (MeshOptions::remesh)
+/// before the field. The refined mesh is what the results
 /// refer to: LayoutResult::mesh is built from (V, F), its vertexOrigin / faceOrigin index these rows, and every
 /// per-triangle output (patches, UVs, param.obj, layout.json's triangles) is over F's rows.
 struct Refinement {
   int levels = 0;                ///< midpoint 1-to-4 subdivisions applied
+  bool remeshed = false;         ///< an isotropic remeshing (MeshOptions::remesh) made the copy
+  double edgeLength = 0;         ///< the remeshing's target edge length (0: not remeshed)
   RowMatrixXd V;                 ///< the refined mesh's vertices
   RowMatrixXi F;                 ///< the refined mesh's triangles
-  std::vector<int> faceOrigin;   ///< #F: the caller's triangle that each refined triangle lies in
+  std::vector<int> faceOrigin;   ///< #F: the caller's triangle each refined triangle lies in (remeshed: the nearest)
   std::vector<int> vertexOrigin; ///< #V: the caller's vertex, or -1 for a vertex made by the refinement
 };
 

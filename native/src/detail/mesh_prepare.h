@@ -1,0 +1,17 @@
+#pragma once
+// The mesh the stages run on (internal to runPipeline): the caller's feature edges on the validated mesh, and a copy
+// remeshed (a mesh of needles and caps, MeshOptions::remesh) or refined (a coarse one, MeshOptions::minTriangles).
+#include "tmesh/pipeline.h"
+
+namespace tmesh::detail {
+
+/// Maps the caller's vertex pairs to mesh vertex pairs (repair may have merged or re-indexed vertices); pairs whose
+/// vertex the repair removed are dropped. Throws InvalidInput on a pair out of range.
+RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inputVertices);
+
+/// Replaces result.mesh by a remeshed or refined copy where the options ask for one (result.refinement then holds
+/// its arrays and origins, and a warning says why) and maps `userEdges` (mesh vertex pairs) onto it.
+/// `cornerAngleDegrees`: a feature chain turning by more than this at a vertex keeps the vertex in place.
+void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges);
+
+} // namespace tmesh::detail

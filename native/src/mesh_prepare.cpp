@@ -1,0 +1,212 @@
+// The mesh the stages run on: the caller's feature edges mapped onto it, a mesh of slivers remeshed, a coarse one
+// refined (detail/mesh_prepare.h).
+#include "detail/mesh_prepare.h"
+
+#include "detail/mesh_remesh.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <string>
+
+namespace tmesh::detail {
+namespace {
+
+/// Refines a coarse mesh (fewer than options.minTriangles triangles, or no vertex off the sharp edges and the
+/// boundary) by midpoint subdivision until it has enough and a free vertex, rebuilds result.mesh from the refined
+/// arrays and splits the user's feature edges with it. minTriangles 0: never.
+void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatrixXi& userEdges) {
+  constexpr int kMaxLevels = 8; // 4^8 = 65536 times the triangles: any mesh reaches minTriangles before
+  constexpr int kMaxMinTriangles = 10000000;
+  TMESH_REQUIRE(options.minTriangles >= 0 && options.minTriangles <= kMaxMinTriangles,
+                "option minTriangles must be in [0, " << kMaxMinTriangles << "], got " << options.minTriangles);
+  const Mesh& input = result.mesh;
+  Refinement r;
+  r.V = input.V;
+  r.F = input.F;
+  r.faceOrigin = input.faceOrigin;
+  r.vertexOrigin = input.vertexOrigin;
+  std::vector<std::array<int, 2>> edges;
+  for (int i = 0; i < userEdges.rows(); ++i) edges.push_back({userEdges(i, 0), userEdges(i, 1)});
+  // A mesh whose every vertex lies on a sharp edge or the boundary (a CAD tessellation: flat faces fanned between
+  // their outlines) leaves the parametrization no free vertex: refine it too, until a midpoint is free.
+  const double sharpAngle = options.sharpAngleDegrees * M_PI / 180.0;
+  auto hasFreeVertex = [&](const RowMatrixXd& V, const RowMatrixXi& F) {
+    const Mesh m = meshFromValidArrays(V, F, {}, {}, options);
+    std::vector<char> onFeature(size_t(m.numVertices()), 0);
+    for (auto e : m.om.edges())
+      if (m.om.is_boundary(e) || dihedralAngle(m, e.idx()) > sharpAngle) {
+        auto h = m.om.halfedge_handle(e, 0);
+        onFeature[m.om.from_vertex_handle(h).idx()] = onFeature[m.om.to_vertex_handle(h).idx()] = 1;
+      }
+    return std::find(onFeature.begin(), onFeature.end(), 0) != onFeature.end();
+  };
+  if (options.minTriangles <= 0) return; // never
+  const bool lockedInput = !hasFreeVertex(input.V, input.F);
+  if (!lockedInput && input.numFaces() >= options.minTriangles) return;
+  bool locked = lockedInput;
+  while ((r.F.rows() < options.minTriangles || locked) && r.levels < kMaxLevels) {
+    MidpointSubdivision sub = subdivideMidpoint(r.V, r.F);
+    std::vector<int> faceOrigin(sub.parent.size());
+    for (size_t f = 0; f < faceOrigin.size(); ++f) faceOrigin[f] = r.faceOrigin[sub.parent[f]];
+    r.faceOrigin = std::move(faceOrigin);
+    r.vertexOrigin.resize(size_t(sub.V.rows()), -1);
+    std::vector<std::array<int, 2>> split;
+    for (const auto& [a, b] : edges) {
+      const int m = sub.midpoint(a, b);
+      if (m < 0) split.push_back({a, b}); // not an edge: the feature stage reports it
+      else split.push_back({a, m}), split.push_back({m, b});
+    }
+    edges = std::move(split);
+    r.V = std::move(sub.V);
+    r.F = std::move(sub.F);
+    ++r.levels;
+    if (locked) locked = !hasFreeVertex(r.V, r.F);
+  }
+  MeshOptions refinedOptions = options;
+  refinedOptions.minTriangles = 0;
+  refinedOptions.mergeDuplicateVertices = false; // the copies the repair split stay apart
+  Mesh refined = buildMesh(r.V, r.F, refinedOptions);
+  refined.warnings.insert(refined.warnings.begin(), input.warnings.begin(), input.warnings.end());
+  const std::string why = lockedInput && input.numFaces() >= options.minTriangles
+                              ? "every vertex lies on a sharp edge or the boundary"
+                              : std::to_string(input.numFaces()) + " triangles, fewer than " +
+                                    std::to_string(options.minTriangles);
+  refined.warnings.push_back("the mesh is coarse (" + why + "): a copy was refined by " + std::to_string(r.levels) +
+                             " midpoint subdivisions into " + std::to_string(r.F.rows()) +
+                             " triangles, which the results refer to");
+  std::vector<int> toRefined(size_t(r.V.rows()), -1);
+  for (int v = 0; v < refined.numVertices(); ++v) toRefined[refined.vertexOrigin[v]] = v;
+  userEdges.resize(Eigen::Index(edges.size()), 2);
+  for (size_t i = 0; i < edges.size(); ++i) userEdges.row(Eigen::Index(i)) << toRefined[edges[i][0]], toRefined[edges[i][1]];
+  result.mesh = std::move(refined);
+  result.refinement = std::move(r);
+}
+
+/// Whether each edge of `mesh` lies on a feature curve for the remeshing: the boundary, a sharp edge, a caller's edge.
+std::vector<char> featureCurveEdges(const Mesh& mesh, double sharpAngle, const RowMatrixXi& userEdges) {
+  std::vector<char> onCurve(size_t(mesh.numEdges()), 0);
+  for (auto e : mesh.om.edges())
+    onCurve[size_t(e.idx())] = mesh.om.is_boundary(e) || dihedralAngle(mesh, e.idx()) > sharpAngle;
+  for (Eigen::Index i = 0; i < userEdges.rows(); ++i) {
+    const auto h = mesh.om.find_halfedge(mesh.om.vertex_handle(userEdges(i, 0)), mesh.om.vertex_handle(userEdges(i, 1)));
+    if (h.is_valid()) onCurve[size_t(mesh.om.edge_handle(h).idx())] = 1;
+  }
+  return onCurve;
+}
+
+/// The vertices the remeshing keeps in place: the ends and junctions of the feature curves, and where one turns by
+/// more than `cornerAngle`.
+std::vector<int> featureCorners(const Mesh& mesh, const std::vector<char>& onCurve, double cornerAngle) {
+  std::vector<int> corners;
+  for (auto v : mesh.om.vertices()) {
+    std::vector<Eigen::Vector3d> ends;
+    for (auto h : mesh.om.voh_range(v))
+      if (onCurve[size_t(mesh.om.edge_handle(h).idx())]) ends.push_back(mesh.V.row(mesh.om.to_vertex_handle(h).idx()));
+    if (ends.empty()) continue;
+    const Eigen::Vector3d p = mesh.V.row(v.idx());
+    const Eigen::Vector3d in = p - ends[0];
+    const Eigen::Vector3d out = ends.size() == 2 ? Eigen::Vector3d(ends[1] - p) : Eigen::Vector3d::Zero();
+    const bool turns = ends.size() == 2 && in.dot(out) < std::cos(cornerAngle) * in.norm() * out.norm();
+    if (ends.size() != 2 || turns) corners.push_back(v.idx());
+  }
+  return corners;
+}
+
+/// Remeshes a mesh of needles and caps (MeshOptions::remesh); false if the options or the triangles do not ask for it.
+bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees,
+                   RowMatrixXi& userEdges) {
+  const Mesh& input = result.mesh;
+  if (options.remesh == RemeshPolicy::Never || input.numFaces() == 0) return false;
+  const double share = sliverShare(input.V, input.F, MeshOptions::kSliverAngleDegrees);
+  if (options.remesh == RemeshPolicy::Auto && share <= MeshOptions::kSliverShare) return false;
+  for (Eigen::Index i = 0; i < userEdges.rows(); ++i) // not an edge: the feature stage names the pair
+    if (!input.om.find_halfedge(input.om.vertex_handle(userEdges(i, 0)), input.om.vertex_handle(userEdges(i, 1)))
+             .is_valid())
+      return false;
+  const double sharpAngle = options.sharpAngleDegrees * M_PI / 180.0;
+  const std::vector<char> onCurve = featureCurveEdges(input, sharpAngle, userEdges);
+  std::vector<std::array<int, 2>> constrained;
+  for (auto e : input.om.edges())
+    if (onCurve[size_t(e.idx())]) {
+      const auto h = input.om.halfedge_handle(e, 0);
+      constrained.push_back({input.om.from_vertex_handle(h).idx(), input.om.to_vertex_handle(h).idx()});
+    }
+  const std::vector<int> corners = featureCorners(input, onCurve, cornerAngleDegrees * M_PI / 180.0);
+  // Equilateral triangles of edge L cover sqrt(3)/4 L^2 each.
+  const double triangles = std::max({double(input.numFaces()), double(MeshOptions::kRemeshMinTriangles),
+                                     double(options.minTriangles)});
+  const double edgeLength = std::sqrt(4.0 * input.stats.area / (std::sqrt(3.0) * triangles));
+  constexpr int kIterations = 5;
+  RemeshedMesh out = remeshIsotropic(input.V, input.F, constrained, corners, edgeLength, kIterations);
+
+  Refinement r;
+  r.remeshed = true;
+  r.edgeLength = edgeLength;
+  r.V = std::move(out.V);
+  r.F = std::move(out.F);
+  r.faceOrigin.resize(out.faceOrigin.size());
+  for (size_t f = 0; f < out.faceOrigin.size(); ++f) r.faceOrigin[f] = input.faceOrigin[size_t(out.faceOrigin[f])];
+  r.vertexOrigin.resize(out.vertexOrigin.size());
+  for (size_t v = 0; v < out.vertexOrigin.size(); ++v)
+    r.vertexOrigin[v] = out.vertexOrigin[v] >= 0 ? input.vertexOrigin[size_t(out.vertexOrigin[v])] : -1;
+  MeshOptions remeshedOptions = options;
+  remeshedOptions.minTriangles = 0;
+  remeshedOptions.remesh = RemeshPolicy::Never;
+  remeshedOptions.mergeDuplicateVertices = false;
+  Mesh remeshed = buildMesh(r.V, r.F, remeshedOptions);
+  remeshed.warnings.insert(remeshed.warnings.begin(), input.warnings.begin(), input.warnings.end());
+  std::ostringstream why;
+  why << "the triangles are poorly shaped (" << std::lround(100 * share) << "% have an angle under "
+      << MeshOptions::kSliverAngleDegrees << " degrees): a copy was remeshed isotropically into " << r.F.rows()
+      << " triangles of edge length " << edgeLength << " (feature curves kept), which the results refer to";
+  remeshed.warnings.push_back(why.str());
+
+  // The constrained pieces the sharp-edge test does not find again are the caller's feature edges.
+  std::vector<int> toRemeshed(size_t(r.V.rows()), -1);
+  for (int v = 0; v < remeshed.numVertices(); ++v) toRemeshed[size_t(remeshed.vertexOrigin[size_t(v)])] = v;
+  std::vector<std::array<int, 2>> user;
+  for (const auto& [a, b] : out.constrained) {
+    const int ra = toRemeshed[size_t(a)], rb = toRemeshed[size_t(b)];
+    if (ra < 0 || rb < 0) continue;
+    const auto h = remeshed.om.find_halfedge(remeshed.om.vertex_handle(ra), remeshed.om.vertex_handle(rb));
+    if (!h.is_valid()) continue;
+    const auto e = remeshed.om.edge_handle(h);
+    if (!remeshed.om.is_boundary(e) && dihedralAngle(remeshed, e.idx()) <= sharpAngle) user.push_back({ra, rb});
+  }
+  userEdges.resize(Eigen::Index(user.size()), 2);
+  for (size_t i = 0; i < user.size(); ++i) userEdges.row(Eigen::Index(i)) << user[i][0], user[i][1];
+  result.mesh = std::move(remeshed);
+  result.refinement = std::move(r);
+  return true;
+}
+
+} // namespace
+
+RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inputVertices) {
+  if (userEdges.rows() == 0) return RowMatrixXi(0, 2);
+  TMESH_REQUIRE(userEdges.cols() == 2, "feature edges must be a #K by 2 array of vertex pairs, got "
+                                           << userEdges.rows() << " by " << userEdges.cols());
+  std::vector<int> toMesh(inputVertices, -1);
+  for (int i = 0; i < mesh.numVertices(); ++i) toMesh[mesh.vertexOrigin[i]] = i;
+  // merged duplicates map to their representative: find it through the representative's position
+  RowMatrixXi out(userEdges.rows(), 2);
+  int rows = 0;
+  for (int r = 0; r < userEdges.rows(); ++r) {
+    int a = userEdges(r, 0), b = userEdges(r, 1);
+    TMESH_REQUIRE(a >= 0 && a < inputVertices && b >= 0 && b < inputVertices,
+                  "feature edge " << r << " (" << a << ", " << b << ") references a vertex out of range (the mesh has "
+                                  << inputVertices << " vertices)");
+    if (toMesh[a] < 0 || toMesh[b] < 0) continue; // vertex removed by repair (unreferenced or merged)
+    out.row(rows++) << toMesh[a], toMesh[b];
+  }
+  out.conservativeResize(rows, 2);
+  return out;
+}
+
+
+void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges) {
+  if (!remeshSlivers(result, options, cornerAngleDegrees, userEdges)) refineCoarseMesh(result, options, userEdges);
+}
+
+} // namespace tmesh::detail

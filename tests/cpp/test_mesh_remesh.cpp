@@ -1,0 +1,179 @@
+// Isotropic remeshing of meshes of slivers (MeshOptions::remesh): the copy lies on the input surface, keeps its
+// feature curves and corners, maps back to the caller's triangles, and gets a layout.
+#include "detail/mesh_remesh.h"
+#include "test_meshes.h"
+#include "tmesh/pipeline.h"
+
+#include <gtest/gtest.h>
+
+#include <map>
+#include <tuple>
+
+using namespace tmesh;
+using namespace tmesh::testing;
+
+namespace {
+
+/// Unit cube centred at the origin, each side a fan of 4 n needles from its centre to its outline of n segments per
+/// edge: a CAD-like tessellation (every triangle has an angle of 90 / n degrees at the centre).
+MeshArrays fanCube(int n) {
+  std::vector<Eigen::Vector3d> pts;
+  std::map<std::tuple<long, long, long>, int> index;
+  auto vertex = [&](const Eigen::Vector3d& p) {
+    const auto key = std::make_tuple(std::lround(p.x() * 4 * n), std::lround(p.y() * 4 * n), std::lround(p.z() * 4 * n));
+    auto it = index.find(key);
+    if (it != index.end()) return it->second;
+    pts.push_back(p);
+    return index[key] = int(pts.size()) - 1;
+  };
+  std::vector<Eigen::Vector3i> tris;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int sign = -1; sign <= 1; sign += 2) {
+      Eigen::Vector3d normal = Eigen::Vector3d::Zero(), u = Eigen::Vector3d::Zero();
+      normal[axis] = sign;
+      u[(axis + 1) % 3] = 1;
+      const Eigen::Vector3d v = normal.cross(u);
+      // The outline counter-clockwise about the normal: corners (-,-), (+,-), (+,+), (-,+), n segments per side.
+      const double corner[5][2] = {{-0.5, -0.5}, {0.5, -0.5}, {0.5, 0.5}, {-0.5, 0.5}, {-0.5, -0.5}};
+      std::vector<int> outline;
+      for (int side = 0; side < 4; ++side)
+        for (int k = 0; k < n; ++k) {
+          const double t = k / double(n);
+          const double a = (1 - t) * corner[side][0] + t * corner[side + 1][0];
+          const double b = (1 - t) * corner[side][1] + t * corner[side + 1][1];
+          outline.push_back(vertex(0.5 * normal + a * u + b * v));
+        }
+      const int centre = vertex(0.5 * normal);
+      for (size_t k = 0; k < outline.size(); ++k)
+        tris.emplace_back(centre, outline[k], outline[(k + 1) % outline.size()]);
+    }
+  RowMatrixXd V(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) V.row(Eigen::Index(i)) = pts[i].transpose();
+  RowMatrixXi F(tris.size(), 3);
+  for (size_t i = 0; i < tris.size(); ++i) F.row(Eigen::Index(i)) = tris[i].transpose();
+  return {V, F};
+}
+
+Eigen::Vector3d unitNormal(const RowMatrixXd& V, const RowMatrixXi& F, Eigen::Index f) {
+  const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+  return (b - a).cross(c - a).normalized();
+}
+
+PipelineOptions upTo(Stage stage) {
+  PipelineOptions o;
+  o.until = stage;
+  return o;
+}
+
+} // namespace
+
+TEST(Remesh, SliverShareCountsTrianglesWithASmallAngle) {
+  const auto [V, F] = fanCube(40); // every triangle has an angle of 90 / 40 = 2.25 degrees
+  EXPECT_DOUBLE_EQ(detail::sliverShare(V, F, 5.0), 1.0);
+  EXPECT_DOUBLE_EQ(detail::sliverShare(V, F, 1.0), 0.0); // the smallest is 1.4 degrees, near a corner
+  const auto [S, G] = icosphere(2); // angles near 60 degrees
+  EXPECT_DOUBLE_EQ(detail::sliverShare(S, G, 5.0), 0.0);
+}
+
+TEST(Remesh, SliverBoxIsRemeshedOnItsSurfaceWithEdgesAndCornersKept) {
+  const auto [V, F] = fanCube(40);
+  const LayoutResult r = runPipeline(V, F, upTo(Stage::Field));
+  ASSERT_TRUE(r.refinement.has_value());
+  const Refinement& ref = *r.refinement;
+  EXPECT_TRUE(ref.remeshed);
+  EXPECT_EQ(ref.levels, 0);
+  EXPECT_GT(ref.edgeLength, 0.0);
+  EXPECT_NEAR(double(ref.F.rows()), double(MeshOptions::kRemeshMinTriangles), 0.3 * MeshOptions::kRemeshMinTriangles);
+  EXPECT_LT(detail::sliverShare(ref.V, ref.F, MeshOptions::kSliverAngleDegrees), 0.01);
+  EXPECT_EQ(r.mesh.numFaces(), ref.F.rows());
+
+  // Every vertex on the cube's surface; the 8 corners kept and mapped to the caller's corner vertices.
+  int corners = 0;
+  for (Eigen::Index v = 0; v < ref.V.rows(); ++v) {
+    EXPECT_NEAR(ref.V.row(v).cwiseAbs().maxCoeff(), 0.5, 1e-9) << "vertex " << v;
+    if ((ref.V.row(v).cwiseAbs().array() == 0.5).all()) {
+      ++corners;
+      ASSERT_GE(ref.vertexOrigin[size_t(v)], 0);
+      EXPECT_EQ(V.row(ref.vertexOrigin[size_t(v)]), ref.V.row(v));
+    }
+  }
+  EXPECT_EQ(corners, 8);
+
+  // The 12 cube edges are still edges of the mesh: the sharp edges add up to their length.
+  double sharpLength = 0;
+  for (int e : r.features->featureEdges) {
+    const auto h = r.mesh.om.halfedge_handle(r.mesh.om.edge_handle(e), 0);
+    sharpLength += (r.mesh.V.row(r.mesh.om.to_vertex_handle(h).idx()) -
+                    r.mesh.V.row(r.mesh.om.from_vertex_handle(h).idx())).norm();
+  }
+  EXPECT_NEAR(sharpLength, 12.0, 1e-9);
+
+  // Each triangle's origin is a caller's triangle on the same side of the cube.
+  for (Eigen::Index f = 0; f < ref.F.rows(); ++f)
+    EXPECT_GT(unitNormal(ref.V, ref.F, f).dot(unitNormal(V, F, ref.faceOrigin[size_t(f)])), 0.999) << "triangle " << f;
+  bool warned = false;
+  for (const auto& w : r.warnings) warned = warned || w.find("remeshed isotropically") != std::string::npos;
+  EXPECT_TRUE(warned);
+}
+
+TEST(Remesh, SliverBoxGetsAFlipFreeLayoutCoveringEveryTriangle) {
+  const auto [V, F] = fanCube(40);
+  const LayoutResult r = runPipeline(V, F, PipelineOptions{});
+  ASSERT_TRUE(r.refinement && r.refinement->remeshed);
+  ASSERT_TRUE(r.tmesh.has_value());
+  EXPECT_EQ(r.stats["flipped_triangles"].get<int>(), 0);
+  ASSERT_TRUE(r.trianglePatches.has_value());
+  const Eigen::VectorXi& patch = r.trianglePatches->patch;
+  ASSERT_EQ(patch.size(), Eigen::Index(r.mesh.numFaces()));
+  for (Eigen::Index f = 0; f < patch.size(); ++f) EXPECT_GE(patch[f], 0) << "triangle " << f;
+}
+
+TEST(Remesh, PoliciesDecideWhoIsRemeshed) {
+  const auto [V, F] = fanCube(40);
+  PipelineOptions never = upTo(Stage::Field);
+  never.mesh.remesh = RemeshPolicy::Never;
+  const LayoutResult kept = runPipeline(V, F, never);
+  ASSERT_TRUE(kept.refinement.has_value()); // 960 < minTriangles: refined by midpoints instead
+  EXPECT_FALSE(kept.refinement->remeshed);
+  EXPECT_GT(kept.refinement->levels, 0);
+
+  const auto [S, G] = icosphere(3); // 1280 well-shaped triangles
+  EXPECT_FALSE(runPipeline(S, G, upTo(Stage::Field)).refinement.has_value());
+  PipelineOptions always = upTo(Stage::Field);
+  always.mesh.remesh = RemeshPolicy::Always;
+  const LayoutResult remeshed = runPipeline(S, G, always);
+  ASSERT_TRUE(remeshed.refinement.has_value());
+  EXPECT_TRUE(remeshed.refinement->remeshed);
+  for (Eigen::Index v = 0; v < remeshed.mesh.V.rows(); ++v) // on the polyhedron: inside the unit sphere, near it
+    EXPECT_NEAR(remeshed.mesh.V.row(v).norm(), 1.0, 0.02);
+}
+
+TEST(Remesh, CallerFeatureEdgesStayOnTheirCurve) {
+  // Mark the two needles from the centre of the +z side to the middle of its -y and +y edges (the line x = 0).
+  const auto [V, F] = fanCube(40);
+  int centre = -1, a = -1, b = -1;
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    if (V(v, 0) == 0.0 && V(v, 2) == 0.5) (V(v, 1) < 0 ? a : V(v, 1) > 0 ? b : centre) = int(v);
+  ASSERT_TRUE(a >= 0 && b >= 0 && centre >= 0);
+  RowMatrixXi user(2, 2);
+  user << a, centre, centre, b;
+  const LayoutResult r = runPipeline(V, F, upTo(Stage::Field), user);
+  ASSERT_TRUE(r.refinement && r.refinement->remeshed);
+  double userLength = 0;
+  for (int e : r.features->featureEdges) {
+    const auto h = r.mesh.om.halfedge_handle(r.mesh.om.edge_handle(e), 0);
+    const Eigen::Vector3d p = r.mesh.V.row(r.mesh.om.from_vertex_handle(h).idx());
+    const Eigen::Vector3d q = r.mesh.V.row(r.mesh.om.to_vertex_handle(h).idx());
+    if (std::abs(p.z() - 0.5) < 1e-12 && std::abs(q.z() - 0.5) < 1e-12 && std::abs(p.x()) < 1e-12 &&
+        std::abs(q.x()) < 1e-12)
+      userLength += (q - p).norm();
+  }
+  EXPECT_NEAR(userLength, 1.0, 1e-9);
+  EXPECT_GT(r.features->userEdgeCount, 0);
+}
+
+TEST(Remesh, PolicyNamesRoundTrip) {
+  for (RemeshPolicy p : {RemeshPolicy::Auto, RemeshPolicy::Always, RemeshPolicy::Never})
+    EXPECT_EQ(parseRemeshPolicy(remeshPolicyName(p)), p);
+  expectInvalid([] { parseRemeshPolicy("sometimes"); }, "'auto', 'always' or 'never'");
+}
