@@ -36,7 +36,8 @@ target_link_libraries(tmesh_cholmod INTERFACE "${CHOLMOD_LIBRARY}")
 
 # ---- native library: one source per pipeline stage ----
 file(GLOB TMESH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/native/src/*.cpp"
-     "${CMAKE_CURRENT_SOURCE_DIR}/native/src/detail/*.cpp")
+     "${CMAKE_CURRENT_SOURCE_DIR}/native/src/detail/*.cpp"
+     "${CMAKE_CURRENT_SOURCE_DIR}/native/src/parametrization/*.cpp")
 add_library(tmesh STATIC ${TMESH_SOURCES})
 target_include_directories(tmesh PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/native/include"
                                  PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/native/src")

@@ -1,0 +1,207 @@
+// Local untangling (Garanzha et al. 2021; the repair of Myles et al. 2010, Section 4, is replaced by it): the
+// Untangler's energy sum area * f_eps(J) and its L-BFGS, and untangle, which grows the region around the bad
+// triangles and runs the epsilon schedule.
+#include "parametrization/untangle.h"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+
+namespace tmesh::param {
+namespace {
+
+// ---------------------------------------------------------------------------------------------------------------
+// Local untangling (Garanzha et al. 2021): minimize sum area * f_eps(J) over the unknowns near bad triangles.
+
+struct Untangler {
+  const Problem& P;
+  const Assembly& a;
+  const SpMat& Bcol;                   // = a.B (column access)
+  const RowSpMat& Brow;                // a.B in row-major storage
+  std::vector<int> opt;                // optimized columns
+  std::vector<int> faces;              // energy faces
+  double eps = 1;
+  static constexpr double lambda = 0.5;
+
+  Untangler(const Problem& P_, const Assembly& a_, const RowSpMat& Brow_) : P(P_), a(a_), Bcol(a_.B), Brow(Brow_) {}
+
+  static double chi(double D, double e) { return 0.5 * (D + std::sqrt(e * e + D * D)); }
+  static double chiPrime(double D, double e) { return 0.5 * (1 + D / std::sqrt(e * e + D * D)); }
+
+  /// Energy and gradient (w.r.t. the optimized columns) at the full unknown vector x.
+  double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* grad, double* minDet) const {
+    double E = 0, md = INFINITY;
+    if (grad) grad->setZero(opt.size());
+    for (int f : faces) {
+      Eigen::Vector4d J;
+      for (int r = 0; r < 4; ++r) {
+        double s = a.c0[4 * f + r];
+        for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it)
+          s += it.value() * x[it.col()];
+        J[r] = s / P.h;
+      }
+      double D = J[0] * J[3] - J[1] * J[2];
+      md = std::min(md, D);
+      double tr = J.squaredNorm(), c = chi(D, eps), cp = chiPrime(D, eps);
+      double f1 = tr / c, f2 = (D * D + 1) / c;
+      const double wf = P.area[f] * P.h * P.h; // target parametric area: O(1) per triangle at any mesh scale
+      E += wf * ((1 - lambda) * f1 + lambda * f2);
+      if (grad) {
+        Eigen::Vector4d cof(J[3], -J[2], -J[1], J[0]);
+        double dD = (1 - lambda) * (-tr * cp / (c * c)) + lambda * (2 * D / c - (D * D + 1) * cp / (c * c));
+        Eigen::Vector4d dJ = (1 - lambda) * 2 * J / c + dD * cof;
+        dJ *= wf / P.h;
+        for (int r = 0; r < 4; ++r)
+          for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it) {
+            int li = localIndex[it.col()];
+            if (li >= 0) (*grad)[li] += dJ[r] * it.value();
+          }
+      }
+    }
+    if (minDet) *minDet = md;
+    return E;
+  }
+
+  std::vector<int> localIndex; // column -> index in opt or -1
+
+  /// L-BFGS on the optimized columns at fixed eps.
+  void minimize(Eigen::VectorXd& x, int maxIter) const {
+    const int m = 7;
+    const int n = int(opt.size());
+    std::vector<Eigen::VectorXd> S, Y;
+    Eigen::VectorXd g, gNew;
+    double E = evaluate(x, &g, nullptr);
+    // The trial point: equal to x outside the region's unknowns throughout (only those are written, here and in x),
+    // so it is copied whole once instead of twice per iteration (the whole map's unknowns, for a region of a few).
+    Eigen::VectorXd xNew = x;
+    for (int it = 0; it < maxIter; ++it) {
+      Eigen::VectorXd q = -g;
+      std::vector<double> alpha(S.size());
+      for (int i = int(S.size()) - 1; i >= 0; --i) {
+        alpha[i] = S[i].dot(q) / Y[i].dot(S[i]);
+        q -= alpha[i] * Y[i];
+      }
+      if (!S.empty()) q *= S.back().dot(Y.back()) / Y.back().squaredNorm();
+      for (size_t i = 0; i < S.size(); ++i) {
+        double beta = Y[i].dot(q) / Y[i].dot(S[i]);
+        q += (alpha[i] - beta) * S[i];
+      }
+      if (q.dot(g) >= 0) q = -g; // not a descent direction: fall back to steepest descent
+      double step = S.empty() ? std::min(1.0, 0.1 / std::max(1e-30, q.cwiseAbs().maxCoeff())) : 1.0;
+      double ENew = E;
+      bool accepted = false, haveGradient = false;
+      for (int ls = 0; ls < 40; ++ls) {
+        for (int i = 0; i < n; ++i) xNew[opt[i]] = x[opt[i]] + step * q[i];
+        // The first trial (usually accepted) computes the gradient with the energy; later ones the energy only.
+        haveGradient = ls == 0;
+        ENew = evaluate(xNew, haveGradient ? &gNew : nullptr, nullptr);
+        if (std::isfinite(ENew) && ENew <= E + 1e-4 * step * q.dot(g)) {
+          accepted = true;
+          break;
+        }
+        step *= 0.5;
+      }
+      if (!accepted) break;
+      if (!haveGradient) evaluate(xNew, &gNew, nullptr);
+      Eigen::VectorXd s(n), y = gNew - g;
+      for (int i = 0; i < n; ++i) s[i] = xNew[opt[i]] - x[opt[i]];
+      for (int i = 0; i < n; ++i) x[opt[i]] = xNew[opt[i]];
+      double dE = E - ENew;
+      E = ENew;
+      g = gNew;
+      if (s.dot(y) > 1e-14) {
+        S.push_back(s);
+        Y.push_back(y);
+        if (int(S.size()) > m) S.erase(S.begin()), Y.erase(Y.begin());
+      }
+      if (dE < 1e-10 * std::abs(E) || g.norm() < 1e-12 * std::abs(E)) break;
+    }
+  }
+};
+
+} // namespace
+
+/// Local repair of the triangles with det J < minDet; returns the outer iterations run. The region also holds the
+/// triangles around `seedVertices`; `eps0` > 0 replaces the initial epsilon (small: the barrier keeps the topology of
+/// the start), and `folds` (if set) counts the fold vertices of a candidate: the repair is done only without them.
+int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpMat& Brow, Eigen::VectorXd& x,
+             double minDet, int rings, int maxOuter, const ProgressCallback& progress,
+             const std::vector<int>& seedVertices, double eps0,
+             const std::function<int(const Eigen::VectorXd&)>& folds, const std::vector<int>* candidates) {
+  std::vector<char> inRegion(P.nf, 0);
+  std::vector<int> front;
+  const auto& om = mesh.om;
+  if (candidates) { // ascending, and every triangle with det J < minDet is among them: no pass over the mesh
+    for (int f : *candidates)
+      if (det2(faceJacobian(P, a, Brow, x, f).transpose()) < minDet) inRegion[f] = 1, front.push_back(f);
+  } else {
+    const RowMatrixXd J = jacobians(P, a, x);
+    for (int f = 0; f < P.nf; ++f)
+      if (det2(J.row(f)) < minDet) inRegion[f] = 1, front.push_back(f);
+  }
+  for (int v : seedVertices)
+    for (auto fh : om.vf_range(om.vertex_handle(v)))
+      if (!inRegion[fh.idx()]) inRegion[fh.idx()] = 1, front.push_back(fh.idx());
+  if (front.empty()) return 0;
+  for (int r = 0; r < rings; ++r) {
+    std::vector<int> next;
+    for (int f : front)
+      for (int k = 0; k < 3; ++k)
+        for (auto fh : om.vf_range(om.vertex_handle(mesh.F(f, k)))) {
+          int g = fh.idx();
+          if (!inRegion[g]) inRegion[g] = 1, next.push_back(g);
+        }
+    front.swap(next);
+  }
+  Untangler U(P, a, Brow);
+  U.localIndex.assign(a.unknown.size(), -1);
+  for (int f = 0; f < P.nf; ++f) {
+    if (!inRegion[f]) continue;
+    for (int r = 0; r < 4; ++r)
+      for (RowSpMat::InnerIterator it(U.Brow, 4 * f + r); it; ++it)
+        if (U.localIndex[it.col()] < 0) {
+          U.localIndex[it.col()] = int(U.opt.size());
+          U.opt.push_back(int(it.col()));
+        }
+  }
+  if (U.opt.empty()) return 0;
+  std::vector<char> isEnergyFace(P.nf, 0);
+  for (int c : U.opt)
+    for (SpMat::InnerIterator it(U.Bcol, c); it; ++it) isEnergyFace[it.row() / 4] = 1;
+  for (int f = 0; f < P.nf; ++f)
+    if (isEnergyFace[f]) U.faces.push_back(f);
+
+  double md;
+  U.eps = 1.0;
+  U.evaluate(x, nullptr, &md);
+  if (md < 0) U.eps = std::max(1e-3, 2 * std::abs(md));
+  if (eps0 > 0) U.eps = eps0;
+  int outer = 0, bestBad = INT_MAX, sinceBest = 0;
+  for (; outer < maxOuter; ++outer) {
+    reportProgress(progress, kStage, 0.9 + 0.1 * outer / maxOuter);
+    double Eprev = U.evaluate(x, nullptr, nullptr);
+    U.minimize(x, 100);
+    double E = U.evaluate(x, nullptr, &md);
+    const int nFolds = folds ? folds(x) : 0;
+    if (md >= minDet && nFolds == 0) {
+      ++outer;
+      break;
+    }
+    int bad = nFolds;
+    for (int f : U.faces) {
+      bad += det2(faceJacobian(P, a, U.Brow, x, f).transpose()) < minDet;
+    }
+    if (bad < bestBad) bestBad = bad, sinceBest = 0;
+    else if (++sinceBest >= 10) { // no progress: the configuration is locked by the integer constraints
+      ++outer;
+      break;
+    }
+    double sigma = std::max(1 - E / Eprev, 0.1);
+    double mu = (1 - sigma) * Untangler::chi(md, U.eps);
+    U.eps = md < mu ? 2 * std::sqrt(mu * (mu - md)) : 1e-10;
+    U.eps = std::max(U.eps, 1e-12);
+  }
+  return outer;
+}
+
+} // namespace tmesh::param
