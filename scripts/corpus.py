@@ -12,7 +12,8 @@ Per mesh it runs `nice -n 10 CLI layout MESH --out DIR` and checks the written f
              from the OBJ file itself; a coarse mesh (or loose part) is refined by midpoint subdivision first, and
              then layout.json's "refinement" (refined.obj) is the mesh every triangle id and param.obj refer to:
              its triangle_origin must cover every input triangle, and the refined triangles of each input triangle
-             must add up to its area
+             must add up to its area. A mesh of slivers is remeshed instead ("refinement": "remeshed"): then only
+             the total areas must agree (within REMESH_AREA_TOLERANCE)
   flipped    triangles of param.obj whose signed area in the per-corner vt is <= 0; the triangles of a part that
              failed (stats "parts", status "failed") have no parametrization (patch -1 and every vt (0, 0)) and are
              left out (they are uncovered)
@@ -49,6 +50,10 @@ MESH_DIRS = [("shared", os.path.join(REPO, "..", "shared", "meshes")),
 BEGIN, END = "<!-- corpus:begin -->", "<!-- corpus:end -->"
 # meshes that must fail with a clear error: name -> (exit code, text the message must contain)
 EXPECTED_ERRORS = {"moebius": (2, "orientable")}
+# A remeshed copy (layout.json "refinement": "remeshed") lies on the input surface: its area may differ from the
+# input's only by the chords of curved parts.
+REMESH_AREA_TOLERANCE = 0.01
+
 COLUMNS = ["mesh", "set", "triangles", "refined_triangles", "refinement_levels", "status", "exit", "valid",
            "success", "flipped", "uncovered", "holes", "dropped_cells", "free_quads", "patches", "t_joints", "parts",
            "failed_parts", "seconds", "cpu_seconds", "peak_rss_mb", "tool_flipped", "tool_holes", "tool_t_joints",
@@ -204,11 +209,21 @@ def check_layout(out_dir, input_triangles, input_path=None):
         hit = np.zeros(input_triangles, dtype=bool)
         hit[origin[(origin >= 0) & (origin < input_triangles)]] = True
         not_refined = int(np.count_nonzero(~hit))
-        if not_refined:
+        if ref.get("remeshed"):
+            # a remeshed copy: its triangles name the nearest input triangle, so an input needle may have none;
+            # the copy must cover the same surface: the areas agree within REMESH_AREA_TOLERANCE
+            not_refined = 0
+            if input_path and RF is not None:
+                IV, IF = _obj_faces(input_path)
+                a_in, a_out = float(_triangle_areas(IV, IF).sum()), float(_triangle_areas(RV, RF).sum())
+                if abs(a_out - a_in) > REMESH_AREA_TOLERANCE * a_in:
+                    prob.append("the remeshed copy's area %.6g differs from the input's %.6g by more than %g%%" % (
+                        a_out, a_in, 100 * REMESH_AREA_TOLERANCE))
+        elif not_refined:
             prob.append("%d input triangles have no refined triangle (first: %d)" % (
                 not_refined, int(np.nonzero(~hit)[0][0])))
         # the refined triangles of an input triangle cover it: their areas add up to its area
-        if input_path and RF is not None and len(RF) == n_ref and not bad_origin:
+        if input_path and RF is not None and len(RF) == n_ref and not bad_origin and not ref.get("remeshed"):
             IV, IF = _obj_faces(input_path)
             if len(IF) == input_triangles:
                 a_in = _triangle_areas(IV, IF)
@@ -399,6 +414,58 @@ def _param_summary(row, out_dir):
                                       for a in stats.get("param_attempts") or [])
 
 
+def _check_finished(row, out_dir, path):
+    """Fills a finished run's row from the independent check of its layout in out_dir."""
+    row["status"] = "finished"
+    try:
+        c = check_layout(out_dir, row["triangles"], path)
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
+        row.update(valid="no", message="cannot check the layout: %s" % e)
+    else:
+        for k in ("refined_triangles", "refinement_levels", "flipped", "uncovered", "holes", "dropped_cells",
+                  "free_quads", "patches", "t_joints", "parts", "peak_rss_mb", "tool_flipped", "tool_holes",
+                  "tool_t_joints"):
+            row[k] = "" if c.get(k) is None else c[k]
+        row["failed_parts"] = len(c["failed_parts"])
+        ok = (c["uncovered"] == 0 and c["flipped"] == 0 and c["holes"] == 0 and not c["problems"])
+        row["valid"] = "yes" if ok else "no"
+        notes = list(c["problems"])
+        for i, n_tri, err in c["failed_parts"][:2]:
+            notes.append("part %d of %d (%s input triangles) failed: %s" % (i + 1, c["parts"], n_tri, err))
+        if len(c["failed_parts"]) > 2:
+            notes.append("%d more failed parts" % (len(c["failed_parts"]) - 2))
+        if c["tool_flipped"] is not None and c["tool_flipped"] != c["flipped"]:
+            notes.append("the tool reports %s flipped" % c["tool_flipped"])
+        if c["tool_t_joints"] is not None and c["t_joints"] is not None and c["tool_t_joints"] != c["t_joints"]:
+            notes.append("the tool reports %s T-joints" % c["tool_t_joints"])
+        if not ok and c["main_warning"]:
+            w = c["main_warning"]
+            if c["failed_parts"] and "has no layout" in w:  # named above; another cause of the laid-out parts
+                w = _main_warning([x for x in c["warnings"] if "has no layout" not in str(x)],
+                                  dict(c, failed_parts=[])) if (c["holes"] or c["flipped"]) else ""
+            if w:
+                notes.append("warning: " + w)
+        row["message"] = "; ".join(notes)
+
+
+def recheck_rows(meshes, work, csv_path):
+    """The rows of csv_path for `meshes`, each finished one checked again on its layout kept in `work` (--keep):
+    for a change of the checking code, without running the CLI again (seconds, date and commit stay the run's)."""
+    old = {(r.get("set"), r.get("mesh")): r for r in read_csv(csv_path)}
+    rows = []
+    for name, set_name, path in meshes:
+        row = {c: "" for c in COLUMNS}
+        row.update(old.get((set_name, name)) or {"mesh": name, "set": set_name})
+        out_dir = os.path.join(work, set_name + "_" + name)
+        if row.get("status") == "finished" and os.path.isdir(out_dir) and name not in EXPECTED_ERRORS:
+            row["triangles"] = count_triangles(path)
+            _check_finished(row, out_dir, path)
+            _param_summary(row, out_dir)
+            row["success"] = "yes" if row["valid"] == "yes" else "no"
+        rows.append(row)
+    return rows
+
+
 def run_mesh(name, set_name, path, cli, timeout, work, memory_limit_gb=0, keep=False):
     """Runs and checks one mesh; returns its table row (a dict with COLUMNS)."""
     row = {c: "" for c in COLUMNS}
@@ -419,36 +486,7 @@ def run_mesh(name, set_name, path, cli, timeout, work, memory_limit_gb=0, keep=F
         row.update(status={1: "internal failure", 2: "rejected", 3: "cancelled"}.get(code, "exit %d" % code),
                    valid="no", message=message)
     else:
-        row["status"] = "finished"
-        try:
-            c = check_layout(out_dir, row["triangles"], path)
-        except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
-            row.update(valid="no", message="cannot check the layout: %s" % e)
-        else:
-            for k in ("refined_triangles", "refinement_levels", "flipped", "uncovered", "holes", "dropped_cells",
-                      "free_quads", "patches", "t_joints", "parts", "peak_rss_mb", "tool_flipped", "tool_holes",
-                      "tool_t_joints"):
-                row[k] = "" if c.get(k) is None else c[k]
-            row["failed_parts"] = len(c["failed_parts"])
-            ok = (c["uncovered"] == 0 and c["flipped"] == 0 and c["holes"] == 0 and not c["problems"])
-            row["valid"] = "yes" if ok else "no"
-            notes = list(c["problems"])
-            for i, n_tri, err in c["failed_parts"][:2]:
-                notes.append("part %d of %d (%s input triangles) failed: %s" % (i + 1, c["parts"], n_tri, err))
-            if len(c["failed_parts"]) > 2:
-                notes.append("%d more failed parts" % (len(c["failed_parts"]) - 2))
-            if c["tool_flipped"] is not None and c["tool_flipped"] != c["flipped"]:
-                notes.append("the tool reports %s flipped" % c["tool_flipped"])
-            if c["tool_t_joints"] is not None and c["t_joints"] is not None and c["tool_t_joints"] != c["t_joints"]:
-                notes.append("the tool reports %s T-joints" % c["tool_t_joints"])
-            if not ok and c["main_warning"]:
-                w = c["main_warning"]
-                if c["failed_parts"] and "has no layout" in w:  # named above; another cause of the laid-out parts
-                    w = _main_warning([x for x in c["warnings"] if "has no layout" not in str(x)],
-                                      dict(c, failed_parts=[])) if (c["holes"] or c["flipped"]) else ""
-                if w:
-                    notes.append("warning: " + w)
-            row["message"] = "; ".join(notes)
+        _check_finished(row, out_dir, path)
     _param_summary(row, out_dir)
     if expected is not None:
         want_code, want_text = expected
@@ -684,6 +722,8 @@ def main(argv=None):
     p.add_argument("--commit", default="",
                    help="the commit the CLI was built from, for the report (default: this checkout's HEAD)")
     p.add_argument("--self-check", action="store_true", help="test the checking code on a synthetic layout and exit")
+    p.add_argument("--recheck", action="store_true",
+                   help="run no CLI: check the layouts kept in --keep DIR again and update their rows")
     args = p.parse_args(argv)
     if args.self_check:
         return self_check()
@@ -710,10 +750,16 @@ def main(argv=None):
     os.makedirs(work, exist_ok=True)
     rows = [None] * len(meshes)
     t_start = time.monotonic()
+    if args.recheck:
+        if not args.keep:
+            print("corpus: --recheck needs --keep DIR (the layouts of the earlier run)", file=sys.stderr)
+            return 2
+        rows = recheck_rows(meshes, work, os.path.join(args.out, "benchmarks", "corpus.csv"))
     try:
         with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            futures = {pool.submit(run_mesh, n, s, path, cli, args.timeout, work, args.memory_limit_gb,
-                                   bool(args.keep)): i for i, (n, s, path) in enumerate(meshes)}
+            futures = {} if args.recheck else {
+                pool.submit(run_mesh, n, s, path, cli, args.timeout, work, args.memory_limit_gb, bool(args.keep)): i
+                for i, (n, s, path) in enumerate(meshes)}
             for fut in concurrent.futures.as_completed(futures):
                 i = futures[fut]
                 r = fut.result()

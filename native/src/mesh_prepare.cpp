@@ -6,11 +6,27 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <sstream>
 #include <string>
 
 namespace tmesh::detail {
 namespace {
+
+/// Makes a refinement's arrays exactly the mesh built from them (buildMesh re-indexes a copy of 100k triangles or
+/// more, and may drop a triangle it cannot repair), so that refined.obj, param.obj and every per-triangle output
+/// agree: the origins are composed and the mesh's own become the identity.
+void adoptMeshArrays(Refinement& r, Mesh& mesh) {
+  std::vector<int> faceOrigin(size_t(mesh.numFaces())), vertexOrigin(size_t(mesh.numVertices()));
+  for (size_t f = 0; f < faceOrigin.size(); ++f) faceOrigin[f] = r.faceOrigin[size_t(mesh.faceOrigin[f])];
+  for (size_t v = 0; v < vertexOrigin.size(); ++v) vertexOrigin[v] = r.vertexOrigin[size_t(mesh.vertexOrigin[v])];
+  r.V = mesh.V;
+  r.F = mesh.F;
+  r.faceOrigin = std::move(faceOrigin);
+  r.vertexOrigin = std::move(vertexOrigin);
+  std::iota(mesh.faceOrigin.begin(), mesh.faceOrigin.end(), 0);
+  std::iota(mesh.vertexOrigin.begin(), mesh.vertexOrigin.end(), 0);
+}
 
 /// Refines a coarse mesh (fewer than options.minTriangles triangles, or no vertex off the sharp edges and the
 /// boundary) by midpoint subdivision until it has enough and a free vertex, rebuilds result.mesh from the refined
@@ -79,6 +95,7 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
   for (int v = 0; v < refined.numVertices(); ++v) toRefined[refined.vertexOrigin[v]] = v;
   userEdges.resize(Eigen::Index(edges.size()), 2);
   for (size_t i = 0; i < edges.size(); ++i) userEdges.row(Eigen::Index(i)) << toRefined[edges[i][0]], toRefined[edges[i][1]];
+  adoptMeshArrays(r, refined);
   result.mesh = std::move(refined);
   result.refinement = std::move(r);
 }
@@ -133,10 +150,14 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
       constrained.push_back({input.om.from_vertex_handle(h).idx(), input.om.to_vertex_handle(h).idx()});
     }
   const std::vector<int> corners = featureCorners(input, onCurve, cornerAngleDegrees * M_PI / 180.0);
-  // Equilateral triangles of edge L cover sqrt(3)/4 L^2 each.
+  // Equilateral triangles of edge L cover sqrt(3)/4 L^2 each; and the feature curves get at most as many pieces as
+  // there are triangles (a strip narrower than L, such as a row of needles, has more curve than area).
   const double triangles = std::max({double(input.numFaces()), double(MeshOptions::kRemeshMinTriangles),
                                      double(options.minTriangles)});
-  const double edgeLength = std::sqrt(4.0 * input.stats.area / (std::sqrt(3.0) * triangles));
+  double curveLength = 0;
+  for (const auto& [a, b] : constrained) curveLength += (input.V.row(a) - input.V.row(b)).norm();
+  const double edgeLength =
+      std::max(std::sqrt(4.0 * input.stats.area / (std::sqrt(3.0) * triangles)), curveLength / triangles);
   constexpr int kIterations = 5;
   RemeshedMesh out = remeshIsotropic(input.V, input.F, constrained, corners, edgeLength, kIterations);
 
@@ -176,6 +197,7 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
   }
   userEdges.resize(Eigen::Index(user.size()), 2);
   for (size_t i = 0; i < user.size(); ++i) userEdges.row(Eigen::Index(i)) << user[i][0], user[i][1];
+  adoptMeshArrays(r, remeshed);
   result.mesh = std::move(remeshed);
   result.refinement = std::move(r);
   return true;

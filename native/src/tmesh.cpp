@@ -572,6 +572,64 @@ struct Builder {
     stats.tJointsBeforeRegularization = L.countTJoints();
     if (opt.regularize) stats.regularizationMoves = regularizeLayout(L, opt.regularizationPasses, progress);
   }
+
+  // ---- rectangles that close on themselves ----
+  /// The frame `steps` quads from `frame` in direction dir.
+  std::array<int, 2> walk(std::array<int, 2> frame, int dir, int steps) const {
+    for (int i = 0; i < steps; ++i) L.step(frame, dir);
+    return frame;
+  }
+
+  /// Whether the four corners of a valid rectangle are four different fine vertices.
+  bool cornersDistinct(const LayoutFace& F) const {
+    const auto f10 = walk(F.origin, 0, F.length - 1), f01 = walk(F.origin, 1, F.width - 1);
+    const auto f11 = walk(f10, 1, F.width - 1);
+    const std::array<int, 4> c{L.frameCorner(F.origin, 2, 3), L.frameCorner(f10, 0, 3), L.frameCorner(f11, 0, 1),
+                               L.frameCorner(f01, 2, 1)};
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j)
+        if (c[i] == c[j]) return false;
+    return true;
+  }
+
+  /// A rectangle can close on itself where the grid is coarse against the surface (a strip once around a thin tube
+  /// meets its own start at a vertex): its corners are then not four T-mesh vertices. Such a rectangle is split across
+  /// its longer direction, and the halves again, until every part has four distinct corners.
+  void splitClosedRects() {
+    int splits = 0;
+    for (int f = 0; f < int(L.faces().size()); ++f) { // the halves appended below are visited too
+      if (!L.faces()[f].alive || L.faces()[f].size == 0 || L.faces()[f].kind != FaceKind::Rect) continue;
+      if (!L.validateFace(f)) continue; // the final validation names it
+      const LayoutFace F = L.faces()[f];
+      if (cornersDistinct(F) || (F.length == 1 && F.width == 1)) continue;
+      const int dir = F.length >= F.width ? 0 : 1; // split across the longer direction
+      const int along = dir == 0 ? F.length : F.width, across = dir == 0 ? F.width : F.length;
+      const int half = along / 2;
+      std::vector<int> moved;
+      std::array<int, 2> line = F.origin;
+      for (int j = 0; j < across; ++j) {
+        if (j > 0) L.step(line, 1 - dir);
+        std::array<int, 2> cur = walk(line, dir, half);
+        for (int i = half; i < along; ++i) {
+          if (i > half) L.step(cur, dir);
+          moved.push_back(cur[0]);
+        }
+      }
+      for (int q : moved) L.setLabel(q, -1);
+      LayoutFace part;
+      part.kind = FaceKind::Rect;
+      const int id = L.addFace(part, moved);
+      L.setAnchor(f, F.origin[0]);
+      L.setRect(f, F.origin, dir == 0 ? half : F.length, dir == 0 ? F.width : half);
+      L.setRect(id, walk(F.origin, dir, half), dir == 0 ? F.length - half : F.length,
+                dir == 0 ? F.width : F.width - half);
+      ++splits;
+      --f; // the first half again
+    }
+    if (splits > 0)
+      warnings.push_back("T-mesh: " + std::to_string(splits) +
+                         " rectangles closed on themselves (the grid is coarse there) and were split");
+  }
 };
 
 } // namespace
@@ -619,6 +677,7 @@ TMesh buildInitialTMesh(const QuadMesh& quads, const TMeshOptions& options, cons
   b.processHoles();
   b.splitCells();
   b.regularize();
+  b.splitClosedRects();
   TMesh result = tmeshFromLayout(b.L);
   TMeshStats s = b.stats;
   s.patches = result.stats.patches;

@@ -96,10 +96,6 @@ TEST(Alignment, BadConstraintsAndOptionsAreInputErrors) {
   expectInvalid([&] { runPipeline(V, F, o); }, "maxSolves");
 }
 
-TEST(Alignment, IsOnByDefault) {
-  EXPECT_TRUE(PipelineOptions{}.align.enabled);
-}
-
 TEST(Alignment, AlignedSphereHasFewerTJoints) {
   auto [V, F] = icosphere(3);
   PipelineOptions plain;

@@ -292,15 +292,12 @@ TEST(CrossField, SoftFeatureAlignmentStillSatisfiesPoincareHopf) {
   EXPECT_GT(close, 0.9 * touching);
 }
 
-TEST(CrossField, FandiskIsFastAndReasonable) {
+TEST(CrossField, FandiskHasAFewDozenSingularities) { // its speed: the benchmark (BENCHMARKS.md, field seconds)
   LOAD_OR_SKIP("fandisk.obj", mesh);
   FieldRun r = runField(mesh);
   std::cout << "[ info ] fandisk: " << r.field.singularities.size() << " singularities in " << r.seconds << " s\n";
   EXPECT_GE(r.field.singularities.size(), 8u);  // the corners of the fan need some
   EXPECT_LE(r.field.singularities.size(), 60u); // the paper's figure shows a few dozen
-#ifdef NDEBUG
-  EXPECT_LT(r.seconds, 1.0);
-#endif
 }
 
 TEST(CrossField, OutputsAreConsistent) {

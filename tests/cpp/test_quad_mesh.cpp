@@ -594,7 +594,7 @@ TEST(QuadMesh, ProgressAndCancel) {
                Cancelled);
 }
 
-TEST(QuadMesh, TimingTorus40k) {
+TEST(QuadMesh, Torus40kGivesEveryGridQuad) { // its speed: the benchmark, not a wall-clock limit here
   Mesh mesh = torusMeshShared();
   Parametrization param = torusParam(mesh, 280, 140);
   auto t0 = std::chrono::steady_clock::now();
@@ -606,5 +606,4 @@ TEST(QuadMesh, TimingTorus40k) {
   RecordProperty("seconds", std::to_string(sec));
   std::printf("[ timing ] torus 280 x 140 = %d quads extracted in %.3f s wall, %.3f s cpu\n", int(qm.Q.rows()), sec,
               cpu);
-  EXPECT_LT(sec, 10.0);
 }

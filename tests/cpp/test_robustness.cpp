@@ -386,12 +386,17 @@ TEST(RobustnessCli, ElongatedThinShapes) {
   MeshArrays box = tmesh::testing::cubeMesh(1);
   box.first.col(0) *= 1000.0;
   box.first.col(2) *= 0.001;
-  auto b = fieldStats(writeObj("thinbox.obj", box));
+  auto b = fieldStats(writeObj("thinbox.obj", box), "--remesh never");
   EXPECT_EQ(b["euler_characteristic"], 2);
   EXPECT_EQ(b["refinement_levels"], 4) << "12 triangles are refined to 3072";
   EXPECT_EQ(b["feature_edges"], 12 * 16) << "each of the 12 box edges split into 16";
-  auto unrefined = fieldStats(writeObj("thinbox.obj", box), "--min-triangles 0");
+  auto unrefined = fieldStats(writeObj("thinbox.obj", box), "--min-triangles 0 --remesh never");
   EXPECT_EQ(unrefined["feature_edges"], 12);
+  // By default its needles are remeshed (bounded by the curve length: about 20000 triangles, not millions).
+  auto remeshed = fieldStats(writeObj("thinbox.obj", box));
+  EXPECT_EQ(remeshed["remeshed"], true);
+  EXPECT_EQ(remeshed["refinement_levels"], 0);
+  EXPECT_LT(remeshed["refined_triangles"].get<int>(), 100000);
   // A long thin tube (radius 1e-3, length 10), well-shaped triangles along it.
   auto [V, F] = tmesh::testing::torusMesh(400, 6, 10.0, 1e-3);
   auto t = fieldStats(writeObj("thintorus.obj", {V, F}));
@@ -689,26 +694,18 @@ TEST(RobustnessShared, PerturbedSharedMeshesKeepPoincareHopf) {
 }
 
 /// Hard meshes through the whole pipeline: every shared mesh with 0.1% vertex noise and a region retriangulated by
-/// flips must either give a valid T-mesh with zero flipped triangles or fail with an AlgorithmFailure that names the
-/// problem (never another exception, a crash or a hang: ctest's timeout catches the last).
+/// flips must give a valid T-mesh with zero flipped triangles (an AlgorithmFailure is a failure of the test, a hang
+/// is caught by ctest's timeout).
 class RobustnessSharedPipeline : public ::testing::TestWithParam<std::string> {};
 
-TEST_P(RobustnessSharedPipeline, PerturbedMeshGivesValidTMeshOrClearFailure) {
+TEST_P(RobustnessSharedPipeline, PerturbedMeshGivesValidTMesh) {
   if (!tmesh::testing::sharedMeshesAvailable()) GTEST_SKIP() << "shared meshes folder not found: " TMESH_SHARED_MESHES;
   const std::string name = GetParam();
   std::mt19937 rng(777);
   Mesh m = tmesh::testing::loadShared(name);
   const RowMatrixXi F = flipRegion(m, rng, 400);
   const RowMatrixXd V = jitter(m, rng);
-  LayoutResult r;
-  try {
-    r = runPipeline(V, F);
-  } catch (const AlgorithmFailure& e) {
-    const std::string what = e.what();
-    EXPECT_FALSE(what.empty());
-    std::cerr << "[robustness] " << name << " (perturbed): clear failure: " << what << "\n";
-    return;
-  }
+  const LayoutResult r = runPipeline(V, F);
   ASSERT_TRUE(r.param && r.quads && r.tmesh) << name;
   EXPECT_EQ(countFlippedTriangles(r.mesh, r.param->uv), 0) << name;
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "") << name;

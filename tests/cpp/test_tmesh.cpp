@@ -1155,3 +1155,22 @@ TEST(QuadTopology, AdjacencyIsSymmetricAndBadMeshesAreRejected) {
   range.Q(3, 2) = int(range.V.rows());
   fails(range, "quad 3 has a corner out of range");
 }
+
+TEST(TMesh, RectanglesClosingOnThemselvesAreSplit) {
+  // The corpus's knot (a thin knotted tube, 1600 triangles): its coarse grid has a strip of quads once around the
+  // tube whose ends meet at a vertex, a rectangle with two equal corners that the builder must split.
+  if (!std::filesystem::exists(tmesh::testing::sharedMeshPath("corpus/knot.obj")))
+    GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath("corpus/knot.obj") << " (../shared/meshes/corpus)";
+  const Mesh mesh = tmesh::testing::loadShared("corpus/knot.obj");
+  PipelineOptions o;
+  o.until = Stage::TMesh;
+  const LayoutResult r = runPipeline(mesh.V, mesh.F, o);
+  ASSERT_TRUE(r.quads && r.tmesh);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  bool split = false;
+  for (const auto& w : r.warnings) split = split || w.find("closed on themselves") != std::string::npos;
+  EXPECT_TRUE(split);
+  for (const TMeshPatch& p : r.tmesh->patches)
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) EXPECT_NE(p.corners[i], p.corners[j]);
+}
