@@ -209,6 +209,7 @@ PYBIND11_MODULE(_native, m) {
           "remesh", [](const MeshOptions& o) { return std::string(remeshPolicyName(o.remesh)); },
           [](MeshOptions& o, const std::string& v) { o.remesh = parseRemeshPolicy(v); },
           "'auto' (remesh a copy of a mesh of slivers), 'always' or 'never'")
+      .def_readwrite("remesh_edge_length", &MeshOptions::remeshEdgeLength)
       .def_readonly_static("sliver_angle_degrees", &MeshOptions::kSliverAngleDegrees)
       .def_readonly_static("sliver_share", &MeshOptions::kSliverShare)
       .def_readonly_static("remesh_min_triangles", &MeshOptions::kRemeshMinTriangles);

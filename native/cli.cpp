@@ -19,6 +19,7 @@ struct CommonArgs {
   int reorderMinTriangles = tmesh::MeshOptions{}.reorderMinTriangles;
   int minTriangles = tmesh::MeshOptions{}.minTriangles;
   std::string remesh = tmesh::remeshPolicyName(tmesh::MeshOptions{}.remesh);
+  double remeshEdgeLength = tmesh::MeshOptions{}.remeshEdgeLength;
   double ridgeThreshold = tmesh::FeatureOptions{}.ridgeThreshold;
   double curvatureRadius = tmesh::FeatureOptions{}.curvatureRadius;
   double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
@@ -51,6 +52,9 @@ void addCommon(CLI::App* app, CommonArgs& args) {
                   "remesh a copy isotropically, feature curves kept: auto = when more than 5% of the triangles have "
                   "an angle under 5 degrees (a CAD tessellation), always, never")
       ->check(CLI::IsMember({"auto", "always", "never"}))
+      ->capture_default_str();
+  app->add_option("--remesh-edge-length", args.remeshEdgeLength,
+                  "target edge length of a remeshed copy in model units (0: from the area, about 20000 triangles)")
       ->capture_default_str();
   app->add_option("--sharp-angle", args.sharpAngle, "dihedral angle in degrees above which an edge is sharp")
       ->capture_default_str();
@@ -100,6 +104,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.mesh.reorderMinTriangles = args.reorderMinTriangles;
   o.mesh.minTriangles = args.minTriangles;
   o.mesh.remesh = tmesh::parseRemeshPolicy(args.remesh);
+  o.mesh.remeshEdgeLength = args.remeshEdgeLength;
   o.features.sharpAngleDegrees = args.sharpAngle;
   o.features.ridgeThreshold = args.ridgeThreshold;
   o.features.curvatureRadius = args.curvatureRadius;

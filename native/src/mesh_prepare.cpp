@@ -42,6 +42,13 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
   r.F = input.F;
   r.faceOrigin = input.faceOrigin;
   r.vertexOrigin = input.vertexOrigin;
+  if (result.refinement) { // a remeshed copy refined further: map back through the remeshing
+    const Refinement& before = *result.refinement;
+    for (int& f : r.faceOrigin) f = before.faceOrigin[size_t(f)];
+    for (int& v : r.vertexOrigin) v = before.vertexOrigin[size_t(v)];
+    r.remeshed = before.remeshed;
+    r.edgeLength = before.edgeLength;
+  }
   std::vector<std::array<int, 2>> edges;
   for (int i = 0; i < userEdges.rows(); ++i) edges.push_back({userEdges(i, 0), userEdges(i, 1)});
   // A mesh whose every vertex lies on a sharp edge or the boundary (a CAD tessellation: flat faces fanned between
@@ -130,6 +137,11 @@ std::vector<int> featureCorners(const Mesh& mesh, const std::vector<char>& onCur
   return corners;
 }
 
+/// The triangle count the automatic edge length aims at.
+double remeshTriangles(const Mesh& mesh, const MeshOptions& options) {
+  return std::max({double(mesh.numFaces()), double(MeshOptions::kRemeshMinTriangles), double(options.minTriangles)});
+}
+
 /// Remeshes a mesh of needles and caps (MeshOptions::remesh); false if the options or the triangles do not ask for it.
 bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees,
                    RowMatrixXi& userEdges) {
@@ -150,14 +162,13 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
       constrained.push_back({input.om.from_vertex_handle(h).idx(), input.om.to_vertex_handle(h).idx()});
     }
   const std::vector<int> corners = featureCorners(input, onCurve, cornerAngleDegrees * M_PI / 180.0);
-  // Equilateral triangles of edge L cover sqrt(3)/4 L^2 each; and the feature curves get at most as many pieces as
-  // there are triangles (a strip narrower than L, such as a row of needles, has more curve than area).
-  const double triangles = std::max({double(input.numFaces()), double(MeshOptions::kRemeshMinTriangles),
-                                     double(options.minTriangles)});
+  // The feature curves get at most as many pieces as there are triangles (a strip narrower than the edge, such as a
+  // row of needles, has more curve than area).
   double curveLength = 0;
   for (const auto& [a, b] : constrained) curveLength += (input.V.row(a) - input.V.row(b)).norm();
-  const double edgeLength =
-      std::max(std::sqrt(4.0 * input.stats.area / (std::sqrt(3.0) * triangles)), curveLength / triangles);
+  const double base =
+      options.remeshEdgeLength > 0 ? options.remeshEdgeLength : automaticRemeshEdgeLength(input, options);
+  const double edgeLength = std::max(base, curveLength / remeshTriangles(input, options));
   constexpr int kIterations = 5;
   RemeshedMesh out = remeshIsotropic(input.V, input.F, constrained, corners, edgeLength, kIterations);
 
@@ -227,8 +238,17 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
 }
 
 
+double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options) {
+  // Equilateral triangles of edge L cover sqrt(3)/4 L^2 each.
+  return std::sqrt(4.0 * mesh.stats.area / (std::sqrt(3.0) * remeshTriangles(mesh, options)));
+}
+
 void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges) {
-  if (!remeshSlivers(result, options, cornerAngleDegrees, userEdges)) refineCoarseMesh(result, options, userEdges);
+  TMESH_REQUIRE(std::isfinite(options.remeshEdgeLength) && options.remeshEdgeLength >= 0,
+                "option remeshEdgeLength must be >= 0 (0: automatic), got " << options.remeshEdgeLength);
+  // A remeshed loose part can still be coarse (a stray needle at the whole mesh's edge length): refined after.
+  remeshSlivers(result, options, cornerAngleDegrees, userEdges);
+  refineCoarseMesh(result, options, userEdges);
 }
 
 } // namespace tmesh::detail

@@ -124,6 +124,8 @@ LayoutResult layOutComponents(LayoutResult whole, const PipelineOptions& options
   std::vector<std::exception_ptr> failures(components.size());
   PipelineOptions partOptions = options;
   partOptions.mesh.mergeDuplicateVertices = false; // a part of a repaired mesh: its split copies stay apart
+  if (partOptions.mesh.remeshEdgeLength == 0) // every part remeshed (if at all) at the whole mesh's scale
+    partOptions.mesh.remeshEdgeLength = detail::automaticRemeshEdgeLength(whole.mesh, options.mesh);
   forEachPart(components.size(), std::max(1u, std::thread::hardware_concurrency()), progress,
               [&](size_t i, const ProgressCallback& partProgress) {
                 runPart(parts[i], failures[i],

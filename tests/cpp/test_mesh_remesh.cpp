@@ -172,6 +172,37 @@ TEST(Remesh, CallerFeatureEdgesStayOnTheirCurve) {
   EXPECT_GT(r.features->userEdgeCount, 0);
 }
 
+TEST(Remesh, LoosePartsAreRemeshedAtTheWholeMeshScale) {
+  // The needle cube and, far from it, one stray needle triangle: a part of its own, remeshed at the cube's edge length
+  // (a handful of triangles), not into thousands of its own.
+  auto [V, F] = fanCube(40);
+  const Eigen::Index n = V.rows();
+  V.conservativeResize(n + 3, 3);
+  V.row(n) << 5, 0, 0;
+  V.row(n + 1) << 5.5, 0, 0;
+  V.row(n + 2) << 5.25, 0.01, 0;
+  F.conservativeResize(F.rows() + 1, 3);
+  F.row(F.rows() - 1) << int(n), int(n) + 1, int(n) + 2;
+  const LayoutResult r = runPipeline(V, F, upTo(Stage::Field));
+  ASSERT_EQ(r.parts.size(), 2u);
+  ASSERT_TRUE(r.parts[0].result && r.parts[1].result);
+  const LayoutResult& cube = *r.parts[0].result;
+  const LayoutResult& needle = *r.parts[1].result;
+  ASSERT_TRUE(cube.refinement && cube.refinement->remeshed);
+  ASSERT_TRUE(needle.refinement.has_value());
+  // The needle's part: remeshed at the cube's length (not its own area's), then refined by midpoints up to
+  // minTriangles as any coarse part, its triangles still naming the caller's needle.
+  EXPECT_TRUE(needle.refinement->remeshed);
+  EXPECT_DOUBLE_EQ(needle.refinement->edgeLength, cube.refinement->edgeLength);
+  EXPECT_GE(needle.refinement->levels, 1);
+  EXPECT_GE(needle.mesh.numFaces(), MeshOptions{}.minTriangles);
+  EXPECT_LE(needle.mesh.numFaces(), 4 * MeshOptions{}.minTriangles);
+  for (int origin : needle.refinement->faceOrigin) EXPECT_EQ(origin, 0); // the part's only triangle
+  PipelineOptions bad = upTo(Stage::Field);
+  bad.mesh.remeshEdgeLength = -1;
+  expectInvalid([&] { runPipeline(V, F, bad); }, "remeshEdgeLength");
+}
+
 TEST(Remesh, PolicyNamesRoundTrip) {
   for (RemeshPolicy p : {RemeshPolicy::Auto, RemeshPolicy::Always, RemeshPolicy::Never})
     EXPECT_EQ(parseRemeshPolicy(remeshPolicyName(p)), p);

@@ -79,6 +79,11 @@ struct MeshOptions {
   /// (LayoutResult::refinement, faceOrigin: the caller's triangle nearest each one). Auto remeshes when more than
   /// kSliverShare of the triangles have a smallest angle under kSliverAngleDegrees.
   RemeshPolicy remesh = RemeshPolicy::Auto;
+  /// Target edge length of a remeshed copy (> 0, in model units), or 0: the edge of the equilateral triangles that
+  /// cover the mesh in max(#triangles, kRemeshMinTriangles, minTriangles) triangles. The loose parts of a mesh are
+  /// remeshed at the whole mesh's length, so that a stray needle does not become thousands of triangles. Either way
+  /// at least the length of the feature curves over that many triangles (a strip narrower than the edge stays bounded).
+  double remeshEdgeLength = 0;
   static constexpr double kSliverAngleDegrees = 5.0;
   static constexpr double kSliverShare = 0.05;
   static constexpr int kRemeshMinTriangles = 20000;

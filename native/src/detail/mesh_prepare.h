@@ -9,6 +9,10 @@ namespace tmesh::detail {
 /// vertex the repair removed are dropped. Throws InvalidInput on a pair out of range.
 RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inputVertices);
 
+/// The edge length a remeshed copy of `mesh` gets when MeshOptions::remeshEdgeLength is 0 (before the bound by its
+/// feature curves).
+double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options);
+
 /// Replaces result.mesh by a remeshed or refined copy where the options ask for one (result.refinement then holds
 /// its arrays and origins, and a warning says why) and maps `userEdges` (mesh vertex pairs) onto it.
 /// `cornerAngleDegrees`: a feature chain turning by more than this at a vertex keeps the vertex in place.
