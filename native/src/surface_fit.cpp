@@ -85,10 +85,32 @@ bool inverseBilinear(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const E
   return u > -eps && u < 1 + eps && v > -eps && v < 1 + eps;
 }
 
-} // namespace
+// Cells of the sample mapping: per patch, quads of its (s, t) rectangle with the ptex face each maps onto
+// (corners in that face's parametric order (0,0), (1,0), (1,1), (0,1)).
+struct Cell {
+  int ptex;
+  std::array<Eigen::Vector2d, 4> corner;
+};
 
-SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& options,
-                      const ProgressCallback& progress) {
+using LimitFactory = Far::LimitStencilTableFactoryReal<double>;
+using LimitStencils = Far::LimitStencilTableReal<double>;
+
+/// The stencils applied to control points X (rows): A X, or its u / v derivative.
+RowMatrixXd applyStencils(const LimitStencils& stencils, int ns, const RowMatrixXd& X, int which) {
+  RowMatrixXd out = RowMatrixXd::Zero(ns, 3);
+  for (int i = 0; i < ns; ++i) {
+    const auto st = stencils.GetLimitStencil(i);
+    const double* w = which == 0 ? st.GetWeights() : which == 1 ? st.GetDuWeights() : st.GetDvWeights();
+    double* o = out.data() + 3 * size_t(i);
+    for (int j = 0; j < st.GetSize(); ++j) {
+      const double* x = X.data() + 3 * size_t(st.GetVertexIndices()[j]);
+      o[0] += w[j] * x[0], o[1] += w[j] * x[1], o[2] += w[j] * x[2];
+    }
+  }
+  return out;
+}
+
+void checkFitInputs(const QuadMesh& quads, const TMesh& tm, const FitOptions& options) {
   TMESH_REQUIRE(std::isfinite(options.smoothing) && options.smoothing >= 0,
                 "surface fit: smoothing must be >= 0, got " << options.smoothing);
   TMESH_REQUIRE(options.previewLevel >= 0 && options.previewLevel <= 6,
@@ -101,18 +123,68 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
                 "surface fit: isolationLevel must be in 1..10, got " << options.isolationLevel);
   TMESH_REQUIRE(int(tm.quadPatch.size()) == quads.Q.rows() && !tm.patches.empty(),
                 "surface fit: the T-mesh does not match the quad mesh");
-  const auto t0 = std::chrono::steady_clock::now();
-  reportProgress(progress, "fit", 0.0);
-  SurfaceFit fit;
-  const int np = int(tm.patches.size());
+}
 
-  // ---- control mesh ----
-  // T-mesh edges that share both end points with another edge (e.g. around a torus) would be one edge to
-  // OpenSubdiv: they are split at their middle fine vertex, which becomes an extra control point.
+/// The steps of fitSurface and the state they hand on, in the order fitSurface calls them.
+struct Fitter {
+  Fitter(const QuadMesh& quads, const TMesh& tm, const FitOptions& options, const ProgressCallback& progress)
+      : quads(quads), tm(tm), options(options), progress(progress), np(int(tm.patches.size())) {}
+
+  const QuadMesh& quads;
+  const TMesh& tm;
+  const FitOptions& options;
+  const ProgressCallback& progress;
+  SurfaceFit fit;
+  const int np;
+
+  // Control mesh.
+  std::vector<int> splitVertex, splitAt; // per T-mesh edge: its extra control point (-1: none), fine sides before it
+  std::vector<int> fineOfControl;        // per control point: its fine vertex
+  ControlMesh cm;
+  std::vector<std::vector<Eigen::Vector2d>> loops; // per patch: patch-local positions of its control polygon
+  std::vector<std::vector<Cell>> cells;            // per patch
+  std::unique_ptr<Far::TopologyRefiner> refiner;
+  int nc = 0; // control points
+
+  // Samples.
+  // Per ptex face: sample ids and (u, v).
+  std::map<int, std::vector<int>> samplesOfPtex;
+  std::vector<double> su, sv;
+  std::vector<int> sampleVertex;
+  int ns = 0;
+
+  // Least squares.
+  std::unique_ptr<const Far::PatchTable> patchTable;
+  Eigen::SparseMatrix<double> LtL;
+  std::vector<int> order; // stencil index -> sample id
+  RowMatrixXd target, residual, bestPoints;
+
+  void splitRepeatedEdges();
+  void buildControlPolygons();
+  void addFeatureCreases();
+  void buildCells();
+  void cellsOnControlMesh();
+  void refineControlMesh();
+  void placeSamples();
+  void buildPatchTable();
+  Eigen::SparseMatrix<double> regularization() const;
+  void fitWithParameterCorrections();
+  std::unique_ptr<const LimitStencils> limitStencils() const;
+  void normalEquations(const LimitStencils& stencils, std::vector<Eigen::Triplet<double>>& tn, RowMatrixXd& rhs) const;
+  void solveNormalEquations(const std::vector<Eigen::Triplet<double>>& tn, const RowMatrixXd& rhs);
+  void correctParameters(const LimitStencils& stencils, const RowMatrixXd& res);
+  void measureResidual();
+  void buildPreview();
+};
+
+// ---- control mesh ----
+// T-mesh edges that share both end points with another edge (e.g. around a torus) would be one edge to
+// OpenSubdiv: they are split at their middle fine vertex, which becomes an extra control point.
+void Fitter::splitRepeatedEdges() {
   std::map<std::pair<int, int>, int> pairCount;
   for (const TMeshEdge& e : tm.edges) ++pairCount[{std::min(e.v0, e.v1), std::max(e.v0, e.v1)}];
-  std::vector<int> splitVertex(tm.edges.size(), -1), splitAt(tm.edges.size(), 0);
-  std::vector<int> fineOfControl;
+  splitVertex.assign(tm.edges.size(), -1);
+  splitAt.assign(tm.edges.size(), 0);
   for (const TMeshVertex& v : tm.vertices) fineOfControl.push_back(v.quadVertex);
   for (size_t i = 0; i < tm.edges.size(); ++i) {
     const TMeshEdge& e = tm.edges[i];
@@ -130,11 +202,13 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
     splitAt[i] = m;
     fineOfControl.push_back(w);
   }
+}
+
+// Control polygons through the loops (and the split vertices), with their patch-local positions.
+void Fitter::buildControlPolygons() {
   const int nv = int(fineOfControl.size());
-  ControlMesh cm;
   cm.numVertices = nv;
-  // Control polygons through the loops (and the split vertices), with their patch-local positions.
-  std::vector<std::vector<Eigen::Vector2d>> loops(np);
+  loops.resize(np);
   const Eigen::Vector2d dirs[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};
   for (int p = 0; p < np; ++p) {
     const TMeshPatch& P = tm.patches[p];
@@ -161,123 +235,126 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
     cm.faceVerts.insert(cm.faceVerts.end(), face.begin(), face.end());
     fit.controlFaces.push_back(std::move(face));
   }
-  if (options.sharpFeatures && quads.sideIsFeature.size()) {
-    for (const TMeshEdge& e : tm.edges) {
-      if (e.patches[0] < 0 || e.patches[1] < 0) continue; // the boundary is interpolated anyway
-      bool feature = false;
-      for (const FineEdge& fe : e.fineEdges) feature = feature || quads.sideIsFeature(fe.quad, fe.side) != 0;
-      if (!feature) continue;
-      const int ei = int(&e - tm.edges.data());
-      auto crease = [&](int a, int b) {
-        cm.creasePairs.push_back(a);
-        cm.creasePairs.push_back(b);
-        cm.creaseWeights.push_back(Sdc::Crease::SHARPNESS_INFINITE);
-        fit.creases.push_back({a, b});
-      };
-      if (splitVertex[ei] < 0) {
-        crease(e.v0, e.v1);
-      } else {
-        crease(e.v0, splitVertex[ei]);
-        crease(splitVertex[ei], e.v1);
-      }
+}
+
+void Fitter::addFeatureCreases() {
+  if (!options.sharpFeatures || !quads.sideIsFeature.size()) return;
+  for (const TMeshEdge& e : tm.edges) {
+    if (e.patches[0] < 0 || e.patches[1] < 0) continue; // the boundary is interpolated anyway
+    bool feature = false;
+    for (const FineEdge& fe : e.fineEdges) feature = feature || quads.sideIsFeature(fe.quad, fe.side) != 0;
+    if (!feature) continue;
+    const int ei = int(&e - tm.edges.data());
+    auto crease = [&](int a, int b) {
+      cm.creasePairs.push_back(a);
+      cm.creasePairs.push_back(b);
+      cm.creaseWeights.push_back(Sdc::Crease::SHARPNESS_INFINITE);
+      fit.creases.push_back({a, b});
+    };
+    if (splitVertex[ei] < 0) {
+      crease(e.v0, e.v1);
+    } else {
+      crease(e.v0, splitVertex[ei]);
+      crease(splitVertex[ei], e.v1);
     }
   }
-  // Cells of the sample mapping: per patch, quads of its (s, t) rectangle with the ptex face each maps onto
-  // (corners in that face's parametric order (0,0), (1,0), (1,1), (0,1)).
-  struct Cell {
-    int ptex;
-    std::array<Eigen::Vector2d, 4> corner;
-  };
-  std::vector<std::vector<Cell>> cells(np);
+}
+
+void Fitter::buildCells() {
+  cells.resize(np);
   fit.controlFacePatch.resize(np);
   for (int p = 0; p < np; ++p) fit.controlFacePatch[p] = p;
-  std::unique_ptr<Far::TopologyRefiner> refiner;
-  if (options.controlLevel == 0) {
-    refiner = cm.refiner();
-    Far::PtexIndices ptex(*refiner);
-    for (int p = 0; p < np; ++p) {
-      const auto& loop = loops[p];
-      const int n = int(loop.size());
-      const TMeshPatch& P = tm.patches[p];
-      const int first = ptex.GetFaceId(p);
-      if (n == 4) {
-        cells[p].push_back({first, {loop[0], loop[1], loop[2], loop[3]}});
-        continue;
-      }
-      // Sub-face k of an n-gon: corner k at (0,0), the midpoint of the edge leaving it at (1,0), the centre at
-      // (1,1), the midpoint of the edge entering it at (0,1).
-      const Eigen::Vector2d centre(0.5 * P.length, 0.5 * P.width);
-      for (int k = 0; k < n; ++k)
-        cells[p].push_back({first + k,
-                            {loop[k], 0.5 * (loop[k] + loop[(k + 1) % n]), centre,
-                             0.5 * (loop[k] + loop[(k + n - 1) % n])}});
-    }
-  } else {
-    // One Catmull-Clark step of the T-mesh's control mesh is the control mesh: every child vertex has a known
-    // patch-local position (a loop vertex, the midpoint of a loop edge or the patch centre).
-    std::unique_ptr<Far::TopologyRefiner> base = cm.refiner();
-    Far::TopologyRefiner::UniformOptions uo(1);
-    uo.fullTopologyInLastLevel = true;
-    base->RefineUniform(uo);
-    const Far::TopologyLevel& l0 = base->GetLevel(0);
-    const Far::TopologyLevel& l1 = base->GetLevel(1);
-    ControlMesh fine;
-    fine.numVertices = l1.GetNumVertices();
-    for (int e = 0; e < l1.GetNumEdges(); ++e) {
-      // Infinitely sharp interior edges (OpenSubdiv reports boundary edges as infinitely sharp too).
-      if (l1.GetEdgeSharpness(e) < Sdc::Crease::SHARPNESS_INFINITE || l1.GetEdgeFaces(e).size() < 2) continue;
-      const auto ev = l1.GetEdgeVertices(e);
-      fine.creasePairs.push_back(ev[0]);
-      fine.creasePairs.push_back(ev[1]);
-      fine.creaseWeights.push_back(Sdc::Crease::SHARPNESS_INFINITE);
-    }
-    fit.controlFaces.clear();
-    fit.controlFacePatch.clear();
-    std::vector<Eigen::Vector2d> pos(l1.GetNumVertices());
-    std::vector<std::vector<int>> childFaces(np);
-    for (int p = 0; p < np; ++p) {
-      const auto fv = l0.GetFaceVertices(p);
-      const int n = fv.size();
-      const auto& loop = loops[p];
-      TMESH_CHECK(int(loop.size()) == n, "surface fit: patch " << p << " and its control polygon disagree");
-      const TMeshPatch& P = tm.patches[p];
-      for (int k = 0; k < n; ++k) {
-        pos[l0.GetVertexChildVertex(fv[k])] = loop[k];
-        const int e = l0.FindEdge(fv[k], fv[(k + 1) % n]);
-        pos[l0.GetEdgeChildVertex(e)] = 0.5 * (loop[k] + loop[(k + 1) % n]);
-      }
-      pos[l0.GetFaceChildVertex(p)] = Eigen::Vector2d(0.5 * P.length, 0.5 * P.width);
-      for (int c : l0.GetFaceChildFaces(p)) {
-        const auto cv = l1.GetFaceVertices(c);
-        std::vector<int> face(cv.begin(), cv.end());
-        childFaces[p].push_back(int(fit.controlFaces.size()));
-        fine.vertsPerFace.push_back(int(face.size()));
-        fine.faceVerts.insert(fine.faceVerts.end(), face.begin(), face.end());
-        fit.controlFaces.push_back(face);
-        fit.controlFacePatch.push_back(p);
-        // Positions are per patch: a vertex on a patch border has the position of the patch being visited.
-        cells[p].push_back({int(fit.controlFaces.size()) - 1, {pos[cv[0]], pos[cv[1]], pos[cv[2]], pos[cv[3]]}});
-      }
-    }
-    fit.creases.clear();
-    for (size_t k = 0; k < fine.creaseWeights.size(); ++k)
-      fit.creases.push_back({fine.creasePairs[2 * k], fine.creasePairs[2 * k + 1]});
-    cm = std::move(fine);
-    refiner = cm.refiner();
-    Far::PtexIndices ptex(*refiner);
-    for (auto& list : cells)
-      for (Cell& c : list) c.ptex = ptex.GetFaceId(c.ptex); // all quads: one ptex face each
-  }
-  const int nc = cm.numVertices;
+  if (options.controlLevel == 0) cellsOnControlMesh();
+  else refineControlMesh();
+  nc = cm.numVertices;
+}
 
-  // ---- samples: every fine vertex once, at its patch-local (s, t) ----
+/// controlLevel 0: the T-mesh's control mesh is the control mesh.
+void Fitter::cellsOnControlMesh() {
+  refiner = cm.refiner();
+  Far::PtexIndices ptex(*refiner);
+  for (int p = 0; p < np; ++p) {
+    const auto& loop = loops[p];
+    const int n = int(loop.size());
+    const TMeshPatch& P = tm.patches[p];
+    const int first = ptex.GetFaceId(p);
+    if (n == 4) {
+      cells[p].push_back({first, {loop[0], loop[1], loop[2], loop[3]}});
+      continue;
+    }
+    // Sub-face k of an n-gon: corner k at (0,0), the midpoint of the edge leaving it at (1,0), the centre at
+    // (1,1), the midpoint of the edge entering it at (0,1).
+    const Eigen::Vector2d centre(0.5 * P.length, 0.5 * P.width);
+    for (int k = 0; k < n; ++k)
+      cells[p].push_back({first + k,
+                          {loop[k], 0.5 * (loop[k] + loop[(k + 1) % n]), centre,
+                           0.5 * (loop[k] + loop[(k + n - 1) % n])}});
+  }
+}
+
+/// controlLevel 1.
+void Fitter::refineControlMesh() {
+  // One Catmull-Clark step of the T-mesh's control mesh is the control mesh: every child vertex has a known
+  // patch-local position (a loop vertex, the midpoint of a loop edge or the patch centre).
+  std::unique_ptr<Far::TopologyRefiner> base = cm.refiner();
+  Far::TopologyRefiner::UniformOptions uo(1);
+  uo.fullTopologyInLastLevel = true;
+  base->RefineUniform(uo);
+  const Far::TopologyLevel& l0 = base->GetLevel(0);
+  const Far::TopologyLevel& l1 = base->GetLevel(1);
+  ControlMesh fine;
+  fine.numVertices = l1.GetNumVertices();
+  for (int e = 0; e < l1.GetNumEdges(); ++e) {
+    // Infinitely sharp interior edges (OpenSubdiv reports boundary edges as infinitely sharp too).
+    if (l1.GetEdgeSharpness(e) < Sdc::Crease::SHARPNESS_INFINITE || l1.GetEdgeFaces(e).size() < 2) continue;
+    const auto ev = l1.GetEdgeVertices(e);
+    fine.creasePairs.push_back(ev[0]);
+    fine.creasePairs.push_back(ev[1]);
+    fine.creaseWeights.push_back(Sdc::Crease::SHARPNESS_INFINITE);
+  }
+  fit.controlFaces.clear();
+  fit.controlFacePatch.clear();
+  std::vector<Eigen::Vector2d> pos(l1.GetNumVertices());
+  std::vector<std::vector<int>> childFaces(np);
+  for (int p = 0; p < np; ++p) {
+    const auto fv = l0.GetFaceVertices(p);
+    const int n = fv.size();
+    const auto& loop = loops[p];
+    TMESH_CHECK(int(loop.size()) == n, "surface fit: patch " << p << " and its control polygon disagree");
+    const TMeshPatch& P = tm.patches[p];
+    for (int k = 0; k < n; ++k) {
+      pos[l0.GetVertexChildVertex(fv[k])] = loop[k];
+      const int e = l0.FindEdge(fv[k], fv[(k + 1) % n]);
+      pos[l0.GetEdgeChildVertex(e)] = 0.5 * (loop[k] + loop[(k + 1) % n]);
+    }
+    pos[l0.GetFaceChildVertex(p)] = Eigen::Vector2d(0.5 * P.length, 0.5 * P.width);
+    for (int c : l0.GetFaceChildFaces(p)) {
+      const auto cv = l1.GetFaceVertices(c);
+      std::vector<int> face(cv.begin(), cv.end());
+      childFaces[p].push_back(int(fit.controlFaces.size()));
+      fine.vertsPerFace.push_back(int(face.size()));
+      fine.faceVerts.insert(fine.faceVerts.end(), face.begin(), face.end());
+      fit.controlFaces.push_back(face);
+      fit.controlFacePatch.push_back(p);
+      // Positions are per patch: a vertex on a patch border has the position of the patch being visited.
+      cells[p].push_back({int(fit.controlFaces.size()) - 1, {pos[cv[0]], pos[cv[1]], pos[cv[2]], pos[cv[3]]}});
+    }
+  }
+  fit.creases.clear();
+  for (size_t k = 0; k < fine.creaseWeights.size(); ++k)
+    fit.creases.push_back({fine.creasePairs[2 * k], fine.creasePairs[2 * k + 1]});
+  cm = std::move(fine);
+  refiner = cm.refiner();
+  Far::PtexIndices ptex(*refiner);
+  for (auto& list : cells)
+    for (Cell& c : list) c.ptex = ptex.GetFaceId(c.ptex); // all quads: one ptex face each
+}
+
+// ---- samples: every fine vertex once, at its patch-local (s, t) ----
+void Fitter::placeSamples() {
   const int nqv = int(quads.V.rows());
   std::vector<char> seen(nqv, 0);
   const double cornerA[4] = {0, 1, 1, 0}, cornerB[4] = {0, 0, 1, 1};
-  // Per ptex face: sample ids and (u, v).
-  std::map<int, std::vector<int>> samplesOfPtex;
-  std::vector<double> su, sv;
-  std::vector<int> sampleVertex;
   for (int q = 0; q < quads.Q.rows(); ++q) {
     const int p = tm.quadPatch[q].patch;
     if (p < 0) continue;
@@ -309,20 +386,24 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
       sv.push_back(w);
     }
   }
-  const int ns = int(sampleVertex.size());
+  ns = int(sampleVertex.size());
   fit.samples = ns;
-  reportProgress(progress, "fit", 0.2);
+}
 
-  // ---- limit stencils at the samples, in terms of the control points ----
+// ---- limit stencils at the samples, in terms of the control points ----
+void Fitter::buildPatchTable() {
   // Infinitely sharp creases and corners as exact patches (the default isolates them and only approximates the
   // corners at the isolation level: on the cube 0.047 of the edge length off).
   Far::PatchTableFactory::Options patchOptions(options.isolationLevel);
   patchOptions.useInfSharpPatch = true;
   patchOptions.SetPatchPrecision<double>();
   refiner->RefineAdaptive(patchOptions.GetRefineAdaptiveOptions());
-  std::unique_ptr<const Far::PatchTable> patchTable(Far::PatchTableFactory::Create(*refiner, patchOptions));
+  patchTable.reset(Far::PatchTableFactory::Create(*refiner, patchOptions));
   TMESH_CHECK(patchTable, "surface fit: OpenSubdiv did not build the patch table");
-  // Umbrella operator of the control polygons' edges (the regularization).
+}
+
+// Umbrella operator of the control polygons' edges (the regularization).
+Eigen::SparseMatrix<double> Fitter::regularization() const {
   std::vector<std::vector<int>> adj(nc);
   for (const auto& loop : fit.controlFaces)
     for (size_t k = 0; k < loop.size(); ++k) {
@@ -340,116 +421,21 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
   }
   Eigen::SparseMatrix<double> Lap(nc, nc);
   Lap.setFromTriplets(trip.begin(), trip.end());
-  const Eigen::SparseMatrix<double> LtL = Lap.transpose() * Lap;
+  return Lap.transpose() * Lap;
+}
 
-  using LimitFactory = Far::LimitStencilTableFactoryReal<double>;
-  std::vector<int> order; // stencil index -> sample id
+void Fitter::fitWithParameterCorrections() {
   for (const auto& [face, ids] : samplesOfPtex) order.insert(order.end(), ids.begin(), ids.end());
-  RowMatrixXd target(ns, 3);
+  target.resize(ns, 3);
   for (int i = 0; i < ns; ++i) target.row(i) = quads.V.row(sampleVertex[order[i]]);
-  RowMatrixXd residual, bestPoints;
   double bestSquared = std::numeric_limits<double>::infinity();
   for (int round = 0; round <= options.parameterCorrections; ++round) {
-    // Limit stencils (with first derivatives) at the samples' current (u, v).
-    LimitFactory::LocationArrayVec locations;
-    std::vector<std::vector<double>> us, vs;
-    for (const auto& [face, ids] : samplesOfPtex) {
-      us.emplace_back();
-      vs.emplace_back();
-      for (int id : ids) {
-        us.back().push_back(su[id]);
-        vs.back().push_back(sv[id]);
-      }
-    }
-    size_t k = 0;
-    for (const auto& [face, ids] : samplesOfPtex) {
-      LimitFactory::LocationArray la;
-      la.ptexIdx = face;
-      la.numLocations = int(ids.size());
-      la.s = us[k].data();
-      la.t = vs[k].data();
-      locations.push_back(la);
-      ++k;
-    }
-    LimitFactory::Options lopt;
-    lopt.generate1stDerivatives = true;
-    std::unique_ptr<const Far::LimitStencilTableReal<double>> stencils(
-        LimitFactory::Create(*refiner, locations, nullptr, patchTable.get(), lopt));
-    TMESH_CHECK(stencils && stencils->GetNumStencils() == ns,
-                "surface fit: OpenSubdiv did not build the limit stencils");
-    // Normal equations straight from the stencils. The samples of one ptex face (consecutive stencils) share most of
-    // their control points, so each face's block of A^T A is summed densely over the union of its samples' points and
-    // scattered once: a few triplets per face instead of one per stencil entry and a sparse product of A^T and A
-    // (which were three quarters of this stage at 754k triangles).
+    const std::unique_ptr<const LimitStencils> stencils = limitStencils();
     std::vector<Eigen::Triplet<double>> tn;
     RowMatrixXd rhs = RowMatrixXd::Zero(nc, 3);
-    {
-      std::vector<int> local(nc, -1), support, li;
-      Eigen::MatrixXd block;
-      int first = 0;
-      for (const auto& group : samplesOfPtex) {
-        const int last = first + int(group.second.size());
-        support.clear();
-        for (int i = first; i < last; ++i) {
-          const auto st = stencils->GetLimitStencil(i);
-          for (int j = 0; j < st.GetSize(); ++j) {
-            const int c = st.GetVertexIndices()[j];
-            if (local[c] < 0) local[c] = int(support.size()), support.push_back(c);
-          }
-        }
-        const int k = int(support.size());
-        block.setZero(k, k);
-        for (int i = first; i < last; ++i) {
-          const auto st = stencils->GetLimitStencil(i);
-          const int* idx = st.GetVertexIndices();
-          const double* w = st.GetWeights();
-          const int n = st.GetSize();
-          li.resize(size_t(n));
-          for (int a = 0; a < n; ++a) li[size_t(a)] = local[idx[a]];
-          const double* p = target.data() + 3 * size_t(i);
-          for (int a = 0; a < n; ++a) {
-            double* r = rhs.data() + 3 * size_t(idx[a]);
-            r[0] += w[a] * p[0], r[1] += w[a] * p[1], r[2] += w[a] * p[2];
-            double* column = block.data() + size_t(li[size_t(a)]) * size_t(k);
-            for (int b = 0; b < n; ++b) column[li[size_t(b)]] += w[a] * w[b];
-          }
-        }
-        for (int b = 0; b < k; ++b)
-          for (int a = 0; a < k; ++a)
-            if (block(a, b) != 0) tn.emplace_back(support[a], support[b], block(a, b));
-        for (int c : support) local[c] = -1;
-        first = last;
-      }
-    }
-    // The stencils applied to control points X (rows): A X, or its u / v derivative.
-    const auto apply = [&](const RowMatrixXd& X, int which) {
-      RowMatrixXd out = RowMatrixXd::Zero(ns, 3);
-      for (int i = 0; i < ns; ++i) {
-        const auto st = stencils->GetLimitStencil(i);
-        const double* w = which == 0 ? st.GetWeights() : which == 1 ? st.GetDuWeights() : st.GetDvWeights();
-        double* o = out.data() + 3 * size_t(i);
-        for (int j = 0; j < st.GetSize(); ++j) {
-          const double* x = X.data() + 3 * size_t(st.GetVertexIndices()[j]);
-          o[0] += w[j] * x[0], o[1] += w[j] * x[1], o[2] += w[j] * x[2];
-        }
-      }
-      return out;
-    };
-    // Least squares: (A^T A + lambda L^T L) X = A^T P.
-    Eigen::SparseMatrix<double> N(nc, nc);
-    N.setFromTriplets(tn.begin(), tn.end());
-    const double scale = N.diagonal().sum() / std::max(nc, 1);
-    N += (options.smoothing * scale) * LtL;
-    detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>>> solver;
-    TMESH_CHECK(solver.compute(N), "surface fit: the normal equations are not positive definite ("
-                                       << nc << " control points)");
-    fit.controlPoints.resize(nc, 3);
-    for (int c = 0; c < 3; ++c) {
-      const Eigen::VectorXd x = solver.solve(rhs.col(c));
-      TMESH_CHECK(x.allFinite(), "surface fit: the solve gave non-finite control points");
-      fit.controlPoints.col(c) = x;
-    }
-    const RowMatrixXd res = apply(fit.controlPoints, 0) - target;
+    normalEquations(*stencils, tn, rhs);
+    solveNormalEquations(tn, rhs);
+    const RowMatrixXd res = applyStencils(*stencils, ns, fit.controlPoints, 0) - target;
     const double sq = res.squaredNorm();
     if (sq < bestSquared) { // keep the best round (a correction may also make a few samples worse)
       bestSquared = sq;
@@ -457,25 +443,125 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
       residual = res;
     }
     if (round == options.parameterCorrections) break;
-    // Parameter correction: one Gauss-Newton step of every sample towards its closest point on the surface, within
-    // its ptex face.
-    const RowMatrixXd Su = apply(fit.controlPoints, 1), Sv = apply(fit.controlPoints, 2);
-    for (int i = 0; i < ns; ++i) {
-      Eigen::Matrix<double, 3, 2> J;
-      J.col(0) = Su.row(i).transpose();
-      J.col(1) = Sv.row(i).transpose();
-      const Eigen::Matrix2d JtJ = J.transpose() * J;
-      if (std::abs(JtJ.determinant()) < 1e-24 * std::max(1.0, JtJ.squaredNorm())) continue;
-      Eigen::Vector2d step = JtJ.ldlt().solve(-J.transpose() * res.row(i).transpose());
-      if (!step.allFinite()) continue;
-      if (step.norm() > 0.1) step *= 0.1 / step.norm(); // damped: the linearization holds near the sample only
-      const int id = order[i];
-      su[id] = std::clamp(su[id] + step(0), 0.0, 1.0);
-      sv[id] = std::clamp(sv[id] + step(1), 0.0, 1.0);
-    }
+    correctParameters(*stencils, res);
     reportProgress(progress, "fit", 0.3 + 0.5 * (round + 1) / (options.parameterCorrections + 1));
   }
   fit.controlPoints = bestPoints;
+}
+
+// Limit stencils (with first derivatives) at the samples' current (u, v).
+std::unique_ptr<const LimitStencils> Fitter::limitStencils() const {
+  LimitFactory::LocationArrayVec locations;
+  std::vector<std::vector<double>> us, vs;
+  for (const auto& [face, ids] : samplesOfPtex) {
+    us.emplace_back();
+    vs.emplace_back();
+    for (int id : ids) {
+      us.back().push_back(su[id]);
+      vs.back().push_back(sv[id]);
+    }
+  }
+  size_t k = 0;
+  for (const auto& [face, ids] : samplesOfPtex) {
+    LimitFactory::LocationArray la;
+    la.ptexIdx = face;
+    la.numLocations = int(ids.size());
+    la.s = us[k].data();
+    la.t = vs[k].data();
+    locations.push_back(la);
+    ++k;
+  }
+  LimitFactory::Options lopt;
+  lopt.generate1stDerivatives = true;
+  std::unique_ptr<const LimitStencils> stencils(
+      LimitFactory::Create(*refiner, locations, nullptr, patchTable.get(), lopt));
+  TMESH_CHECK(stencils && stencils->GetNumStencils() == ns,
+              "surface fit: OpenSubdiv did not build the limit stencils");
+  return stencils;
+}
+
+// Normal equations straight from the stencils. The samples of one ptex face (consecutive stencils) share most of
+// their control points, so each face's block of A^T A is summed densely over the union of its samples' points and
+// scattered once: a few triplets per face instead of one per stencil entry and a sparse product of A^T and A
+// (which were three quarters of this stage at 754k triangles).
+void Fitter::normalEquations(const LimitStencils& stencils, std::vector<Eigen::Triplet<double>>& tn,
+                             RowMatrixXd& rhs) const {
+  std::vector<int> local(nc, -1), support, li;
+  Eigen::MatrixXd block;
+  int first = 0;
+  for (const auto& group : samplesOfPtex) {
+    const int last = first + int(group.second.size());
+    support.clear();
+    for (int i = first; i < last; ++i) {
+      const auto st = stencils.GetLimitStencil(i);
+      for (int j = 0; j < st.GetSize(); ++j) {
+        const int c = st.GetVertexIndices()[j];
+        if (local[c] < 0) local[c] = int(support.size()), support.push_back(c);
+      }
+    }
+    const int k = int(support.size());
+    block.setZero(k, k);
+    for (int i = first; i < last; ++i) {
+      const auto st = stencils.GetLimitStencil(i);
+      const int* idx = st.GetVertexIndices();
+      const double* w = st.GetWeights();
+      const int n = st.GetSize();
+      li.resize(size_t(n));
+      for (int a = 0; a < n; ++a) li[size_t(a)] = local[idx[a]];
+      const double* p = target.data() + 3 * size_t(i);
+      for (int a = 0; a < n; ++a) {
+        double* r = rhs.data() + 3 * size_t(idx[a]);
+        r[0] += w[a] * p[0], r[1] += w[a] * p[1], r[2] += w[a] * p[2];
+        double* column = block.data() + size_t(li[size_t(a)]) * size_t(k);
+        for (int b = 0; b < n; ++b) column[li[size_t(b)]] += w[a] * w[b];
+      }
+    }
+    for (int b = 0; b < k; ++b)
+      for (int a = 0; a < k; ++a)
+        if (block(a, b) != 0) tn.emplace_back(support[a], support[b], block(a, b));
+    for (int c : support) local[c] = -1;
+    first = last;
+  }
+}
+
+// Least squares: (A^T A + lambda L^T L) X = A^T P.
+void Fitter::solveNormalEquations(const std::vector<Eigen::Triplet<double>>& tn, const RowMatrixXd& rhs) {
+  Eigen::SparseMatrix<double> N(nc, nc);
+  N.setFromTriplets(tn.begin(), tn.end());
+  const double scale = N.diagonal().sum() / std::max(nc, 1);
+  N += (options.smoothing * scale) * LtL;
+  detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>>> solver;
+  TMESH_CHECK(solver.compute(N), "surface fit: the normal equations are not positive definite ("
+                                     << nc << " control points)");
+  fit.controlPoints.resize(nc, 3);
+  for (int c = 0; c < 3; ++c) {
+    const Eigen::VectorXd x = solver.solve(rhs.col(c));
+    TMESH_CHECK(x.allFinite(), "surface fit: the solve gave non-finite control points");
+    fit.controlPoints.col(c) = x;
+  }
+}
+
+// Parameter correction: one Gauss-Newton step of every sample towards its closest point on the surface, within
+// its ptex face.
+void Fitter::correctParameters(const LimitStencils& stencils, const RowMatrixXd& res) {
+  const RowMatrixXd Su = applyStencils(stencils, ns, fit.controlPoints, 1),
+                    Sv = applyStencils(stencils, ns, fit.controlPoints, 2);
+  for (int i = 0; i < ns; ++i) {
+    Eigen::Matrix<double, 3, 2> J;
+    J.col(0) = Su.row(i).transpose();
+    J.col(1) = Sv.row(i).transpose();
+    const Eigen::Matrix2d JtJ = J.transpose() * J;
+    if (std::abs(JtJ.determinant()) < 1e-24 * std::max(1.0, JtJ.squaredNorm())) continue;
+    Eigen::Vector2d step = JtJ.ldlt().solve(-J.transpose() * res.row(i).transpose());
+    if (!step.allFinite()) continue;
+    if (step.norm() > 0.1) step *= 0.1 / step.norm(); // damped: the linearization holds near the sample only
+    const int id = order[i];
+    su[id] = std::clamp(su[id] + step(0), 0.0, 1.0);
+    sv[id] = std::clamp(sv[id] + step(1), 0.0, 1.0);
+  }
+}
+
+void Fitter::measureResidual() {
   const double diag = std::max(boundingDiagonal(quads.V), 1e-300);
   double sum = 0, worst = 0;
   for (int i = 0; i < ns; ++i) {
@@ -485,43 +571,65 @@ SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& 
   }
   fit.l2 = ns > 0 ? std::sqrt(sum / ns) / diag : 0;
   fit.linf = worst / diag;
-  reportProgress(progress, "fit", 0.8);
+}
 
-  // ---- preview: uniform refinement, vertices on the limit surface ----
-  if (options.previewLevel > 0) {
-    std::unique_ptr<Far::TopologyRefiner> uniform = cm.refiner();
-    Far::TopologyRefiner::UniformOptions uniformOptions(options.previewLevel);
-    uniformOptions.fullTopologyInLastLevel = true;
-    uniform->RefineUniform(uniformOptions);
-    const int total = uniform->GetNumVerticesTotal();
-    std::vector<Point3> verts(total);
-    for (int v = 0; v < nc; ++v)
-      for (int k = 0; k < 3; ++k) verts[v].p[k] = fit.controlPoints(v, k);
-    Far::PrimvarRefinerReal<double> primvar(*uniform);
-    Point3* src = verts.data();
-    for (int level = 1; level <= options.previewLevel; ++level) {
-      Point3* dst = src + uniform->GetLevel(level - 1).GetNumVertices();
-      primvar.Interpolate(level, src, dst);
-      src = dst;
-    }
-    const Far::TopologyLevel& last = uniform->GetLevel(options.previewLevel);
-    std::vector<Point3> limit(last.GetNumVertices());
-    primvar.Limit(src, limit);
-    fit.previewV.resize(last.GetNumVertices(), 3);
-    for (int v = 0; v < last.GetNumVertices(); ++v)
-      for (int k = 0; k < 3; ++k) fit.previewV(v, k) = limit[v].p[k];
-    fit.previewQ.resize(last.GetNumFaces(), 4);
-    fit.previewPatch.assign(last.GetNumFaces(), -1);
-    for (int f = 0; f < last.GetNumFaces(); ++f) {
-      const auto fv = last.GetFaceVertices(f);
-      TMESH_CHECK(fv.size() == 4, "surface fit: a refined face is not a quad");
-      for (int k = 0; k < 4; ++k) fit.previewQ(f, k) = fv[k];
-      int parent = f;
-      for (int level = options.previewLevel; level >= 1; --level)
-        parent = uniform->GetLevel(level).GetFaceParentFace(parent);
-      fit.previewPatch[f] = fit.controlFacePatch[parent];
-    }
+// ---- preview: uniform refinement, vertices on the limit surface ----
+void Fitter::buildPreview() {
+  std::unique_ptr<Far::TopologyRefiner> uniform = cm.refiner();
+  Far::TopologyRefiner::UniformOptions uniformOptions(options.previewLevel);
+  uniformOptions.fullTopologyInLastLevel = true;
+  uniform->RefineUniform(uniformOptions);
+  const int total = uniform->GetNumVerticesTotal();
+  std::vector<Point3> verts(total);
+  for (int v = 0; v < nc; ++v)
+    for (int k = 0; k < 3; ++k) verts[v].p[k] = fit.controlPoints(v, k);
+  Far::PrimvarRefinerReal<double> primvar(*uniform);
+  Point3* src = verts.data();
+  for (int level = 1; level <= options.previewLevel; ++level) {
+    Point3* dst = src + uniform->GetLevel(level - 1).GetNumVertices();
+    primvar.Interpolate(level, src, dst);
+    src = dst;
   }
+  const Far::TopologyLevel& last = uniform->GetLevel(options.previewLevel);
+  std::vector<Point3> limit(last.GetNumVertices());
+  primvar.Limit(src, limit);
+  fit.previewV.resize(last.GetNumVertices(), 3);
+  for (int v = 0; v < last.GetNumVertices(); ++v)
+    for (int k = 0; k < 3; ++k) fit.previewV(v, k) = limit[v].p[k];
+  fit.previewQ.resize(last.GetNumFaces(), 4);
+  fit.previewPatch.assign(last.GetNumFaces(), -1);
+  for (int f = 0; f < last.GetNumFaces(); ++f) {
+    const auto fv = last.GetFaceVertices(f);
+    TMESH_CHECK(fv.size() == 4, "surface fit: a refined face is not a quad");
+    for (int k = 0; k < 4; ++k) fit.previewQ(f, k) = fv[k];
+    int parent = f;
+    for (int level = options.previewLevel; level >= 1; --level)
+      parent = uniform->GetLevel(level).GetFaceParentFace(parent);
+    fit.previewPatch[f] = fit.controlFacePatch[parent];
+  }
+}
+
+} // namespace
+
+SurfaceFit fitSurface(const QuadMesh& quads, const TMesh& tm, const FitOptions& options,
+                      const ProgressCallback& progress) {
+  checkFitInputs(quads, tm, options);
+  const auto t0 = std::chrono::steady_clock::now();
+  reportProgress(progress, "fit", 0.0);
+  Fitter s(quads, tm, options, progress);
+  s.splitRepeatedEdges();
+  s.buildControlPolygons();
+  s.addFeatureCreases();
+  s.buildCells();
+  s.placeSamples();
+  reportProgress(progress, "fit", 0.2);
+  s.buildPatchTable();
+  s.LtL = s.regularization();
+  s.fitWithParameterCorrections();
+  s.measureResidual();
+  reportProgress(progress, "fit", 0.8);
+  if (options.previewLevel > 0) s.buildPreview();
+  SurfaceFit fit = std::move(s.fit);
   fit.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   reportProgress(progress, "fit", 1.0);
   return fit;
