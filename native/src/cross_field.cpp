@@ -199,6 +199,365 @@ void addComplex(std::vector<Eigen::Triplet<double>>& T, int a, int b, Complex c)
   T.emplace_back(2 * a + 1, 2 * b + 1, c.real());
 }
 
+// Simplicial LDL^T for small meshes, CHOLMOD supernodal from detail::kSupernodalFromUnknowns on.
+using FieldSolver = detail::SparseCholesky<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>>;
+
+void checkCrossFieldInputs(const Features& features, const CrossFieldOptions& options, int ne) {
+  TMESH_REQUIRE(options.salientWeight >= 0, "option salientWeight must be >= 0, got " << options.salientWeight);
+  TMESH_REQUIRE(options.softFeatureWeight > 0,
+                "option softFeatureWeight must be > 0, got " << options.softFeatureWeight);
+  TMESH_REQUIRE(options.eigenIterations >= 1, "option eigenIterations must be >= 1, got " << options.eigenIterations);
+  TMESH_REQUIRE(int(features.isFeatureEdge.size()) == ne,
+                "features do not match the mesh: " << features.isFeatureEdge.size() << " edge flags for " << ne
+                                                   << " edges");
+}
+
+/// The steps of computeCrossField and the state they hand on, in the order computeCrossField calls them.
+struct FieldBuilder {
+  FieldBuilder(const Mesh& mesh, const Features& features, const CrossFieldOptions& options,
+               const ProgressCallback& progress, const std::string& stage)
+      : mesh(mesh), om(mesh.om), features(features), options(options), progress(progress), stage(stage),
+        nv(mesh.numVertices()), nf(mesh.numFaces()), ne(mesh.numEdges()),
+        haveSalient(int(features.isSalient.size()) == nv && features.salientDirection.rows() == nv),
+        P(vertexPolar(mesh)), uf(nv) {}
+
+  const Mesh& mesh;
+  const TriMesh& om;
+  const Features& features;
+  const CrossFieldOptions& options;
+  const ProgressCallback& progress;
+  const std::string& stage;
+  const int nv, nf, ne;
+  const bool haveSalient;
+  CrossField out;
+  VertexPolar P;
+
+  std::vector<FaceFrame> frames; // per face
+  std::vector<Vec3> N, X;        // per vertex: unit normal and frame x axis
+  std::vector<double> weight;    // per edge
+  std::vector<double> mass;      // per vertex
+  std::vector<Complex> fixedValue, target; // per vertex
+  std::vector<double> softWeight;          // per vertex
+  detail::UnionFind uf;
+  std::vector<char> constrainedComp; // per component root
+  std::vector<int> freeIndex;        // per vertex: its unknown (-1: fixed)
+  int nFree = 0;
+  std::vector<int> compRoots;
+  std::vector<Complex> z; // per vertex: the field's 4th power
+
+  /// Transport per halfedge (weights per edge: edgeWeightsAndMasses).
+  double transport(HalfedgeHandle h) const {
+    return P.phi[om.opposite_halfedge_handle(h).idx()] + M_PI - P.phi[h.idx()];
+  }
+  void vertexFrames();
+  void edgeWeightsAndMasses();
+  void constraints();
+  void components();
+  void solveField();
+  Eigen::SparseMatrix<double> connectionLaplacian(Eigen::VectorXd& rhs);
+  void factorize(const Eigen::SparseMatrix<double>& K, FieldSolver& solver) const;
+  void inverseIteration(const FieldSolver& solver, Eigen::VectorXd& x);
+  void vertexDirections();
+  void facetField();
+  void singularities();
+};
+
+// Vertex normals (angle-weighted) and frames.
+void FieldBuilder::vertexFrames() {
+  frames.resize(nf);
+  for (int f = 0; f < nf; ++f) frames[f] = faceFrame(mesh, f);
+  out.vertexNormal = RowMatrixXd::Zero(nv, 3);
+  for (auto h : om.halfedges()) {
+    if (om.is_boundary(h)) continue;
+    int v = om.from_vertex_handle(h).idx();
+    out.vertexNormal.row(v) += P.corner[h.idx()] * frames[om.face_handle(h).idx()].n.transpose();
+  }
+  out.vertexFrameX = RowMatrixXd::Zero(nv, 3);
+  N.resize(nv);
+  X.resize(nv);
+  for (int v = 0; v < nv; ++v) {
+    Vec3 n = out.vertexNormal.row(v).transpose();
+    n = n.norm() > 0 ? Vec3(n.normalized()) : Vec3::UnitZ();
+    Vec3 x = Vec3::UnitX();
+    if (P.start[v].is_valid()) x = pos(mesh, om.to_vertex_handle(P.start[v]).idx()) - pos(mesh, v);
+    x -= x.dot(n) * n;
+    if (x.norm() == 0) x = (std::abs(n.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY()).cross(n);
+    x.normalize();
+    N[v] = n;
+    X[v] = x;
+    out.vertexNormal.row(v) = n.transpose();
+    out.vertexFrameX.row(v) = x.transpose();
+  }
+}
+
+// Weights per edge (transport per halfedge: transport), masses per vertex.
+void FieldBuilder::edgeWeightsAndMasses() {
+  weight.assign(ne, 0.0);
+  for (int e = 0; e < ne; ++e) {
+    auto eh = om.edge_handle(e);
+    double w = 0;
+    for (int s = 0; s < 2; ++s) {
+      auto h = om.halfedge_handle(eh, s);
+      if (om.is_boundary(h)) continue;
+      double a = P.corner[om.prev_halfedge_handle(h).idx()]; // angle opposite to the edge in face(h)
+      w += 0.5 * std::cos(a) / std::max(std::sin(a), 1e-12);
+    }
+    weight[e] = std::clamp(w, 1e-3, 1e3);
+  }
+  mass.assign(nv, 0.0);
+  for (int f = 0; f < nf; ++f) {
+    Vec3 a = pos(mesh, mesh.F(f, 0)), b = pos(mesh, mesh.F(f, 1)), c = pos(mesh, mesh.F(f, 2));
+    double a3 = 0.5 * (b - a).cross(c - a).norm() / 3.0;
+    for (int k = 0; k < 3; ++k) mass[mesh.F(f, k)] += a3;
+  }
+}
+
+// Constraints: Dirichlet values on feature vertices, soft targets on salient vertices.
+void FieldBuilder::constraints() {
+  fixedValue.assign(nv, Complex(0, 0));
+  target.assign(nv, Complex(0, 0));
+  softWeight.assign(nv, 0.0);
+  out.vertexFixed.assign(nv, 0);
+  for (int v = 0; v < nv; ++v) {
+    auto vh = om.vertex_handle(v);
+    Complex s(0, 0);
+    int count = 0;
+    for (auto h : om.voh_range(vh)) {
+      if (!features.isFeatureEdge[om.edge_handle(h).idx()]) continue;
+      s += std::polar(1.0, 4.0 * P.phi[h.idx()]);
+      ++count;
+    }
+    if (count > 0 && std::abs(s) > kConsistentFeatures * count) {
+      // Consistent feature tangents (a chain, a boundary, or edges meeting at multiples of 90 degrees).
+      Complex zs = s / std::abs(s);
+      if (options.hardFeatureAlignment) {
+        out.vertexFixed[v] = 1;
+        fixedValue[v] = zs;
+      } else {
+        softWeight[v] = options.softFeatureWeight;
+        target[v] = zs;
+      }
+    } else if (count == 0 && haveSalient && features.isSalient[v] && options.salientWeight > 0) {
+      Vec3 d = features.salientDirection.row(v).transpose();
+      if (d.norm() > 0) {
+        // The four directions of the cross, mapped one by one: the mapping is not exactly equivariant under
+        // rotations by 90 degrees (intrinsic scaling), and the sign of a principal direction is arbitrary.
+        Vec3 dp = N[v].cross(d);
+        Complex t(0, 0);
+        for (const Vec3& dk : {Vec3(d), Vec3(dp), Vec3(-d), Vec3(-dp)})
+          t += std::polar(1.0, 4.0 * intrinsicAngleOf(mesh, P, v, N[v], X[v], dk));
+        softWeight[v] = options.salientWeight;
+        target[v] = std::abs(t) > 0 ? t / std::abs(t) : Complex(1, 0);
+      }
+    }
+  }
+}
+
+// Connected components; those without any constraint are solved as an eigenproblem.
+void FieldBuilder::components() {
+  for (int e = 0; e < ne; ++e) {
+    auto h = om.halfedge_handle(om.edge_handle(e), 0);
+    uf.unite(om.from_vertex_handle(h).idx(), om.to_vertex_handle(h).idx());
+  }
+  constrainedComp.assign(nv, 0);
+  for (int v = 0; v < nv; ++v)
+    if (out.vertexFixed[v] || softWeight[v] > 0) constrainedComp[uf.find(v)] = 1;
+  freeIndex.assign(nv, -1);
+  for (int v = 0; v < nv; ++v)
+    if (!out.vertexFixed[v]) freeIndex[v] = nFree++;
+  for (int v = 0; v < nv; ++v)
+    if (uf.find(v) == v && !constrainedComp[v] && freeIndex[v] >= 0) compRoots.push_back(v);
+  out.unconstrainedComponents = int(compRoots.size());
+}
+
+void FieldBuilder::solveField() {
+  z.assign(nv, Complex(0, 0));
+  for (int v = 0; v < nv; ++v)
+    if (out.vertexFixed[v]) z[v] = fixedValue[v];
+  if (nFree == 0) return;
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(2 * nFree);
+  const Eigen::SparseMatrix<double> K = connectionLaplacian(rhs);
+  FieldSolver solver;
+  factorize(K, solver);
+  reportProgress(progress, stage, 0.5);
+  Eigen::VectorXd x = solver.solve(rhs);
+  TMESH_CHECK(x.allFinite(), "cross field: solve failed");
+  if (!compRoots.empty()) inverseIteration(solver, x);
+  for (int v = 0; v < nv; ++v)
+    if (freeIndex[v] >= 0) z[v] = Complex(x[2 * freeIndex[v]], x[2 * freeIndex[v] + 1]);
+}
+
+/// The system of the free unknowns (two per vertex) and its right-hand side from the fixed values and soft targets.
+Eigen::SparseMatrix<double> FieldBuilder::connectionLaplacian(Eigen::VectorXd& rhs) {
+  std::vector<Eigen::Triplet<double>> trip;
+  trip.reserve(size_t(16) * ne + 4 * nv);
+  auto addRhs = [&](int i, Complex c) {
+    rhs[2 * i] += c.real();
+    rhs[2 * i + 1] += c.imag();
+  };
+  double traceA = 0, traceM = 0;
+  for (int e = 0; e < ne; ++e) {
+    auto h = om.halfedge_handle(om.edge_handle(e), 0);
+    int i = om.from_vertex_handle(h).idx(), j = om.to_vertex_handle(h).idx();
+    double w = weight[e];
+    Complex rho = std::polar(1.0, 4.0 * transport(h));
+    int fi = freeIndex[i], fj = freeIndex[j];
+    traceA += 2 * w;
+    if (fi >= 0) addComplex(trip, fi, fi, w);
+    if (fj >= 0) addComplex(trip, fj, fj, w);
+    if (fi >= 0 && fj >= 0) {
+      addComplex(trip, fj, fi, -w * rho);
+      addComplex(trip, fi, fj, -w * std::conj(rho));
+    } else if (fi >= 0) {
+      addRhs(fi, w * std::conj(rho) * z[j]);
+    } else if (fj >= 0) {
+      addRhs(fj, w * rho * z[i]);
+    }
+  }
+  for (int v = 0; v < nv; ++v) traceM += mass[v];
+  const double shift = traceM > 0 ? 1e-8 * traceA / traceM : 1e-8;
+  for (int v = 0; v < nv; ++v) {
+    int fv = freeIndex[v];
+    if (fv < 0) continue;
+    if (softWeight[v] > 0) {
+      addComplex(trip, fv, fv, softWeight[v]);
+      addRhs(fv, softWeight[v] * target[v]);
+    }
+    if (!constrainedComp[uf.find(v)]) addComplex(trip, fv, fv, shift * mass[v]);
+  }
+  Eigen::SparseMatrix<double> K(2 * nFree, 2 * nFree);
+  K.setFromTriplets(trip.begin(), trip.end());
+  return K;
+}
+
+void FieldBuilder::factorize(const Eigen::SparseMatrix<double>& K, FieldSolver& solver) const {
+  // Both components of a vertex one after the other, in the mesh's vertex order (Mesh::eliminationOrder), when no
+  // vertex is fixed: fixed feature vertices cut the graph along the feature curves, which METIS uses as separators
+  // (fandisk subdivided twice: a 29 % larger factor in the vertex order).
+  std::vector<int> order;
+  if (mesh.eliminationOrder.size() == size_t(nv) && nFree == nv && K.rows() >= detail::kSupernodalFromUnknowns) {
+    order.reserve(K.rows());
+    for (int v : mesh.eliminationOrder)
+      if (freeIndex[v] >= 0) order.push_back(2 * freeIndex[v]), order.push_back(2 * freeIndex[v] + 1);
+  }
+  TMESH_CHECK(solver.analyzePattern(K, order.empty() ? nullptr : &order) && solver.factorize(K),
+              "cross field: factorization of the connection Laplacian failed");
+}
+
+// Inverse power iteration on the unconstrained components (block diagonal, so they do not mix).
+void FieldBuilder::inverseIteration(const FieldSolver& solver, Eigen::VectorXd& x) {
+  Eigen::VectorXd y = Eigen::VectorXd::Zero(2 * nFree);
+  for (int v = 0; v < nv; ++v) {
+    int fv = freeIndex[v];
+    if (fv < 0 || constrainedComp[uf.find(v)]) continue;
+    double a = std::fmod(v * 2.399963229728653, kTwoPi); // deterministic, well spread start
+    y[2 * fv] = std::cos(a);
+    y[2 * fv + 1] = std::sin(a);
+  }
+  std::vector<double> norm2(nv, 0.0);
+  for (int it = 0; it < options.eigenIterations; ++it) {
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * nFree);
+    for (int v = 0; v < nv; ++v) {
+      int fv = freeIndex[v];
+      if (fv < 0 || constrainedComp[uf.find(v)]) continue;
+      b[2 * fv] = mass[v] * y[2 * fv];
+      b[2 * fv + 1] = mass[v] * y[2 * fv + 1];
+    }
+    y = solver.solve(b);
+    TMESH_CHECK(y.allFinite(), "cross field: eigen iteration failed");
+    std::fill(norm2.begin(), norm2.end(), 0.0);
+    for (int v = 0; v < nv; ++v) {
+      int fv = freeIndex[v];
+      if (fv < 0 || constrainedComp[uf.find(v)]) continue;
+      norm2[uf.find(v)] += mass[v] * (y[2 * fv] * y[2 * fv] + y[2 * fv + 1] * y[2 * fv + 1]);
+    }
+    for (int v = 0; v < nv; ++v) {
+      int fv = freeIndex[v];
+      if (fv < 0 || constrainedComp[uf.find(v)]) continue;
+      double s = norm2[uf.find(v)];
+      TMESH_CHECK(s > 0, "cross field: eigen iteration collapsed on the component of vertex " << v);
+      y[2 * fv] /= std::sqrt(s);
+      y[2 * fv + 1] /= std::sqrt(s);
+    }
+    reportProgress(progress, stage, 0.5 + 0.2 * (it + 1) / options.eigenIterations);
+  }
+  for (int v = 0; v < nv; ++v) {
+    int fv = freeIndex[v];
+    if (fv >= 0 && !constrainedComp[uf.find(v)]) x[2 * fv] = y[2 * fv], x[2 * fv + 1] = y[2 * fv + 1];
+  }
+}
+
+// Vertex angles, directions, matchings, energy.
+void FieldBuilder::vertexDirections() {
+  out.vertexAngle.resize(nv);
+  out.vertexDir.resize(nv, 3);
+  std::vector<Complex> unit(nv);
+  for (int v = 0; v < nv; ++v) {
+    double th = std::abs(z[v]) > 0 ? std::arg(z[v]) / 4.0 : 0.0;
+    // On a boundary vertex, use the representative of the cross that points into the surface (angles in [0, pi]).
+    if (th < 0 && om.is_boundary(om.vertex_handle(v))) th += 0.5 * M_PI;
+    out.vertexAngle[v] = th;
+    unit[v] = std::polar(1.0, 4.0 * th);
+    out.vertexDir.row(v) = directionOfIntrinsic(mesh, P, v, N[v], th).transpose();
+  }
+  out.edgeMatching.assign(ne, 0);
+  out.smoothnessEnergy = 0;
+  for (int e = 0; e < ne; ++e) {
+    auto h = om.halfedge_handle(om.edge_handle(e), 0);
+    int i = om.from_vertex_handle(h).idx(), j = om.to_vertex_handle(h).idx();
+    double r = transport(h);
+    long m = std::lround((out.vertexAngle[i] + r - out.vertexAngle[j]) / (0.5 * M_PI));
+    out.edgeMatching[e] = int(((m % 4) + 4) % 4);
+    out.smoothnessEnergy += weight[e] * std::norm(unit[j] - std::polar(1.0, 4.0 * r) * unit[i]);
+  }
+}
+
+// Facet field.
+void FieldBuilder::facetField() {
+  out.faceDir.resize(nf, 3);
+  out.faceFeatureEdge.assign(nf, -1);
+  for (int f = 0; f < nf; ++f) {
+    const FaceFrame& fr = frames[f];
+    Complex c(0, 0), first(0, 0);
+    for (auto h : om.fh_range(om.face_handle(f))) {
+      int v = om.from_vertex_handle(h).idx();
+      double alpha = P.corner[h.idx()];
+      double phiA = P.phi[h.idx()], phiB = phiA + P.scale[v] * alpha;
+      double psiA = angleInFrame(fr, pos(mesh, om.to_vertex_handle(h).idx()) - pos(mesh, v)), psiB = psiA + alpha;
+      double inFace = out.vertexAngle[v] + 0.5 * (psiA + psiB) - 0.5 * (phiA + phiB);
+      Complex zc = std::polar(1.0, 4.0 * inFace);
+      if (first == Complex(0, 0)) first = zc;
+      c += zc;
+    }
+    if (std::abs(c) < 1e-9) c = first;
+    double th = std::arg(c) / 4.0;
+    // Snap to the feature edge closest (modulo 90 degrees) to the averaged direction (hard alignment only).
+    double bestDist = 1e300;
+    for (auto h : om.fh_range(om.face_handle(f))) {
+      int e = om.edge_handle(h).idx();
+      if (!options.hardFeatureAlignment || !features.isFeatureEdge[e]) continue;
+      Vec3 d = pos(mesh, om.to_vertex_handle(h).idx()) - pos(mesh, om.from_vertex_handle(h).idx());
+      double dist = std::abs(reduceQuarter(angleInFrame(fr, d) - th));
+      if (dist < bestDist) {
+        bestDist = dist;
+        out.faceFeatureEdge[f] = e;
+        out.faceDir.row(f) = d.normalized().transpose();
+      }
+    }
+    if (out.faceFeatureEdge[f] < 0) out.faceDir.row(f) = (std::cos(th) * fr.x + std::sin(th) * fr.y).transpose();
+  }
+}
+
+void FieldBuilder::singularities() {
+  out.vertexQuarterIndex = facetFieldQuarterIndices(mesh, out.faceDir);
+  long total = 0;
+  for (int v = 0; v < nv; ++v) {
+    if (out.vertexQuarterIndex[v] != 0) out.singularities.push_back({v, out.vertexQuarterIndex[v]});
+    total += out.vertexQuarterIndex[v];
+  }
+  out.indexSum = total / 4.0;
+}
+
 } // namespace
 
 Eigen::VectorXi facetFieldQuarterIndices(const Mesh& mesh, const RowMatrixXd& faceDir) {
@@ -265,300 +624,23 @@ Eigen::VectorXi facetFieldQuarterIndices(const Mesh& mesh, const RowMatrixXd& fa
 
 CrossField computeCrossField(const Mesh& mesh, const Features& features, const CrossFieldOptions& options,
                              const ProgressCallback& progress) {
-  const auto& om = mesh.om;
-  const int nv = mesh.numVertices(), nf = mesh.numFaces(), ne = mesh.numEdges();
-  TMESH_REQUIRE(options.salientWeight >= 0, "option salientWeight must be >= 0, got " << options.salientWeight);
-  TMESH_REQUIRE(options.softFeatureWeight > 0,
-                "option softFeatureWeight must be > 0, got " << options.softFeatureWeight);
-  TMESH_REQUIRE(options.eigenIterations >= 1, "option eigenIterations must be >= 1, got " << options.eigenIterations);
-  TMESH_REQUIRE(int(features.isFeatureEdge.size()) == ne,
-                "features do not match the mesh: " << features.isFeatureEdge.size() << " edge flags for " << ne
-                                                   << " edges");
-  const bool haveSalient = int(features.isSalient.size()) == nv && features.salientDirection.rows() == nv;
+  checkCrossFieldInputs(features, options, mesh.numEdges());
   const std::string stage = "cross field";
   reportProgress(progress, stage, 0.0);
-
-  CrossField out;
-  VertexPolar P = vertexPolar(mesh);
-
-  // Vertex normals (angle-weighted) and frames.
-  std::vector<FaceFrame> frames(nf);
-  for (int f = 0; f < nf; ++f) frames[f] = faceFrame(mesh, f);
-  out.vertexNormal = RowMatrixXd::Zero(nv, 3);
-  for (auto h : om.halfedges()) {
-    if (om.is_boundary(h)) continue;
-    int v = om.from_vertex_handle(h).idx();
-    out.vertexNormal.row(v) += P.corner[h.idx()] * frames[om.face_handle(h).idx()].n.transpose();
-  }
-  out.vertexFrameX = RowMatrixXd::Zero(nv, 3);
-  std::vector<Vec3> N(nv), X(nv);
-  for (int v = 0; v < nv; ++v) {
-    Vec3 n = out.vertexNormal.row(v).transpose();
-    n = n.norm() > 0 ? Vec3(n.normalized()) : Vec3::UnitZ();
-    Vec3 x = Vec3::UnitX();
-    if (P.start[v].is_valid()) x = pos(mesh, om.to_vertex_handle(P.start[v]).idx()) - pos(mesh, v);
-    x -= x.dot(n) * n;
-    if (x.norm() == 0) x = (std::abs(n.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY()).cross(n);
-    x.normalize();
-    N[v] = n;
-    X[v] = x;
-    out.vertexNormal.row(v) = n.transpose();
-    out.vertexFrameX.row(v) = x.transpose();
-  }
-
-  // Transport per halfedge and weights per edge.
-  auto transport = [&](HalfedgeHandle h) {
-    return P.phi[om.opposite_halfedge_handle(h).idx()] + M_PI - P.phi[h.idx()];
-  };
-  std::vector<double> weight(ne, 0.0);
-  for (int e = 0; e < ne; ++e) {
-    auto eh = om.edge_handle(e);
-    double w = 0;
-    for (int s = 0; s < 2; ++s) {
-      auto h = om.halfedge_handle(eh, s);
-      if (om.is_boundary(h)) continue;
-      double a = P.corner[om.prev_halfedge_handle(h).idx()]; // angle opposite to the edge in face(h)
-      w += 0.5 * std::cos(a) / std::max(std::sin(a), 1e-12);
-    }
-    weight[e] = std::clamp(w, 1e-3, 1e3);
-  }
-  std::vector<double> mass(nv, 0.0);
-  for (int f = 0; f < nf; ++f) {
-    Vec3 a = pos(mesh, mesh.F(f, 0)), b = pos(mesh, mesh.F(f, 1)), c = pos(mesh, mesh.F(f, 2));
-    double a3 = 0.5 * (b - a).cross(c - a).norm() / 3.0;
-    for (int k = 0; k < 3; ++k) mass[mesh.F(f, k)] += a3;
-  }
+  FieldBuilder b(mesh, features, options, progress, stage);
+  b.vertexFrames();
+  b.edgeWeightsAndMasses();
   reportProgress(progress, stage, 0.1);
-
-  // Constraints: Dirichlet values on feature vertices, soft targets on salient vertices.
-  std::vector<Complex> fixedValue(nv, Complex(0, 0)), target(nv, Complex(0, 0));
-  std::vector<double> softWeight(nv, 0.0);
-  out.vertexFixed.assign(nv, 0);
-  for (int v = 0; v < nv; ++v) {
-    auto vh = om.vertex_handle(v);
-    Complex s(0, 0);
-    int count = 0;
-    for (auto h : om.voh_range(vh)) {
-      if (!features.isFeatureEdge[om.edge_handle(h).idx()]) continue;
-      s += std::polar(1.0, 4.0 * P.phi[h.idx()]);
-      ++count;
-    }
-    if (count > 0 && std::abs(s) > kConsistentFeatures * count) {
-      // Consistent feature tangents (a chain, a boundary, or edges meeting at multiples of 90 degrees).
-      Complex z = s / std::abs(s);
-      if (options.hardFeatureAlignment) {
-        out.vertexFixed[v] = 1;
-        fixedValue[v] = z;
-      } else {
-        softWeight[v] = options.softFeatureWeight;
-        target[v] = z;
-      }
-    } else if (count == 0 && haveSalient && features.isSalient[v] && options.salientWeight > 0) {
-      Vec3 d = features.salientDirection.row(v).transpose();
-      if (d.norm() > 0) {
-        // The four directions of the cross, mapped one by one: the mapping is not exactly equivariant under
-        // rotations by 90 degrees (intrinsic scaling), and the sign of a principal direction is arbitrary.
-        Vec3 dp = N[v].cross(d);
-        Complex t(0, 0);
-        for (const Vec3& dk : {Vec3(d), Vec3(dp), Vec3(-d), Vec3(-dp)})
-          t += std::polar(1.0, 4.0 * intrinsicAngleOf(mesh, P, v, N[v], X[v], dk));
-        softWeight[v] = options.salientWeight;
-        target[v] = std::abs(t) > 0 ? t / std::abs(t) : Complex(1, 0);
-      }
-    }
-  }
-
-  // Connected components; those without any constraint are solved as an eigenproblem.
-  detail::UnionFind uf(nv);
-  for (int e = 0; e < ne; ++e) {
-    auto h = om.halfedge_handle(om.edge_handle(e), 0);
-    uf.unite(om.from_vertex_handle(h).idx(), om.to_vertex_handle(h).idx());
-  }
-  std::vector<char> constrainedComp(nv, 0);
-  for (int v = 0; v < nv; ++v)
-    if (out.vertexFixed[v] || softWeight[v] > 0) constrainedComp[uf.find(v)] = 1;
-  std::vector<int> freeIndex(nv, -1);
-  int nFree = 0;
-  for (int v = 0; v < nv; ++v)
-    if (!out.vertexFixed[v]) freeIndex[v] = nFree++;
-  std::vector<int> compRoots;
-  for (int v = 0; v < nv; ++v)
-    if (uf.find(v) == v && !constrainedComp[v] && freeIndex[v] >= 0) compRoots.push_back(v);
-  out.unconstrainedComponents = int(compRoots.size());
-
-  std::vector<Complex> z(nv, Complex(0, 0));
-  for (int v = 0; v < nv; ++v)
-    if (out.vertexFixed[v]) z[v] = fixedValue[v];
-  if (nFree > 0) {
-    std::vector<Eigen::Triplet<double>> trip;
-    trip.reserve(size_t(16) * ne + 4 * nv);
-    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(2 * nFree);
-    auto addRhs = [&](int i, Complex c) {
-      rhs[2 * i] += c.real();
-      rhs[2 * i + 1] += c.imag();
-    };
-    double traceA = 0, traceM = 0;
-    for (int e = 0; e < ne; ++e) {
-      auto h = om.halfedge_handle(om.edge_handle(e), 0);
-      int i = om.from_vertex_handle(h).idx(), j = om.to_vertex_handle(h).idx();
-      double w = weight[e];
-      Complex rho = std::polar(1.0, 4.0 * transport(h));
-      int fi = freeIndex[i], fj = freeIndex[j];
-      traceA += 2 * w;
-      if (fi >= 0) addComplex(trip, fi, fi, w);
-      if (fj >= 0) addComplex(trip, fj, fj, w);
-      if (fi >= 0 && fj >= 0) {
-        addComplex(trip, fj, fi, -w * rho);
-        addComplex(trip, fi, fj, -w * std::conj(rho));
-      } else if (fi >= 0) {
-        addRhs(fi, w * std::conj(rho) * z[j]);
-      } else if (fj >= 0) {
-        addRhs(fj, w * rho * z[i]);
-      }
-    }
-    for (int v = 0; v < nv; ++v) traceM += mass[v];
-    const double shift = traceM > 0 ? 1e-8 * traceA / traceM : 1e-8;
-    for (int v = 0; v < nv; ++v) {
-      int fv = freeIndex[v];
-      if (fv < 0) continue;
-      if (softWeight[v] > 0) {
-        addComplex(trip, fv, fv, softWeight[v]);
-        addRhs(fv, softWeight[v] * target[v]);
-      }
-      if (!constrainedComp[uf.find(v)]) addComplex(trip, fv, fv, shift * mass[v]);
-    }
-    Eigen::SparseMatrix<double> K(2 * nFree, 2 * nFree);
-    K.setFromTriplets(trip.begin(), trip.end());
-    // Simplicial LDL^T for small meshes, CHOLMOD supernodal from detail::kSupernodalFromUnknowns on.
-    detail::SparseCholesky<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>> solver;
-    // Both components of a vertex one after the other, in the mesh's vertex order (Mesh::eliminationOrder), when no
-    // vertex is fixed: fixed feature vertices cut the graph along the feature curves, which METIS uses as separators
-    // (fandisk subdivided twice: a 29 % larger factor in the vertex order).
-    std::vector<int> order;
-    if (mesh.eliminationOrder.size() == size_t(nv) && nFree == nv && K.rows() >= detail::kSupernodalFromUnknowns) {
-      order.reserve(K.rows());
-      for (int v : mesh.eliminationOrder)
-        if (freeIndex[v] >= 0) order.push_back(2 * freeIndex[v]), order.push_back(2 * freeIndex[v] + 1);
-    }
-    TMESH_CHECK(solver.analyzePattern(K, order.empty() ? nullptr : &order) && solver.factorize(K),
-                "cross field: factorization of the connection Laplacian failed");
-    reportProgress(progress, stage, 0.5);
-    Eigen::VectorXd x = solver.solve(rhs);
-    TMESH_CHECK(x.allFinite(), "cross field: solve failed");
-    if (!compRoots.empty()) {
-      // Inverse power iteration on the unconstrained components (block diagonal, so they do not mix).
-      Eigen::VectorXd y = Eigen::VectorXd::Zero(2 * nFree);
-      for (int v = 0; v < nv; ++v) {
-        int fv = freeIndex[v];
-        if (fv < 0 || constrainedComp[uf.find(v)]) continue;
-        double a = std::fmod(v * 2.399963229728653, kTwoPi); // deterministic, well spread start
-        y[2 * fv] = std::cos(a);
-        y[2 * fv + 1] = std::sin(a);
-      }
-      std::vector<double> norm2(nv, 0.0);
-      for (int it = 0; it < options.eigenIterations; ++it) {
-        Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * nFree);
-        for (int v = 0; v < nv; ++v) {
-          int fv = freeIndex[v];
-          if (fv < 0 || constrainedComp[uf.find(v)]) continue;
-          b[2 * fv] = mass[v] * y[2 * fv];
-          b[2 * fv + 1] = mass[v] * y[2 * fv + 1];
-        }
-        y = solver.solve(b);
-        TMESH_CHECK(y.allFinite(), "cross field: eigen iteration failed");
-        std::fill(norm2.begin(), norm2.end(), 0.0);
-        for (int v = 0; v < nv; ++v) {
-          int fv = freeIndex[v];
-          if (fv < 0 || constrainedComp[uf.find(v)]) continue;
-          norm2[uf.find(v)] += mass[v] * (y[2 * fv] * y[2 * fv] + y[2 * fv + 1] * y[2 * fv + 1]);
-        }
-        for (int v = 0; v < nv; ++v) {
-          int fv = freeIndex[v];
-          if (fv < 0 || constrainedComp[uf.find(v)]) continue;
-          double s = norm2[uf.find(v)];
-          TMESH_CHECK(s > 0, "cross field: eigen iteration collapsed on the component of vertex " << v);
-          y[2 * fv] /= std::sqrt(s);
-          y[2 * fv + 1] /= std::sqrt(s);
-        }
-        reportProgress(progress, stage, 0.5 + 0.2 * (it + 1) / options.eigenIterations);
-      }
-      for (int v = 0; v < nv; ++v) {
-        int fv = freeIndex[v];
-        if (fv >= 0 && !constrainedComp[uf.find(v)]) x[2 * fv] = y[2 * fv], x[2 * fv + 1] = y[2 * fv + 1];
-      }
-    }
-    for (int v = 0; v < nv; ++v)
-      if (freeIndex[v] >= 0) z[v] = Complex(x[2 * freeIndex[v]], x[2 * freeIndex[v] + 1]);
-  }
+  b.constraints();
+  b.components();
+  b.solveField();
   reportProgress(progress, stage, 0.75);
-
-  // Vertex angles, directions, matchings, energy.
-  out.vertexAngle.resize(nv);
-  out.vertexDir.resize(nv, 3);
-  std::vector<Complex> unit(nv);
-  for (int v = 0; v < nv; ++v) {
-    double th = std::abs(z[v]) > 0 ? std::arg(z[v]) / 4.0 : 0.0;
-    // On a boundary vertex, use the representative of the cross that points into the surface (angles in [0, pi]).
-    if (th < 0 && om.is_boundary(om.vertex_handle(v))) th += 0.5 * M_PI;
-    out.vertexAngle[v] = th;
-    unit[v] = std::polar(1.0, 4.0 * th);
-    out.vertexDir.row(v) = directionOfIntrinsic(mesh, P, v, N[v], th).transpose();
-  }
-  out.edgeMatching.assign(ne, 0);
-  out.smoothnessEnergy = 0;
-  for (int e = 0; e < ne; ++e) {
-    auto h = om.halfedge_handle(om.edge_handle(e), 0);
-    int i = om.from_vertex_handle(h).idx(), j = om.to_vertex_handle(h).idx();
-    double r = transport(h);
-    long m = std::lround((out.vertexAngle[i] + r - out.vertexAngle[j]) / (0.5 * M_PI));
-    out.edgeMatching[e] = int(((m % 4) + 4) % 4);
-    out.smoothnessEnergy += weight[e] * std::norm(unit[j] - std::polar(1.0, 4.0 * r) * unit[i]);
-  }
-
-  // Facet field.
-  out.faceDir.resize(nf, 3);
-  out.faceFeatureEdge.assign(nf, -1);
-  for (int f = 0; f < nf; ++f) {
-    const FaceFrame& fr = frames[f];
-    Complex c(0, 0), first(0, 0);
-    for (auto h : om.fh_range(om.face_handle(f))) {
-      int v = om.from_vertex_handle(h).idx();
-      double alpha = P.corner[h.idx()];
-      double phiA = P.phi[h.idx()], phiB = phiA + P.scale[v] * alpha;
-      double psiA = angleInFrame(fr, pos(mesh, om.to_vertex_handle(h).idx()) - pos(mesh, v)), psiB = psiA + alpha;
-      double inFace = out.vertexAngle[v] + 0.5 * (psiA + psiB) - 0.5 * (phiA + phiB);
-      Complex zc = std::polar(1.0, 4.0 * inFace);
-      if (first == Complex(0, 0)) first = zc;
-      c += zc;
-    }
-    if (std::abs(c) < 1e-9) c = first;
-    double th = std::arg(c) / 4.0;
-    // Snap to the feature edge closest (modulo 90 degrees) to the averaged direction (hard alignment only).
-    double bestDist = 1e300;
-    for (auto h : om.fh_range(om.face_handle(f))) {
-      int e = om.edge_handle(h).idx();
-      if (!options.hardFeatureAlignment || !features.isFeatureEdge[e]) continue;
-      Vec3 d = pos(mesh, om.to_vertex_handle(h).idx()) - pos(mesh, om.from_vertex_handle(h).idx());
-      double dist = std::abs(reduceQuarter(angleInFrame(fr, d) - th));
-      if (dist < bestDist) {
-        bestDist = dist;
-        out.faceFeatureEdge[f] = e;
-        out.faceDir.row(f) = d.normalized().transpose();
-      }
-    }
-    if (out.faceFeatureEdge[f] < 0) out.faceDir.row(f) = (std::cos(th) * fr.x + std::sin(th) * fr.y).transpose();
-  }
+  b.vertexDirections();
+  b.facetField();
   reportProgress(progress, stage, 0.9);
-
-  out.vertexQuarterIndex = facetFieldQuarterIndices(mesh, out.faceDir);
-  long total = 0;
-  for (int v = 0; v < nv; ++v) {
-    if (out.vertexQuarterIndex[v] != 0) out.singularities.push_back({v, out.vertexQuarterIndex[v]});
-    total += out.vertexQuarterIndex[v];
-  }
-  out.indexSum = total / 4.0;
+  b.singularities();
   reportProgress(progress, stage, 1.0);
-  return out;
+  return std::move(b.out);
 }
 
 } // namespace tmesh

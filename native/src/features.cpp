@@ -39,10 +39,7 @@ double signedDihedral(const Mesh& mesh, int e) {
   return (pos(mesh, apex1) - pos(mesh, from)).dot(n0) > 0 ? -a : a;
 }
 
-} // namespace
-
-Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const RowMatrixXi& userFeatureEdges,
-                        const ProgressCallback& progress) {
+void checkFeatureInputs(const FeatureOptions& options, const RowMatrixXi& userFeatureEdges) {
   TMESH_REQUIRE(options.sharpAngleDegrees > 0 && options.sharpAngleDegrees < 180,
                 "option sharpAngleDegrees must be in (0, 180), got " << options.sharpAngleDegrees);
   TMESH_REQUIRE(options.curvatureSmoothingRings >= 0,
@@ -60,15 +57,46 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
   TMESH_REQUIRE(userFeatureEdges.rows() == 0 || userFeatureEdges.cols() == 2,
                 "user feature edges must be a #K by 2 array, got " << userFeatureEdges.rows() << " by "
                                                                    << userFeatureEdges.cols());
-  const auto& om = mesh.om;
-  const int nv = mesh.numVertices(), ne = mesh.numEdges(), nf = mesh.numFaces();
-  const std::string stage = "features";
-  reportProgress(progress, stage, 0.0);
+}
 
+/// The steps of detectFeatures and the state they hand on, in the order detectFeatures calls them.
+struct FeatureDetector {
+  FeatureDetector(const Mesh& mesh, const FeatureOptions& options, const ProgressCallback& progress,
+                  const std::string& stage)
+      : mesh(mesh), om(mesh.om), options(options), progress(progress), stage(stage), nv(mesh.numVertices()),
+        ne(mesh.numEdges()), nf(mesh.numFaces()) {}
+
+  const Mesh& mesh;
+  const TriMesh& om;
+  const FeatureOptions& options;
+  const ProgressCallback& progress;
+  const std::string& stage;
+  const int nv, ne, nf;
   Features out;
+  std::vector<double> beta;   // per edge: signed dihedral angle (0 on the boundary)
+  std::vector<Vec3> normal;   // per vertex
+  std::vector<double> area;   // per vertex
+  std::vector<Mat3> T;        // per vertex: curvature tensor
+
+  void sharpEdges();
+  void dropSmallSharpComponents();
+  void countSharpEdges();
+  void addUserEdges(const RowMatrixXi& userFeatureEdges);
+  void listFeatureEdges();
+  void featureCorners();
+  void normalsAndAreas();
+  void normalCycleTensors();
+  void smoothTensorsOverRings();
+  void smoothTensorsOverRadius();
+  void principalCurvatures();
+  void ridges();
+  void ridgeStrengths(const std::vector<double>& dominant);
+};
+
+void FeatureDetector::sharpEdges() {
   out.isFeatureEdge.assign(ne, 0);
   const double sharp = options.sharpAngleDegrees * M_PI / 180.0;
-  std::vector<double> beta(ne, 0.0);
+  beta.assign(ne, 0.0);
   for (int e = 0; e < ne; ++e) {
     auto eh = om.edge_handle(e);
     if (om.is_boundary(eh)) {
@@ -78,27 +106,34 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     beta[e] = signedDihedral(mesh, e);
     if (std::abs(dihedralAngle(mesh, e)) > sharp) out.isFeatureEdge[e] = 1;
   }
-  if (options.minSharpComponentEdges > 1) {
-    // Drop small connected sets of sharp edges (noise on scanned or smooth meshes).
-    detail::UnionFind uf(nv);
-    auto ends = [&](int e) {
-      auto h = om.halfedge_handle(om.edge_handle(e), 0);
-      return std::make_pair(om.from_vertex_handle(h).idx(), om.to_vertex_handle(h).idx());
-    };
-    for (int e = 0; e < ne; ++e)
-      if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) uf.unite(ends(e).first, ends(e).second);
-    std::vector<int> count(nv, 0);
-    for (int e = 0; e < ne; ++e)
-      if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) ++count[uf.find(ends(e).first)];
-    for (int e = 0; e < ne; ++e)
-      if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e)) &&
-          count[uf.find(ends(e).first)] < options.minSharpComponentEdges) {
-        out.isFeatureEdge[e] = 0;
-        ++out.droppedSharpEdges;
-      }
-  }
+}
+
+// Drop small connected sets of sharp edges (noise on scanned or smooth meshes).
+void FeatureDetector::dropSmallSharpComponents() {
+  detail::UnionFind uf(nv);
+  auto ends = [&](int e) {
+    auto h = om.halfedge_handle(om.edge_handle(e), 0);
+    return std::make_pair(om.from_vertex_handle(h).idx(), om.to_vertex_handle(h).idx());
+  };
+  for (int e = 0; e < ne; ++e)
+    if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) uf.unite(ends(e).first, ends(e).second);
+  std::vector<int> count(nv, 0);
+  for (int e = 0; e < ne; ++e)
+    if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) ++count[uf.find(ends(e).first)];
+  for (int e = 0; e < ne; ++e)
+    if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e)) &&
+        count[uf.find(ends(e).first)] < options.minSharpComponentEdges) {
+      out.isFeatureEdge[e] = 0;
+      ++out.droppedSharpEdges;
+    }
+}
+
+void FeatureDetector::countSharpEdges() {
   for (int e = 0; e < ne; ++e)
     if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) ++out.sharpEdgeCount;
+}
+
+void FeatureDetector::addUserEdges(const RowMatrixXi& userFeatureEdges) {
   for (int k = 0; k < int(userFeatureEdges.rows()); ++k) {
     int a = userFeatureEdges(k, 0), b = userFeatureEdges(k, 1);
     TMESH_REQUIRE(a >= 0 && a < nv && b >= 0 && b < nv && a != b,
@@ -113,10 +148,15 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
       ++out.userEdgeCount;
     }
   }
+}
+
+void FeatureDetector::listFeatureEdges() {
   for (int e = 0; e < ne; ++e)
     if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) out.featureEdges.push_back(e);
+}
 
-  // Feature degree and corners.
+// Feature degree and corners.
+void FeatureDetector::featureCorners() {
   out.featureDegree.assign(nv, 0);
   out.isFeatureCorner.assign(nv, 0);
   const double cornerTurn = options.cornerAngleDegrees * M_PI / 180.0;
@@ -134,13 +174,14 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
       if (turning > cornerTurn) out.isFeatureCorner[v] = 1;
     }
   }
-  reportProgress(progress, stage, 0.2);
+}
 
-  // Vertex normals (angle-weighted) and barycentric areas.
+// Vertex normals (angle-weighted) and barycentric areas.
+void FeatureDetector::normalsAndAreas() {
   std::vector<Vec3> fn(nf);
   for (int f = 0; f < nf; ++f) fn[f] = faceNormal(mesh, f);
-  std::vector<Vec3> normal(nv, Vec3::Zero());
-  std::vector<double> area(nv, 0.0);
+  normal.assign(nv, Vec3::Zero());
+  area.assign(nv, 0.0);
   for (int f = 0; f < nf; ++f) {
     Vec3 p[3] = {pos(mesh, mesh.F(f, 0)), pos(mesh, mesh.F(f, 1)), pos(mesh, mesh.F(f, 2))};
     double a3 = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).norm() / 3.0;
@@ -156,9 +197,11 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     normal[v] = l > 0 ? Vec3(normal[v] / l) : Vec3(0, 0, 1);
     out.vertexNormal.row(v) = normal[v].transpose();
   }
+}
 
-  // Normal-cycle tensor per vertex, feature edges left out.
-  std::vector<Mat3> T(nv, Mat3::Zero());
+// Normal-cycle tensor per vertex, feature edges left out.
+void FeatureDetector::normalCycleTensors() {
+  T.assign(nv, Mat3::Zero());
   for (int e = 0; e < ne; ++e) {
     if (out.isFeatureEdge[e] || beta[e] == 0) continue;
     auto h = om.halfedge_handle(om.edge_handle(e), 0);
@@ -172,7 +215,10 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
   }
   for (int v = 0; v < nv; ++v)
     if (area[v] > 0) T[v] /= area[v];
-  // Smoothing: area-weighted averages over neighbours not separated by a feature edge.
+}
+
+// Smoothing: area-weighted averages over neighbours not separated by a feature edge.
+void FeatureDetector::smoothTensorsOverRings() {
   for (int it = 0; it < options.curvatureSmoothingRings; ++it) {
     std::vector<Mat3> S(nv);
     for (int v = 0; v < nv; ++v) {
@@ -189,60 +235,64 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     T.swap(S);
     reportProgress(progress, stage, 0.2 + 0.4 * (it + 1) / options.curvatureSmoothingRings);
   }
-  // Fixed geometric scale: where the rings reach less far than curvatureRadius, minimize
-  //   sum_v area_v |T'_v - T_v|^2 + t sum_e w_e |T'_a - T'_b|^2   (e not a feature edge, w_e = cotan weight >= 0)
-  // per tensor entry, i.e. (A + t L) T' = A T: a screened Poisson smoothing of length sqrt(t).
+}
+
+// Fixed geometric scale: where the rings reach less far than curvatureRadius, minimize
+//   sum_v area_v |T'_v - T_v|^2 + t sum_e w_e |T'_a - T'_b|^2   (e not a feature edge, w_e = cotan weight >= 0)
+// per tensor entry, i.e. (A + t L) T' = A T: a screened Poisson smoothing of length sqrt(t).
+void FeatureDetector::smoothTensorsOverRadius() {
   const double radius = options.curvatureRadius * mesh.stats.diagonal;
   const double reach = (options.curvatureSmoothingRings + 1) * mesh.stats.meanEdgeLength;
-  if (radius > reach) {
-    const double t = radius * radius - reach * reach;
-    std::vector<Eigen::Triplet<double>> trip;
-    trip.reserve(size_t(nv) + 3 * size_t(ne));
-    for (int v = 0; v < nv; ++v) trip.emplace_back(v, v, area[v]);
-    for (int e = 0; e < ne; ++e) {
-      if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) continue;
-      double w = 0;
-      for (int k = 0; k < 2; ++k) {
-        auto h = om.halfedge_handle(om.edge_handle(e), k);
-        if (om.is_boundary(h)) continue;
-        Vec3 apex = pos(mesh, om.to_vertex_handle(om.next_halfedge_handle(h)).idx());
-        Vec3 x = pos(mesh, om.from_vertex_handle(h).idx()) - apex, y = pos(mesh, om.to_vertex_handle(h).idx()) - apex;
-        double s = x.cross(y).norm();
-        if (s > 0) w += 0.5 * x.dot(y) / s;
-      }
-      if (w <= 0) continue;
-      auto h = om.halfedge_handle(om.edge_handle(e), 0);
-      const int a = om.from_vertex_handle(h).idx(), b = om.to_vertex_handle(h).idx();
-      trip.emplace_back(a, a, t * w);
-      trip.emplace_back(b, b, t * w);
-      trip.emplace_back(std::max(a, b), std::min(a, b), -t * w);
+  if (!(radius > reach)) return;
+  const double t = radius * radius - reach * reach;
+  std::vector<Eigen::Triplet<double>> trip;
+  trip.reserve(size_t(nv) + 3 * size_t(ne));
+  for (int v = 0; v < nv; ++v) trip.emplace_back(v, v, area[v]);
+  for (int e = 0; e < ne; ++e) {
+    if (out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e))) continue;
+    double w = 0;
+    for (int k = 0; k < 2; ++k) {
+      auto h = om.halfedge_handle(om.edge_handle(e), k);
+      if (om.is_boundary(h)) continue;
+      Vec3 apex = pos(mesh, om.to_vertex_handle(om.next_halfedge_handle(h)).idx());
+      Vec3 x = pos(mesh, om.from_vertex_handle(h).idx()) - apex, y = pos(mesh, om.to_vertex_handle(h).idx()) - apex;
+      double s = x.cross(y).norm();
+      if (s > 0) w += 0.5 * x.dot(y) / s;
     }
-    Eigen::SparseMatrix<double> M(nv, nv);
-    M.setFromTriplets(trip.begin(), trip.end());
-    // Supernodal from 50k unknowns (vertices) on, where the two-unknown systems switch at the same vertex count:
-    // Eigen's simplicial factorization with AMD fills badly there (holes3 subdivided twice, 94k vertices: this stage
-    // 2.7-3.2 -> 1.9-2.4 s; joint subdivided once 4.7 -> 3.0 s).
-    detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> solver(
-        detail::kSupernodalFromUnknowns / 2);
-    // The mesh's vertex order is this graph's own unless feature edges are missing from it; then METIS orders it, as
-    // the cross field and the parametrization do with feature curves (there the vertex order's factors were 29-30 %
-    // larger on fandisk subdivided twice; this system's was not measured).
-    const std::vector<int>* order =
-        mesh.eliminationOrder.size() == size_t(nv) && out.featureEdges.empty() ? &mesh.eliminationOrder : nullptr;
-    TMESH_CHECK(solver.analyzePattern(M, order) && solver.factorize(M),
-                "features: the curvature smoothing system could not be factored");
-    Eigen::VectorXd rhs(nv);
-    for (int i = 0; i < 3; ++i)
-      for (int j = i; j < 3; ++j) {
-        for (int v = 0; v < nv; ++v) rhs[v] = area[v] * T[v](i, j);
-        const Eigen::VectorXd sol = solver.solve(rhs);
-        for (int v = 0; v < nv; ++v) T[v](i, j) = T[v](j, i) = sol[v];
-      }
-    out.curvatureSmoothingLength = std::sqrt(t);
+    if (w <= 0) continue;
+    auto h = om.halfedge_handle(om.edge_handle(e), 0);
+    const int a = om.from_vertex_handle(h).idx(), b = om.to_vertex_handle(h).idx();
+    trip.emplace_back(a, a, t * w);
+    trip.emplace_back(b, b, t * w);
+    trip.emplace_back(std::max(a, b), std::min(a, b), -t * w);
   }
+  Eigen::SparseMatrix<double> M(nv, nv);
+  M.setFromTriplets(trip.begin(), trip.end());
+  // Supernodal from 50k unknowns (vertices) on, where the two-unknown systems switch at the same vertex count:
+  // Eigen's simplicial factorization with AMD fills badly there (holes3 subdivided twice, 94k vertices: this stage
+  // 2.7-3.2 -> 1.9-2.4 s; joint subdivided once 4.7 -> 3.0 s).
+  detail::SparseCholesky<Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> solver(
+      detail::kSupernodalFromUnknowns / 2);
+  // The mesh's vertex order is this graph's own unless feature edges are missing from it; then METIS orders it, as
+  // the cross field and the parametrization do with feature curves (there the vertex order's factors were 29-30 %
+  // larger on fandisk subdivided twice; this system's was not measured).
+  const std::vector<int>* order =
+      mesh.eliminationOrder.size() == size_t(nv) && out.featureEdges.empty() ? &mesh.eliminationOrder : nullptr;
+  TMESH_CHECK(solver.analyzePattern(M, order) && solver.factorize(M),
+              "features: the curvature smoothing system could not be factored");
+  Eigen::VectorXd rhs(nv);
+  for (int i = 0; i < 3; ++i)
+    for (int j = i; j < 3; ++j) {
+      for (int v = 0; v < nv; ++v) rhs[v] = area[v] * T[v](i, j);
+      const Eigen::VectorXd sol = solver.solve(rhs);
+      for (int v = 0; v < nv; ++v) T[v](i, j) = T[v](j, i) = sol[v];
+    }
+  out.curvatureSmoothingLength = std::sqrt(t);
+}
 
-  // Principal curvatures and directions. The tensor's eigenvector of curvature k is perpendicular to the direction
-  // of curvature k (edges along a ridge carry its bending), hence the swap below.
+// Principal curvatures and directions. The tensor's eigenvector of curvature k is perpendicular to the direction
+// of curvature k (edges along a ridge carry its bending), hence the swap below.
+void FeatureDetector::principalCurvatures() {
   out.principalMin.resize(nv, 3);
   out.principalMax.resize(nv, 3);
   out.curvatureMin.resize(nv);
@@ -260,73 +310,102 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
     out.principalMin.row(v) = v1.transpose();
     out.principalMax.row(v) = n.cross(v1).transpose();
   }
-  reportProgress(progress, stage, 0.7);
+}
 
-  // Ridge / valley vertices.
+// Ridge / valley vertices.
+void FeatureDetector::ridges() {
   out.ridgeType.assign(nv, 0);
   out.ridgeStrength = Eigen::VectorXd::Zero(nv);
   out.isSalient.assign(nv, 0);
   out.salientDirection = RowMatrixXd::Zero(nv, 3);
-  if (options.ridgeThreshold > 0) {
-    const double h = mesh.stats.meanEdgeLength > 0 ? mesh.stats.meanEdgeLength : 1.0;
-    std::vector<double> dominant(nv, 0.0);
-    auto dominantOf = [&](int u, int type) { return type > 0 ? out.curvatureMax[u] : -out.curvatureMin[u]; };
-    for (int v = 0; v < nv; ++v) {
-      if (out.featureDegree[v] > 0 || om.is_boundary(om.vertex_handle(v))) continue;
-      double kmax = out.curvatureMax[v], kmin = out.curvatureMin[v];
-      int type = 0;
-      if (kmax > 0 && kmax >= options.salientAnisotropy * std::abs(kmin) && kmax * h >= options.salientMinBending)
-        type = 1;
-      else if (kmin < 0 && -kmin >= options.salientAnisotropy * std::abs(kmax) &&
-               -kmin * h >= options.salientMinBending)
-        type = -1;
-      if (!type) continue;
-      Vec3 d = type > 0 ? Vec3(out.principalMax.row(v).transpose()) : Vec3(out.principalMin.row(v).transpose());
-      double k = dominantOf(v, type);
-      bool isMax = true;
-      const Vec3& n = normal[v];
-      for (auto hh : om.voh_range(om.vertex_handle(v))) {
-        int u = om.to_vertex_handle(hh).idx();
-        Vec3 w = pos(mesh, u) - pos(mesh, v);
-        w -= w.dot(n) * n;
-        double l = w.norm();
-        if (l == 0 || std::abs(w.dot(d)) < 0.5 * l) continue; // not across the ridge
-        if (dominantOf(u, type) > k * (1 + 1e-7)) {
-          isMax = false;
-          break;
-        }
-      }
-      if (isMax) {
-        out.ridgeType[v] = char(type);
-        dominant[v] = k;
+  if (!(options.ridgeThreshold > 0)) return;
+  const double h = mesh.stats.meanEdgeLength > 0 ? mesh.stats.meanEdgeLength : 1.0;
+  std::vector<double> dominant(nv, 0.0);
+  auto dominantOf = [&](int u, int type) { return type > 0 ? out.curvatureMax[u] : -out.curvatureMin[u]; };
+  for (int v = 0; v < nv; ++v) {
+    if (out.featureDegree[v] > 0 || om.is_boundary(om.vertex_handle(v))) continue;
+    double kmax = out.curvatureMax[v], kmin = out.curvatureMin[v];
+    int type = 0;
+    if (kmax > 0 && kmax >= options.salientAnisotropy * std::abs(kmin) && kmax * h >= options.salientMinBending)
+      type = 1;
+    else if (kmin < 0 && -kmin >= options.salientAnisotropy * std::abs(kmax) &&
+             -kmin * h >= options.salientMinBending)
+      type = -1;
+    if (!type) continue;
+    Vec3 d = type > 0 ? Vec3(out.principalMax.row(v).transpose()) : Vec3(out.principalMin.row(v).transpose());
+    double k = dominantOf(v, type);
+    bool isMax = true;
+    const Vec3& n = normal[v];
+    for (auto hh : om.voh_range(om.vertex_handle(v))) {
+      int u = om.to_vertex_handle(hh).idx();
+      Vec3 w = pos(mesh, u) - pos(mesh, v);
+      w -= w.dot(n) * n;
+      double l = w.norm();
+      if (l == 0 || std::abs(w.dot(d)) < 0.5 * l) continue; // not across the ridge
+      if (dominantOf(u, type) > k * (1 + 1e-7)) {
+        isMax = false;
+        break;
       }
     }
-    detail::UnionFind uf(nv);
-    for (int e = 0; e < ne; ++e) {
-      if (out.isFeatureEdge[e]) continue;
-      auto hh = om.halfedge_handle(om.edge_handle(e), 0);
-      int a = om.from_vertex_handle(hh).idx(), b = om.to_vertex_handle(hh).idx();
-      if (out.ridgeType[a] != 0 && out.ridgeType[a] == out.ridgeType[b]) uf.unite(a, b);
-    }
-    std::vector<double> strength(nv, 0.0);
-    for (int e = 0; e < ne; ++e) {
-      if (out.isFeatureEdge[e]) continue;
-      auto hh = om.halfedge_handle(om.edge_handle(e), 0);
-      int a = om.from_vertex_handle(hh).idx(), b = om.to_vertex_handle(hh).idx();
-      if (out.ridgeType[a] != 0 && out.ridgeType[a] == out.ridgeType[b])
-        strength[uf.find(a)] += 0.5 * (dominant[a] + dominant[b]) * (pos(mesh, a) - pos(mesh, b)).norm();
-    }
-    for (int v = 0; v < nv; ++v) {
-      if (!out.ridgeType[v]) continue;
-      out.ridgeStrength[v] = strength[uf.find(v)];
-      if (out.ridgeStrength[v] >= options.ridgeThreshold) {
-        out.isSalient[v] = 1;
-        out.salientDirection.row(v) = out.ridgeType[v] > 0 ? out.principalMax.row(v) : out.principalMin.row(v);
-      }
+    if (isMax) {
+      out.ridgeType[v] = char(type);
+      dominant[v] = k;
     }
   }
+  ridgeStrengths(dominant);
+}
+
+/// Strength of each ridge (the bending summed along its edges) and the salient vertices.
+void FeatureDetector::ridgeStrengths(const std::vector<double>& dominant) {
+  detail::UnionFind uf(nv);
+  for (int e = 0; e < ne; ++e) {
+    if (out.isFeatureEdge[e]) continue;
+    auto hh = om.halfedge_handle(om.edge_handle(e), 0);
+    int a = om.from_vertex_handle(hh).idx(), b = om.to_vertex_handle(hh).idx();
+    if (out.ridgeType[a] != 0 && out.ridgeType[a] == out.ridgeType[b]) uf.unite(a, b);
+  }
+  std::vector<double> strength(nv, 0.0);
+  for (int e = 0; e < ne; ++e) {
+    if (out.isFeatureEdge[e]) continue;
+    auto hh = om.halfedge_handle(om.edge_handle(e), 0);
+    int a = om.from_vertex_handle(hh).idx(), b = om.to_vertex_handle(hh).idx();
+    if (out.ridgeType[a] != 0 && out.ridgeType[a] == out.ridgeType[b])
+      strength[uf.find(a)] += 0.5 * (dominant[a] + dominant[b]) * (pos(mesh, a) - pos(mesh, b)).norm();
+  }
+  for (int v = 0; v < nv; ++v) {
+    if (!out.ridgeType[v]) continue;
+    out.ridgeStrength[v] = strength[uf.find(v)];
+    if (out.ridgeStrength[v] >= options.ridgeThreshold) {
+      out.isSalient[v] = 1;
+      out.salientDirection.row(v) = out.ridgeType[v] > 0 ? out.principalMax.row(v) : out.principalMin.row(v);
+    }
+  }
+}
+
+} // namespace
+
+Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const RowMatrixXi& userFeatureEdges,
+                        const ProgressCallback& progress) {
+  checkFeatureInputs(options, userFeatureEdges);
+  const std::string stage = "features";
+  reportProgress(progress, stage, 0.0);
+  FeatureDetector d(mesh, options, progress, stage);
+  d.sharpEdges();
+  if (options.minSharpComponentEdges > 1) d.dropSmallSharpComponents();
+  d.countSharpEdges();
+  d.addUserEdges(userFeatureEdges);
+  d.listFeatureEdges();
+  d.featureCorners();
+  reportProgress(progress, stage, 0.2);
+  d.normalsAndAreas();
+  d.normalCycleTensors();
+  d.smoothTensorsOverRings();
+  d.smoothTensorsOverRadius();
+  d.principalCurvatures();
+  reportProgress(progress, stage, 0.7);
+  d.ridges();
   reportProgress(progress, stage, 1.0);
-  return out;
+  return std::move(d.out);
 }
 
 } // namespace tmesh
