@@ -40,7 +40,8 @@ target_link_libraries(tmesh_cholmod INTERFACE "${CHOLMOD_LIBRARY}")
 file(GLOB TMESH_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/native/src/*.cpp"
      "${CMAKE_CURRENT_SOURCE_DIR}/native/src/detail/*.cpp"
      "${CMAKE_CURRENT_SOURCE_DIR}/native/src/optimization/*.cpp"
-     "${CMAKE_CURRENT_SOURCE_DIR}/native/src/parametrization/*.cpp")
+     "${CMAKE_CURRENT_SOURCE_DIR}/native/src/parametrization/*.cpp"
+     "${CMAKE_CURRENT_SOURCE_DIR}/native/src/quad_mesh/*.cpp")
 # CGAL's headers want -frounding-math: only the remeshing's own object gets it, the stages keep their arithmetic.
 list(FILTER TMESH_SOURCES EXCLUDE REGEX "/mesh_remesh\\.cpp$")
 add_library(tmesh_remesh OBJECT native/src/mesh_remesh.cpp)

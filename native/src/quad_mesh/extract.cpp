@@ -1,0 +1,321 @@
+// Quad extraction, steps (3) to (6): the traces of the slots, the faces they bound, the quads with their charts, the
+// triangles' quads and the quad vertices; run() calls every step in order.
+#include "quad_mesh/extractor.h"
+
+#include <sstream>
+
+namespace tmesh::qex {
+
+/// Diagnostic text for a face walk: grid points (owner, 3D position) and the slots taken.
+std::string Extractor::describeWalk(const std::vector<int>& path) const {
+  std::ostringstream os;
+  const char* kinds[] = {"triangle", "edge", "vertex"};
+  for (int h : path) {
+    const GridVertex& g = grid_[slotOwner_[h]];
+    const Loc& L = g.loc;
+    int owner = L.cls == 0 ? L.f : L.cls == 1 ? edgeOf_[3 * L.f + L.idx] : mesh_.F(L.f, L.idx);
+    Eigen::RowVector3d x = Eigen::RowVector3d::Zero();
+    double area = double(orient(corner(L.f, 0), corner(L.f, 1), corner(L.f, 2)));
+    for (int k = 0; k < 3; ++k)
+      x += double(orient(corner(L.f, k + 1), corner(L.f, k + 2), L.p)) / area * mesh_.V.row(mesh_.F(L.f, k));
+    os << "[grid point " << slotOwner_[h] << " on " << kinds[L.cls] << " " << owner << " at (" << x << "), uv ("
+       << double(L.p.x) / kUnit << ", " << double(L.p.y) / kUnit << ") of triangle " << L.f << ", slot "
+       << h - g.slotBegin << "/" << g.slotCount << " towards " << axisIndex(slots_[h].dir) << " in triangle "
+       << slots_[h].start.f << "] ";
+  }
+  return os.str();
+}
+
+QuadMesh Extractor::run() {
+  buildTopology();
+  quantize();
+  reportProgress(progress_, "quad extraction", 0.02);
+  findGridPoints();
+  findSlots();
+  traceHalfEdges();
+  checkTwins();
+  reportProgress(progress_, "quad extraction", 0.6);
+  walkFaces();
+  findCellCentres();
+  groupCentres();
+  numberQuads();
+  QuadMesh qm;
+  fillQuads(qm);
+  coverTriangles(qm);
+  fillVertices(qm);
+  qm.danglingIsoLines = dangling_;
+  qm.droppedCells = dropped_;
+  qm.defectVertices = 0;
+  for (int v = 0; v < nV_; ++v)
+    if (!regular_[v] && canonCorner_[v] >= 0 && !isGridPoint(c_[canonCorner_[v]])) ++qm.defectVertices;
+  computeQuadTopology(qm);
+  reportProgress(progress_, "quad extraction", 1.0);
+  return qm;
+}
+
+void Extractor::findSlots() {
+  slots_.reserve(4 * grid_.size() + 16);
+  sectorValid_.reserve(4 * grid_.size() + 16);
+  slotOwner_.reserve(4 * grid_.size() + 16);
+  for (int g = 0; g < int(grid_.size()); ++g) addSlots(g);
+}
+
+// Trace every half-edge (each edge twice: the two traces must agree).
+void Extractor::traceHalfEdges() {
+  const int nh = int(slots_.size());
+  heDest_.assign(nh, -1);
+  heTwin_.assign(nh, -1);
+  heFeature_.assign(nh, 0);
+  crossedBegin_.assign(nh + 1, 0);
+  crossed_.reserve(size_t(nh) * 3);
+  for (int h = 0; h < nh; ++h) {
+    if (h % 4096 == 0) reportProgress(progress_, "quad extraction", 0.1 + 0.5 * h / std::max(nh, 1));
+    TraceOut out;
+    size_t before = crossed_.size();
+    if (trace(slots_[h].start, out, &crossed_)) {
+      const int b = gridPointAt(out.end);
+      TMESH_CHECK(b >= 0, "iso-line from grid point " << slotOwner_[h] << " ends at a point that is not a grid point");
+      Walk back;
+      TMESH_CHECK(canonicalStart(out.end, -out.dir, true, back), "iso-line cannot be reversed");
+      P2 backDir = back.Y - back.X;
+      const GridVertex& gb = grid_[b];
+      for (int s = gb.slotBegin; s < gb.slotBegin + gb.slotCount; ++s)
+        if (slots_[s].start.f == back.f && slots_[s].dir == backDir) heTwin_[h] = s;
+      TMESH_CHECK(heTwin_[h] >= 0, "iso-line arrives at grid point " << b << " in no outgoing direction");
+      heDest_[h] = b;
+      heFeature_[h] = out.feature;
+    } else {
+      crossed_.resize(before);
+      ++dangling_;
+    }
+    crossedBegin_[h + 1] = int(crossed_.size());
+  }
+}
+
+void Extractor::checkTwins() const {
+  const int nh = int(slots_.size());
+  for (int h = 0; h < nh; ++h) {
+    if (heDest_[h] < 0) continue;
+    int t = heTwin_[h];
+    TMESH_CHECK(heTwin_[t] == h && heDest_[t] == slotOwner_[h],
+                "iso-line traces disagree between grid points " << slotOwner_[h] << " and " << heDest_[h]);
+  }
+}
+
+/// The half-edge after h on the face left of h (-1 if the sector between is not a quad corner; why: its kind).
+int Extractor::nextInFace(int h, int& why) const {
+  int t = heTwin_[h];
+  const GridVertex& gb = grid_[heDest_[h]];
+  int local = t - gb.slotBegin;
+  int sn = gb.slotBegin + (local + gb.slotCount - 1) % gb.slotCount;
+  why = sectorValid_[sn];
+  return why == kSectorQuad ? sn : -1;
+}
+
+// Faces: the face left of h continues at the twin's clockwise neighbour. A walk stops at an exterior sector (the
+// face left of it is outside the surface), at a dangling iso-line or a degenerate sector (a cell cut by the
+// boundary or touching a parametrization defect), or closes; only 4-cycles are quads.
+void Extractor::walkFaces() {
+  const int nh = int(slots_.size());
+  heFace_.assign(nh, -2);
+  std::vector<int> path;
+  constexpr size_t kMaxWalk = 64;
+  for (int h0 = 0; h0 < nh; ++h0) {
+    if (heFace_[h0] != -2 || heDest_[h0] < 0) continue;
+    path.assign(1, h0);
+    heFace_[h0] = -3;
+    bool closed = false, counted = true;
+    for (int h = h0;;) {
+      int why = 0;
+      int hn = nextInFace(h, why);
+      if (hn < 0) {
+        counted = why != kSectorExterior;
+        break;
+      }
+      if (heDest_[hn] < 0) break;
+      if (heFace_[hn] == -1) { // joins a walk that was counted already
+        counted = false;
+        break;
+      }
+      if (hn == h0) {
+        closed = true;
+        break;
+      }
+      TMESH_CHECK(heFace_[hn] == -2, "face walk from grid point " << slotOwner_[h0] << " runs into another face: "
+                                                                   << describeWalk(path));
+      if (path.size() >= kMaxWalk) break;
+      path.push_back(hn);
+      heFace_[hn] = -3;
+      h = hn;
+    }
+    if (closed && path.size() == 4) {
+      for (int i = 0; i < 4; ++i) heFace_[path[i]] = int(faces_.size());
+      faces_.push_back({path[0], path[1], path[2], path[3]});
+    } else {
+      if (counted) ++dropped_;
+      for (int h : path) heFace_[h] = -1;
+    }
+  }
+  for (int h = 0; h < nh; ++h) TMESH_CHECK(heFace_[h] != -3, "face walk left a half-edge marked");
+}
+
+void Extractor::findCellCentres() {
+  info_.resize(faces_.size());
+  centres_.reserve(faces_.size());
+  for (size_t q = 0; q < faces_.size(); ++q) {
+    if (q % 4096 == 0) reportProgress(progress_, "quad extraction", 0.6 + 0.25 * double(q) / double(faces_.size()));
+    const Slot& s0 = slots_[faces_[q][0]];
+    P2 diag{(s0.dir.x + rot(s0.dir, 1).x) / 2, (s0.dir.y + rot(s0.dir, 1).y) / 2};
+    Walk w;
+    TraceOut out;
+    // Fails only next to parametrization defects (the diagonal meets a vertex of non-360-degree angle).
+    if (!canonicalStart(s0.at, diag, true, w) || !trace(w, out, nullptr)) continue;
+    P2 C = out.end.p;
+    TMESH_CHECK((C.x - kHalf) % kUnit == 0 && (C.y - kHalf) % kUnit == 0, "quad " << q << ": centre off the grid");
+    int r = axisIndex(out.acc.dir(s0.dir));
+    TMESH_CHECK(r >= 0, "quad " << q << ": side direction not on an axis");
+    if (out.end.cls == 2 && !regular_[mesh_.F(out.end.f, out.end.idx)]) continue;
+    centres_.push_back({keyOf(out.end), int(q), inverse(toKeyChart(out.end))});
+    info_[q] = QuadInfo{out.end.f, int(floorDiv(C.x, kUnit)), int(floorDiv(C.y, kUnit)), r, true};
+  }
+}
+
+void Extractor::groupCentres() {
+  centreBegin_.assign(size_t(nF_ + nV_) + 1, 0);
+  centreAt_.resize(centres_.size());
+  for (const Centre& c : centres_) ++centreBegin_[ownerOf(c.key) + 1];
+  for (int o = 0; o < nF_ + nV_; ++o) centreBegin_[o + 1] += centreBegin_[o];
+  {
+    std::vector<int> fill(centreBegin_.begin(), centreBegin_.end() - 1);
+    for (size_t i = 0; i < centres_.size(); ++i) centreAt_[fill[ownerOf(centres_[i].key)]++] = int(i);
+  }
+}
+
+// The first centre with key k (each bucket is in cell order).
+const Centre* Extractor::centreOf(const Key& k) const {
+  const int o = ownerOf(k);
+  for (int j = centreBegin_[o]; j < centreBegin_[o + 1]; ++j)
+    if (centres_[centreAt_[j]].key == k) return &centres_[centreAt_[j]];
+  return nullptr;
+}
+
+void Extractor::numberQuads() {
+  // Two cells with one centre (only around a defect): the first keeps it, the later one is dropped.
+  for (const Centre& c : centres_)
+    if (centreOf(c.key) != &c) info_[c.q].keep = false;
+  quadIndex_.assign(faces_.size(), -1);
+  for (size_t q = 0; q < faces_.size(); ++q) {
+    if (info_[q].keep) quadIndex_[q] = nq_++;
+    else ++dropped_;
+  }
+  const int nh = int(slots_.size());
+  for (int h = 0; h < nh; ++h)
+    if (heFace_[h] >= 0) heFace_[h] = quadIndex_[heFace_[h]];
+  for (Centre& c : centres_) c.q = quadIndex_[c.q];
+}
+
+void Extractor::fillQuads(QuadMesh& qm) const {
+  qm.Q.resize(nq_, 4);
+  qm.quadFace.resize(nq_);
+  qm.quadCell.resize(nq_, 2);
+  qm.sideIsFeature.resize(nq_, 4);
+  for (size_t fq = 0; fq < faces_.size(); ++fq) {
+    int q = quadIndex_[fq];
+    if (q < 0) continue;
+    const QuadInfo& qi = info_[fq];
+    qm.quadFace[q] = qi.face;
+    qm.quadCell(q, 0) = qi.cellI;
+    qm.quadCell(q, 1) = qi.cellJ;
+    for (int m = 0; m < 4; ++m) {
+      int h = faces_[fq][m];
+      qm.Q(q, (qi.r + m) % 4) = slotOwner_[h];
+      qm.sideIsFeature(q, (qi.r + m) % 4) = heFeature_[h];
+    }
+  }
+}
+
+// Triangles: the quad holding the centroid, the triangle's corners in its frame, the quads overlapping it.
+void Extractor::coverTriangles(QuadMesh& qm) const {
+  qm.triangleQuads.assign(nF_, {});
+  qm.triangleQuad = Eigen::VectorXi::Constant(nF_, -1);
+  qm.triangleCornerInQuad = RowMatrixXd::Zero(3 * nF_, 2);
+  for (int f = 0; f < nF_; ++f) {
+    if (f % 4096 == 0) reportProgress(progress_, "quad extraction", 0.85 + 0.1 * f / nF_);
+    P2 sum = corner(f, 0) + corner(f, 1) + corner(f, 2);
+    TMESH_CHECK(sum.x % 3 == 0 && sum.y % 3 == 0, "centroid not exact");
+    P2 cen{sum.x / 3, sum.y / 3};
+    P2 cell{floorDiv(cen.x, kUnit), floorDiv(cen.y, kUnit)};
+    P2 target{cell.x * kUnit + kHalf, cell.y * kUnit + kHalf};
+    TraceOut out;
+    if (cen == target) {
+      out.end = classify(f, cen);
+    } else {
+      Walk w;
+      w.f = f, w.mode = 0, w.X = cen, w.Y = target;
+      if (!trace(w, out, nullptr)) continue;
+    }
+    const Centre* centre = centreOf(keyOf(out.end));
+    if (!centre) continue;
+    int q = centre->q;
+    if (q < 0) continue;
+    Xf total = compose(centre->xf, compose(toKeyChart(out.end), out.acc));
+    qm.triangleQuad[f] = q;
+    for (int k = 0; k < 3; ++k) {
+      P2 p = total(corner(f, k));
+      qm.triangleCornerInQuad(3 * f + k, 0) = double(p.x - i64(qm.quadCell(q, 0)) * kUnit) / double(kUnit);
+      qm.triangleCornerInQuad(3 * f + k, 1) = double(p.y - i64(qm.quadCell(q, 1)) * kUnit) / double(kUnit);
+    }
+    qm.triangleQuads[f].push_back(q);
+  }
+  const int nh = int(slots_.size());
+  for (int h = 0; h < nh; ++h) {
+    if (heFace_[h] < 0) continue;
+    for (int i = crossedBegin_[h]; i < crossedBegin_[h + 1]; ++i) qm.triangleQuads[crossed_[i]].push_back(heFace_[h]);
+  }
+  for (auto& list : qm.triangleQuads) {
+    std::sort(list.begin(), list.end());
+    list.erase(std::unique(list.begin(), list.end()), list.end());
+  }
+}
+
+// Vertices: only grid points that are quad corners, positions by barycentric interpolation.
+void Extractor::fillVertices(QuadMesh& qm) const {
+  std::vector<int> newIndex(grid_.size(), -1);
+  int nv = 0;
+  for (int q = 0; q < nq_; ++q)
+    for (int k = 0; k < 4; ++k) {
+      int& ni = newIndex[qm.Q(q, k)];
+      if (ni < 0) ni = nv++;
+      qm.Q(q, k) = ni;
+    }
+  qm.V.resize(nv, 3);
+  qm.vertexFace.resize(nv);
+  qm.vertexBary.resize(nv, 3);
+  for (int g = 0; g < int(grid_.size()); ++g) {
+    int ni = newIndex[g];
+    if (ni < 0) continue;
+    const Loc& L = grid_[g].loc;
+    int f = L.f;
+    double area = double(orient(corner(f, 0), corner(f, 1), corner(f, 2)));
+    Eigen::Vector3d bary;
+    for (int k = 0; k < 3; ++k) bary[k] = double(orient(corner(f, k + 1), corner(f, k + 2), L.p)) / area;
+    if (L.cls == 2) bary = Eigen::Vector3d::Unit(L.idx);
+    qm.vertexFace[ni] = f;
+    qm.vertexBary.row(ni) = bary.transpose();
+    Eigen::RowVector3d x = Eigen::RowVector3d::Zero();
+    for (int k = 0; k < 3; ++k) x += bary[k] * mesh_.V.row(mesh_.F(f, k));
+    qm.V.row(ni) = x;
+  }
+}
+
+} // namespace tmesh::qex
+
+namespace tmesh {
+
+QuadMesh extractQuadMesh(const Mesh& mesh, const Parametrization& param, const Features& features,
+                         const ProgressCallback& progress) {
+  qex::Extractor extractor(mesh, param, features, progress);
+  return extractor.run();
+}
+
+} // namespace tmesh
