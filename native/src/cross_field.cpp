@@ -245,7 +245,7 @@ struct FieldBuilder {
   std::vector<int> compRoots;
   std::vector<Complex> z; // per vertex: the field's 4th power
 
-  /// Transport per halfedge (weights per edge: edgeWeightsAndMasses).
+  // Transport per halfedge and weights per edge (edgeWeightsAndMasses).
   double transport(HalfedgeHandle h) const {
     return P.phi[om.opposite_halfedge_handle(h).idx()] + M_PI - P.phi[h.idx()];
   }
@@ -290,7 +290,7 @@ void FieldBuilder::vertexFrames() {
   }
 }
 
-// Weights per edge (transport per halfedge: transport), masses per vertex.
+// Weights per edge (transport per halfedge: transport) and masses per vertex.
 void FieldBuilder::edgeWeightsAndMasses() {
   weight.assign(ne, 0.0);
   for (int e = 0; e < ne; ++e) {
