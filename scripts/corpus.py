@@ -536,15 +536,15 @@ def markdown_section(rows, meta):
             v = r.get(k, "")
             if k == "mesh":
                 v = ("corpus/" if r.get("set") == "corpus" else "") + str(v)
-            if k == "refined_triangles" and str(r.get("refinement_levels", "")) in ("", "0"):
-                v = ""
+            if k == "refined_triangles" and str(v) == str(r.get("triangles", "")):
+                v = ""  # neither refined nor remeshed
             if k == "valid" and r.get("success") == "yes" and r.get("valid") != "yes":
                 v = "expected error"
             cells.append(_md_cell("–" if v == "" else v))
         L.append("| " + " | ".join(cells) + " |")
     L += ["", "holes = grid cells the quad extraction dropped (the tool's `quad_dropped_cells`) + fine quads of "
           "`quads.obj` in no patch (counted by the script); refined = triangles after the midpoint subdivision of a "
-          "coarse mesh or part (`layout.json` \"refinement\"), which flipped and uncovered then count; flipped = "
+          "coarse mesh or part or the remeshing of a mesh of slivers (`layout.json` \"refinement\"), which flipped and uncovered then count; flipped = "
           "triangles of `param.obj` with signed vt area <= 0 (a failed part's left out: it is uncovered); "
           "uncovered = triangles whose `layout.json` patch is -1 (or missing), and input triangles no refined "
           "triangle comes from. "
