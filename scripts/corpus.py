@@ -154,88 +154,60 @@ def _main_warning(warnings, r):
     return str(warnings[0]) if warnings else ""
 
 
-def check_layout(out_dir, input_triangles, input_path=None):
-    """Checks the files `tmesh layout` wrote to out_dir against an input of input_triangles triangles (the OBJ at
-    input_path, if given, also checks "refinement"'s triangle_origin by the areas).
+def _check_refined_areas(input_path, input_triangles, origin, hit, RV, RF, prob):
+    """The refined triangles of an input triangle cover it: their areas add up to its area (the OBJ at input_path
+    read again)."""
+    IV, IF = _obj_faces(input_path)
+    if len(IF) == input_triangles:
+        a_in = _triangle_areas(IV, IF)
+        a_sum = np.zeros(input_triangles)
+        np.add.at(a_sum, origin, _triangle_areas(RV, RF))
+        tol = 1e-6 * a_in + 1e-12 * max(float(a_in.max()) if len(a_in) else 0.0, 1e-300)
+        off = np.nonzero(hit & (np.abs(a_sum - a_in) > tol))[0]
+        if len(off):  # a repair's edge flip moves area between neighbours: compare such groups' sums
+            comp = _edge_components(IF[off])
+            d_in, d_ref, g_tol = np.zeros(len(off)), np.zeros(len(off)), np.zeros(len(off))
+            np.add.at(d_in, comp, a_in[off])
+            np.add.at(d_ref, comp, a_sum[off])
+            np.add.at(g_tol, comp, tol[off])
+            off = off[(np.abs(d_ref - d_in) > g_tol)[comp]]
+        if len(off):
+            prob.append("%d input triangles differ in area from their refined triangles (first: %d)" % (
+                len(off), int(off[0])))
 
-    A coarse mesh (or loose part) is refined by midpoint subdivision first: layout.json's "refinement" then gives
-    the refined mesh (also refined.obj) that every triangle id of layout.json and every face of param.obj refers to,
-    and triangle_origin, the input triangle of each refined triangle. Counts are then over the refined triangles.
 
-    Returns a dict: refined_triangles (what the ids refer to), refinement_levels, uncovered, flipped, free_quads,
-    dropped_cells, holes, patches, t_joints, parts / failed_parts (the tool's stats["parts"]; failed ones as
-    (index, input triangles, error)), failed_part_triangles (triangles without a parametrization, patch -1 and
-    every vt (0, 0): counted as uncovered, not as flipped), the tool's own numbers (tool_flipped, tool_holes,
-    tool_t_joints, tool_patches), warnings, main_warning and problems (a list of strings, empty when the files are complete and
-    consistent)."""
-    r = {"problems": []}
-    prob = r["problems"]
-    with open(os.path.join(out_dir, "layout.json")) as f:
-        layout = json.load(f)
-    stats = layout.get("stats", {})
-    patches = layout.get("patches")
-    n_patches = len(patches) if patches is not None else 0
-    r["patches"] = n_patches
-    if patches is None:
-        prob.append("layout.json has no patches")
-
-    # (0) the mesh the ids refer to: the input, or its refinement
-    ref = layout.get("refinement")
-    refined_obj = os.path.join(out_dir, "refined.obj")
-    RV = RF = None
-    if os.path.exists(refined_obj):
-        RV, RF = _obj_faces(refined_obj)
-    if ref is not None:
-        origin = np.asarray(ref.get("triangle_origin", []), dtype=np.int64).reshape(-1)
-        n_ref = len(origin)
-        r["refinement_levels"] = ref.get("levels")
-        if ref.get("triangles") != n_ref:
-            prob.append("refinement: %s triangles but %d triangle_origin entries" % (ref.get("triangles"), n_ref))
-        if RF is None:
-            prob.append("refinement without refined.obj")
-        else:
-            if len(RF) != n_ref:
-                prob.append("refined.obj has %d triangles, triangle_origin %d" % (len(RF), n_ref))
-            if ref.get("vertices") != len(RV):
-                prob.append("refined.obj has %d vertices, refinement %s" % (len(RV), ref.get("vertices")))
-        bad_origin = int(np.count_nonzero((origin < 0) | (origin >= input_triangles)))
-        if bad_origin:
-            prob.append("%d triangle_origin entries are no input triangle" % bad_origin)
-        hit = np.zeros(input_triangles, dtype=bool)
-        hit[origin[(origin >= 0) & (origin < input_triangles)]] = True
-        not_refined = int(np.count_nonzero(~hit))
-        if not_refined:
-            prob.append("%d input triangles have no refined triangle (first: %d)" % (
-                not_refined, int(np.nonzero(~hit)[0][0])))
-        # the refined triangles of an input triangle cover it: their areas add up to its area
-        if input_path and RF is not None and len(RF) == n_ref and not bad_origin:
-            IV, IF = _obj_faces(input_path)
-            if len(IF) == input_triangles:
-                a_in = _triangle_areas(IV, IF)
-                a_sum = np.zeros(input_triangles)
-                np.add.at(a_sum, origin, _triangle_areas(RV, RF))
-                tol = 1e-6 * a_in + 1e-12 * max(float(a_in.max()) if len(a_in) else 0.0, 1e-300)
-                off = np.nonzero(hit & (np.abs(a_sum - a_in) > tol))[0]
-                if len(off):  # a repair's edge flip moves area between neighbours: compare such groups' sums
-                    comp = _edge_components(IF[off])
-                    d_in, d_ref, g_tol = np.zeros(len(off)), np.zeros(len(off)), np.zeros(len(off))
-                    np.add.at(d_in, comp, a_in[off])
-                    np.add.at(d_ref, comp, a_sum[off])
-                    np.add.at(g_tol, comp, tol[off])
-                    off = off[(np.abs(d_ref - d_in) > g_tol)[comp]]
-                if len(off):
-                    prob.append("%d input triangles differ in area from their refined triangles (first: %d)" % (
-                        len(off), int(off[0])))
+def _check_refinement(ref, RV, RF, input_triangles, input_path, r, prob):
+    """Step (0) of check_layout with a "refinement" in layout.json: its counts against refined.obj (RV, RF; None if
+    there is none) and its triangle_origin against the input. Returns (origin, n_ref, not_refined)."""
+    origin = np.asarray(ref.get("triangle_origin", []), dtype=np.int64).reshape(-1)
+    n_ref = len(origin)
+    r["refinement_levels"] = ref.get("levels")
+    if ref.get("triangles") != n_ref:
+        prob.append("refinement: %s triangles but %d triangle_origin entries" % (ref.get("triangles"), n_ref))
+    if RF is None:
+        prob.append("refinement without refined.obj")
     else:
-        origin = np.arange(input_triangles, dtype=np.int64)
-        n_ref = input_triangles
-        not_refined = 0
-        r["refinement_levels"] = 0
-        if RF is not None:
-            prob.append("refined.obj without a refinement in layout.json")
-    r["refined_triangles"] = n_ref
+        if len(RF) != n_ref:
+            prob.append("refined.obj has %d triangles, triangle_origin %d" % (len(RF), n_ref))
+        if ref.get("vertices") != len(RV):
+            prob.append("refined.obj has %d vertices, refinement %s" % (len(RV), ref.get("vertices")))
+    bad_origin = int(np.count_nonzero((origin < 0) | (origin >= input_triangles)))
+    if bad_origin:
+        prob.append("%d triangle_origin entries are no input triangle" % bad_origin)
+    hit = np.zeros(input_triangles, dtype=bool)
+    hit[origin[(origin >= 0) & (origin < input_triangles)]] = True
+    not_refined = int(np.count_nonzero(~hit))
+    if not_refined:
+        prob.append("%d input triangles have no refined triangle (first: %d)" % (
+            not_refined, int(np.nonzero(~hit)[0][0])))
+    # the refined triangles of an input triangle cover it: their areas add up to its area
+    if input_path and RF is not None and len(RF) == n_ref and not bad_origin:
+        _check_refined_areas(input_path, input_triangles, origin, hit, RV, RF, prob)
+    return origin, n_ref, not_refined
 
-    # (1) coverage of the (refined) triangles
+
+def _check_coverage(layout, ref, n_ref, n_patches, not_refined, r, prob):
+    """Step (1) of check_layout: which of the n_ref (refined) triangles are in a patch. Returns that mask."""
     tris = layout.get("triangles") or []
     ids = np.array([t.get("patch", -1) if isinstance(t, dict) else -1 for t in tris], dtype=np.int64)
     if len(ids) > n_ref:
@@ -249,14 +221,11 @@ def check_layout(out_dir, input_triangles, input_path=None):
     covered = np.zeros(n_ref, dtype=bool)
     covered[:len(ids)] = (ids >= 0) & (ids < n_patches)
     r["uncovered"] = int(np.count_nonzero(~covered)) + not_refined
+    return covered
 
-    # (2) the tool's parts (meshes of several components); a failed part's triangles keep patch -1
-    parts = stats.get("parts") or []
-    r["parts"] = len(parts)
-    r["failed_parts"] = [(i, p.get("triangles"), str(p.get("error", "")).splitlines()[0] if p.get("error") else "")
-                         for i, p in enumerate(parts) if p.get("status") != "laid out"]
 
-    # (3) flipped triangles of the parametrization, from param.obj's per-corner vt
+def _check_param(out_dir, RV, RF, n_ref, covered, origin, parts, r, prob):
+    """Step (3) of check_layout: flipped triangles of the parametrization, from param.obj's per-corner vt."""
     param = os.path.join(out_dir, "param.obj")
     r["failed_part_triangles"] = 0
     if os.path.exists(param):
@@ -292,7 +261,9 @@ def check_layout(out_dir, input_triangles, input_path=None):
         prob.append("no param.obj")
         r["flipped"] = None
 
-    # (4) holes: the tool's dropped grid cells, and fine quads in no patch (counted here)
+
+def _check_holes(out_dir, stats, patches, r, prob):
+    """Step (4) of check_layout: the tool's dropped grid cells, and fine quads in no patch (counted here)."""
     r["dropped_cells"] = stats.get("quad_dropped_cells")
     quads = os.path.join(out_dir, "quads.obj")
     if os.path.exists(quads) and patches is not None:
@@ -311,7 +282,9 @@ def check_layout(out_dir, input_triangles, input_path=None):
         prob.append("no quads.obj or no patches")
     r["holes"] = (r["dropped_cells"] or 0) + (r["free_quads"] or 0)
 
-    # (5) T-joints of the T-mesh, and what the tool says
+
+def _tool_numbers(layout, stats, r):
+    """Step (5) of check_layout: T-joints of the T-mesh, and what the tool says."""
     tm = layout.get("tmesh") or {}
     r["t_joints"] = sum(1 for v in tm.get("vertices", []) if v.get("type") == "tjoint") if tm else None
     r["tool_flipped"] = stats.get("flipped_triangles")
@@ -321,6 +294,67 @@ def check_layout(out_dir, input_triangles, input_path=None):
     r["tool_holes"] = "dropped cells %s, defect vertices %s, T-mesh holes %s (closed %s, non-rectangular %s)" % (
         stats.get("quad_dropped_cells"), stats.get("quad_defect_vertices"), ts.get("holes", stats.get("holes")),
         ts.get("holesClosed"), ts.get("nonRectangularHoles"))
+
+
+def check_layout(out_dir, input_triangles, input_path=None):
+    """Checks the files `tmesh layout` wrote to out_dir against an input of input_triangles triangles (the OBJ at
+    input_path, if given, also checks "refinement"'s triangle_origin by the areas).
+
+    A coarse mesh (or loose part) is refined by midpoint subdivision first: layout.json's "refinement" then gives
+    the refined mesh (also refined.obj) that every triangle id of layout.json and every face of param.obj refers to,
+    and triangle_origin, the input triangle of each refined triangle. Counts are then over the refined triangles.
+
+    Returns a dict: refined_triangles (what the ids refer to), refinement_levels, uncovered, flipped, free_quads,
+    dropped_cells, holes, patches, t_joints, parts / failed_parts (the tool's stats["parts"]; failed ones as
+    (index, input triangles, error)), failed_part_triangles (triangles without a parametrization, patch -1 and
+    every vt (0, 0): counted as uncovered, not as flipped), the tool's own numbers (tool_flipped, tool_holes,
+    tool_t_joints, tool_patches), warnings, main_warning and problems (a list of strings, empty when the files are complete and
+    consistent)."""
+    r = {"problems": []}
+    prob = r["problems"]
+    with open(os.path.join(out_dir, "layout.json")) as f:
+        layout = json.load(f)
+    stats = layout.get("stats", {})
+    patches = layout.get("patches")
+    n_patches = len(patches) if patches is not None else 0
+    r["patches"] = n_patches
+    if patches is None:
+        prob.append("layout.json has no patches")
+
+    # (0) the mesh the ids refer to: the input, or its refinement
+    ref = layout.get("refinement")
+    refined_obj = os.path.join(out_dir, "refined.obj")
+    RV = RF = None
+    if os.path.exists(refined_obj):
+        RV, RF = _obj_faces(refined_obj)
+    if ref is not None:
+        origin, n_ref, not_refined = _check_refinement(ref, RV, RF, input_triangles, input_path, r, prob)
+    else:
+        origin = np.arange(input_triangles, dtype=np.int64)
+        n_ref = input_triangles
+        not_refined = 0
+        r["refinement_levels"] = 0
+        if RF is not None:
+            prob.append("refined.obj without a refinement in layout.json")
+    r["refined_triangles"] = n_ref
+
+    # (1) coverage of the (refined) triangles
+    covered = _check_coverage(layout, ref, n_ref, n_patches, not_refined, r, prob)
+
+    # (2) the tool's parts (meshes of several components); a failed part's triangles keep patch -1
+    parts = stats.get("parts") or []
+    r["parts"] = len(parts)
+    r["failed_parts"] = [(i, p.get("triangles"), str(p.get("error", "")).splitlines()[0] if p.get("error") else "")
+                         for i, p in enumerate(parts) if p.get("status") != "laid out"]
+
+    # (3) flipped triangles of the parametrization, from param.obj's per-corner vt
+    _check_param(out_dir, RV, RF, n_ref, covered, origin, parts, r, prob)
+
+    # (4) holes: the tool's dropped grid cells, and fine quads in no patch (counted here)
+    _check_holes(out_dir, stats, patches, r, prob)
+
+    # (5) T-joints of the T-mesh, and what the tool says
+    _tool_numbers(layout, stats, r)
     r["peak_rss_mb"] = stats.get("peak_rss_mb")
     r["warnings"] = layout.get("warnings", [])
     r["main_warning"] = _main_warning(r["warnings"], r)
