@@ -409,18 +409,8 @@ MergedArrays mergedArrays(const std::vector<ComponentPart>& parts) {
   return m;
 }
 
-} // namespace
-
-void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
-  const std::vector<ComponentPart>& parts = whole.parts;
-  const LayoutResult* model = nullptr; // the first part laid out
-  for (const auto& p : parts)
-    if (p.result && !model) model = p.result.get();
-  if (!model) throw AlgorithmFailure(parts.empty() ? "no component" : parts.front().error);
-
-  // The merged mesh: the parts' meshes one after the other (refined ones as refined).
-  MergedArrays arrays = mergedArrays(parts);
-  const double diagonal = whole.mesh.stats.diagonal;
+/// whole.mesh made the merged mesh (its validation warnings kept), and whole.refinement set when a part was refined.
+void setMergedMesh(LayoutResult& whole, const MergedArrays& arrays, const MeshOptions& meshOptions) {
   std::vector<int> vertexOrigin = arrays.callerVertex, faceOrigin = arrays.callerTriangle;
   if (arrays.refined()) {
     Refinement ref;
@@ -438,123 +428,119 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
   std::vector<std::string> validation = whole.mesh.warnings;
   whole.mesh = meshFromValidArrays(arrays.V, arrays.F, std::move(vertexOrigin), std::move(faceOrigin), meshOptions);
   whole.mesh.warnings = std::move(validation);
-  const Mesh& mesh = whole.mesh;
-  const size_t ne = size_t(mesh.numEdges());
+}
 
-  whole.stagesRun = model->stagesRun;
-  if (model->features) {
+/// Empty outputs in `whole` for the stages that `model` (the first part laid out) ran; per-edge arrays of the merged
+/// mesh's `ne` edges.
+void emptyOutputsLike(LayoutResult& whole, const LayoutResult& model, size_t ne) {
+  whole.stagesRun = model.stagesRun;
+  if (model.features) {
     whole.features.emplace();
     whole.features->isFeatureEdge.assign(ne, 0);
   }
-  if (model->field) {
+  if (model.field) {
     whole.field.emplace();
     whole.field->edgeMatching.assign(ne, 0);
   }
-  if (model->param) {
+  if (model.param) {
     whole.param.emplace();
     whole.param->isCutEdge.assign(ne, 0);
     whole.param->edgeRotation.assign(ne, 0);
     whole.param->isReleasedFeatureEdge.assign(ne, 0);
     whole.param->edgeTranslation = RowMatrixXd::Zero(Eigen::Index(ne), 2);
   }
-  if (model->quads) whole.quads.emplace();
-  if (model->alignment) whole.alignment.emplace();
-  if (model->tmesh) whole.tmesh.emplace();
-  if (model->initialTMesh) whole.initialTMesh.emplace();
-  if (model->optimization) whole.optimization.emplace();
-  if (model->fit) whole.fit.emplace();
-  if (model->trianglePatches) {
+  if (model.quads) whole.quads.emplace();
+  if (model.alignment) whole.alignment.emplace();
+  if (model.tmesh) whole.tmesh.emplace();
+  if (model.initialTMesh) whole.initialTMesh.emplace();
+  if (model.optimization) whole.optimization.emplace();
+  if (model.fit) whole.fit.emplace();
+  if (model.trianglePatches) {
     whole.trianglePatches.emplace();
     whole.trianglePatches->st.resize(0, 2);
   }
   whole.unitInEdgeLengths = 0;
+}
 
-  Offsets o;
-  double fitSquares = 0;
-  bool first = true;
-  nlohmann::ordered_json partStats = nlohmann::ordered_json::array();
-  for (size_t i = 0; i < parts.size(); ++i) {
-    const ComponentPart& part = parts[i];
-    const LayoutResult* r = part.result.get();
-    // A part without a result stands in the merged mesh with its own input arrays (fillers in every output).
-    Mesh filler;
-    if (!r) filler.V = part.V, filler.F = part.F;
-    const Mesh& m = r ? r->mesh : filler;
-    o.edge.clear();
-    if (r)
-      for (auto e : m.om.edges()) {
-        auto h = m.om.halfedge_handle(e, 0);
-        auto a = mesh.om.vertex_handle(m.om.from_vertex_handle(h).idx() + o.vertex);
-        auto b = mesh.om.vertex_handle(m.om.to_vertex_handle(h).idx() + o.vertex);
-        o.edge.push_back(mesh.om.edge_handle(mesh.om.find_halfedge(a, b)).idx());
-      }
-    if (whole.features) mergeFeatures(*whole.features, r && r->features ? &*r->features : nullptr, m, o);
-    if (whole.field) mergeField(*whole.field, r && r->field ? &*r->field : nullptr, m, o);
-    if (whole.param) mergeParam(*whole.param, r && r->param ? &*r->param : nullptr, m, o, first && r);
-    if (whole.quads) mergeQuads(*whole.quads, r && r->quads ? &*r->quads : nullptr, m, o);
-    if (r && r->alignment && whole.alignment) mergeAlignment(*whole.alignment, *r->alignment, o);
-    if (r && r->tmesh && whole.tmesh) mergeTMesh(*whole.tmesh, *r->tmesh, o);
-    if (r && r->initialTMesh && whole.initialTMesh) mergeTMesh(*whole.initialTMesh, *r->initialTMesh, o);
-    if (r && r->optimization && whole.optimization) mergeOptimization(*whole.optimization, *r->optimization);
-    if (r && r->fit && whole.fit) mergeFit(*whole.fit, *r->fit, o, r->mesh.stats.diagonal, diagonal, fitSquares);
-    if (r) whole.patchError.insert(whole.patchError.end(), r->patchError.begin(), r->patchError.end());
-    if (whole.trianglePatches) {
-      const TrianglePatchMap* t = r && r->trianglePatches ? &*r->trianglePatches : nullptr;
-      Eigen::VectorXi patch = t ? Eigen::VectorXi(t->patch.unaryExpr([&](int x) { return shift(x, o.patch); }))
-                                : Eigen::VectorXi::Constant(m.numFaces(), -1);
-      appendRows(whole.trianglePatches->patch, &patch, m.numFaces(), 1);
-      appendRows(whole.trianglePatches->st, t ? &t->st : nullptr, 3 * Eigen::Index(m.numFaces()), 2);
+/// o.edge: the edge of the merged `mesh` of each edge of a laid-out part's mesh `m`, whose vertices start at
+/// o.vertex (empty for a part without a result).
+void mapPartEdges(const Mesh& mesh, const Mesh& m, bool laidOut, Offsets& o) {
+  o.edge.clear();
+  if (laidOut)
+    for (auto e : m.om.edges()) {
+      auto h = m.om.halfedge_handle(e, 0);
+      auto a = mesh.om.vertex_handle(m.om.from_vertex_handle(h).idx() + o.vertex);
+      auto b = mesh.om.vertex_handle(m.om.to_vertex_handle(h).idx() + o.vertex);
+      o.edge.push_back(mesh.om.edge_handle(mesh.om.find_halfedge(a, b)).idx());
     }
-    if (r && r->unitInEdgeLengths > 0)
-      whole.unitInEdgeLengths =
-          whole.unitInEdgeLengths > 0 ? std::min(whole.unitInEdgeLengths, r->unitInEdgeLengths) : r->unitInEdgeLengths;
+}
 
-    // Warnings and stats, each naming the part by its size and first triangle (the caller's id).
-    const std::string name = "component " + std::to_string(i + 1) + " of " + std::to_string(parts.size()) + " (" +
-                             std::to_string(part.F.rows()) + " triangles, first: triangle " +
-                             std::to_string(part.callerTriangles.front()) + ")";
-    nlohmann::ordered_json js = {{"triangles", part.F.rows()}, {"first_triangle", part.callerTriangles.front()}};
-    if (r) {
-      for (const std::string& w : r->warnings)
-        whole.warnings.push_back(name + ": " + w);
-      // A part that its own repair split again is itself of parts: some of those may have failed.
-      const bool partly =
-          std::any_of(r->parts.begin(), r->parts.end(), [](const ComponentPart& p) { return !p.result; });
-      js["status"] = partly ? "partly laid out" : "laid out";
-      js["stats"] = r->stats;
-    } else {
-      whole.warnings.push_back(name + " has no layout, its triangles keep patch -1: " + part.error);
-      js["status"] = "failed";
-      js["error"] = part.error;
-    }
-    partStats.push_back(js);
-
-    o.vertex += m.numVertices();
-    o.face += m.numFaces();
-    if (r && r->quads) o.quad += int(r->quads->Q.rows()), o.quadVertex += int(r->quads->V.rows());
-    if (r && r->tmesh) {
-      o.tvertex += int(r->tmesh->vertices.size());
-      o.tedge += int(r->tmesh->edges.size());
-      o.patch += int(r->tmesh->patches.size());
-    }
-    if (r && r->fit)
-      o.controlPoint += int(r->fit->controlPoints.rows()), o.previewVertex += int(r->fit->previewV.rows());
-    if (r) first = false;
+/// The outputs of a part (r: its result, nullptr if it failed; m: its mesh, or the filler) appended to whole's.
+/// `first`: r is the first part laid out; `diagonal`: the whole mesh's; `fitSquares`: the fit's running sum.
+void appendPartOutputs(LayoutResult& whole, const LayoutResult* r, const Mesh& m, const Offsets& o, bool first,
+                       double diagonal, double& fitSquares) {
+  if (whole.features) mergeFeatures(*whole.features, r && r->features ? &*r->features : nullptr, m, o);
+  if (whole.field) mergeField(*whole.field, r && r->field ? &*r->field : nullptr, m, o);
+  if (whole.param) mergeParam(*whole.param, r && r->param ? &*r->param : nullptr, m, o, first);
+  if (whole.quads) mergeQuads(*whole.quads, r && r->quads ? &*r->quads : nullptr, m, o);
+  if (r && r->alignment && whole.alignment) mergeAlignment(*whole.alignment, *r->alignment, o);
+  if (r && r->tmesh && whole.tmesh) mergeTMesh(*whole.tmesh, *r->tmesh, o);
+  if (r && r->initialTMesh && whole.initialTMesh) mergeTMesh(*whole.initialTMesh, *r->initialTMesh, o);
+  if (r && r->optimization && whole.optimization) mergeOptimization(*whole.optimization, *r->optimization);
+  if (r && r->fit && whole.fit) mergeFit(*whole.fit, *r->fit, o, r->mesh.stats.diagonal, diagonal, fitSquares);
+  if (r) whole.patchError.insert(whole.patchError.end(), r->patchError.begin(), r->patchError.end());
+  if (whole.trianglePatches) {
+    const TrianglePatchMap* t = r && r->trianglePatches ? &*r->trianglePatches : nullptr;
+    Eigen::VectorXi patch = t ? Eigen::VectorXi(t->patch.unaryExpr([&](int x) { return shift(x, o.patch); }))
+                              : Eigen::VectorXi::Constant(m.numFaces(), -1);
+    appendRows(whole.trianglePatches->patch, &patch, m.numFaces(), 1);
+    appendRows(whole.trianglePatches->st, t ? &t->st : nullptr, 3 * Eigen::Index(m.numFaces()), 2);
   }
-  if (whole.features) std::sort(whole.features->featureEdges.begin(), whole.features->featureEdges.end());
-  if (whole.field)
-    std::sort(whole.field->singularities.begin(), whole.field->singularities.end(),
-              [](const Singularity& a, const Singularity& b) { return a.vertex < b.vertex; });
+  if (r && r->unitInEdgeLengths > 0)
+    whole.unitInEdgeLengths =
+        whole.unitInEdgeLengths > 0 ? std::min(whole.unitInEdgeLengths, r->unitInEdgeLengths) : r->unitInEdgeLengths;
+}
 
-  // Stats: the whole mesh's, the parts' counts summed, and each part's own.
-  auto& stats = whole.stats;
-  stats["refinement_levels"] = arrays.levels;
-  if (arrays.remeshed) stats["remeshed"] = true;
-  if (arrays.refined()) stats["refined_vertices"] = mesh.numVertices(), stats["refined_triangles"] = mesh.numFaces();
-  int laidOut = 0;
-  for (const auto& part : parts)
-    laidOut += part.result != nullptr;
-  stats["parts_laid_out"] = laidOut;
+/// Part i of n's warnings added to whole's, and its entry of stats["parts"].
+nlohmann::ordered_json partEntry(LayoutResult& whole, const ComponentPart& part, size_t i, size_t n) {
+  const LayoutResult* r = part.result.get();
+  const std::string name = "component " + std::to_string(i + 1) + " of " + std::to_string(n) + " (" +
+                           std::to_string(part.F.rows()) + " triangles, first: triangle " +
+                           std::to_string(part.callerTriangles.front()) + ")";
+  nlohmann::ordered_json js = {{"triangles", part.F.rows()}, {"first_triangle", part.callerTriangles.front()}};
+  if (r) {
+    for (const std::string& w : r->warnings)
+      whole.warnings.push_back(name + ": " + w);
+    // A part that its own repair split again is itself of parts: some of those may have failed.
+    const bool partly =
+        std::any_of(r->parts.begin(), r->parts.end(), [](const ComponentPart& p) { return !p.result; });
+    js["status"] = partly ? "partly laid out" : "laid out";
+    js["stats"] = r->stats;
+  } else {
+    whole.warnings.push_back(name + " has no layout, its triangles keep patch -1: " + part.error);
+    js["status"] = "failed";
+    js["error"] = part.error;
+  }
+  return js;
+}
+
+/// The offsets past a part's elements (r: its result or nullptr, m: its mesh).
+void advanceOffsets(Offsets& o, const LayoutResult* r, const Mesh& m) {
+  o.vertex += m.numVertices();
+  o.face += m.numFaces();
+  if (r && r->quads) o.quad += int(r->quads->Q.rows()), o.quadVertex += int(r->quads->V.rows());
+  if (r && r->tmesh) {
+    o.tvertex += int(r->tmesh->vertices.size());
+    o.tedge += int(r->tmesh->edges.size());
+    o.patch += int(r->tmesh->patches.size());
+  }
+  if (r && r->fit)
+    o.controlPoint += int(r->fit->controlPoints.rows()), o.previewVertex += int(r->fit->previewV.rows());
+}
+
+/// stats[key] for each of kSummedStats that some laid-out part has as a number: the parts' sum (an integer if every
+/// one is).
+void sumPartStats(nlohmann::ordered_json& stats, const std::vector<ComponentPart>& parts) {
   for (const char* key : kSummedStats) {
     double sum = 0;
     bool any = false, integral = true;
@@ -572,6 +558,21 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
     else
       stats[key] = sum;
   }
+}
+
+/// whole.stats: the whole mesh's, the parts' counts summed, and each part's own (`partStats`).
+void setMergedStats(LayoutResult& whole, const MergedArrays& arrays, nlohmann::ordered_json partStats) {
+  const std::vector<ComponentPart>& parts = whole.parts;
+  const Mesh& mesh = whole.mesh;
+  auto& stats = whole.stats;
+  stats["refinement_levels"] = arrays.levels;
+  if (arrays.remeshed) stats["remeshed"] = true;
+  if (arrays.refined()) stats["refined_vertices"] = mesh.numVertices(), stats["refined_triangles"] = mesh.numFaces();
+  int laidOut = 0;
+  for (const auto& part : parts)
+    laidOut += part.result != nullptr;
+  stats["parts_laid_out"] = laidOut;
+  sumPartStats(stats, parts);
   if (whole.unitInEdgeLengths > 0) stats["unit_in_edge_lengths"] = whole.unitInEdgeLengths;
   if (whole.param) stats["seam_residual"] = seamResidual(mesh, *whole.param);
   if (whole.alignment) stats["align_applied"] = whole.alignment->stats.applied;
@@ -580,6 +581,52 @@ void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
     stats["fit_linf"] = whole.fit->linf;
   }
   stats["parts"] = partStats;
+}
+
+} // namespace
+
+void mergeParts(LayoutResult& whole, const MeshOptions& meshOptions) {
+  const std::vector<ComponentPart>& parts = whole.parts;
+  const LayoutResult* model = nullptr; // the first part laid out
+  for (const auto& p : parts)
+    if (p.result && !model) model = p.result.get();
+  if (!model) throw AlgorithmFailure(parts.empty() ? "no component" : parts.front().error);
+
+  // The merged mesh: the parts' meshes one after the other (refined ones as refined).
+  MergedArrays arrays = mergedArrays(parts);
+  const double diagonal = whole.mesh.stats.diagonal;
+  setMergedMesh(whole, arrays, meshOptions);
+  const Mesh& mesh = whole.mesh;
+  const size_t ne = size_t(mesh.numEdges());
+  emptyOutputsLike(whole, *model, ne);
+
+  Offsets o;
+  double fitSquares = 0;
+  bool first = true;
+  nlohmann::ordered_json partStats = nlohmann::ordered_json::array();
+  for (size_t i = 0; i < parts.size(); ++i) {
+    const ComponentPart& part = parts[i];
+    const LayoutResult* r = part.result.get();
+    // A part without a result stands in the merged mesh with its own input arrays (fillers in every output).
+    Mesh filler;
+    if (!r) filler.V = part.V, filler.F = part.F;
+    const Mesh& m = r ? r->mesh : filler;
+    mapPartEdges(mesh, m, r != nullptr, o);
+    appendPartOutputs(whole, r, m, o, first && r, diagonal, fitSquares);
+
+    // Warnings and stats, each naming the part by its size and first triangle (the caller's id).
+    partStats.push_back(partEntry(whole, part, i, parts.size()));
+
+    advanceOffsets(o, r, m);
+    if (r) first = false;
+  }
+  if (whole.features) std::sort(whole.features->featureEdges.begin(), whole.features->featureEdges.end());
+  if (whole.field)
+    std::sort(whole.field->singularities.begin(), whole.field->singularities.end(),
+              [](const Singularity& a, const Singularity& b) { return a.vertex < b.vertex; });
+
+  // Stats: the whole mesh's, the parts' counts summed, and each part's own.
+  setMergedStats(whole, arrays, std::move(partStats));
 }
 
 } // namespace tmesh::detail

@@ -272,9 +272,9 @@ Mesh withoutDegenerateTriangles(const Mesh& mesh, const RowMatrixXd& V, const Ro
   return inner;
 }
 
-} // namespace
-
-Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions& options) {
+/// The checks of the caller's arrays that no repair can fix: the options, the shapes, finite coordinates within the
+/// range every stage handles, and vertex indices in range.
+void validateArrays(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions& options) {
   TMESH_REQUIRE(options.sharpAngleDegrees > 0 && options.sharpAngleDegrees < 180,
                 "option sharpAngleDegrees must be in (0, 180), got " << options.sharpAngleDegrees);
   TMESH_REQUIRE(options.degenerateAreaTolerance >= 0, "option degenerateAreaTolerance must be >= 0");
@@ -302,119 +302,282 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
       TMESH_REQUIRE(Fin(f, k) >= 0 && Fin(f, k) < nv, "triangle " << f << " references vertex " << Fin(f, k)
                                                                   << ", but the mesh has " << nv
                                                                   << " vertices (valid indices 0.." << nv - 1 << ")");
+}
 
+/// Step 1 of buildMesh: the vertex each vertex is merged into (the first at its position; itself when
+/// MeshOptions::mergeDuplicateVertices is off).
+std::vector<int> duplicateRepresentatives(const RowMatrixXd& Vin, const MeshOptions& options, Repairer& repair) {
+  const int nv = int(Vin.rows());
+  std::vector<int> rep(nv);
+  std::unordered_map<std::array<double, 3>, int, Vec3Hash> first;
+  first.reserve(nv);
+  int count = 0, exampleA = -1, exampleB = -1;
+  for (int i = 0; i < nv; ++i) {
+    if (!options.mergeDuplicateVertices) {
+      rep[i] = i;
+      continue;
+    }
+    std::array<double, 3> p{Vin(i, 0) + 0.0, Vin(i, 1) + 0.0, Vin(i, 2) + 0.0};
+    auto [it, inserted] = first.emplace(p, i);
+    rep[i] = it->second;
+    if (!inserted) {
+      if (count++ == 0) exampleA = it->second, exampleB = i;
+    }
+  }
+  std::ostringstream what, fixed;
+  what << "vertices " << exampleA << " and " << exampleB << " are duplicates (same position) and " << count - 1
+       << " more";
+  fixed << "merged " << count << " duplicate vertices (first: " << exampleB << " into " << exampleA << ")";
+  repair.problem(count > 0, what.str(), fixed.str());
+  return rep;
+}
+
+/// Step 2 of buildMesh: the caller's triangles that are kept (in their order), after `rep` merged the vertices.
+std::vector<int> keptTriangles(const RowMatrixXi& Fin, const std::vector<int>& rep, Repairer& repair) {
+  const int nv = int(rep.size());
+  std::vector<int> keptFaces;
+  keptFaces.reserve(Fin.rows());
+  // Triangles with distinct corners, keyed by their sorted corners; grouped by the smallest (a counting sort),
+  // each group sorted by (key, triangle): a duplicate is an entry whose key equals the one before it, and the
+  // first triangle of a key is the one it duplicates. Linear in the triangles up to the groups' small sorts.
+  struct Keyed {
+    std::array<int, 3> key;
+    int face;
+  };
+  std::vector<int> start(size_t(nv) + 1, 0);
+  std::vector<char> valid(size_t(Fin.rows()), 0);
+  int repeated = 0, duplicates = 0, exRepeated = -1, exDup = -1, exDupOf = -1;
+  for (int f = 0; f < Fin.rows(); ++f) {
+    const int a = rep[Fin(f, 0)], b = rep[Fin(f, 1)], c = rep[Fin(f, 2)];
+    if (a == b || b == c || a == c) {
+      if (repeated++ == 0) exRepeated = f;
+      continue;
+    }
+    valid[f] = 1;
+    ++start[size_t(std::min({a, b, c})) + 1];
+  }
+  for (int v = 0; v < nv; ++v) start[v + 1] += start[v];
+  std::vector<Keyed> keyed(static_cast<size_t>(start[nv]));
+  {
+    std::vector<int> next(start.begin(), start.end() - 1);
+    for (int f = 0; f < Fin.rows(); ++f) {
+      if (!valid[f]) continue;
+      std::array<int, 3> key{rep[Fin(f, 0)], rep[Fin(f, 1)], rep[Fin(f, 2)]};
+      std::sort(key.begin(), key.end());
+      keyed[size_t(next[key[0]]++)] = {key, f};
+    }
+  }
+  std::vector<int> duplicateOf(size_t(Fin.rows()), -1);
+  for (int v = 0; v < nv; ++v) {
+    auto b = keyed.begin() + start[v], e = keyed.begin() + start[v + 1];
+    if (e - b < 2) continue;
+    std::sort(b, e, [](const Keyed& x, const Keyed& y) { return std::tie(x.key, x.face) < std::tie(y.key, y.face); });
+    for (auto it = b + 1; it != e; ++it)
+      if (it->key == (it - 1)->key)
+        duplicateOf[it->face] = duplicateOf[(it - 1)->face] >= 0 ? duplicateOf[(it - 1)->face] : (it - 1)->face;
+  }
+  for (int f = 0; f < Fin.rows(); ++f) {
+    if (!valid[f]) continue;
+    if (duplicateOf[f] >= 0) {
+      if (duplicates++ == 0) exDup = f, exDupOf = duplicateOf[f];
+      continue;
+    }
+    keptFaces.push_back(f);
+  }
+  std::ostringstream w1, f1, w2, f2;
+  w1 << "triangle " << exRepeated << " is degenerate: two of its corners are the same vertex";
+  f1 << "dropped " << repeated << " triangles with a repeated corner (first: triangle " << exRepeated << ")";
+  repair.problem(repeated > 0, w1.str() + (repeated > 1 ? " (and " + std::to_string(repeated - 1) + " more)" : ""),
+                 f1.str());
+  w2 << "triangle " << exDup << " duplicates triangle " << exDupOf;
+  f2 << "dropped " << duplicates << " duplicate triangles (first: triangle " << exDup << ", same as " << exDupOf
+     << ")";
+  repair.problem(duplicates > 0, w2.str(), f2.str());
+  return keptFaces;
+}
+
+/// Step 3 of buildMesh: the new index of each caller vertex that the kept triangles use (-1 for the others), whose
+/// caller ids go to mesh.vertexOrigin in order.
+std::vector<int> compactVertices(const RowMatrixXi& Fin, const std::vector<int>& keptFaces, const std::vector<int>& rep,
+                                 Mesh& mesh, Repairer& repair) {
+  const int nv = int(rep.size());
+  std::vector<int> newIndex(nv, -1);
+  int unreferenced = 0, exUnref = -1;
+  std::vector<char> used(nv, 0);
+  for (int f : keptFaces)
+    for (int k = 0; k < 3; ++k) used[rep[Fin(f, k)]] = 1;
+  for (int i = 0; i < nv; ++i) {
+    if (used[i]) {
+      newIndex[i] = int(mesh.vertexOrigin.size());
+      mesh.vertexOrigin.push_back(i);
+    } else if (rep[i] == i) {
+      if (unreferenced++ == 0) exUnref = i;
+    }
+  }
+  std::ostringstream what, fixed;
+  what << "vertex " << exUnref << " is not referenced by any triangle"
+       << (unreferenced > 1 ? " (and " + std::to_string(unreferenced - 1) + " more)" : "");
+  fixed << "removed " << unreferenced << " unreferenced vertices (first: " << exUnref << ")";
+  repair.problem(unreferenced > 0, what.str(), fixed.str());
+  return newIndex;
+}
+
+/// The half-edges of F grouped by their first vertex (a counting sort), each group sorted by (second vertex,
+/// triangle).
+struct HalfEdgeGroups {
+  struct HalfEdge {
+    int to, face;
+  };
+  std::vector<int> start; ///< #V + 1: vertex v's group is out[start[v] .. start[v + 1])
+  std::vector<HalfEdge> out;
+
+  HalfEdgeGroups(const RowMatrixXi& F, int nvOut) : start(size_t(nvOut) + 1, 0) {
+    const int nf = int(F.rows());
+    for (int f = 0; f < nf; ++f)
+      for (int k = 0; k < 3; ++k) ++start[size_t(F(f, k)) + 1];
+    for (int v = 0; v < nvOut; ++v) start[v + 1] += start[v];
+    out.resize(static_cast<size_t>(start[nvOut]));
+    {
+      std::vector<int> next(start.begin(), start.end() - 1);
+      for (int f = 0; f < nf; ++f)
+        for (int k = 0; k < 3; ++k) out[size_t(next[F(f, k)]++)] = {F(f, (k + 1) % 3), f};
+    }
+    const auto byTarget = [](const HalfEdge& x, const HalfEdge& y) {
+      return std::tie(x.to, x.face) < std::tie(y.to, y.face);
+    };
+    for (int v = 0; v < nvOut; ++v) std::sort(out.begin() + start[v], out.begin() + start[v + 1], byTarget);
+  }
+
+  // The half-edges from a to b: a range of a's group, ordered by triangle.
+  std::pair<std::vector<HalfEdge>::const_iterator, std::vector<HalfEdge>::const_iterator> halfEdges(int a,
+                                                                                                    int b) const {
+    return std::equal_range(out.begin() + start[a], out.begin() + start[a + 1], HalfEdge{b, 0},
+                            [](const HalfEdge& x, const HalfEdge& y) { return x.to < y.to; });
+  }
+};
+
+/// Step 4 of buildMesh: throws InvalidInput on the first non-manifold edge or inconsistently oriented triangle.
+void checkManifoldEdges(const RowMatrixXi& F, const HalfEdgeGroups& groups, const Mesh& mesh) {
+  const int nf = int(F.rows());
+  for (int f = 0; f < nf; ++f) {
+    for (int k = 0; k < 3; ++k) {
+      int a = F(f, k), b = F(f, (k + 1) % 3);
+      const auto ab = groups.halfEdges(a, b), ba = groups.halfEdges(b, a);
+      if ((ab.second - ab.first) + (ba.second - ba.first) > 2) {
+        std::vector<int> faces;
+        for (int g = 0; g < F.rows(); ++g)
+          for (int j = 0; j < 3; ++j)
+            if (edgeKey(F(g, j), F(g, (j + 1) % 3)) == edgeKey(a, b)) faces.push_back(g);
+        std::ostringstream os;
+        os << "non-manifold edge between vertices " << mesh.vertexOrigin[a] << " and " << mesh.vertexOrigin[b]
+           << ": shared by " << faces.size() << " triangles (";
+        for (size_t i = 0; i < faces.size(); ++i) os << (i ? ", " : "") << mesh.faceOrigin[faces[i]];
+        os << ")";
+        throw InvalidInput(os.str());
+      }
+      const int firstFace = ab.first->face; // the first triangle that traverses a -> b
+      if (firstFace != f)
+        throw InvalidInput("inconsistent orientation: triangles " + std::to_string(mesh.faceOrigin[firstFace]) +
+                           " and " + std::to_string(mesh.faceOrigin[f]) + " both traverse the edge from vertex " +
+                           std::to_string(mesh.vertexOrigin[a]) + " to vertex " +
+                           std::to_string(mesh.vertexOrigin[b]) +
+                           " in the same direction (flipped normals, or a non-orientable surface)");
+    }
+  }
+}
+
+/// Step 5 of buildMesh: throws InvalidInput on the first vertex whose triangles form more than one fan.
+void checkSingleFans(const RowMatrixXi& F, int nvOut, const HalfEdgeGroups& groups, const Mesh& mesh) {
+  const int nf = int(F.rows());
+  detail::UnionFind corners(3 * F.rows());
+  for (int f = 0; f < nf; ++f) {
+    for (int k = 0; k < 3; ++k) {
+      int a = F(f, k), b = F(f, (k + 1) % 3);
+      const auto ba = groups.halfEdges(b, a);
+      if (ba.first == ba.second) continue;
+      int g = ba.first->face;
+      int ga = 0, gb = 0;
+      for (int j = 0; j < 3; ++j) {
+        if (F(g, j) == a) ga = j;
+        if (F(g, j) == b) gb = j;
+      }
+      corners.unite(3 * f + k, 3 * g + ga);
+      corners.unite(3 * f + (k + 1) % 3, 3 * g + gb);
+    }
+  }
+  std::vector<int> fanRoot(nvOut, -1);
+  for (int f = 0; f < F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      int v = F(f, k), r = corners.find(3 * f + k);
+      if (fanRoot[v] < 0) fanRoot[v] = r;
+      else if (fanRoot[v] != r)
+        throw InvalidInput("non-manifold vertex " + std::to_string(mesh.vertexOrigin[v]) +
+                           ": its triangles form more than one fan (a bowtie), e.g. at triangle " +
+                           std::to_string(mesh.faceOrigin[f]));
+    }
+  }
+}
+
+/// Step 6 of buildMesh: mesh.om from (V, F), face f of OpenMesh being row f of F.
+void addHalfEdges(Mesh& mesh, const RowMatrixXd& V, const RowMatrixXi& F) {
+  const int nvOut = int(V.rows());
+  auto& om = mesh.om;
+  om.reserve(nvOut, F.rows() * 3 / 2 + 3, F.rows());
+  for (int i = 0; i < nvOut; ++i) om.add_vertex(TriMesh::Point(V(i, 0), V(i, 1), V(i, 2)));
+  for (int f = 0; f < F.rows(); ++f) {
+    auto fh = om.add_face(om.vertex_handle(F(f, 0)), om.vertex_handle(F(f, 1)), om.vertex_handle(F(f, 2)));
+    if (!fh.is_valid())
+      throw InvalidInput("triangle " + std::to_string(mesh.faceOrigin[f]) +
+                         " cannot be added to a manifold mesh (complex edge or vertex)");
+    TMESH_CHECK(fh.idx() == f, "OpenMesh face index mismatch");
+  }
+}
+
+/// Step 7 of buildMesh: flips edges of the triangles of area <= tol (F follows the flips), or throws InvalidInput on
+/// them under RepairPolicy::Reject. Returns true if some are left: `what` then names them, and the caller drops them
+/// (withoutDegenerateTriangles); else a repair adds its warning.
+bool flipZeroAreaTriangles(Mesh& mesh, const RowMatrixXd& V, RowMatrixXi& F, double tol, const MeshOptions& options,
+                           std::string& what) {
+  auto& om = mesh.om;
+  int degenerate = 0, exDeg = -1;
+  for (int f = 0; f < F.rows(); ++f)
+    if (triangleArea(V, F(f, 0), F(f, 1), F(f, 2)) <= tol) {
+      if (degenerate++ == 0) exDeg = mesh.faceOrigin[f];
+    }
+  if (degenerate == 0) return false;
+  std::ostringstream os;
+  os << "triangle " << exDeg << " has zero area"
+     << (degenerate > 1 ? " (and " + std::to_string(degenerate - 1) + " more)" : "");
+  what = os.str();
+  if (options.repair == RepairPolicy::Reject) throw InvalidInput(what);
+  const int left = repairDegenerateByFlips(om, tol);
+  for (auto f : om.faces()) {
+    int k = 0;
+    for (auto v : om.fv_range(f)) F(f.idx(), k++) = v.idx();
+  }
+  if (left > 0) return true;
+  mesh.warnings.push_back("repaired " + std::to_string(degenerate) +
+                          " zero-area triangles by edge flips (first: triangle " + std::to_string(exDeg) +
+                          "); flipped triangles keep their original triangle ids");
+  return false;
+}
+
+} // namespace
+
+Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions& options) {
+  validateArrays(Vin, Fin, options);
   Mesh mesh;
   Repairer repair(options, mesh.warnings);
 
   // 1. Duplicate vertices (exactly equal positions) are merged into the first.
-  std::vector<int> rep(nv);
-  {
-    std::unordered_map<std::array<double, 3>, int, Vec3Hash> first;
-    first.reserve(nv);
-    int count = 0, exampleA = -1, exampleB = -1;
-    for (int i = 0; i < nv; ++i) {
-      if (!options.mergeDuplicateVertices) {
-        rep[i] = i;
-        continue;
-      }
-      std::array<double, 3> p{Vin(i, 0) + 0.0, Vin(i, 1) + 0.0, Vin(i, 2) + 0.0};
-      auto [it, inserted] = first.emplace(p, i);
-      rep[i] = it->second;
-      if (!inserted) {
-        if (count++ == 0) exampleA = it->second, exampleB = i;
-      }
-    }
-    std::ostringstream what, fixed;
-    what << "vertices " << exampleA << " and " << exampleB << " are duplicates (same position) and " << count - 1
-         << " more";
-    fixed << "merged " << count << " duplicate vertices (first: " << exampleB << " into " << exampleA << ")";
-    repair.problem(count > 0, what.str(), fixed.str());
-  }
+  const std::vector<int> rep = duplicateRepresentatives(Vin, options, repair);
 
   // 2. Triangles with a repeated corner and duplicate triangles (same vertex set) are dropped.
-  std::vector<int> keptFaces;
-  keptFaces.reserve(Fin.rows());
-  {
-    // Triangles with distinct corners, keyed by their sorted corners; grouped by the smallest (a counting sort),
-    // each group sorted by (key, triangle): a duplicate is an entry whose key equals the one before it, and the
-    // first triangle of a key is the one it duplicates. Linear in the triangles up to the groups' small sorts.
-    struct Keyed {
-      std::array<int, 3> key;
-      int face;
-    };
-    std::vector<int> start(size_t(nv) + 1, 0);
-    std::vector<char> valid(size_t(Fin.rows()), 0);
-    int repeated = 0, duplicates = 0, exRepeated = -1, exDup = -1, exDupOf = -1;
-    for (int f = 0; f < Fin.rows(); ++f) {
-      const int a = rep[Fin(f, 0)], b = rep[Fin(f, 1)], c = rep[Fin(f, 2)];
-      if (a == b || b == c || a == c) {
-        if (repeated++ == 0) exRepeated = f;
-        continue;
-      }
-      valid[f] = 1;
-      ++start[size_t(std::min({a, b, c})) + 1];
-    }
-    for (int v = 0; v < nv; ++v) start[v + 1] += start[v];
-    std::vector<Keyed> keyed(static_cast<size_t>(start[nv]));
-    {
-      std::vector<int> next(start.begin(), start.end() - 1);
-      for (int f = 0; f < Fin.rows(); ++f) {
-        if (!valid[f]) continue;
-        std::array<int, 3> key{rep[Fin(f, 0)], rep[Fin(f, 1)], rep[Fin(f, 2)]};
-        std::sort(key.begin(), key.end());
-        keyed[size_t(next[key[0]]++)] = {key, f};
-      }
-    }
-    std::vector<int> duplicateOf(size_t(Fin.rows()), -1);
-    for (int v = 0; v < nv; ++v) {
-      auto b = keyed.begin() + start[v], e = keyed.begin() + start[v + 1];
-      if (e - b < 2) continue;
-      std::sort(b, e, [](const Keyed& x, const Keyed& y) { return std::tie(x.key, x.face) < std::tie(y.key, y.face); });
-      for (auto it = b + 1; it != e; ++it)
-        if (it->key == (it - 1)->key)
-          duplicateOf[it->face] = duplicateOf[(it - 1)->face] >= 0 ? duplicateOf[(it - 1)->face] : (it - 1)->face;
-    }
-    for (int f = 0; f < Fin.rows(); ++f) {
-      if (!valid[f]) continue;
-      if (duplicateOf[f] >= 0) {
-        if (duplicates++ == 0) exDup = f, exDupOf = duplicateOf[f];
-        continue;
-      }
-      keptFaces.push_back(f);
-    }
-    std::ostringstream w1, f1, w2, f2;
-    w1 << "triangle " << exRepeated << " is degenerate: two of its corners are the same vertex";
-    f1 << "dropped " << repeated << " triangles with a repeated corner (first: triangle " << exRepeated << ")";
-    repair.problem(repeated > 0, w1.str() + (repeated > 1 ? " (and " + std::to_string(repeated - 1) + " more)" : ""),
-                   f1.str());
-    w2 << "triangle " << exDup << " duplicates triangle " << exDupOf;
-    f2 << "dropped " << duplicates << " duplicate triangles (first: triangle " << exDup << ", same as " << exDupOf
-       << ")";
-    repair.problem(duplicates > 0, w2.str(), f2.str());
-  }
+  const std::vector<int> keptFaces = keptTriangles(Fin, rep, repair);
   TMESH_REQUIRE(!keptFaces.empty(), "the mesh has no valid triangles (all " << Fin.rows() << " are degenerate)");
 
   // 3. Unreferenced vertices are removed; vertices are re-indexed compactly.
-  std::vector<int> newIndex(nv, -1);
-  int unreferenced = 0, exUnref = -1;
-  {
-    std::vector<char> used(nv, 0);
-    for (int f : keptFaces)
-      for (int k = 0; k < 3; ++k) used[rep[Fin(f, k)]] = 1;
-    for (int i = 0; i < nv; ++i) {
-      if (used[i]) {
-        newIndex[i] = int(mesh.vertexOrigin.size());
-        mesh.vertexOrigin.push_back(i);
-      } else if (rep[i] == i) {
-        if (unreferenced++ == 0) exUnref = i;
-      }
-    }
-    std::ostringstream what, fixed;
-    what << "vertex " << exUnref << " is not referenced by any triangle"
-         << (unreferenced > 1 ? " (and " + std::to_string(unreferenced - 1) + " more)" : "");
-    fixed << "removed " << unreferenced << " unreferenced vertices (first: " << exUnref << ")";
-    repair.problem(unreferenced > 0, what.str(), fixed.str());
-  }
+  const std::vector<int> newIndex = compactVertices(Fin, keptFaces, rep, mesh, repair);
   RowMatrixXd V(Eigen::Index(mesh.vertexOrigin.size()), 3);
   for (int i = 0; i < V.rows(); ++i) V.row(i) = Vin.row(mesh.vertexOrigin[i]);
   RowMatrixXi F(int(keptFaces.size()), 3);
@@ -431,120 +594,22 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   // binary search in one vertex's few half-edges, linear in the mesh and cache-friendly (hash maps of the edges were
   // most of this stage's time from ~50k triangles on).
   {
-    const int nf = int(F.rows());
-    struct HalfEdge {
-      int to, face;
-    };
-    std::vector<int> start(size_t(nvOut) + 1, 0);
-    for (int f = 0; f < nf; ++f)
-      for (int k = 0; k < 3; ++k) ++start[size_t(F(f, k)) + 1];
-    for (int v = 0; v < nvOut; ++v) start[v + 1] += start[v];
-    std::vector<HalfEdge> out(static_cast<size_t>(start[nvOut]));
-    {
-      std::vector<int> next(start.begin(), start.end() - 1);
-      for (int f = 0; f < nf; ++f)
-        for (int k = 0; k < 3; ++k) out[size_t(next[F(f, k)]++)] = {F(f, (k + 1) % 3), f};
-    }
-    const auto byTarget = [](const HalfEdge& x, const HalfEdge& y) {
-      return std::tie(x.to, x.face) < std::tie(y.to, y.face);
-    };
-    for (int v = 0; v < nvOut; ++v) std::sort(out.begin() + start[v], out.begin() + start[v + 1], byTarget);
-    // The half-edges from a to b: a range of a's group, ordered by triangle.
-    const auto halfEdges = [&](int a, int b) {
-      return std::equal_range(out.begin() + start[a], out.begin() + start[a + 1], HalfEdge{b, 0},
-                              [](const HalfEdge& x, const HalfEdge& y) { return x.to < y.to; });
-    };
-    for (int f = 0; f < nf; ++f) {
-      for (int k = 0; k < 3; ++k) {
-        int a = F(f, k), b = F(f, (k + 1) % 3);
-        const auto ab = halfEdges(a, b), ba = halfEdges(b, a);
-        if ((ab.second - ab.first) + (ba.second - ba.first) > 2) {
-          std::vector<int> faces;
-          for (int g = 0; g < F.rows(); ++g)
-            for (int j = 0; j < 3; ++j)
-              if (edgeKey(F(g, j), F(g, (j + 1) % 3)) == edgeKey(a, b)) faces.push_back(g);
-          std::ostringstream os;
-          os << "non-manifold edge between vertices " << mesh.vertexOrigin[a] << " and " << mesh.vertexOrigin[b]
-             << ": shared by " << faces.size() << " triangles (";
-          for (size_t i = 0; i < faces.size(); ++i) os << (i ? ", " : "") << mesh.faceOrigin[faces[i]];
-          os << ")";
-          throw InvalidInput(os.str());
-        }
-        const int firstFace = ab.first->face; // the first triangle that traverses a -> b
-        if (firstFace != f)
-          throw InvalidInput("inconsistent orientation: triangles " + std::to_string(mesh.faceOrigin[firstFace]) +
-                             " and " + std::to_string(mesh.faceOrigin[f]) + " both traverse the edge from vertex " +
-                             std::to_string(mesh.vertexOrigin[a]) + " to vertex " +
-                             std::to_string(mesh.vertexOrigin[b]) +
-                             " in the same direction (flipped normals, or a non-orientable surface)");
-      }
-    }
+    const HalfEdgeGroups groups(F, nvOut);
+    checkManifoldEdges(F, groups, mesh);
     // 5. Non-manifold (bowtie) vertices: the triangles around a vertex must form a single fan.
-    detail::UnionFind corners(3 * F.rows());
-    for (int f = 0; f < nf; ++f) {
-      for (int k = 0; k < 3; ++k) {
-        int a = F(f, k), b = F(f, (k + 1) % 3);
-        const auto ba = halfEdges(b, a);
-        if (ba.first == ba.second) continue;
-        int g = ba.first->face;
-        int ga = 0, gb = 0;
-        for (int j = 0; j < 3; ++j) {
-          if (F(g, j) == a) ga = j;
-          if (F(g, j) == b) gb = j;
-        }
-        corners.unite(3 * f + k, 3 * g + ga);
-        corners.unite(3 * f + (k + 1) % 3, 3 * g + gb);
-      }
-    }
-    std::vector<int> fanRoot(nvOut, -1);
-    for (int f = 0; f < F.rows(); ++f) {
-      for (int k = 0; k < 3; ++k) {
-        int v = F(f, k), r = corners.find(3 * f + k);
-        if (fanRoot[v] < 0) fanRoot[v] = r;
-        else if (fanRoot[v] != r)
-          throw InvalidInput("non-manifold vertex " + std::to_string(mesh.vertexOrigin[v]) +
-                             ": its triangles form more than one fan (a bowtie), e.g. at triangle " +
-                             std::to_string(mesh.faceOrigin[f]));
-      }
-    }
+    checkSingleFans(F, nvOut, groups, mesh);
   }
 
   // 6. Half-edge structure.
-  auto& om = mesh.om;
-  om.reserve(nvOut, F.rows() * 3 / 2 + 3, F.rows());
-  for (int i = 0; i < nvOut; ++i) om.add_vertex(TriMesh::Point(V(i, 0), V(i, 1), V(i, 2)));
-  for (int f = 0; f < F.rows(); ++f) {
-    auto fh = om.add_face(om.vertex_handle(F(f, 0)), om.vertex_handle(F(f, 1)), om.vertex_handle(F(f, 2)));
-    if (!fh.is_valid())
-      throw InvalidInput("triangle " + std::to_string(mesh.faceOrigin[f]) +
-                         " cannot be added to a manifold mesh (complex edge or vertex)");
-    TMESH_CHECK(fh.idx() == f, "OpenMesh face index mismatch");
-  }
+  addHalfEdges(mesh, V, F);
 
   // 7. Zero-area triangles with distinct corners: edge flips where they help.
   {
     const double mel = meanEdgeLengthOf(V, F);
     const double tol = options.degenerateAreaTolerance * mel * mel;
-    int degenerate = 0, exDeg = -1;
-    for (int f = 0; f < F.rows(); ++f)
-      if (triangleArea(V, F(f, 0), F(f, 1), F(f, 2)) <= tol) {
-        if (degenerate++ == 0) exDeg = mesh.faceOrigin[f];
-      }
-    if (degenerate > 0) {
-      std::ostringstream what;
-      what << "triangle " << exDeg << " has zero area"
-           << (degenerate > 1 ? " (and " + std::to_string(degenerate - 1) + " more)" : "");
-      if (options.repair == RepairPolicy::Reject) throw InvalidInput(what.str());
-      const int left = repairDegenerateByFlips(om, tol);
-      for (auto f : om.faces()) {
-        int k = 0;
-        for (auto v : om.fv_range(f)) F(f.idx(), k++) = v.idx();
-      }
-      if (left > 0) return withoutDegenerateTriangles(mesh, V, F, tol, options, what.str());
-      mesh.warnings.push_back("repaired " + std::to_string(degenerate) +
-                              " zero-area triangles by edge flips (first: triangle " + std::to_string(exDeg) +
-                              "); flipped triangles keep their original triangle ids");
-    }
+    std::string what;
+    if (flipZeroAreaTriangles(mesh, V, F, tol, options, what))
+      return withoutDegenerateTriangles(mesh, V, F, tol, options, what);
   }
   mesh.V = std::move(V);
   mesh.F = std::move(F);

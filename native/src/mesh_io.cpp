@@ -276,19 +276,13 @@ struct PlyElement {
   std::vector<PlyProperty> props;
 };
 
-/// Strict PLY reader (format 1.0: ascii, binary_little_endian, binary_big_endian). OpenMesh's PLY reader dies with
-/// SIGSEGV on a garbled header and allocates from counts it never checks, so PLY is read here: the whole header is
-/// validated first (text only, known keywords and types, counts against the bytes that follow it), then the vertex
-/// element's x, y, z and the face element's vertex_indices (or vertex_index) lists are read with every read
-/// bounds-checked; any other element or property is skipped. Data after the last element is an error.
-void readPly(const std::string& path, std::vector<Eigen::Vector3d>& points, std::vector<std::vector<int>>& faces) {
 #define PLY_REQUIRE(cond, msg) TMESH_REQUIRE(cond, "cannot read '" << path << "': " << msg)
-  std::ifstream in(path, std::ios::binary);
-  PLY_REQUIRE(in, "cannot open the file");
-  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  // --- header
-  size_t pos = 0;
-  int lineNo = 0, format = -1; // 0 ascii, 1 little endian, 2 big endian
+
+/// The PLY header at the start of `data` (the whole file), validated: text only, known keywords and types. Returns
+/// its elements; `pos` is left at the first byte after the end_header line and `format` is 0 (ascii), 1 (binary
+/// little endian) or 2 (binary big endian).
+std::vector<PlyElement> readPlyHeader(const std::string& path, const std::string& data, size_t& pos, int& format) {
+  int lineNo = 0;
   bool ended = false;
   std::vector<PlyElement> elements;
   while (!ended) {
@@ -353,9 +347,18 @@ void readPly(const std::string& path, std::vector<Eigen::Vector3d>& points, std:
     }
   }
   PLY_REQUIRE(format >= 0, "the PLY header has no format line");
-  // --- what we read, and sizes against the file
+  return elements;
+}
+
+/// What readPly reads: indices of the vertex and face elements (-1: none) and of their x, y, z and vertex index
+/// properties.
+struct PlyLayout {
   int vertexElement = -1, faceElement = -1, xyz[3] = {-1, -1, -1}, indices = -1;
-  const long long rest = (long long)(data.size() - pos);
+};
+
+/// The elements and properties to read, with each element's size checked against the `rest` bytes after the header.
+PlyLayout plyLayout(const std::string& path, const std::vector<PlyElement>& elements, int format, long long rest) {
+  PlyLayout l;
   for (int e = 0; e < int(elements.size()); ++e) {
     const PlyElement& el = elements[e];
     PLY_REQUIRE(!el.props.empty() || el.count == 0, "the PLY element '" << el.name << "' has no properties");
@@ -365,29 +368,34 @@ void readPly(const std::string& path, std::vector<Eigen::Vector3d>& points, std:
       minBytes += format == 0 ? 1 : kPlySize[p.countType != kPlyNone ? p.countType : p.type];
       if (el.name == "vertex" && p.countType == kPlyNone)
         for (int c = 0; c < 3; ++c)
-          if (p.name == std::string(1, char('x' + c))) xyz[c] = k;
+          if (p.name == std::string(1, char('x' + c))) l.xyz[c] = k;
       if (el.name == "face" && p.countType != kPlyNone && (p.name == "vertex_indices" || p.name == "vertex_index")) {
         PLY_REQUIRE(p.type < kPlyF32, "the face element's " << p.name << " must have an integer item type");
-        indices = k;
+        l.indices = k;
       }
     }
     PLY_REQUIRE(el.count * minBytes <= rest,
                 "the header claims " << el.count << " " << el.name << " elements (at least " << el.count * minBytes
                                      << " bytes), but only " << rest << " bytes follow it (truncated file?)");
-    if (el.name == "vertex") vertexElement = e;
-    if (el.name == "face") faceElement = e;
+    if (el.name == "vertex") l.vertexElement = e;
+    if (el.name == "face") l.faceElement = e;
   }
-  PLY_REQUIRE(vertexElement >= 0, "the PLY header has no vertex element");
-  PLY_REQUIRE(xyz[0] >= 0 && xyz[1] >= 0 && xyz[2] >= 0, "the PLY vertex element has no x, y and z properties");
-  PLY_REQUIRE(faceElement < 0 || indices >= 0, "the PLY face element has no vertex_indices list");
-  // --- data
-  const uint16_t probe = 1;
-  const bool swap =
-      format == 2 ? *reinterpret_cast<const uint8_t*>(&probe) == 1 : *reinterpret_cast<const uint8_t*>(&probe) == 0;
-  std::string token;
+  PLY_REQUIRE(l.vertexElement >= 0, "the PLY header has no vertex element");
+  PLY_REQUIRE(l.xyz[0] >= 0 && l.xyz[1] >= 0 && l.xyz[2] >= 0, "the PLY vertex element has no x, y and z properties");
+  PLY_REQUIRE(l.faceElement < 0 || l.indices >= 0, "the PLY face element has no vertex_indices list");
+  return l;
+}
+
+/// The values of the PLY data read one at a time from `pos` on, every read bounds-checked.
+class PlyValueReader {
+public:
+  PlyValueReader(const std::string& path, const std::string& data, size_t& pos, int format)
+      : path(path), data(data), pos(pos), format(format) {}
+
   std::string context; // element and item, for messages
+
   // reads one value of type `type`: binary (byte-swapped if needed) or one ASCII token; integers stay exact
-  auto read = [&](PlyType type) -> double {
+  double read(PlyType type) {
     if (format == 0) {
       while (pos < data.size() && std::isspace((unsigned char)data[pos]))
         ++pos;
@@ -420,44 +428,85 @@ void readPly(const std::string& path, std::vector<Eigen::Vector3d>& points, std:
     case kPlyF32: return plyValue<float>(b);
     default: return plyValue<double>(b);
     }
-  };
+  }
+
+private:
+  static bool swapFor(int format) {
+    const uint16_t probe = 1;
+    return format == 2 ? *reinterpret_cast<const uint8_t*>(&probe) == 1
+                       : *reinterpret_cast<const uint8_t*>(&probe) == 0;
+  }
+
+  const std::string& path;
+  const std::string& data;
+  size_t& pos;
+  const int format;
+  const bool swap = swapFor(format);
+  std::string token;
+};
+
+/// The data after the header: the vertex element's x, y, z into `points`, the face element's index lists into
+/// `faces`; every other element and property is read and skipped.
+void readPlyData(const std::string& path, PlyValueReader& reader, const std::vector<PlyElement>& elements,
+                 const PlyLayout& l, std::vector<Eigen::Vector3d>& points, std::vector<std::vector<int>>& faces) {
+  std::string& context = reader.context;
   for (int e = 0; e < int(elements.size()); ++e) {
     const PlyElement& el = elements[e];
-    if (e == vertexElement) points.reserve(size_t(std::min(el.count, 1LL << 20))); // grows with the data read
-    if (e == faceElement) faces.reserve(size_t(std::min(el.count, 1LL << 20)));
+    if (e == l.vertexElement) points.reserve(size_t(std::min(el.count, 1LL << 20))); // grows with the data read
+    if (e == l.faceElement) faces.reserve(size_t(std::min(el.count, 1LL << 20)));
     for (long long i = 0; i < el.count; ++i) {
       context = el.name + " " + std::to_string(i) + " of " + std::to_string(el.count);
       Eigen::Vector3d p(0, 0, 0);
       for (int k = 0; k < int(el.props.size()); ++k) {
         const PlyProperty& pr = el.props[k];
         if (pr.countType == kPlyNone) {
-          const double v = read(pr.type);
-          if (e == vertexElement)
+          const double v = reader.read(pr.type);
+          if (e == l.vertexElement)
             for (int c = 0; c < 3; ++c)
-              if (k == xyz[c]) p[c] = v;
+              if (k == l.xyz[c]) p[c] = v;
           continue;
         }
-        const double n = read(pr.countType);
+        const double n = reader.read(pr.countType);
         PLY_REQUIRE(n >= 0 && n < 1e6, "list length " << n << " in " << context);
-        const bool keep = e == faceElement && k == indices;
+        const bool keep = e == l.faceElement && k == l.indices;
         if (keep) faces.emplace_back();
         for (long long j = 0; j < (long long)n; ++j) {
-          const double v = read(pr.type);
+          const double v = reader.read(pr.type);
           if (!keep) continue;
           PLY_REQUIRE(v >= -2147483648.0 && v <= 2147483647.0,
                       "vertex index " << v << " in " << context << " is out of range");
           faces.back().push_back(int(v));
         }
       }
-      if (e == vertexElement) points.push_back(p);
+      if (e == l.vertexElement) points.push_back(p);
     }
   }
+}
+
+/// Strict PLY reader (format 1.0: ascii, binary_little_endian, binary_big_endian). OpenMesh's PLY reader dies with
+/// SIGSEGV on a garbled header and allocates from counts it never checks, so PLY is read here: the whole header is
+/// validated first (text only, known keywords and types, counts against the bytes that follow it), then the vertex
+/// element's x, y, z and the face element's vertex_indices (or vertex_index) lists are read with every read
+/// bounds-checked; any other element or property is skipped. Data after the last element is an error.
+void readPly(const std::string& path, std::vector<Eigen::Vector3d>& points, std::vector<std::vector<int>>& faces) {
+  std::ifstream in(path, std::ios::binary);
+  PLY_REQUIRE(in, "cannot open the file");
+  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // --- header
+  size_t pos = 0;
+  int format = -1; // 0 ascii, 1 little endian, 2 big endian
+  const std::vector<PlyElement> elements = readPlyHeader(path, data, pos, format);
+  // --- what we read, and sizes against the file
+  const PlyLayout layout = plyLayout(path, elements, format, (long long)(data.size() - pos));
+  // --- data
+  PlyValueReader reader(path, data, pos, format);
+  readPlyData(path, reader, elements, layout, points, faces);
   while (pos < data.size() && (std::isspace((unsigned char)data[pos]) || (format > 0 && data[pos] == 0)))
     ++pos;
   PLY_REQUIRE(pos == data.size(), data.size() - pos << " bytes follow the last element (the header does not "
                                                        "describe the data)");
-#undef PLY_REQUIRE
 }
+#undef PLY_REQUIRE
 
 } // namespace
 
