@@ -185,16 +185,16 @@ struct PyResult {
   }
 };
 
-} // namespace
-
-PYBIND11_MODULE(_native, m) {
-  m.doc() = "Feature-aligned T-mesh patch layouts (Myles et al. 2010): native pipeline";
-
+/// The exception types, each its own Python exception (invalid input a ValueError).
+void bindExceptions(py::module_& m) {
   auto invalid = py::register_exception<InvalidInput>(m, "InvalidInputError", PyExc_ValueError);
   py::register_exception<AlgorithmFailure>(m, "AlgorithmError", PyExc_RuntimeError);
   py::register_exception<Cancelled>(m, "CancelledError", PyExc_Exception);
   (void)invalid;
+}
 
+/// MeshOptions, with the repair and remesh policies as a bool and a name.
+void bindMeshOptions(py::module_& m) {
   py::class_<MeshOptions>(m, "MeshOptions")
       .def(py::init<>())
       .def_property(
@@ -212,7 +212,10 @@ PYBIND11_MODULE(_native, m) {
       .def_readonly_static("sliver_angle_degrees", &MeshOptions::kSliverAngleDegrees)
       .def_readonly_static("sliver_share", &MeshOptions::kSliverShare)
       .def_readonly_static("remesh_min_triangles", &MeshOptions::kRemeshMinTriangles);
+}
 
+/// FeatureOptions with its fields read-write.
+void bindFeatureOptions(py::module_& m) {
   py::class_<FeatureOptions>(m, "FeatureOptions")
       .def(py::init<>())
       .def_readwrite("sharp_angle_degrees", &FeatureOptions::sharpAngleDegrees)
@@ -223,14 +226,20 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("corner_angle_degrees", &FeatureOptions::cornerAngleDegrees)
       .def_readwrite("salient_anisotropy", &FeatureOptions::salientAnisotropy)
       .def_readwrite("salient_min_bending", &FeatureOptions::salientMinBending);
+}
 
+/// CrossFieldOptions with its fields read-write.
+void bindCrossFieldOptions(py::module_& m) {
   py::class_<CrossFieldOptions>(m, "CrossFieldOptions")
       .def(py::init<>())
       .def_readwrite("salient_weight", &CrossFieldOptions::salientWeight)
       .def_readwrite("hard_feature_alignment", &CrossFieldOptions::hardFeatureAlignment)
       .def_readwrite("soft_feature_weight", &CrossFieldOptions::softFeatureWeight)
       .def_readwrite("eigen_iterations", &CrossFieldOptions::eigenIterations);
+}
 
+/// ParametrizationOptions with its fields read-write.
+void bindParametrizationOptions(py::module_& m) {
   py::class_<ParametrizationOptions>(m, "ParametrizationOptions")
       .def(py::init<>())
       .def_readwrite("unit_in_edge_lengths", &ParametrizationOptions::unitInEdgeLengths)
@@ -248,19 +257,28 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("cone_feature_distance", &ParametrizationOptions::coneFeatureDistance)
       .def_readwrite("max_fold_move_passes", &ParametrizationOptions::maxFoldMovePasses)
       .def_readwrite("unfold_rings", &ParametrizationOptions::unfoldRings);
+}
 
+/// AlignmentOptions with its fields read-write.
+void bindAlignmentOptions(py::module_& m) {
   py::class_<AlignmentOptions>(m, "AlignmentOptions")
       .def(py::init<>())
       .def_readwrite("enabled", &AlignmentOptions::enabled)
       .def_readwrite("min_aspect", &AlignmentOptions::minAspect)
       .def_readwrite("respect_features", &AlignmentOptions::respectFeatures)
       .def_readwrite("max_solves", &AlignmentOptions::maxSolves);
+}
 
+/// TMeshOptions with its fields read-write.
+void bindTMeshOptions(py::module_& m) {
   py::class_<TMeshOptions>(m, "TMeshOptions")
       .def(py::init<>())
       .def_readwrite("close_holes", &TMeshOptions::closeHoles)
       .def_readwrite("regularize", &TMeshOptions::regularize);
+}
 
+/// OptimizationOptions with its fields read-write.
+void bindOptimizationOptions(py::module_& m) {
   py::class_<OptimizationOptions>(m, "OptimizationOptions")
       .def(py::init<>())
       .def_readwrite("max_aspect", &OptimizationOptions::maxAspect)
@@ -272,7 +290,10 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("max_move_steps", &OptimizationOptions::maxMoveSteps)
       .def_readwrite("relocation_patience", &OptimizationOptions::relocationPatience)
       .def_readwrite("max_operations", &OptimizationOptions::maxOperations);
+}
 
+/// FitOptions with its fields read-write.
+void bindFitOptions(py::module_& m) {
   py::class_<FitOptions>(m, "FitOptions")
       .def(py::init<>())
       .def_readwrite("control_level", &FitOptions::controlLevel)
@@ -280,7 +301,10 @@ PYBIND11_MODULE(_native, m) {
       .def_readwrite("sharp_features", &FitOptions::sharpFeatures)
       .def_readwrite("preview_level", &FitOptions::previewLevel)
       .def_readwrite("isolation_level", &FitOptions::isolationLevel);
+}
 
+/// PipelineOptions as Options: one options struct per stage, and the last stage to run.
+void bindPipelineOptions(py::module_& m) {
   py::class_<PipelineOptions>(m, "Options")
       .def(py::init<>())
       .def_readwrite("mesh", &PipelineOptions::mesh)
@@ -298,7 +322,10 @@ PYBIND11_MODULE(_native, m) {
             else o.until = parseStage(s);
           },
           "last stage to run: '' (all implemented), 'info', 'field', 'param', 'align', 'tmesh', 'optimize' or 'fit'");
+}
 
+/// PyResult as Result: the stats, report and JSON, and arrays in the caller's indexing.
+void bindResult(py::module_& m) {
   py::class_<PyResult>(m, "Result")
       .def_property_readonly("stats", &PyResult::stats, "dict of numbers under the documented keys")
       .def_property_readonly("warnings", [](const PyResult& r) { return r.result->warnings; })
@@ -332,7 +359,10 @@ PYBIND11_MODULE(_native, m) {
                              "(RF,) input triangle that each refined triangle lies in (None: not refined)")
       .def_property_readonly("fit_creases", &PyResult::fitCreases,
                              "(K, 2) control edges that are infinitely sharp creases (fit stage)");
+}
 
+/// run(vertices, triangles, options, feature_edges, progress) -> Result.
+void bindRun(py::module_& m) {
   m.def(
       "run",
       [](py::object vertices, py::object triangles, std::optional<PipelineOptions> options, py::object featureEdges,
@@ -355,7 +385,10 @@ PYBIND11_MODULE(_native, m) {
       py::arg("feature_edges") = py::none(), py::arg("progress") = py::none(),
       "Runs the pipeline on float64 (N, 3) vertices and int32 (M, 3) triangles. The GIL is released during native "
       "work; progress(stage, fraction) may return False to cancel (raises CancelledError).");
+}
 
+/// rerun(result, options, from_stage, progress) -> Result.
+void bindRerun(py::module_& m) {
   m.def(
       "rerun",
       [](const PyResult& previous, std::optional<PipelineOptions> options, const std::string& fromStage,
@@ -376,4 +409,24 @@ PYBIND11_MODULE(_native, m) {
       py::arg("progress") = py::none(),
       "Runs the stages from from_stage ('align', 'tmesh', 'optimize' or 'fit') again on an earlier Result with new "
       "options, reusing the mesh, field and parametrization (and the T-mesh for 'fit'). The GIL is released.");
+}
+
+} // namespace
+
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "Feature-aligned T-mesh patch layouts (Myles et al. 2010): native pipeline";
+
+  bindExceptions(m);
+  bindMeshOptions(m);
+  bindFeatureOptions(m);
+  bindCrossFieldOptions(m);
+  bindParametrizationOptions(m);
+  bindAlignmentOptions(m);
+  bindTMeshOptions(m);
+  bindOptimizationOptions(m);
+  bindFitOptions(m);
+  bindPipelineOptions(m);
+  bindResult(m);
+  bindRun(m);
+  bindRerun(m);
 }
