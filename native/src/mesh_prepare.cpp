@@ -28,6 +28,18 @@ void adoptMeshArrays(Refinement& r, Mesh& mesh) {
   std::iota(mesh.vertexOrigin.begin(), mesh.vertexOrigin.end(), 0);
 }
 
+/// Whether each edge of `mesh` lies on a feature curve: the boundary, a sharp edge, a caller's edge.
+std::vector<char> featureCurveEdges(const Mesh& mesh, double sharpAngle, const RowMatrixXi& userEdges) {
+  std::vector<char> onCurve(size_t(mesh.numEdges()), 0);
+  for (auto e : mesh.om.edges())
+    onCurve[size_t(e.idx())] = mesh.om.is_boundary(e) || dihedralAngle(mesh, e.idx()) > sharpAngle;
+  for (Eigen::Index i = 0; i < userEdges.rows(); ++i) {
+    const auto h = mesh.om.find_halfedge(mesh.om.vertex_handle(userEdges(i, 0)), mesh.om.vertex_handle(userEdges(i, 1)));
+    if (h.is_valid()) onCurve[size_t(mesh.om.edge_handle(h).idx())] = 1;
+  }
+  return onCurve;
+}
+
 /// Refines a coarse mesh (fewer than options.minTriangles triangles, or no vertex off the sharp edges and the
 /// boundary) by midpoint subdivision until it has enough and a free vertex, rebuilds result.mesh from the refined
 /// arrays and splits the user's feature edges with it. minTriangles 0: never.
@@ -54,18 +66,18 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
   // A mesh whose every vertex lies on a sharp edge or the boundary (a CAD tessellation: flat faces fanned between
   // their outlines) leaves the parametrization no free vertex: refine it too, until a midpoint is free.
   const double sharpAngle = options.sharpAngleDegrees * M_PI / 180.0;
-  auto hasFreeVertex = [&](const RowMatrixXd& V, const RowMatrixXi& F) {
-    const Mesh m = meshFromValidArrays(V, F, {}, {}, options);
+  auto hasFreeVertex = [&](const Mesh& m) {
+    const std::vector<char> onCurve = featureCurveEdges(m, sharpAngle, RowMatrixXi(0, 2));
     std::vector<char> onFeature(size_t(m.numVertices()), 0);
     for (auto e : m.om.edges())
-      if (m.om.is_boundary(e) || dihedralAngle(m, e.idx()) > sharpAngle) {
+      if (onCurve[size_t(e.idx())]) {
         auto h = m.om.halfedge_handle(e, 0);
         onFeature[m.om.from_vertex_handle(h).idx()] = onFeature[m.om.to_vertex_handle(h).idx()] = 1;
       }
     return std::find(onFeature.begin(), onFeature.end(), 0) != onFeature.end();
   };
   if (options.minTriangles <= 0) return; // never
-  const bool lockedInput = !hasFreeVertex(input.V, input.F);
+  const bool lockedInput = !hasFreeVertex(input); // the mesh itself: no copy built for the common case
   if (!lockedInput && input.numFaces() >= options.minTriangles) return;
   bool locked = lockedInput;
   while ((r.F.rows() < options.minTriangles || locked) && r.levels < kMaxLevels) {
@@ -84,7 +96,7 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
     r.V = std::move(sub.V);
     r.F = std::move(sub.F);
     ++r.levels;
-    if (locked) locked = !hasFreeVertex(r.V, r.F);
+    if (locked) locked = !hasFreeVertex(meshFromValidArrays(r.V, r.F, {}, {}, options));
   }
   MeshOptions refinedOptions = options;
   refinedOptions.minTriangles = 0;
@@ -105,18 +117,6 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
   adoptMeshArrays(r, refined);
   result.mesh = std::move(refined);
   result.refinement = std::move(r);
-}
-
-/// Whether each edge of `mesh` lies on a feature curve for the remeshing: the boundary, a sharp edge, a caller's edge.
-std::vector<char> featureCurveEdges(const Mesh& mesh, double sharpAngle, const RowMatrixXi& userEdges) {
-  std::vector<char> onCurve(size_t(mesh.numEdges()), 0);
-  for (auto e : mesh.om.edges())
-    onCurve[size_t(e.idx())] = mesh.om.is_boundary(e) || dihedralAngle(mesh, e.idx()) > sharpAngle;
-  for (Eigen::Index i = 0; i < userEdges.rows(); ++i) {
-    const auto h = mesh.om.find_halfedge(mesh.om.vertex_handle(userEdges(i, 0)), mesh.om.vertex_handle(userEdges(i, 1)));
-    if (h.is_valid()) onCurve[size_t(mesh.om.edge_handle(h).idx())] = 1;
-  }
-  return onCurve;
 }
 
 /// The vertices the remeshing keeps in place: the ends and junctions of the feature curves, and where one turns by

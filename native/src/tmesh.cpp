@@ -580,18 +580,6 @@ struct Builder {
     return frame;
   }
 
-  /// Whether the four corners of a valid rectangle are four different fine vertices.
-  bool cornersDistinct(const LayoutFace& F) const {
-    const auto f10 = walk(F.origin, 0, F.length - 1), f01 = walk(F.origin, 1, F.width - 1);
-    const auto f11 = walk(f10, 1, F.width - 1);
-    const std::array<int, 4> c{L.frameCorner(F.origin, 2, 3), L.frameCorner(f10, 0, 3), L.frameCorner(f11, 0, 1),
-                               L.frameCorner(f01, 2, 1)};
-    for (int i = 0; i < 4; ++i)
-      for (int j = i + 1; j < 4; ++j)
-        if (c[i] == c[j]) return false;
-    return true;
-  }
-
   /// A rectangle can close on itself where the grid is coarse against the surface (a strip once around a thin tube
   /// meets its own start at a vertex): its corners are then not four T-mesh vertices. Such a rectangle is split across
   /// its longer direction, and the halves again, until every part has four distinct corners.
@@ -601,7 +589,7 @@ struct Builder {
       if (!L.faces()[f].alive || L.faces()[f].size == 0 || L.faces()[f].kind != FaceKind::Rect) continue;
       if (!L.validateFace(f)) continue; // the final validation names it
       const LayoutFace F = L.faces()[f];
-      if (cornersDistinct(F) || (F.length == 1 && F.width == 1)) continue;
+      if (L.rectCornersDistinct(F) || (F.length == 1 && F.width == 1)) continue;
       const int dir = F.length >= F.width ? 0 : 1; // split across the longer direction
       const int along = dir == 0 ? F.length : F.width, across = dir == 0 ? F.width : F.length;
       const int half = along / 2;

@@ -142,6 +142,20 @@ int PatchLayout::frameCorner(const std::array<int, 2>& frame, int a, int b) cons
   return quads_->Q(frame[0], mod4(sb - sa) == 1 ? sb : sa); // side k runs from corner k to corner k + 1
 }
 
+bool PatchLayout::rectCornersDistinct(const LayoutFace& F) const {
+  std::array<int, 2> c10 = F.origin, c01 = F.origin;
+  for (int k = 1; k < F.length; ++k) step(c10, 0);
+  for (int k = 1; k < F.width; ++k) step(c01, 1);
+  std::array<int, 2> c11 = c10;
+  for (int k = 1; k < F.width; ++k) step(c11, 1);
+  const int c[4] = {frameCorner(F.origin, 2, 3), frameCorner(c10, 0, 3), frameCorner(c11, 0, 1),
+                    frameCorner(c01, 2, 1)};
+  for (int a = 0; a < 4; ++a)
+    for (int b = a + 1; b < 4; ++b)
+      if (c[a] == c[b]) return false;
+  return true;
+}
+
 bool PatchLayout::step(std::array<int, 2>& frame, int dir) const {
   const int exit = mod4(frame[1] + dir);
   const int nq = quads_->adjacentQuad(frame[0], exit);

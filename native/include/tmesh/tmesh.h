@@ -113,6 +113,9 @@ public:
   bool validateGrownCell(int face, int j, const std::vector<int>& added);
   /// Corner of a frame's quad between the sides leaving it in grid directions a and b (perpendicular).
   int frameCorner(const std::array<int, 2>& frame, int a, int b) const;
+  /// Whether the four corner vertices of the rectangle F (origin, length, width recorded) are four different fine
+  /// vertices (a rectangle that closes on itself around a thin tube has two equal ones).
+  bool rectCornersDistinct(const LayoutFace& F) const;
   /// Checks every live face and that every quad is covered; returns false with a reason.
   bool validateAll(std::string* why = nullptr);
 

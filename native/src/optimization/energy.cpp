@@ -98,7 +98,7 @@ double Optimizer::sizeEnergy(int Lx, int Wy) const {
 double Optimizer::faceEnergy(int f, bool validate, double* error) {
   ++stats.evaluated;
   if (L_.faces()[f].size == 0) return 0.0;
-  if (validate && (L_.faces()[f].kind != FaceKind::Rect || !L_.validateFace(f) || !cornersDistinct(L_.faces()[f])))
+  if (validate && (L_.faces()[f].kind != FaceKind::Rect || !L_.validateFace(f) || !L_.rectCornersDistinct(L_.faces()[f])))
     return kInf;
   const LayoutFace& F = L_.faces()[f];
   const int Lx = F.length, Wy = F.width;

@@ -267,7 +267,7 @@ bool Optimizer::grownFaceValid(const Extension& x, int d, Rect& grown) {
   grown = {grows ? F.origin : x.strip[d - 1][0], F.length + (along == 1 ? d : 0), F.width + (along == 0 ? d : 0)};
   LayoutFace G = F;
   G.origin = grown.origin, G.length = grown.length, G.width = grown.width;
-  return cornersDistinct(G);
+  return L_.rectCornersDistinct(G);
 }
 
 } // namespace tmesh::opt

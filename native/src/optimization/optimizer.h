@@ -108,8 +108,6 @@ private:
   // ---- walks over a face's recorded rectangle (walks.cpp) ----
   /// Frames of the 8 x 8 error samples of a Rect face from its recorded origin (walks rows, not the whole grid).
   void sampleCells(const LayoutFace& F, std::array<std::array<int, 2>, 64>& cells) const;
-  /// Corner vertices of a Rect face's recorded rectangle are four distinct fine vertices (walks its sides).
-  bool cornersDistinct(const LayoutFace& F) const;
   /// Frame of cell (x, y) of a committed (valid) Rect face, walked from its origin.
   std::array<int, 2> cellFrame(const LayoutFace& F, int x, int y) const;
   /// Frames of the cells along side j of a committed face, in order along the side.

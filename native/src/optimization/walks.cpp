@@ -24,20 +24,6 @@ void Optimizer::sampleCells(const LayoutFace& F, std::array<std::array<int, 2>, 
   }
 }
 
-bool Optimizer::cornersDistinct(const LayoutFace& F) const {
-  std::array<int, 2> c10 = F.origin, c01 = F.origin;
-  for (int k = 1; k < F.length; ++k) L_.step(c10, 0);
-  for (int k = 1; k < F.width; ++k) L_.step(c01, 1);
-  std::array<int, 2> c11 = c10;
-  for (int k = 1; k < F.width; ++k) L_.step(c11, 1);
-  const int c[4] = {L_.frameCorner(F.origin, 2, 3), L_.frameCorner(c10, 0, 3), L_.frameCorner(c11, 0, 1),
-                    L_.frameCorner(c01, 2, 1)};
-  for (int a = 0; a < 4; ++a)
-    for (int b = a + 1; b < 4; ++b)
-      if (c[a] == c[b]) return false;
-  return true;
-}
-
 std::array<int, 2> Optimizer::cellFrame(const LayoutFace& F, int x, int y) const {
   std::array<int, 2> fr = F.origin;
   for (int k = 0; k < y; ++k) L_.step(fr, 1);
