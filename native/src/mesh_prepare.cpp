@@ -142,13 +142,25 @@ double remeshTriangles(const Mesh& mesh, const MeshOptions& options) {
   return std::max({double(mesh.numFaces()), double(MeshOptions::kRemeshMinTriangles), double(options.minTriangles)});
 }
 
-/// Remeshes a mesh of needles and caps (MeshOptions::remesh); false if the options or the triangles do not ask for it.
-bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees,
-                   RowMatrixXi& userEdges) {
+/// Remeshes a mesh of needles and caps (MeshOptions::remesh), or any mesh when `reason` says why; false if the
+/// options or the triangles do not ask for it.
+bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges,
+                   const std::string& reason) {
   const Mesh& input = result.mesh;
-  if (options.remesh == RemeshPolicy::Never || input.numFaces() == 0) return false;
-  const double share = sliverShare(input.V, input.F, MeshOptions::kSliverAngleDegrees);
-  if (options.remesh == RemeshPolicy::Auto && share <= MeshOptions::kSliverShare) return false;
+  if (input.numFaces() == 0) return false;
+  std::ostringstream why;
+  if (reason.empty()) {
+    if (options.remesh == RemeshPolicy::Never) return false;
+    const double share = sliverShare(input.V, input.F, MeshOptions::kSliverAngleDegrees);
+    if (options.remesh == RemeshPolicy::Auto && share <= MeshOptions::kSliverShare) return false;
+    if (options.remesh == RemeshPolicy::Auto)
+      why << "the triangles are poorly shaped (" << std::lround(100 * share) << "% have an angle under "
+          << MeshOptions::kSliverAngleDegrees << " degrees)";
+    else
+      why << "remesh is 'always'";
+  } else {
+    why << reason;
+  }
   for (Eigen::Index i = 0; i < userEdges.rows(); ++i) // not an edge: the feature stage names the pair
     if (!input.om.find_halfedge(input.om.vertex_handle(userEdges(i, 0)), input.om.vertex_handle(userEdges(i, 1)))
              .is_valid())
@@ -188,9 +200,7 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
   remeshedOptions.mergeDuplicateVertices = false;
   Mesh remeshed = buildMesh(r.V, r.F, remeshedOptions);
   remeshed.warnings.insert(remeshed.warnings.begin(), input.warnings.begin(), input.warnings.end());
-  std::ostringstream why;
-  why << "the triangles are poorly shaped (" << std::lround(100 * share) << "% have an angle under "
-      << MeshOptions::kSliverAngleDegrees << " degrees): a copy was remeshed isotropically into " << r.F.rows()
+  why << ": a copy was remeshed isotropically into " << r.F.rows()
       << " triangles of edge length " << edgeLength << " (feature curves kept), which the results refer to";
   remeshed.warnings.push_back(why.str());
 
@@ -243,11 +253,12 @@ double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options) {
   return std::sqrt(4.0 * mesh.stats.area / (std::sqrt(3.0) * remeshTriangles(mesh, options)));
 }
 
-void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges) {
+void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges,
+                 const std::string& remeshReason) {
   TMESH_REQUIRE(std::isfinite(options.remeshEdgeLength) && options.remeshEdgeLength >= 0,
                 "option remeshEdgeLength must be >= 0 (0: automatic), got " << options.remeshEdgeLength);
   // A remeshed loose part can still be coarse (a stray needle at the whole mesh's edge length): refined after.
-  remeshSlivers(result, options, cornerAngleDegrees, userEdges);
+  remeshSlivers(result, options, cornerAngleDegrees, userEdges, remeshReason);
   refineCoarseMesh(result, options, userEdges);
 }
 

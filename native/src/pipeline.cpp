@@ -18,6 +18,7 @@
 #include <fstream>
 #include <iomanip>
 #include <numeric>
+#include <optional>
 
 namespace tmesh {
 namespace {
@@ -189,8 +190,7 @@ std::string flippedMessage(const Mesh& mesh, const std::vector<int>& flipped) {
 /// the chain's solves take seconds, not minutes (kLastResortMaxFineQuads: fandisk has 5k fine quads, joint 20k).
 /// Returns the options the final parametrization ran with (the later solves use them too).
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
-                                          const ProgressCallback& progress) {
-  constexpr int kMaxHalvings = 2;
+                                          const ProgressCallback& progress, int maxHalvings = 2) {
   constexpr double kLastResortMaxFineQuads = 1e5;
   ParametrizationOptions used = options;
   for (int halving = 0;; ++halving) {
@@ -209,7 +209,7 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
     result.quads.reset();
     ParametrizationOptions finer = used;
     finer.unitInEdgeLengths *= 0.5;
-    const bool fits = int(until) > int(Stage::Param) && halving < kMaxHalvings &&
+    const bool fits = int(until) > int(Stage::Param) && halving < maxHalvings &&
                       estimateFineQuads(result.mesh, finer) <= kLastResortMaxFineQuads;
     if (!fits) {
       if (int(until) > int(Stage::Param) || !result.param) throw AlgorithmFailure(failure);
@@ -502,8 +502,59 @@ double peakRssMb() {
   return double(usage.ru_maxrss) / 1024.0;
 }
 
+namespace {
+
+LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
+                    const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
+                    const std::string& remeshReason);
+
+/// Whether a layout whose parametrization failed or whose fine quads have holes may be tried on a remeshed copy:
+/// remesh 'auto', a mesh not remeshed already, and stages after the fine quads asked for.
+bool mayRetryRemeshed(const LayoutResult& result, const PipelineOptions& options, Stage until) {
+  return options.mesh.remesh == RemeshPolicy::Auto && int(until) > int(Stage::Param) &&
+         !(result.refinement && result.refinement->remeshed);
+}
+
+/// The last resort of a layout whose parametrization failed (`failure`) or whose fine quads left holes: the whole
+/// layout again on an isotropically remeshed copy of the caller's triangles (the attempt chain and the extraction
+/// are far more reliable on well-shaped triangles: Blender's n-gon fill, a cone's apex fan). Returns it when it is
+/// better (the first failed, or it has fewer holes); otherwise, or when it fails too, nullopt with a warning on
+/// `first`, which goes on.
+std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
+                                           const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
+                                           const std::string& failure, LayoutResult& first) {
+  const int holes = first.quads ? first.quads->droppedCells : 0;
+  const std::string reason = failure.empty() ? "the triangles as given left " + std::to_string(holes) +
+                                                   " grid cells of the fine quad mesh as holes"
+                                             : "the triangles as given gave no fold-free parametrization";
+  std::string why;
+  try {
+    LayoutResult retry = layOut(V, F, options, userFeatureEdges, progress, reason);
+    const int retryHoles = retry.quads ? retry.quads->droppedCells : 0;
+    if (!failure.empty() || retryHoles < holes) return retry;
+    why = "it left " + std::to_string(retryHoles) + " holes";
+  } catch (const AlgorithmFailure& e) {
+    why = e.what();
+  } catch (const InvalidInput& e) {
+    why = e.what();
+  }
+  if (failure.empty())
+    first.warnings.push_back(reason + "; a remeshed copy was laid out too and not kept (" + why + ")");
+  return std::nullopt;
+}
+
+} // namespace
+
 LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                          const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress) {
+  return layOut(V, F, options, userFeatureEdges, progress, {});
+}
+
+namespace {
+
+LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
+                    const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
+                    const std::string& remeshReason) {
   const Stage until = options.until ? *options.until : lastImplementedStage();
   TMESH_REQUIRE(int(until) <= int(lastImplementedStage()),
                 "stage '" << stageName(until) << "' is not implemented yet (the last implemented stage is '"
@@ -536,7 +587,7 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
     userEdges = detail::mapUserEdges(result.mesh, userFeatureEdges, int(V.rows()));
     if (result.mesh.stats.components > 1)
       return layOutComponents(std::move(result), options, userEdges, std::move(seconds), start, progress);
-    detail::prepareMesh(result, options.mesh, options.features.cornerAngleDegrees, userEdges);
+    detail::prepareMesh(result, options.mesh, options.features.cornerAngleDegrees, userEdges, remeshReason);
     result.warnings = result.mesh.warnings;
     stats["refinement_levels"] = result.refinement ? result.refinement->levels : 0;
     if (result.refinement && result.refinement->remeshed) stats["remeshed"] = true;
@@ -562,7 +613,32 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
   PipelineOptions effective = options; // with the unit the parametrization ran at
   if (int(until) >= int(Stage::Param)) {
     StageTimer timer(seconds, "param");
-    effective.param = runParametrization(result, options.param, until, progress);
+    const bool mayRetry = mayRetryRemeshed(result, options, until);
+    // A coarse mesh refined by midpoints keeps the shapes of its triangles at every level (the needles of an n-gon
+    // fill or of a cone's apex fan): a finer grid over them does not help where a remeshed copy does. The remeshed
+    // copy of a failed layout is the last resort itself: one attempt chain, no finer grids (perturbed casting: 290 s
+    // of them, still folded).
+    const bool refinedCoarse = result.refinement && result.refinement->levels > 0;
+    const int halvings = (mayRetry && refinedCoarse) || !remeshReason.empty() ? 0 : 2;
+    std::string failure;
+    try {
+      effective.param = runParametrization(result, options.param, until, progress, halvings);
+    } catch (const AlgorithmFailure& e) {
+      if (!mayRetry) throw;
+      failure = e.what();
+    }
+    if (mayRetry && (!failure.empty() || result.quads->droppedCells > 0)) {
+      timer.stop();
+      if (std::optional<LayoutResult> retry =
+              layOutRemeshed(V, F, options, userFeatureEdges, progress, failure, result)) {
+        const double before = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() -
+                              retry->stats["seconds"]["total"].get<double>();
+        retry->stats["seconds"]["before_remesh"] = before;
+        retry->stats["seconds"]["total"] = retry->stats["seconds"]["total"].get<double>() + before;
+        return std::move(*retry);
+      }
+      if (!failure.empty()) throw AlgorithmFailure(failure);
+    }
     recordParamStats(result);
     timer.stop();
     result.stagesRun.push_back(Stage::Param);
@@ -576,6 +652,8 @@ LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const Pipel
   stats["seconds"] = seconds;
   return result;
 }
+
+} // namespace
 
 LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
                            const ProgressCallback& progress) {

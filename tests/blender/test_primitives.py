@@ -24,16 +24,11 @@ PRIMITIVES = {
     "torus": lambda: bpy.ops.mesh.primitive_torus_add(),
     "suzanne": lambda: bpy.ops.mesh.primitive_monkey_add(),
 }
-# Not yet laid out in full (issue 24, "hard shapes" and "no holes"): the cone's apex folds the parametrization at
-# every unit tried; a disk's smooth boundary (circle, and the rounded corners of a subdivided plane or grid) and
-# Suzanne's thin coarse parts leave grid cells as holes. strict: the day one of them passes, the mark must go.
+# Not yet laid out in full (issue 24, "hard shapes" and "no holes"): the subdivided cone folds the parametrization on
+# its triangles as given and on a remeshed copy; Suzanne's thin coarse parts leave a few grid cells as holes. strict:
+# the day one of them passes, the mark must go.
 KNOWN_FAILURES = {
-    ("cone", 0): "parametrization folds at the apex",
     ("cone", 2): "parametrization folds",
-    ("circle", 0): "holes along the smooth boundary",
-    ("circle", 2): "holes along the smooth boundary",
-    ("plane", 2): "holes at the rounded corners",
-    ("grid", 2): "holes at the rounded corners",
     ("suzanne", 0): "holes",
 }
 CASES = [

@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <tuple>
 
@@ -52,6 +54,38 @@ MeshArrays fanCube(int n) {
   RowMatrixXi F(tris.size(), 3);
   for (size_t i = 0; i < tris.size(); ++i) F.row(Eigen::Index(i)) = tris[i].transpose();
   return {V, F};
+}
+
+/// A regular n-gon of radius 1 in the plane z = 0 filled by a fan from its first vertex (an n-gon fill: needles of
+/// 180 / n degrees there); with `height` > 0 the cone over it, its side a fan from the apex (Blender's Add > Cone).
+MeshArrays fanDiskOrCone(int n, double height) {
+  RowMatrixXd V(n + (height > 0 ? 1 : 0), 3);
+  for (int k = 0; k < n; ++k) V.row(k) << std::cos(2 * M_PI * k / n), std::sin(2 * M_PI * k / n), 0.0;
+  std::vector<Eigen::Vector3i> tris;
+  for (int k = 1; k + 1 < n; ++k) // the base faces down under a cone, up alone
+    tris.push_back(height > 0 ? Eigen::Vector3i(0, k + 1, k) : Eigen::Vector3i(0, k, k + 1));
+  if (height > 0) {
+    V.row(n) << 0.0, 0.0, height;
+    for (int k = 0; k < n; ++k) tris.emplace_back(k, (k + 1) % n, n);
+  }
+  RowMatrixXi F(tris.size(), 3);
+  for (size_t i = 0; i < tris.size(); ++i) F.row(Eigen::Index(i)) = tris[i].transpose();
+  return {V, F};
+}
+
+/// Every triangle of a full layout is in a patch, no fine quad cell is a hole, nothing is flipped.
+void expectCovered(const LayoutResult& r) {
+  ASSERT_TRUE(r.quads && r.trianglePatches);
+  EXPECT_EQ(r.quads->droppedCells, 0);
+  EXPECT_EQ(r.stats["flipped_triangles"].get<int>(), 0);
+  const Eigen::VectorXi& patch = r.trianglePatches->patch;
+  ASSERT_EQ(patch.size(), Eigen::Index(r.mesh.numFaces()));
+  for (Eigen::Index f = 0; f < patch.size(); ++f) EXPECT_GE(patch[f], 0) << "triangle " << f;
+}
+
+bool hasWarning(const LayoutResult& r, const std::string& needle) {
+  return std::any_of(r.warnings.begin(), r.warnings.end(),
+                     [&](const std::string& w) { return w.find(needle) != std::string::npos; });
 }
 
 Eigen::Vector3d unitNormal(const RowMatrixXd& V, const RowMatrixXi& F, Eigen::Index f) {
@@ -207,4 +241,35 @@ TEST(Remesh, PolicyNamesRoundTrip) {
   for (RemeshPolicy p : {RemeshPolicy::Auto, RemeshPolicy::Always, RemeshPolicy::Never})
     EXPECT_EQ(parseRemeshPolicy(remeshPolicyName(p)), p);
   expectInvalid([] { parseRemeshPolicy("sometimes"); }, "'auto', 'always' or 'never'");
+}
+
+TEST(Remesh, FanDiskWhoseLayoutLeavesHolesIsLaidOutAgainRemeshed) {
+  const auto [V, F] = fanDiskOrCone(32, 0.0);
+  PipelineOptions never;
+  never.mesh.remesh = RemeshPolicy::Never;
+  const LayoutResult given = runPipeline(V, F, never);
+  ASSERT_TRUE(given.quads.has_value());
+  ASSERT_GT(given.quads->droppedCells, 0) << "the fixture no longer needs the fallback: find another";
+  ASSERT_TRUE(given.refinement.has_value());
+  EXPECT_FALSE(given.refinement->remeshed); // 'never' is never remeshed, holes or not
+
+  const LayoutResult r = runPipeline(V, F, PipelineOptions{});
+  ASSERT_TRUE(r.refinement.has_value());
+  EXPECT_TRUE(r.refinement->remeshed);
+  EXPECT_TRUE(hasWarning(r, "grid cells of the fine quad mesh as holes: a copy was remeshed")) << r.warnings.front();
+  expectCovered(r);
+  for (int origin : r.refinement->faceOrigin) { // every remeshed triangle names one of the caller's
+    EXPECT_GE(origin, 0);
+    EXPECT_LT(origin, F.rows());
+  }
+}
+
+TEST(Remesh, ConeWithAnApexFanIsLaidOutAgainRemeshed) {
+  const auto [V, F] = fanDiskOrCone(12, 2.0);
+  const LayoutResult r = runPipeline(V, F, PipelineOptions{});
+  ASSERT_TRUE(r.refinement.has_value());
+  EXPECT_TRUE(r.refinement->remeshed);
+  EXPECT_TRUE(hasWarning(r, "gave no fold-free parametrization: a copy was remeshed"));
+  expectCovered(r);
+  EXPECT_GT(r.stats["patches"].get<int>(), 1);
 }

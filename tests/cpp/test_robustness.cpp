@@ -710,7 +710,9 @@ TEST_P(RobustnessSharedPipeline, PerturbedMeshGivesValidTMesh) {
   EXPECT_EQ(countFlippedTriangles(r.mesh, r.param->uv), 0) << name;
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "") << name;
   std::cerr << "[robustness] " << name << " (perturbed): " << r.tmesh->patches.size() << " patches, "
-            << r.param->angleDefectVertices << " fold vertices, " << r.quads->droppedCells << " dropped cells\n";
+            << r.param->angleDefectVertices << " fold vertices, " << r.quads->droppedCells << " dropped cells, "
+            << r.stats["seconds"].dump() << "\n";
+  for (const std::string& w : r.warnings) std::cerr << "[robustness]   " << w.substr(0, 240) << "\n";
 }
 
 INSTANTIATE_TEST_SUITE_P(Robustness, RobustnessSharedPipeline,

@@ -16,6 +16,8 @@ double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options);
 /// Replaces result.mesh by a remeshed or refined copy where the options ask for one (result.refinement then holds
 /// its arrays and origins, and a warning says why) and maps `userEdges` (mesh vertex pairs) onto it.
 /// `cornerAngleDegrees`: a feature chain turning by more than this at a vertex keeps the vertex in place.
-void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges);
+/// `remeshReason`, when not empty, remeshes whatever the policy says, and the warning gives it as the reason.
+void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges,
+                 const std::string& remeshReason = {});
 
 } // namespace tmesh::detail

@@ -84,8 +84,15 @@ bool SolveAttempt::releaseNearBad() {
     // cone), so the neighbourhood doubles with every pass.
     growVertexRings(mesh, near, std::move(frontV), options.releaseRings << releasePass);
     int newly = 0;
-    for (const auto& c : iso)
-      if ((near[c.p] || near[c.q]) && !dropIso[c.edge]) dropIso[c.edge] = 1, ++newly;
+    // Interior feature edges first: a boundary off the grid leaves its cells as holes in the fine quads, an interior
+    // curve off it only loses its alignment. Boundary edges go only when no interior one near the bad triangles is
+    // left.
+    for (const bool boundary : {false, true}) {
+      for (const auto& c : iso)
+        if ((near[c.p] || near[c.q]) && !dropIso[c.edge] && om.is_boundary(om.edge_handle(c.edge)) == boundary)
+          dropIso[c.edge] = 1, ++newly;
+      if (newly > 0) break;
+    }
     ++releasePass;
     if (newly > 0) {
       released += newly;
