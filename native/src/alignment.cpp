@@ -402,8 +402,7 @@ double evaluateConstraint(const Parametrization& param, const ParamConstraint& c
 SingularityAlignment findSingularityAlignment(const Mesh& mesh, const Parametrization& param, const QuadMesh& quads,
                                               const AlignmentOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
-  TMESH_REQUIRE(options.minAspect >= 1 && std::isfinite(options.minAspect),
-                "alignment: minAspect must be >= 1, got " << options.minAspect);
+  validate(options);
   TMESH_REQUIRE(quads.adjacentQuad.rows() == quads.Q.rows() && quads.vertexValence.size() == quads.V.rows(),
                 "alignment: the quad mesh has no adjacency (computeQuadTopology)");
   TMESH_REQUIRE(param.uv.rows() == 3 * mesh.numFaces(), "alignment: the parametrization does not match the mesh");

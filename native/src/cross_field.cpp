@@ -203,10 +203,7 @@ void addComplex(std::vector<Eigen::Triplet<double>>& T, int a, int b, Complex c)
 using FieldSolver = detail::SparseCholesky<Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>>;
 
 void checkCrossFieldInputs(const Features& features, const CrossFieldOptions& options, int ne) {
-  TMESH_REQUIRE(options.salientWeight >= 0, "option salientWeight must be >= 0, got " << options.salientWeight);
-  TMESH_REQUIRE(options.softFeatureWeight > 0,
-                "option softFeatureWeight must be > 0, got " << options.softFeatureWeight);
-  TMESH_REQUIRE(options.eigenIterations >= 1, "option eigenIterations must be >= 1, got " << options.eigenIterations);
+  validate(options);
   TMESH_REQUIRE(int(features.isFeatureEdge.size()) == ne,
                 "features do not match the mesh: " << features.isFeatureEdge.size() << " edge flags for " << ne
                                                    << " edges");

@@ -40,20 +40,7 @@ double signedDihedral(const Mesh& mesh, int e) {
 }
 
 void checkFeatureInputs(const FeatureOptions& options, const RowMatrixXi& userFeatureEdges) {
-  TMESH_REQUIRE(options.sharpAngleDegrees > 0 && options.sharpAngleDegrees < 180,
-                "option sharpAngleDegrees must be in (0, 180), got " << options.sharpAngleDegrees);
-  TMESH_REQUIRE(options.curvatureSmoothingRings >= 0,
-                "option curvatureSmoothingRings must be >= 0, got " << options.curvatureSmoothingRings);
-  TMESH_REQUIRE(options.curvatureRadius >= 0 && std::isfinite(options.curvatureRadius),
-                "option curvatureRadius must be >= 0, got " << options.curvatureRadius);
-  TMESH_REQUIRE(options.minSharpComponentEdges >= 1,
-                "option minSharpComponentEdges must be >= 1, got " << options.minSharpComponentEdges);
-  TMESH_REQUIRE(options.cornerAngleDegrees >= 0 && options.cornerAngleDegrees <= 180,
-                "option cornerAngleDegrees must be in [0, 180], got " << options.cornerAngleDegrees);
-  TMESH_REQUIRE(options.salientAnisotropy >= 1, "option salientAnisotropy must be >= 1, got "
-                                                    << options.salientAnisotropy);
-  TMESH_REQUIRE(options.salientMinBending >= 0, "option salientMinBending must be >= 0, got "
-                                                    << options.salientMinBending);
+  validate(options);
   TMESH_REQUIRE(userFeatureEdges.rows() == 0 || userFeatureEdges.cols() == 2,
                 "user feature edges must be a #K by 2 array, got " << userFeatureEdges.rows() << " by "
                                                                    << userFeatureEdges.cols());

@@ -9,8 +9,8 @@
 namespace tmesh {
 
 double estimateFineQuads(const Mesh& mesh, const ParametrizationOptions& options) {
+  validate(options); // unitInEdgeLengths > 0
   const double unit = options.unitInEdgeLengths;
-  TMESH_REQUIRE(std::isfinite(unit) && unit > 0, "unitInEdgeLengths must be positive, got " << unit);
   const double edge = mesh.stats.meanEdgeLength;
   TMESH_REQUIRE(std::isfinite(edge) && edge > 0, "mean edge length must be positive, got " << edge);
   // area / (unit * edge)^2, computed as (sqrt(area) / (unit * edge))^2 so that a huge ratio becomes +inf instead

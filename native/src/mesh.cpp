@@ -275,9 +275,7 @@ Mesh withoutDegenerateTriangles(const Mesh& mesh, const RowMatrixXd& V, const Ro
 /// The checks of the caller's arrays that no repair can fix: the options, the shapes, finite coordinates within the
 /// range every stage handles, and vertex indices in range.
 void validateArrays(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions& options) {
-  TMESH_REQUIRE(options.sharpAngleDegrees > 0 && options.sharpAngleDegrees < 180,
-                "option sharpAngleDegrees must be in (0, 180), got " << options.sharpAngleDegrees);
-  TMESH_REQUIRE(options.degenerateAreaTolerance >= 0, "option degenerateAreaTolerance must be >= 0");
+  validate(options);
   TMESH_REQUIRE(Vin.rows() > 0, "the mesh is empty: it has no vertices");
   TMESH_REQUIRE(Vin.cols() == 3, "vertices must be a #V by 3 array, got " << Vin.rows() << " by " << Vin.cols());
   TMESH_REQUIRE(Fin.rows() > 0, "the mesh has no triangles (" << Vin.rows() << " vertices, 0 faces)");

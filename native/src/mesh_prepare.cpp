@@ -45,9 +45,6 @@ std::vector<char> featureCurveEdges(const Mesh& mesh, double sharpAngle, const R
 /// arrays and splits the user's feature edges with it. minTriangles 0: never.
 void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatrixXi& userEdges) {
   constexpr int kMaxLevels = 8; // 4^8 = 65536 times the triangles: any mesh reaches minTriangles before
-  constexpr int kMaxMinTriangles = 10000000;
-  TMESH_REQUIRE(options.minTriangles >= 0 && options.minTriangles <= kMaxMinTriangles,
-                "option minTriangles must be in [0, " << kMaxMinTriangles << "], got " << options.minTriangles);
   const Mesh& input = result.mesh;
   Refinement r;
   r.V = input.V;
@@ -244,8 +241,7 @@ double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options) {
 }
 
 void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges) {
-  TMESH_REQUIRE(std::isfinite(options.remeshEdgeLength) && options.remeshEdgeLength >= 0,
-                "option remeshEdgeLength must be >= 0 (0: automatic), got " << options.remeshEdgeLength);
+  validate(options); // minTriangles, remeshEdgeLength
   // A remeshed loose part can still be coarse (a stray needle at the whole mesh's edge length): refined after.
   remeshSlivers(result, options, cornerAngleDegrees, userEdges);
   refineCoarseMesh(result, options, userEdges);

@@ -278,7 +278,7 @@ const char* const kAlignKeys[] = {"align_pairs", "align_constraints", "align_red
 void alignParametrization(LayoutResult& result, const PipelineOptions& options, const ProgressCallback& progress) {
   const Parametrization& first = *result.param;
   const Mesh& mesh = result.mesh;
-  TMESH_REQUIRE(options.align.maxSolves >= 1, "alignment: maxSolves must be >= 1, got " << options.align.maxSolves);
+  validate(options.align); // maxSolves, before the adjacency graph is built
   reportProgress(progress, "align", 0.0);
   SingularityAlignment al = findSingularityAlignment(mesh, first, *result.quads, options.align);
   for (const auto& w : al.warnings) result.warnings.push_back(w);

@@ -111,16 +111,7 @@ RowMatrixXd applyStencils(const LimitStencils& stencils, int ns, const RowMatrix
 }
 
 void checkFitInputs(const QuadMesh& quads, const TMesh& tm, const FitOptions& options) {
-  TMESH_REQUIRE(std::isfinite(options.smoothing) && options.smoothing >= 0,
-                "surface fit: smoothing must be >= 0, got " << options.smoothing);
-  TMESH_REQUIRE(options.previewLevel >= 0 && options.previewLevel <= 6,
-                "surface fit: previewLevel must be in 0..6, got " << options.previewLevel);
-  TMESH_REQUIRE(options.parameterCorrections >= 0 && options.parameterCorrections <= 20,
-                "surface fit: parameterCorrections must be in 0..20, got " << options.parameterCorrections);
-  TMESH_REQUIRE(options.controlLevel == 0 || options.controlLevel == 1,
-                "surface fit: controlLevel must be 0 or 1, got " << options.controlLevel);
-  TMESH_REQUIRE(options.isolationLevel >= 1 && options.isolationLevel <= 10,
-                "surface fit: isolationLevel must be in 1..10, got " << options.isolationLevel);
+  validate(options);
   TMESH_REQUIRE(int(tm.quadPatch.size()) == quads.Q.rows() && !tm.patches.empty(),
                 "surface fit: the T-mesh does not match the quad mesh");
 }

@@ -655,8 +655,7 @@ LayoutFace expandSingleCell(PatchLayout& layout, int v) {
 }
 
 TMesh buildInitialTMesh(const QuadMesh& quads, const TMeshOptions& options, const ProgressCallback& progress) {
-  TMESH_REQUIRE(options.regularizationPasses >= 0,
-                "T-mesh: regularizationPasses must be >= 0 (got " << options.regularizationPasses << ")");
+  validate(options);
   const auto t0 = std::chrono::steady_clock::now();
   reportProgress(progress, "tmesh", 0.0);
   Builder b(quads, options, progress);

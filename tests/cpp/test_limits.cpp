@@ -131,7 +131,7 @@ TEST(ResolutionLimit, OverflowingEstimateIsReportedNotInfinite) {
 TEST(ResolutionLimit, InvalidUnitOrLimitIsAnInputError) {
   const Mesh m = cube(2);
   for (double unit : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()})
-    expectInvalid([&] { checkResolution(m, withUnit(unit)); }, "unitInEdgeLengths must be positive");
+    expectInvalid([&] { checkResolution(m, withUnit(unit)); }, "option unitInEdgeLengths must be > 0");
   for (double limit : {0.0, -5.0, std::nan("")})
     expectInvalid([&] { checkResolution(m, {}, limit); }, "fine quad limit must be a positive number");
   // A large unit (less than one quad) is not this check's business.

@@ -21,6 +21,7 @@
 #include "tmesh/errors.h"
 #include "tmesh/features.h"
 #include "tmesh/mesh.h"
+#include "tmesh/options.h"
 #include "tmesh/parametrization.h"
 #include "tmesh/quad_mesh.h"
 
@@ -29,20 +30,29 @@
 
 namespace tmesh {
 
+/// Defaults: the initialisers; ranges: kAlignmentOptionFields below.
 struct AlignmentOptions {
   /// Run the alignment (a second parametrization solve with the constraints, and the fine quads again). On by
   /// default: on the shared meshes it removes patches and T-joints (fandisk 50 -> 40 patches, 49 -> 34 T-joints).
   bool enabled = true;
   /// Smallest aspect ratio distance / mismatch of the rectangle spanned by a pair for it to be aligned (the paper:
-  /// 5-10; the larger, the less the field is bent). Pairs already aligned (mismatch 0) always qualify. (>= 1)
+  /// 5-10; the larger, the less the field is bent). Pairs already aligned (mismatch 0) always qualify.
   double minAspect = 6.0;
   /// Drop a pair when either cone has a feature curve along the separatrix that would carry the other.
   bool respectFeatures = true;
-  /// Solves with the constraints at most this many times (>= 1): when a solve leaves flipped triangles or fold
+  /// Solves with the constraints at most this many times: when a solve leaves flipped triangles or fold
   /// vertices, the misaligned pairs whose cones are nearest to them (in vertex rings) are dropped and it solves again
   /// (it stops early when a solve is worse than the one before).
   int maxSolves = 4;
 };
+
+/// The range of every numeric AlignmentOptions member.
+inline constexpr OptionField<AlignmentOptions> kAlignmentOptionFields[] = {
+    {"minAspect", &AlignmentOptions::minAspect, OptionRange::atLeast(1)},
+    {"maxSolves", &AlignmentOptions::maxSolves, OptionRange::atLeast(1)},
+};
+/// Throws InvalidInput naming the first member outside its range (kAlignmentOptionFields) and its value.
+void validate(const AlignmentOptions& options);
 
 /// An edge (c1, c2) of the singularity adjacency graph: c2 lies on the boundary of the maximal cell of c1.
 struct SingularPair {
@@ -86,7 +96,7 @@ struct SingularityAlignment {
 };
 
 /// Builds the singularity adjacency graph on the fine quads extracted from `param` and chooses the constraints.
-/// Throws InvalidInput if the quad mesh has no adjacency or minAspect < 1.
+/// Throws InvalidInput if the quad mesh has no adjacency or the options are out of range.
 SingularityAlignment findSingularityAlignment(const Mesh& mesh, const Parametrization& param, const QuadMesh& quads,
                                               const AlignmentOptions& options = {});
 

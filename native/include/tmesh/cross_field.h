@@ -23,22 +23,33 @@
 
 #include "tmesh/features.h"
 #include "tmesh/mesh.h"
+#include "tmesh/options.h"
 
 #include <vector>
 
 namespace tmesh {
 
+/// Defaults: the initialisers; ranges: kCrossFieldOptionFields below.
 struct CrossFieldOptions {
-  /// Weight (>= 0, dimensionless) of the soft alignment to principal directions on salient vertices.
+  /// Weight (dimensionless) of the soft alignment to principal directions on salient vertices.
   double salientWeight = 1.0;
   /// Align hard to feature edges (1 field direction along the edge); when false, the alignment is soft: feature
   /// vertices are pulled with softFeatureWeight instead of fixed, and faceDir is not snapped to feature edges.
   bool hardFeatureAlignment = true;
-  /// Weight (> 0, dimensionless) of the soft alignment on feature vertices when hardFeatureAlignment is false.
+  /// Weight (dimensionless) of the soft alignment on feature vertices when hardFeatureAlignment is false.
   double softFeatureWeight = 100.0;
-  /// Inverse power iterations (>= 1) for a connected component without constraints.
+  /// Inverse power iterations for a connected component without constraints.
   int eigenIterations = 30;
 };
+
+/// The range of every numeric CrossFieldOptions member.
+inline constexpr OptionField<CrossFieldOptions> kCrossFieldOptionFields[] = {
+    {"salientWeight", &CrossFieldOptions::salientWeight, OptionRange::atLeast(0)},
+    {"softFeatureWeight", &CrossFieldOptions::softFeatureWeight, OptionRange::above(0)},
+    {"eigenIterations", &CrossFieldOptions::eigenIterations, OptionRange::atLeast(1)},
+};
+/// Throws InvalidInput naming the first member outside its range (kCrossFieldOptionFields) and its value.
+void validate(const CrossFieldOptions& options);
 
 /// A singular vertex of the field.
 struct Singularity {

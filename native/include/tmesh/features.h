@@ -17,38 +17,54 @@
 
 #include "tmesh/errors.h"
 #include "tmesh/mesh.h"
+#include "tmesh/options.h"
 
 #include <vector>
 
 namespace tmesh {
 
+/// Defaults: the initialisers; ranges: kFeatureOptionFields below.
 struct FeatureOptions {
-  /// Dihedral angle in degrees, (0, 180): interior edges bending more than this are sharp feature edges.
-  double sharpAngleDegrees = 35.0;
+  /// Dihedral angle in degrees: interior edges bending more than this are sharp feature edges.
+  double sharpAngleDegrees = kDefaultSharpAngleDegrees;
   /// Ridge strength threshold (dimensionless, scale-independent); vertices on ridges/valleys stronger than this are
-  /// salient. <= 0 disables salient detection.
+  /// salient. 0 disables salient detection.
   double ridgeThreshold = 1.0;
-  /// Rings of neighbours used to smooth the curvature tensor (>= 0).
+  /// Rings of neighbours used to smooth the curvature tensor.
   int curvatureSmoothingRings = 2;
-  /// Smallest geometric scale of the curvature, as a fraction of the bounding diagonal (>= 0; 0: rings only). Where
+  /// Smallest geometric scale of the curvature, as a fraction of the bounding diagonal (0: rings only). Where
   /// the rings above reach less far, i.e. (rings + 1) * mean edge length < radius (finely tessellated meshes), the
   /// tensor is smoothed further by a screened Poisson solve of length sqrt(radius^2 - reach^2), so that curvature and
   /// ridges measure the surface at the same scale at every resolution: the creases between the facets of a coarse
   /// mesh that was subdivided are not ridges. 0.025 is below the rings' reach on the shared meshes (mean edge length
   /// 1-5% of the diagonal), which the rings alone handle unchanged.
   double curvatureRadius = 0.025;
-  /// Connected sets of sharp (dihedral-detected) edges with fewer edges than this (>= 1) are dropped as noise;
+  /// Connected sets of sharp (dihedral-detected) edges with fewer edges than this are dropped as noise;
   /// user-marked and boundary edges are always kept. 1 keeps every sharp edge.
   int minSharpComponentEdges = 4;
-  /// Turning angle in degrees, [0, 180]: a vertex with exactly two feature edges is a feature corner when the chain
+  /// Turning angle in degrees: a vertex with exactly two feature edges is a feature corner when the chain
   /// turns by more than this there.
   double cornerAngleDegrees = 30.0;
-  /// Anisotropy (>= 1, dimensionless): a ridge vertex needs |dominant curvature| >= this * |other curvature|.
+  /// Anisotropy (dimensionless): a ridge vertex needs |dominant curvature| >= this * |other curvature|.
   double salientAnisotropy = 2.0;
-  /// Minimal bending per edge (radians, >= 0): a ridge vertex needs |dominant curvature| * mean edge length >= this,
+  /// Minimal bending per edge (radians): a ridge vertex needs |dominant curvature| * mean edge length >= this,
   /// which leaves (numerically) flat regions out.
   double salientMinBending = 1e-3;
 };
+
+/// The range of every numeric FeatureOptions member.
+inline constexpr OptionField<FeatureOptions> kFeatureOptionFields[] = {
+    {"sharpAngleDegrees", &FeatureOptions::sharpAngleDegrees, kSharpAngleRange},
+    {"ridgeThreshold", &FeatureOptions::ridgeThreshold, OptionRange::atLeast(0).withZero("off")},
+    {"curvatureSmoothingRings", &FeatureOptions::curvatureSmoothingRings, OptionRange::atLeast(0)},
+    {"curvatureRadius", &FeatureOptions::curvatureRadius, OptionRange::atLeast(0).withZero("rings only")},
+    {"minSharpComponentEdges", &FeatureOptions::minSharpComponentEdges, OptionRange::atLeast(1)},
+    {"cornerAngleDegrees", &FeatureOptions::cornerAngleDegrees, OptionRange::closed(0, 180)},
+    {"salientAnisotropy", &FeatureOptions::salientAnisotropy, OptionRange::atLeast(1)},
+    {"salientMinBending", &FeatureOptions::salientMinBending, OptionRange::atLeast(0)},
+};
+/// Throws InvalidInput naming the first member outside its range (kFeatureOptionFields) and its value.
+void validate(const FeatureOptions& options);
 
 /// Result of feature detection.
 struct Features {

@@ -10,6 +10,7 @@
 ///    large meshes are re-indexed for locality: MeshOptions::reorderMinTriangles).
 
 #include "tmesh/eigen.h"
+#include "tmesh/options.h"
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
@@ -44,6 +45,13 @@ const char* remeshPolicyName(RemeshPolicy policy);
 /// The policy of a name remeshPolicyName gives; InvalidInput naming the choices for any other.
 RemeshPolicy parseRemeshPolicy(const std::string& name);
 
+/// Default dihedral angle (degrees) above which an edge is sharp: MeshOptions (statistics) and FeatureOptions
+/// (features) share it, as the front ends set both from one setting.
+inline constexpr double kDefaultSharpAngleDegrees = 35.0;
+/// The valid sharp angles (degrees), of both.
+inline constexpr OptionRange kSharpAngleRange = OptionRange::open(0, 180);
+
+/// Defaults: the initialisers; ranges: kMeshOptionFields below.
 struct MeshOptions {
   /// Degenerate (zero-area) triangles, duplicate vertices, duplicate faces and unreferenced vertices.
   RepairPolicy repair = RepairPolicy::Repair;
@@ -53,8 +61,8 @@ struct MeshOptions {
   bool mergeDuplicateVertices = true;
   /// Relative area below which a triangle counts as degenerate: area < degenerateAreaTolerance * (mean edge length)^2.
   double degenerateAreaTolerance = 1e-12;
-  /// Dihedral angle (degrees, in (0, 180)) above which an edge counts as sharp in the mesh statistics.
-  double sharpAngleDegrees = 35.0;
+  /// Dihedral angle (degrees) above which an edge counts as sharp in the mesh statistics.
+  double sharpAngleDegrees = kDefaultSharpAngleDegrees;
   /// Meshes with at least this many triangles (after repair) are re-indexed into an order of their geometry alone:
   /// triangles along a Z-order curve through their centroids (ties by position), each triangle's corners from its
   /// lowest one, vertices in the order the triangles first use them (vertexOrigin / faceOrigin map back). The same
@@ -79,7 +87,7 @@ struct MeshOptions {
   /// (LayoutResult::refinement, faceOrigin: the caller's triangle nearest each one). Auto remeshes when more than
   /// kSliverShare of the triangles have a smallest angle under kSliverAngleDegrees.
   RemeshPolicy remesh = RemeshPolicy::Auto;
-  /// Target edge length of a remeshed copy (> 0, in model units), or 0: the edge of the equilateral triangles that
+  /// Target edge length of a remeshed copy (in model units), or 0: the edge of the equilateral triangles that
   /// cover the mesh in max(#triangles, kRemeshMinTriangles, minTriangles) triangles. The loose parts of a mesh are
   /// remeshed at the whole mesh's length, so that a stray needle does not become thousands of triangles. Either way
   /// at least the length of the feature curves over that many triangles (a strip narrower than the edge stays bounded).
@@ -88,6 +96,17 @@ struct MeshOptions {
   static constexpr double kSliverShare = 0.05;
   static constexpr int kRemeshMinTriangles = 20000;
 };
+
+/// The range of every numeric MeshOptions member.
+inline constexpr OptionField<MeshOptions> kMeshOptionFields[] = {
+    {"degenerateAreaTolerance", &MeshOptions::degenerateAreaTolerance, OptionRange::atLeast(0)},
+    {"sharpAngleDegrees", &MeshOptions::sharpAngleDegrees, kSharpAngleRange},
+    {"reorderMinTriangles", &MeshOptions::reorderMinTriangles, OptionRange::any()},
+    {"minTriangles", &MeshOptions::minTriangles, OptionRange::closed(0, 10000000).withZero("never")},
+    {"remeshEdgeLength", &MeshOptions::remeshEdgeLength, OptionRange::atLeast(0).withZero("automatic")},
+};
+/// Throws InvalidInput naming the first member outside its range (kMeshOptionFields) and its value.
+void validate(const MeshOptions& options);
 
 /// Numbers describing a valid mesh (after repair).
 struct MeshStats {

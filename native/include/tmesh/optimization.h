@@ -25,6 +25,7 @@
 /// paper's "0.02 of the model diameter").
 
 #include "tmesh/errors.h"
+#include "tmesh/options.h"
 #include "tmesh/quad_mesh.h"
 #include "tmesh/tmesh.h"
 
@@ -33,10 +34,11 @@
 
 namespace tmesh {
 
+/// Defaults: the initialisers; ranges: kOptimizationOptionFields below.
 struct OptimizationOptions {
-  /// Upper bound alpha_0 of the parametric aspect ratio max(L, W) / min(L, W) (penalty above it); <= 0: no bound.
+  /// Upper bound alpha_0 of the parametric aspect ratio max(L, W) / min(L, W) (penalty above it); 0: no bound.
   double maxAspect = 4.0;
-  /// Upper bound epsilon_0 of the geometric error (fraction of the bounding diagonal); <= 0: no bound (the error is
+  /// Upper bound epsilon_0 of the geometric error (fraction of the bounding diagonal); 0: no bound (the error is
   /// then not computed).
   double maxError = 0.0;
   /// Weight k of the penalties, w(t) = k t^3 for t > 0 (the paper uses k = 1: a soft bound that long patches exceed
@@ -55,6 +57,18 @@ struct OptimizationOptions {
   /// Run the full T-mesh validation at the end (AlgorithmFailure if it fails).
   bool validate = true;
 };
+
+/// The range of every numeric OptimizationOptions member.
+inline constexpr OptionField<OptimizationOptions> kOptimizationOptionFields[] = {
+    {"maxAspect", &OptimizationOptions::maxAspect, OptionRange::atLeast(1).withZero("off")},
+    {"maxError", &OptimizationOptions::maxError, OptionRange::atLeast(0).withZero("off")},
+    {"penaltyWeight", &OptimizationOptions::penaltyWeight, OptionRange::atLeast(0)},
+    {"maxMoveSteps", &OptimizationOptions::maxMoveSteps, OptionRange::atLeast(1)},
+    {"relocationPatience", &OptimizationOptions::relocationPatience, OptionRange::atLeast(1)},
+    {"maxOperations", &OptimizationOptions::maxOperations, OptionRange::atLeast(0)},
+};
+/// Throws InvalidInput naming the first member outside its range (kOptimizationOptionFields) and its value.
+void validate(const OptimizationOptions& options);
 
 struct OptimizationStats {
   double energyBefore = 0;

@@ -9,6 +9,7 @@
 #include "tmesh/cross_field.h"
 #include "tmesh/features.h"
 #include "tmesh/mesh.h"
+#include "tmesh/options.h"
 
 #include <array>
 #include <string>
@@ -16,41 +17,42 @@
 
 namespace tmesh {
 
+/// Defaults: the initialisers; ranges: kParametrizationOptionFields below.
 struct ParametrizationOptions {
-  /// One parametric unit (= one fine quad) in multiples of the mean edge length (> 0).
+  /// One parametric unit (= one fine quad) in multiples of the mean edge length.
   double unitInEdgeLengths = 1.0;
-  /// Maximal number of stiffening iterations (>= 0).
+  /// Maximal number of stiffening iterations.
   int maxStiffeningIterations = 20;
-  /// Stiffening stops early after this many iterations without fewer bad triangles than the best so far (>= 1).
+  /// Stiffening stops early after this many iterations without fewer bad triangles than the best so far.
   int stiffeningPatience = 3;
   /// Past the first large drops the counts of flipped / degenerate triangles fall by a triangle or two per
   /// factorization (holes3 subdivided to 754k: 74, 43, 17, 17, 15, 14, 14, 10, 14, 12, 12). When
-  /// plateauRepairPatience iterations in a row did not remove this fraction ([0, 1)) of the count at the last one that
+  /// plateauRepairPatience iterations in a row did not remove this fraction of the count at the last one that
   /// did (and at least one triangle), the local repair is tried once on the best map so far; if it ends clean,
   /// stiffening stops there. Otherwise stiffening goes on exactly as without the trial. 0: no trial.
   double stiffeningMinGain = 0.25;
-  /// Iterations without that gain before the trial (>= 1). 2: holes3 at 754k (Z-ordered) 74, 38, 12, 16, 14 -> trial
+  /// Iterations without that gain before the trial. 2: holes3 at 754k (Z-ordered) 74, 38, 12, 16, 14 -> trial
   /// and 65, 34, 18, 17, 18 -> trial in the alignment's solve (10 solves at 3), the same layout as at 3; at 1 the
   /// trial on the 17 left after 74, 43, 17, 17 (original order) ended clean but with a fold vertex, and the fold
   /// moves cost a second solve.
   int plateauRepairPatience = 2;
   /// The trial of stiffeningMinGain runs only when the best map so far has at most this many flipped / degenerate
-  /// triangles (>= 0): the repair is local and clears a few dozen scattered ones (holes3 at 754k: 14, rockerarm: 14,
+  /// triangles: the repair is local and clears a few dozen scattered ones (holes3 at 754k: 14, rockerarm: 14,
   /// casting: 20), while on maps with hundreds (rockerarm's and casting's first attempts: 83-210) it fails after its
   /// whole budget (~1 s each there).
   int plateauRepairMaxBad = 32;
-  /// ... and only on rounded systems of at least this many unknowns (>= 0; default: where the sparse solver switches
+  /// ... and only on rounded systems of at least this many unknowns (default: where the sparse solver switches
   /// to CHOLMOD's supernodal factorization): a trial saves factorizations where one costs more than a repair (754k:
   /// 1.4 s against ~0.5 s); on small systems (every shared mesh) a factorization costs 0.01-0.1 s, and trials that
   /// fail on configurations the integers lock would only add time (rockerarm 15 -> 17 s with the same result).
   int plateauRepairMinUnknowns = 100000;
-  /// Growth of the per-triangle weight per stiffening iteration, per unit of distortion (>= 0, dimensionless).
+  /// Growth of the per-triangle weight per stiffening iteration, per unit of distortion (dimensionless).
   double stiffeningRate = 1.0;
   /// A triangle is degenerate when its parametric area is below this fraction of its target area
-  /// (h^2 * surface area); (0, 1). The default keeps triangles well above a 2^-20 quantization of (u, v).
+  /// (h^2 * surface area). The default keeps triangles well above a 2^-20 quantization of (u, v).
   double minAreaRatio = 1e-4;
   /// Feature and boundary edges are put on iso-lines when the field follows them; an edge deviating from the
-  /// nearest field direction by more than this (degrees, [0, 45]) is left free (the field did not align to it, and
+  /// nearest field direction by more than this (degrees) is left free (the field did not align to it, and
   /// forcing it would collapse triangles).
   double maxFeatureDeviationDegrees = 15.0;
   /// Release one edge of every feature curve that folds onto itself in the unrounded solution (see foldedFeatureEdges).
@@ -58,12 +60,12 @@ struct ParametrizationOptions {
   bool releaseFoldedFeatures = false;
   /// When flips or degenerate triangles survive stiffening and the repair, release the feature / boundary iso-line
   /// constraints of the edges touching them (edges with an endpoint within releaseRings vertex rings of a bad
-  /// triangle) and solve again, up to this many times ([0, 5]); the result with the fewest bad triangles is kept.
+  /// triangle) and solve again, up to this many times; the result with the fewest bad triangles is kept.
   /// The integers then cannot force a collapse there (e.g. two feature branches leaving a corner in the same
   /// parametric direction); the released edges are no longer exactly on iso-lines.
   int maxReleasePasses = 4;
-  /// Vertex rings around bad triangles and fold vertices whose feature edges a release pass frees (>= 0; doubles
-  /// with every pass).
+  /// Vertex rings around bad triangles and fold vertices whose feature edges a release pass frees (doubles with
+  /// every pass).
   int releaseRings = 1;
   /// Merge singularities of the field that are one edge apart (a +-1/4 dipole cancels, two -1/4 become one -1/2)
   /// and cancel dipoles two edges apart, by changing the matchings between them: such pairs cannot sit at distinct
@@ -77,25 +79,48 @@ struct ParametrizationOptions {
   /// result of all is kept. (A feature iso-line pulls a nearby cone out of its one-ring in the least-squares map, even
   /// before rounding, and the ring folds into a 90-degree cone next to a 720-degree vertex.)
   bool moveConesOntoFeatures = true;
-  /// Length bound of those paths, as a fraction of the bounding-box diagonal (>= 0; 0 = only the one-edge fallback).
+  /// Length bound of those paths, as a fraction of the bounding-box diagonal (0 = only the one-edge fallback).
   double coneFeatureDistance = 0.2;
   /// Fold vertices left after that: a cone realized with 90 degrees next to a vertex of 720 degrees is moved onto that
-  /// neighbour and everything is solved again, up to this many times ([0, 5]); kept only when it has fewer folds.
+  /// neighbour and everything is solved again, up to this many times; kept only when it has fewer folds.
   int maxFoldMovePasses = 2;
   /// Fold vertices left after the repair (a cone realized with its angle off by whole turns, all triangles positive):
   /// the disk around each such cone is laid out again without the branch point, in the smallest of 2..unfoldRings
   /// vertex rings whose boundary winds around the cone by its cone angle, and smoothed by the untangler; kept when it
-  /// leaves fewer bad triangles, or as many and fewer fold vertices ([0, 12]; 0 or 1 = off).
+  /// leaves fewer bad triangles, or as many and fewer fold vertices (0 or 1 = off).
   int unfoldRings = 6;
   /// Run the local injectivity repair on flips / degenerate triangles that stiffening leaves.
   bool localRepair = true;
-  /// Rings of triangles around each bad triangle that the local repair may move (>= 1).
+  /// Rings of triangles around each bad triangle that the local repair may move.
   int repairRings = 3;
   /// Maximal number of outer (epsilon) iterations of the local repair, over all its attempts, per 50 000 triangles
-  /// (at least this many; >= 1). The same geometry at a finer resolution spreads its flips over more triangles: fandisk
+  /// (at least this many). The same geometry at a finer resolution spreads its flips over more triangles: fandisk
   /// subdivided twice (231k) needs 59 iterations and is clean in one solve with them, not with 50.
   int maxRepairIterations = 50;
 };
+
+/// The range of every numeric ParametrizationOptions member.
+inline constexpr OptionField<ParametrizationOptions> kParametrizationOptionFields[] = {
+    {"unitInEdgeLengths", &ParametrizationOptions::unitInEdgeLengths, OptionRange::above(0)},
+    {"maxStiffeningIterations", &ParametrizationOptions::maxStiffeningIterations, OptionRange::atLeast(0)},
+    {"stiffeningPatience", &ParametrizationOptions::stiffeningPatience, OptionRange::atLeast(1)},
+    {"stiffeningMinGain", &ParametrizationOptions::stiffeningMinGain, OptionRange::closedOpen(0, 1).withZero("off")},
+    {"plateauRepairPatience", &ParametrizationOptions::plateauRepairPatience, OptionRange::atLeast(1)},
+    {"plateauRepairMaxBad", &ParametrizationOptions::plateauRepairMaxBad, OptionRange::atLeast(0)},
+    {"plateauRepairMinUnknowns", &ParametrizationOptions::plateauRepairMinUnknowns, OptionRange::atLeast(0)},
+    {"stiffeningRate", &ParametrizationOptions::stiffeningRate, OptionRange::atLeast(0)},
+    {"minAreaRatio", &ParametrizationOptions::minAreaRatio, OptionRange::open(0, 1)},
+    {"maxFeatureDeviationDegrees", &ParametrizationOptions::maxFeatureDeviationDegrees, OptionRange::closed(0, 45)},
+    {"maxReleasePasses", &ParametrizationOptions::maxReleasePasses, OptionRange::closed(0, 5)},
+    {"releaseRings", &ParametrizationOptions::releaseRings, OptionRange::atLeast(0)},
+    {"coneFeatureDistance", &ParametrizationOptions::coneFeatureDistance, OptionRange::atLeast(0)},
+    {"maxFoldMovePasses", &ParametrizationOptions::maxFoldMovePasses, OptionRange::closed(0, 5)},
+    {"unfoldRings", &ParametrizationOptions::unfoldRings, OptionRange::closed(0, 12).withZero("off")},
+    {"repairRings", &ParametrizationOptions::repairRings, OptionRange::atLeast(1)},
+    {"maxRepairIterations", &ParametrizationOptions::maxRepairIterations, OptionRange::atLeast(1)},
+};
+/// Throws InvalidInput naming the first member outside its range (kParametrizationOptionFields) and its value.
+void validate(const ParametrizationOptions& options);
 
 /// A term of a linear constraint on the parametrization's unknowns: `coefficient` times component `component` (0 = u,
 /// 1 = v) of either the (u, v) of corner `corner` (row 3 f + k of Parametrization::uv; corners joined across edges that

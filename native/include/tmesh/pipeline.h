@@ -45,6 +45,10 @@ struct PipelineOptions {
   std::optional<Stage> until;  ///< last stage to run; unset = every implemented stage
 };
 
+/// Validates every stage's options (the validate() beside each struct); throws InvalidInput naming the first option
+/// out of range. runPipeline checks each stage's options when the stage runs; front ends call this to check all.
+void validate(const PipelineOptions& options);
+
 /// How a coarse input was refined (MeshOptions::minTriangles) or a mesh of slivers remeshed (MeshOptions::remesh)
 /// before the field. The refined mesh is what the results
 /// refer to: LayoutResult::mesh is built from (V, F), its vertexOrigin / faceOrigin index these rows, and every

@@ -18,6 +18,7 @@
 /// the bounding diagonal (an upper bound of its distance to the surface).
 
 #include "tmesh/errors.h"
+#include "tmesh/options.h"
 #include "tmesh/quad_mesh.h"
 #include "tmesh/tmesh.h"
 
@@ -26,6 +27,7 @@
 
 namespace tmesh {
 
+/// Defaults: the initialisers; ranges: kFitOptionFields below.
 struct FitOptions {
   /// 0: the control mesh is the T-mesh (one polygon per patch). 1: its first Catmull-Clark refinement (all quads,
   /// about four times the control points; the same layout, a closer fit).
@@ -36,12 +38,23 @@ struct FitOptions {
   bool sharpFeatures = true;
   /// Uniform Catmull-Clark levels of the preview mesh (limit positions); 0 = no preview mesh.
   int previewLevel = 2;
-  /// Feature-adaptive isolation level of the limit evaluation (1..10).
+  /// Feature-adaptive isolation level of the limit evaluation.
   int isolationLevel = 3;
   /// Parameter corrections: after each solve every sample moves (one Gauss-Newton step, within its ptex face)
-  /// towards its closest point on the fitted surface, and the fit is solved again (0..20).
+  /// towards its closest point on the fitted surface, and the fit is solved again.
   int parameterCorrections = 3;
 };
+
+/// The range of every numeric FitOptions member.
+inline constexpr OptionField<FitOptions> kFitOptionFields[] = {
+    {"controlLevel", &FitOptions::controlLevel, OptionRange::closed(0, 1)},
+    {"smoothing", &FitOptions::smoothing, OptionRange::atLeast(0)},
+    {"previewLevel", &FitOptions::previewLevel, OptionRange::closed(0, 6).withZero("none")},
+    {"isolationLevel", &FitOptions::isolationLevel, OptionRange::closed(1, 10)},
+    {"parameterCorrections", &FitOptions::parameterCorrections, OptionRange::closed(0, 20)},
+};
+/// Throws InvalidInput naming the first member outside its range (kFitOptionFields) and its value.
+void validate(const FitOptions& options);
 
 struct SurfaceFit {
   /// Fitted control points. Level 0: the T-mesh vertices (same ids), then one point per T-mesh edge that shares

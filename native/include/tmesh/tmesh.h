@@ -19,6 +19,7 @@
 /// P = {(0,0), (1,0), (1,1), (0,1)} (counter-clockwise, like the quad's own corners).
 
 #include "tmesh/errors.h"
+#include "tmesh/options.h"
 #include "tmesh/quad_mesh.h"
 
 #include <nlohmann/json.hpp>
@@ -173,18 +174,26 @@ private:
   std::vector<uint64_t> labelChanges_, shapeRecordedAt_;
 };
 
+/// Defaults: the initialisers; ranges: kTMeshOptionFields below.
 struct TMeshOptions {
   /// Close holes by moving attached sets (Section 5.2); false: every hole becomes an additional cell.
   bool closeHoles = true;
   /// Remove T-joints by moving regularly attached sets (Section 5.2, "T-mesh regularization").
   bool regularize = true;
-  /// Passes over the regularization candidates (>= 0); each pass re-collects the candidates.
+  /// Passes over the regularization candidates; each pass re-collects the candidates.
   int regularizationPasses = 3;
   /// Seed concave boundary corners (boundary vertices with 3 or more quads) like singularities.
   bool seedBoundaryCorners = true;
   /// Run the full validation at the end and throw AlgorithmFailure if it fails.
   bool validate = true;
 };
+
+/// The range of every numeric TMeshOptions member.
+inline constexpr OptionField<TMeshOptions> kTMeshOptionFields[] = {
+    {"regularizationPasses", &TMeshOptions::regularizationPasses, OptionRange::atLeast(0)},
+};
+/// Throws InvalidInput naming the first member outside its range (kTMeshOptionFields) and its value.
+void validate(const TMeshOptions& options);
 
 /// Type of a T-mesh vertex (Section 5.1).
 enum class TVertexType {

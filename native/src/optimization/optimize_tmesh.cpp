@@ -12,15 +12,7 @@ using opt::Optimizer;
 
 OptimizationResult optimizeTMesh(const QuadMesh& quads, const TMesh& initial, const OptimizationOptions& options,
                                  const ProgressCallback& progress) {
-  TMESH_REQUIRE(std::isfinite(options.maxAspect) && std::isfinite(options.maxError),
-                "T-mesh optimization: maxAspect and maxError must be finite");
-  TMESH_REQUIRE(options.maxAspect <= 0 || options.maxAspect >= 1,
-                "T-mesh optimization: maxAspect must be >= 1 or <= 0 (off), got " << options.maxAspect);
-  TMESH_REQUIRE(std::isfinite(options.penaltyWeight) && options.penaltyWeight >= 0,
-                "T-mesh optimization: penaltyWeight must be >= 0, got " << options.penaltyWeight);
-  TMESH_REQUIRE(options.maxMoveSteps >= 1, "T-mesh optimization: maxMoveSteps must be >= 1");
-  TMESH_REQUIRE(options.relocationPatience >= 1, "T-mesh optimization: relocationPatience must be >= 1");
-  TMESH_REQUIRE(options.maxOperations >= 0, "T-mesh optimization: maxOperations must be >= 0");
+  validate(options);
   TMESH_REQUIRE(int(initial.quadPatch.size()) == quads.Q.rows(),
                 "T-mesh optimization: the T-mesh has " << initial.quadPatch.size() << " quads, the quad mesh "
                                                        << quads.Q.rows());

@@ -63,8 +63,7 @@ struct AttemptChain {
 AttemptChain::AttemptChain(const Mesh& mesh_, const Features& features_, const CrossField& field_,
                            const ParametrizationOptions& options, const ProgressCallback& progress_)
     : mesh(mesh_), features(features_), field(field_), progress(progress_), t0(Clock::now()), opt(options) {
-  TMESH_REQUIRE(opt.coneFeatureDistance >= 0 && std::isfinite(opt.coneFeatureDistance),
-                "coneFeatureDistance must be >= 0, got " << opt.coneFeatureDistance);
+  validate(opt);
   haveFeatures = std::any_of(features.isFeatureEdge.begin(), features.isFeatureEdge.end(),
                              [](char c) { return c != 0; });
 }

@@ -21,30 +21,7 @@ SolveAttempt::SolveAttempt(const Mesh& mesh_, const Features& features_, const C
       nv(mesh_.numVertices()), nf(mesh_.numFaces()), ne(mesh_.numEdges()), minDet(options_.minAreaRatio) {}
 
 void SolveAttempt::validateInput() {
-  TMESH_REQUIRE(options.unitInEdgeLengths > 0 && std::isfinite(options.unitInEdgeLengths),
-                "unitInEdgeLengths must be positive, got " << options.unitInEdgeLengths);
-  TMESH_REQUIRE(options.maxStiffeningIterations >= 0,
-                "maxStiffeningIterations must be >= 0, got " << options.maxStiffeningIterations);
-  TMESH_REQUIRE(options.stiffeningPatience >= 1, "stiffeningPatience must be >= 1, got " << options.stiffeningPatience);
-  TMESH_REQUIRE(options.plateauRepairPatience >= 1,
-                "plateauRepairPatience must be >= 1, got " << options.plateauRepairPatience);
-  TMESH_REQUIRE(options.stiffeningMinGain >= 0 && options.stiffeningMinGain < 1,
-                "stiffeningMinGain must be in [0, 1), got " << options.stiffeningMinGain);
-  TMESH_REQUIRE(options.plateauRepairMaxBad >= 0 && options.plateauRepairMinUnknowns >= 0,
-                "plateauRepairMaxBad and plateauRepairMinUnknowns must be >= 0, got "
-                    << options.plateauRepairMaxBad << " and " << options.plateauRepairMinUnknowns);
-  TMESH_REQUIRE(options.stiffeningRate >= 0, "stiffeningRate must be >= 0, got " << options.stiffeningRate);
-  TMESH_REQUIRE(options.minAreaRatio > 0 && options.minAreaRatio < 1,
-                "minAreaRatio must be in (0, 1), got " << options.minAreaRatio);
-  TMESH_REQUIRE(options.repairRings >= 1, "repairRings must be >= 1, got " << options.repairRings);
-  TMESH_REQUIRE(options.maxRepairIterations >= 1, "maxRepairIterations must be >= 1");
-  TMESH_REQUIRE(options.maxFoldMovePasses >= 0 && options.maxFoldMovePasses <= 5,
-                "maxFoldMovePasses must be in [0, 5], got " << options.maxFoldMovePasses);
-  TMESH_REQUIRE(options.maxReleasePasses >= 0 && options.maxReleasePasses <= 5,
-                "maxReleasePasses must be in [0, 5], got " << options.maxReleasePasses);
-  TMESH_REQUIRE(options.releaseRings >= 0, "releaseRings must be >= 0, got " << options.releaseRings);
-  TMESH_REQUIRE(options.unfoldRings >= 0 && options.unfoldRings <= 12,
-                "unfoldRings must be in [0, 12], got " << options.unfoldRings);
+  validate(options);
   TMESH_REQUIRE(field.faceDir.rows() == nf && field.faceDir.cols() == 3,
                 "CrossField::faceDir must be #F by 3 (" << nf << " by 3), got " << field.faceDir.rows() << " by "
                                                         << field.faceDir.cols());
