@@ -7,7 +7,9 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <iostream>
+#include <sstream>
 
 namespace {
 
@@ -15,7 +17,7 @@ struct CommonArgs {
   std::string input;
   bool reject = false;
   bool triangulate = false;
-  double sharpAngle = 35.0;
+  double sharpAngle = tmesh::MeshOptions{}.sharpAngleDegrees;
   int reorderMinTriangles = tmesh::MeshOptions{}.reorderMinTriangles;
   int minTriangles = tmesh::MeshOptions{}.minTriangles;
   std::string remesh = tmesh::remeshPolicyName(tmesh::MeshOptions{}.remesh);
@@ -36,65 +38,108 @@ struct CommonArgs {
   bool quiet = false;
 };
 
-void addCommon(CLI::App* app, CommonArgs& args) {
+std::string str(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
+/// A numeric option of one of the stages' range tables (options.h): its valid values are appended to the help and
+/// checked when the command line is parsed (a usage error, exit code 2).
+template <class T, class Options>
+void addRanged(CLI::App* app, const std::string& flag, T& value, const std::string& help,
+               const tmesh::OptionField<Options>& field) {
+  const tmesh::OptionRange range = field.range;
+  const bool bounded = std::isfinite(range.min) || std::isfinite(range.max) || range.zero;
+  CLI::Validator inRange(
+      [range](std::string& text) -> std::string {
+        double v = 0;
+        if (!CLI::detail::lexical_cast(text, v)) return {}; // not a number: the conversion reports it
+        return range.contains(v) ? std::string() : "must be " + range.describe() + ", got " + text;
+      },
+      "", "range");
+  app->add_option(flag, value, bounded ? help + "; valid: " + range.describe() : help)
+      ->check(inRange)
+      ->capture_default_str();
+}
+
+void addMeshOptions(CLI::App* app, CommonArgs& args) {
+  using tmesh::kMeshOptionFields;
+  using tmesh::MeshOptions;
+  using tmesh::optionField;
   app->add_option("FILE", args.input, "input mesh (.obj, .off, .ply, .stl)")->required();
   app->add_flag("--reject", args.reject,
                 "reject degenerate triangles, duplicate vertices/faces, unreferenced vertices, non-manifold edges "
                 "and vertices and flipped triangles instead of repairing a copy");
   app->add_flag("--triangulate", args.triangulate, "fan-triangulate polygons instead of rejecting them");
-  app->add_option("--reorder-min-triangles", args.reorderMinTriangles,
-                  "re-index meshes with at least this many triangles for memory locality (< 0: never)")
-      ->capture_default_str();
-  app->add_option("--min-triangles", args.minTriangles,
-                  "refine a copy of a coarser mesh (midpoint subdivision) until it has this many triangles (0: never)")
-      ->capture_default_str();
+  addRanged(app, "--reorder-min-triangles", args.reorderMinTriangles,
+            "re-index meshes with at least this many triangles for memory locality (< 0: never)",
+            optionField(kMeshOptionFields, &MeshOptions::reorderMinTriangles));
+  addRanged(app, "--min-triangles", args.minTriangles,
+            "refine a copy of a coarser mesh (midpoint subdivision) until it has this many triangles",
+            optionField(kMeshOptionFields, &MeshOptions::minTriangles));
   app->add_option("--remesh", args.remesh,
-                  "remesh a copy isotropically, feature curves kept: auto = when more than 5% of the triangles have "
-                  "an angle under 5 degrees (a CAD tessellation), always, never")
+                  "remesh a copy isotropically, feature curves kept: auto = when more than " +
+                      str(100 * MeshOptions::kSliverShare) + "% of the triangles have an angle under " +
+                      str(MeshOptions::kSliverAngleDegrees) + " degrees (a CAD tessellation), always, never")
       ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str();
-  app->add_option("--remesh-edge-length", args.remeshEdgeLength,
-                  "target edge length of a remeshed copy in model units (0: from the area, about 20000 triangles)")
-      ->capture_default_str();
-  app->add_option("--sharp-angle", args.sharpAngle, "dihedral angle in degrees above which an edge is sharp")
-      ->capture_default_str();
-  app->add_option("--ridge-threshold", args.ridgeThreshold, "ridge strength threshold for salient vertices (<= 0 off)")
-      ->capture_default_str();
-  app->add_option("--curvature-radius", args.curvatureRadius,
-                  "smallest scale of curvature and ridges, fraction of the bounding diagonal (0: rings only)")
-      ->capture_default_str();
-  app->add_option("--salient-weight", args.salientWeight, "weight of the alignment to principal directions")
-      ->capture_default_str();
-  app->add_option("--min-sharp-component", args.minSharpComponent,
-                  "drop connected sets of sharp edges with fewer edges than this (noise)")
-      ->capture_default_str();
-  app->add_option("--unit", args.unit, "fine quad size in mean edge lengths (> 0)")->capture_default_str();
-  app->add_option("--max-stiffening", args.maxStiffening, "cap on stiffening iterations")->capture_default_str();
-  app->add_option("--stiffening-min-gain", args.stiffeningMinGain,
-                  "after 2 stiffening iterations that did not remove this fraction of the bad triangles, try the "
-                  "local repair once and stop if it is clean (0: off; systems of 100k unknowns or more only)")
-      ->capture_default_str();
-  app->add_option("--max-aspect", args.maxAspect,
-                  "T-mesh optimization: bound on the patch aspect ratio (penalty above it; <= 0 off)")
-      ->capture_default_str();
-  app->add_option("--max-error", args.maxError,
-                  "T-mesh optimization: bound on the patch approximation error, fraction of the bounding diagonal "
-                  "(<= 0 off)")
-      ->capture_default_str();
-  app->add_option("--penalty-weight", args.penaltyWeight,
-                  "T-mesh optimization: weight k of the bound penalties 1 + k t^3 (larger: the bounds hold closer)")
-      ->capture_default_str();
-  app->add_option("--fit-level", args.fitLevel,
-                  "surface fit: 0 = the T-mesh is the control mesh, 1 = its first Catmull-Clark refinement")
-      ->capture_default_str();
+  addRanged(app, "--remesh-edge-length", args.remeshEdgeLength,
+            "target edge length of a remeshed copy in model units (0: from the area, about " +
+                std::to_string(MeshOptions::kRemeshMinTriangles) + " triangles)",
+            optionField(kMeshOptionFields, &MeshOptions::remeshEdgeLength));
+  addRanged(app, "--sharp-angle", args.sharpAngle, "dihedral angle in degrees above which an edge is sharp",
+            optionField(kMeshOptionFields, &MeshOptions::sharpAngleDegrees));
+}
+
+void addStageOptions(CLI::App* app, CommonArgs& args) {
+  using namespace tmesh;
+  addRanged(app, "--ridge-threshold", args.ridgeThreshold, "ridge strength threshold for salient vertices",
+            optionField(kFeatureOptionFields, &FeatureOptions::ridgeThreshold));
+  addRanged(app, "--curvature-radius", args.curvatureRadius,
+            "smallest scale of curvature and ridges, fraction of the bounding diagonal",
+            optionField(kFeatureOptionFields, &FeatureOptions::curvatureRadius));
+  addRanged(app, "--salient-weight", args.salientWeight, "weight of the alignment to principal directions",
+            optionField(kCrossFieldOptionFields, &CrossFieldOptions::salientWeight));
+  addRanged(app, "--min-sharp-component", args.minSharpComponent,
+            "drop connected sets of sharp edges with fewer edges than this (noise)",
+            optionField(kFeatureOptionFields, &FeatureOptions::minSharpComponentEdges));
+  addRanged(app, "--unit", args.unit, "fine quad size in mean edge lengths",
+            optionField(kParametrizationOptionFields, &ParametrizationOptions::unitInEdgeLengths));
+  addRanged(app, "--max-stiffening", args.maxStiffening, "cap on stiffening iterations",
+            optionField(kParametrizationOptionFields, &ParametrizationOptions::maxStiffeningIterations));
+  const ParametrizationOptions param;
+  addRanged(app, "--stiffening-min-gain", args.stiffeningMinGain,
+            "after " + std::to_string(param.plateauRepairPatience) +
+                " stiffening iterations that did not remove this fraction of the bad triangles, try the local "
+                "repair once and stop if it is clean (systems of " +
+                std::to_string(param.plateauRepairMinUnknowns) + " unknowns or more only)",
+            optionField(kParametrizationOptionFields, &ParametrizationOptions::stiffeningMinGain));
+  addRanged(app, "--max-aspect", args.maxAspect,
+            "T-mesh optimization: bound on the patch aspect ratio (penalty above it)",
+            optionField(kOptimizationOptionFields, &OptimizationOptions::maxAspect));
+  addRanged(app, "--max-error", args.maxError,
+            "T-mesh optimization: bound on the patch approximation error, fraction of the bounding diagonal",
+            optionField(kOptimizationOptionFields, &OptimizationOptions::maxError));
+  addRanged(app, "--penalty-weight", args.penaltyWeight,
+            "T-mesh optimization: weight k of the bound penalties 1 + k t^3 (larger: the bounds hold closer)",
+            optionField(kOptimizationOptionFields, &OptimizationOptions::penaltyWeight));
+  addRanged(app, "--fit-level", args.fitLevel,
+            "surface fit: 0 = the T-mesh is the control mesh, 1 = its first Catmull-Clark refinement",
+            optionField(kFitOptionFields, &FitOptions::controlLevel));
   app->add_flag("--align,!--no-align", args.align,
                 "singularity alignment (Section 6): solve the parametrization again with near-miss singularity pairs "
                 "on common parametric lines")
       ->capture_default_str();
-  app->add_option("--align-aspect", args.alignAspect,
-                  "singularity alignment: smallest aspect ratio distance / mismatch of an aligned pair (>= 1)")
-      ->capture_default_str();
+  addRanged(app, "--align-aspect", args.alignAspect,
+            "singularity alignment: smallest aspect ratio distance / mismatch of an aligned pair",
+            optionField(kAlignmentOptionFields, &AlignmentOptions::minAspect));
   app->add_flag("-q,--quiet", args.quiet, "print nothing but errors");
+}
+
+void addCommon(CLI::App* app, CommonArgs& args) {
+  addMeshOptions(app, args);
+  addStageOptions(app, args);
 }
 
 tmesh::PipelineOptions makeOptions(const CommonArgs& args) {

@@ -1,5 +1,5 @@
-// The range tables beside the options structs (options.h) and the validate() that reads them: every bound is
-// accepted, the value just outside it is rejected with a message naming the option.
+// The range tables beside the options structs (options.h), the validate() that reads them, and the CLI built from
+// them: every bound is accepted, the value just outside it is rejected with a message naming the option.
 
 #include "tmesh/pipeline.h"
 
@@ -8,12 +8,19 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <limits>
+#include <sstream>
 #include <string>
+#include <sys/wait.h>
+#include <unistd.h>
 
 namespace {
 
 using namespace tmesh;
+namespace fs = std::filesystem;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -79,16 +86,17 @@ TEST(Options, MessagesNameTheOptionAndTheValue) {
   OptimizationOptions o;
   o.maxAspect = 0.5;
   tmesh::testing::expectInvalid([&] { validate(o); },
-                         "T-mesh optimization: option maxAspect must be 0 (off) or >= 1, got 0.5");
+                                "T-mesh optimization: option maxAspect must be 0 (off) or >= 1, got 0.5");
   o.maxAspect = std::nextafter(1.0, 0.0); // prints as itself, not as the bound
   tmesh::testing::expectInvalid([&] { validate(o); }, "got 0.9999999999999999");
   PipelineOptions p;
   p.mesh.minTriangles = 10000001;
   tmesh::testing::expectInvalid([&] { validate(p); },
-                         "mesh: option minTriangles must be in [0, 10000000] (0: never), got 10000001");
+                                "mesh: option minTriangles must be in [0, 10000000] (0: never), got 10000001");
   p = {};
   p.features.sharpAngleDegrees = 180;
-  tmesh::testing::expectInvalid([&] { validate(p); }, "features: option sharpAngleDegrees must be in (0, 180), got 180");
+  tmesh::testing::expectInvalid([&] { validate(p); },
+                                "features: option sharpAngleDegrees must be in (0, 180), got 180");
   p = {};
   p.param.unitInEdgeLengths = 0;
   tmesh::testing::expectInvalid([&] { validate(p); }, "parametrization: option unitInEdgeLengths must be > 0, got 0");
@@ -122,6 +130,47 @@ TEST(Options, StagesUseTheTables) {
   PipelineOptions p;
   p.mesh.remeshEdgeLength = -1;
   tmesh::testing::expectInvalid([&] { runPipeline(V, F, p); }, "option remeshEdgeLength must be >= 0 (0: automatic)");
+}
+
+struct CliRun {
+  int code = -1;
+  std::string out, err;
+};
+
+CliRun runCli(const std::string& args) {
+  const fs::path base = fs::temp_directory_path() / ("tmesh_options_cli_" + std::to_string(::getpid()));
+  const std::string cmd = std::string(TMESH_CLI_PATH) + " " + args + " >" + base.string() + ".out 2>" +
+                          base.string() + ".err";
+  const int status = std::system(cmd.c_str());
+  CliRun r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  for (auto [suffix, text] : {std::pair{".out", &r.out}, std::pair{".err", &r.err}}) {
+    std::ifstream in(base.string() + suffix);
+    text->assign(std::istreambuf_iterator<char>(in), {});
+    fs::remove(base.string() + suffix);
+  }
+  return r;
+}
+
+/// The CLI's help states the ranges of the tables and the remesh thresholds of MeshOptions, and a value outside a
+/// range is a usage error (exit code 2) naming the flag, before the mesh is read.
+TEST(Options, CliHelpAndChecksComeFromTheTables) {
+  const CliRun help = runCli("layout --help");
+  EXPECT_EQ(help.code, 0);
+  const std::string maxAspect =
+      optionField(kOptimizationOptionFields, &OptimizationOptions::maxAspect).range.describe();
+  EXPECT_NE(help.out.find("valid: " + maxAspect), std::string::npos) << help.out;
+  std::ostringstream remesh;
+  remesh << "more than " << 100 * MeshOptions::kSliverShare << "% of the triangles have an angle under "
+         << MeshOptions::kSliverAngleDegrees << " degrees";
+  EXPECT_NE(help.out.find(remesh.str()), std::string::npos) << help.out;
+  const CliRun bad = runCli("layout missing.obj --out /nonexistent --max-aspect 0.5");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--max-aspect"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("must be " + maxAspect + ", got 0.5"), std::string::npos) << bad.err;
+  const CliRun level = runCli("info missing.obj --fit-level 2");
+  EXPECT_EQ(level.code, 2);
+  EXPECT_NE(level.err.find("--fit-level"), std::string::npos) << level.err;
 }
 
 } // namespace

@@ -220,7 +220,7 @@ TEST(Cli, LayoutWritesJsonWithStats) {
   EXPECT_FALSE(j3["stats"].contains("align_pairs"));
   std::string err;
   EXPECT_EQ(runCli("layout " + in.string() + " --out " + out.string() + " --align-aspect 0.5", &err), 2);
-  EXPECT_NE(err.find("minAspect"), std::string::npos) << err;
+  EXPECT_NE(err.find("--align-aspect: must be >= 1, got 0.5"), std::string::npos) << err; // checked when parsed
 }
 
 // A re-indexed mesh (MeshOptions::reorderMinTriangles) reports in the caller's order: param.obj lists the input's
