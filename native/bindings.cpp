@@ -8,6 +8,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cctype>
 #include <limits>
 #include <memory>
 
@@ -193,115 +194,159 @@ void bindExceptions(py::module_& m) {
   (void)invalid;
 }
 
+/// camelCase -> snake_case: the Python name of an options member (unitInEdgeLengths -> unit_in_edge_lengths).
+std::string snakeCase(const char* name) {
+  std::string out;
+  for (const char* c = name; *c; ++c) {
+    const unsigned char u = static_cast<unsigned char>(*c);
+    if (std::isupper(u)) out += '_', out += char(std::tolower(u));
+    else out += *c;
+  }
+  return out;
+}
+
+/// Every numeric member of the range table as a read-write property (documented with its range and default), and
+/// validate(), which raises InvalidInputError naming the first member out of range.
+template <class Options, std::size_t N>
+void bindFields(py::class_<Options>& cls, const OptionField<Options> (&fields)[N]) {
+  for (const OptionField<Options>& f : fields) {
+    const std::string def = f.isInteger() ? std::to_string(int(f.defaultValue()))
+                                          : py::repr(py::float_(f.defaultValue())).cast<std::string>();
+    const std::string doc = f.range.describe() + "; default " + def;
+    if (f.real) {
+      double Options::*m = f.real;
+      cls.def_property(
+          snakeCase(f.name).c_str(), [m](const Options& o) { return o.*m; }, [m](Options& o, double v) { o.*m = v; },
+          doc.c_str());
+    } else {
+      int Options::*m = f.integer;
+      cls.def_property(
+          snakeCase(f.name).c_str(), [m](const Options& o) { return o.*m; }, [m](Options& o, int v) { o.*m = v; },
+          doc.c_str());
+    }
+  }
+  cls.def(
+      "validate", [](const Options& o) { validate(o); },
+      "raises InvalidInputError naming the first option out of its range (option_ranges()) and its value");
+}
+
+/// {snake_case name: {default, min, max, min_open, max_open, zero, integer, text}} of one range table.
+template <class Options, std::size_t N>
+py::dict rangeDict(const OptionField<Options> (&fields)[N]) {
+  py::dict out;
+  for (const OptionField<Options>& f : fields) {
+    py::dict d;
+    if (f.isInteger()) d["default"] = py::int_(int(f.defaultValue()));
+    else d["default"] = py::float_(f.defaultValue());
+    d["min"] = f.range.min;
+    d["max"] = f.range.max;
+    d["min_open"] = f.range.minOpen;
+    d["max_open"] = f.range.maxOpen;
+    d["zero"] = f.range.zero ? py::object(py::str(f.range.zero)) : py::object(py::none());
+    d["integer"] = f.isInteger();
+    d["text"] = f.range.describe();
+    out[py::str(snakeCase(f.name))] = d;
+  }
+  return out;
+}
+
+/// option_ranges(): the range tables of native/include/tmesh/*.h, per group of Options.
+void bindOptionRanges(py::module_& m) {
+  m.def(
+      "option_ranges",
+      [] {
+        py::dict out;
+        out["mesh"] = rangeDict(kMeshOptionFields);
+        out["features"] = rangeDict(kFeatureOptionFields);
+        out["field"] = rangeDict(kCrossFieldOptionFields);
+        out["param"] = rangeDict(kParametrizationOptionFields);
+        out["align"] = rangeDict(kAlignmentOptionFields);
+        out["tmesh"] = rangeDict(kTMeshOptionFields);
+        out["optimize"] = rangeDict(kOptimizationOptionFields);
+        out["fit"] = rangeDict(kFitOptionFields);
+        return out;
+      },
+      "{group: {option: {'default', 'min', 'max', 'min_open', 'max_open', 'zero', 'integer', 'text'}}} for every "
+      "numeric option of Options.<group>: its default, its valid range (the finite values in [min, max], an end "
+      "open when flagged, and 0 too when 'zero' names what 0 means, e.g. 'off') and that range in words. The one "
+      "source of the ranges: validate(), the CLI and the add-on read it.");
+}
+
 /// MeshOptions, with the repair and remesh policies as a bool and a name.
 void bindMeshOptions(py::module_& m) {
-  py::class_<MeshOptions>(m, "MeshOptions")
-      .def(py::init<>())
+  py::class_<MeshOptions> cls(m, "MeshOptions");
+  cls.def(py::init<>())
       .def_property(
           "repair", [](const MeshOptions& o) { return o.repair == RepairPolicy::Repair; },
           [](MeshOptions& o, bool v) { o.repair = v ? RepairPolicy::Repair : RepairPolicy::Reject; },
           "repair degenerate/duplicate/unreferenced elements on a copy (True) or reject them (False)")
-      .def_readwrite("degenerate_area_tolerance", &MeshOptions::degenerateAreaTolerance)
-      .def_readwrite("sharp_angle_degrees", &MeshOptions::sharpAngleDegrees)
-      .def_readwrite("reorder_min_triangles", &MeshOptions::reorderMinTriangles)
-      .def_readwrite("min_triangles", &MeshOptions::minTriangles)
       .def_property(
           "remesh", [](const MeshOptions& o) { return std::string(remeshPolicyName(o.remesh)); },
           [](MeshOptions& o, const std::string& v) { o.remesh = parseRemeshPolicy(v); },
           "'auto' (remesh a copy of a mesh of slivers), 'always' or 'never'")
-      .def_readwrite("remesh_edge_length", &MeshOptions::remeshEdgeLength)
       .def_readonly_static("sliver_angle_degrees", &MeshOptions::kSliverAngleDegrees)
       .def_readonly_static("sliver_share", &MeshOptions::kSliverShare)
       .def_readonly_static("remesh_min_triangles", &MeshOptions::kRemeshMinTriangles);
+  bindFields(cls, kMeshOptionFields);
 }
 
 /// FeatureOptions with its fields read-write.
 void bindFeatureOptions(py::module_& m) {
-  py::class_<FeatureOptions>(m, "FeatureOptions")
-      .def(py::init<>())
-      .def_readwrite("sharp_angle_degrees", &FeatureOptions::sharpAngleDegrees)
-      .def_readwrite("ridge_threshold", &FeatureOptions::ridgeThreshold)
-      .def_readwrite("curvature_smoothing_rings", &FeatureOptions::curvatureSmoothingRings)
-      .def_readwrite("curvature_radius", &FeatureOptions::curvatureRadius)
-      .def_readwrite("min_sharp_component_edges", &FeatureOptions::minSharpComponentEdges)
-      .def_readwrite("corner_angle_degrees", &FeatureOptions::cornerAngleDegrees)
-      .def_readwrite("salient_anisotropy", &FeatureOptions::salientAnisotropy)
-      .def_readwrite("salient_min_bending", &FeatureOptions::salientMinBending);
+  py::class_<FeatureOptions> cls(m, "FeatureOptions");
+  cls.def(py::init<>());
+  bindFields(cls, kFeatureOptionFields);
 }
 
 /// CrossFieldOptions with its fields read-write.
 void bindCrossFieldOptions(py::module_& m) {
-  py::class_<CrossFieldOptions>(m, "CrossFieldOptions")
-      .def(py::init<>())
-      .def_readwrite("salient_weight", &CrossFieldOptions::salientWeight)
-      .def_readwrite("hard_feature_alignment", &CrossFieldOptions::hardFeatureAlignment)
-      .def_readwrite("soft_feature_weight", &CrossFieldOptions::softFeatureWeight)
-      .def_readwrite("eigen_iterations", &CrossFieldOptions::eigenIterations);
+  py::class_<CrossFieldOptions> cls(m, "CrossFieldOptions");
+  cls.def(py::init<>()).def_readwrite("hard_feature_alignment", &CrossFieldOptions::hardFeatureAlignment);
+  bindFields(cls, kCrossFieldOptionFields);
 }
 
 /// ParametrizationOptions with its fields read-write.
 void bindParametrizationOptions(py::module_& m) {
-  py::class_<ParametrizationOptions>(m, "ParametrizationOptions")
-      .def(py::init<>())
-      .def_readwrite("unit_in_edge_lengths", &ParametrizationOptions::unitInEdgeLengths)
-      .def_readwrite("max_stiffening_iterations", &ParametrizationOptions::maxStiffeningIterations)
-      .def_readwrite("stiffening_patience", &ParametrizationOptions::stiffeningPatience)
-      .def_readwrite("stiffening_min_gain", &ParametrizationOptions::stiffeningMinGain)
-      .def_readwrite("plateau_repair_patience", &ParametrizationOptions::plateauRepairPatience)
-      .def_readwrite("plateau_repair_max_bad", &ParametrizationOptions::plateauRepairMaxBad)
-      .def_readwrite("plateau_repair_min_unknowns", &ParametrizationOptions::plateauRepairMinUnknowns)
-      .def_readwrite("stiffening_rate", &ParametrizationOptions::stiffeningRate)
+  py::class_<ParametrizationOptions> cls(m, "ParametrizationOptions");
+  cls.def(py::init<>())
       .def_readwrite("local_repair", &ParametrizationOptions::localRepair)
-      .def_readwrite("max_release_passes", &ParametrizationOptions::maxReleasePasses)
       .def_readwrite("merge_close_singularities", &ParametrizationOptions::mergeCloseSingularities)
-      .def_readwrite("move_cones_onto_features", &ParametrizationOptions::moveConesOntoFeatures)
-      .def_readwrite("cone_feature_distance", &ParametrizationOptions::coneFeatureDistance)
-      .def_readwrite("max_fold_move_passes", &ParametrizationOptions::maxFoldMovePasses)
-      .def_readwrite("unfold_rings", &ParametrizationOptions::unfoldRings);
+      .def_readwrite("move_cones_onto_features", &ParametrizationOptions::moveConesOntoFeatures);
+  bindFields(cls, kParametrizationOptionFields);
 }
 
 /// AlignmentOptions with its fields read-write.
 void bindAlignmentOptions(py::module_& m) {
-  py::class_<AlignmentOptions>(m, "AlignmentOptions")
-      .def(py::init<>())
+  py::class_<AlignmentOptions> cls(m, "AlignmentOptions");
+  cls.def(py::init<>())
       .def_readwrite("enabled", &AlignmentOptions::enabled)
-      .def_readwrite("min_aspect", &AlignmentOptions::minAspect)
-      .def_readwrite("respect_features", &AlignmentOptions::respectFeatures)
-      .def_readwrite("max_solves", &AlignmentOptions::maxSolves);
+      .def_readwrite("respect_features", &AlignmentOptions::respectFeatures);
+  bindFields(cls, kAlignmentOptionFields);
 }
 
 /// TMeshOptions with its fields read-write.
 void bindTMeshOptions(py::module_& m) {
-  py::class_<TMeshOptions>(m, "TMeshOptions")
-      .def(py::init<>())
+  py::class_<TMeshOptions> cls(m, "TMeshOptions");
+  cls.def(py::init<>())
       .def_readwrite("close_holes", &TMeshOptions::closeHoles)
       .def_readwrite("regularize", &TMeshOptions::regularize);
+  bindFields(cls, kTMeshOptionFields);
 }
 
 /// OptimizationOptions with its fields read-write.
 void bindOptimizationOptions(py::module_& m) {
-  py::class_<OptimizationOptions>(m, "OptimizationOptions")
-      .def(py::init<>())
-      .def_readwrite("max_aspect", &OptimizationOptions::maxAspect)
-      .def_readwrite("max_error", &OptimizationOptions::maxError)
-      .def_readwrite("penalty_weight", &OptimizationOptions::penaltyWeight)
+  py::class_<OptimizationOptions> cls(m, "OptimizationOptions");
+  cls.def(py::init<>())
       .def_readwrite("refine", &OptimizationOptions::refine)
       .def_readwrite("extend", &OptimizationOptions::extend)
-      .def_readwrite("relocate", &OptimizationOptions::relocate)
-      .def_readwrite("max_move_steps", &OptimizationOptions::maxMoveSteps)
-      .def_readwrite("relocation_patience", &OptimizationOptions::relocationPatience)
-      .def_readwrite("max_operations", &OptimizationOptions::maxOperations);
+      .def_readwrite("relocate", &OptimizationOptions::relocate);
+  bindFields(cls, kOptimizationOptionFields);
 }
 
 /// FitOptions with its fields read-write.
 void bindFitOptions(py::module_& m) {
-  py::class_<FitOptions>(m, "FitOptions")
-      .def(py::init<>())
-      .def_readwrite("control_level", &FitOptions::controlLevel)
-      .def_readwrite("smoothing", &FitOptions::smoothing)
-      .def_readwrite("sharp_features", &FitOptions::sharpFeatures)
-      .def_readwrite("preview_level", &FitOptions::previewLevel)
-      .def_readwrite("isolation_level", &FitOptions::isolationLevel);
+  py::class_<FitOptions> cls(m, "FitOptions");
+  cls.def(py::init<>()).def_readwrite("sharp_features", &FitOptions::sharpFeatures);
+  bindFields(cls, kFitOptionFields);
 }
 
 /// PipelineOptions as Options: one options struct per stage, and the last stage to run.
@@ -322,7 +367,10 @@ void bindPipelineOptions(py::module_& m) {
             if (s.empty()) o.until.reset();
             else o.until = parseStage(s);
           },
-          "last stage to run: '' (all implemented), 'info', 'field', 'param', 'align', 'tmesh', 'optimize' or 'fit'");
+          "last stage to run: '' (all implemented), 'info', 'field', 'param', 'align', 'tmesh', 'optimize' or 'fit'")
+      .def(
+          "validate", [](const PipelineOptions& o) { validate(o); },
+          "raises InvalidInputError naming the first option of any group out of its range (option_ranges())");
 }
 
 /// PyResult as Result: the stats, report and JSON, and arrays in the caller's indexing.
@@ -418,6 +466,7 @@ PYBIND11_MODULE(_native, m) {
   m.doc() = "Feature-aligned T-mesh patch layouts (Myles et al. 2010): native pipeline";
 
   bindExceptions(m);
+  bindOptionRanges(m);
   bindMeshOptions(m);
   bindFeatureOptions(m);
   bindCrossFieldOptions(m);
