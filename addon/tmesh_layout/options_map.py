@@ -3,35 +3,112 @@
 This module imports no ``bpy`` so it can be tested with plain Python. The settings travel as a plain
 ``dict`` (``properties.settings_dict`` builds it from the Scene's property group; headless scripts build it
 from their command line), which keeps the operator, the scripts and the tests on one code path.
+
+The defaults and ranges of the native settings are not written here: they come from the compiled module
+(``_native.Options()`` and ``_native.option_ranges()``, i.e. the member initialisers and the range tables
+beside the options structs in native/include/tmesh/*.h). Only the add-on's own settings have theirs below.
 """
+
+import glob
+import importlib.util
+import os
+import sys
 
 # Stage identifiers in pipeline order. "ALL" means "every stage the native module has" (until = "").
 STAGES = ("info", "field", "param", "align", "tmesh", "optimize", "fit")
 UNTIL_ALL = "ALL"
+RESULT_TOPOLOGIES = ("TRIANGLES", "POLYGONS")
+REMESH_POLICIES = ("auto", "always", "never")
 
-# Every setting with its default. Keys marked native map onto _native.Options in to_options(); the
-# others steer what the add-on reads from and writes to Blender.
+# (setting, dotted attribute path on _native.Options): every native setting but "until".
+_NATIVE_FIELDS = (
+    ("repair", "mesh.repair"),
+    ("min_triangles", "mesh.min_triangles"),
+    ("remesh", "mesh.remesh"),
+    ("sharp_angle_degrees", "mesh.sharp_angle_degrees"),
+    ("sharp_angle_degrees", "features.sharp_angle_degrees"),
+    ("ridge_threshold", "features.ridge_threshold"),
+    ("salient_weight", "field.salient_weight"),
+    ("param_unit", "param.unit_in_edge_lengths"),
+    ("max_stiffening", "param.max_stiffening_iterations"),
+    ("align_singularities", "align.enabled"),
+    ("align_aspect", "align.min_aspect"),
+    ("max_aspect", "optimize.max_aspect"),
+    ("max_error", "optimize.max_error"),
+    ("fit_level", "fit.control_level"),
+)
+_NATIVE_MODULE = "tmesh_layout._native"
+
+
+def _load_native():
+    """The compiled module next to this file. In the package (Blender) a relative import; loaded on its own
+    (plain-Python tests) it is loaded by its path under the package's name, once, so that a later import of the
+    package finds the same module (a second load of a pybind11 module under another name fails)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    missing = ("tmesh_layout: the native module _native is not built (no _native.*.so in %s); it holds the "
+               "settings' defaults and ranges; build it with 'cmake -S . -B build && cmake --build build --target "
+               "_native'" % here)
+    if __package__:
+        try:
+            from . import _native  # noqa: PLC0415
+        except ImportError as exc:
+            raise ImportError("%s (%s)" % (missing, exc)) from exc
+        return _native
+    if _NATIVE_MODULE in sys.modules:
+        return sys.modules[_NATIVE_MODULE]
+    paths = sorted(glob.glob(os.path.join(here, "_native.*.so")))
+    if not paths:
+        raise ImportError(missing)
+    spec = importlib.util.spec_from_file_location(_NATIVE_MODULE, paths[0])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[_NATIVE_MODULE] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _native_defaults_and_ranges(native):
+    """(defaults, ranges) of the native settings: values of a fresh native.Options() and, for the numeric ones,
+    the entries of native.option_ranges() (the first path of a setting that has two)."""
+    fresh = native.Options()
+    table = native.option_ranges()
+    defaults, ranges = {"until": UNTIL_ALL}, {}
+    for key, path in _NATIVE_FIELDS:
+        group, field = path.split(".")
+        defaults.setdefault(key, getattr(getattr(fresh, group), field))
+        if field in table[group]:
+            ranges.setdefault(key, table[group][field])
+    return defaults, ranges
+
+
+_native = _load_native()
+_NATIVE_DEFAULTS, NATIVE_RANGES = _native_defaults_and_ranges(_native)
+# Share of slivers and their angle that make remesh "auto" remesh a copy (for descriptions).
+SLIVER_SHARE = _native.MeshOptions.sliver_share
+SLIVER_ANGLE_DEGREES = _native.MeshOptions.sliver_angle_degrees
+
+# Every setting with its default. The native ones map onto _native.Options in to_options(); the others steer
+# what the add-on reads from and writes to Blender.
 DEFAULTS = {
-    # -- native options --
-    "until": UNTIL_ALL,  # "ALL" or one of STAGES (last stage to run)
-    "repair": True,  # repair degenerate/duplicate/unreferenced/non-manifold/flipped elements on a copy (False = reject)
-    "min_triangles": 1000,  # a coarser mesh is refined (midpoint subdivision of a copy) to this many triangles (0 = never)
-    "remesh": "auto",  # isotropic remeshing of a copy, feature curves kept: "auto" (a mesh of slivers), "always", "never"
-    "sharp_angle_degrees": 35.0,  # dihedral angle above which an edge is a sharp feature, degrees in [0, 180]
-    "ridge_threshold": 1.0,  # ridge/valley detection threshold (>= 0, 0 disables curvature features)
-    "salient_weight": 1.0,  # weight of salient directions in the cross-field energy (>= 0)
-    "param_unit": 1.0,  # parametric unit in mean edge lengths (> 0)
-    "max_stiffening": 20,  # maximum stiffening iterations of the parametrization (>= 0)
-    "align_singularities": True,  # singularity alignment (Section 6): near-miss cone pairs onto common lines
-    "align_aspect": 6.0,  # alignment: smallest aspect ratio distance / mismatch of an aligned pair (>= 1)
-    "max_aspect": 4.0,  # optimization: bound on the patch aspect ratio (0 = no bound, else >= 1)
-    "max_error": 0.0,  # optimization: bound on the patch approximation error, fraction of the diagonal (0 = none)
-    "fit_level": 1,  # surface fit control mesh: 0 = the T-mesh itself, 1 = its first Catmull-Clark refinement
+    # -- native options (defaults from _native) --
+    "until": _NATIVE_DEFAULTS["until"],  # "ALL" or one of STAGES (last stage to run)
+    "repair": _NATIVE_DEFAULTS["repair"],  # repair degenerate/duplicate/.../flipped elements on a copy (False = reject)
+    "min_triangles": _NATIVE_DEFAULTS["min_triangles"],  # a coarser mesh is refined (midpoint subdivision of a copy)
+    "remesh": _NATIVE_DEFAULTS["remesh"],  # remesh a copy: "auto" (a mesh of slivers), "always", "never"
+    "sharp_angle_degrees": _NATIVE_DEFAULTS["sharp_angle_degrees"],  # dihedral angle above which an edge is sharp
+    "ridge_threshold": _NATIVE_DEFAULTS["ridge_threshold"],  # ridge/valley detection threshold (0 disables)
+    "salient_weight": _NATIVE_DEFAULTS["salient_weight"],  # weight of salient directions in the cross-field energy
+    "param_unit": _NATIVE_DEFAULTS["param_unit"],  # parametric unit in mean edge lengths
+    "max_stiffening": _NATIVE_DEFAULTS["max_stiffening"],  # maximum stiffening iterations of the parametrization
+    "align_singularities": _NATIVE_DEFAULTS["align_singularities"],  # singularity alignment (Section 6)
+    "align_aspect": _NATIVE_DEFAULTS["align_aspect"],  # alignment: smallest distance / mismatch of an aligned pair
+    "max_aspect": _NATIVE_DEFAULTS["max_aspect"],  # optimization: bound on the patch aspect ratio (0 = no bound)
+    "max_error": _NATIVE_DEFAULTS["max_error"],  # optimization: bound on the patch error, fraction of the diagonal
+    "fit_level": _NATIVE_DEFAULTS["fit_level"],  # surface fit control mesh: 0 = the T-mesh, 1 = its refinement
     # -- add-on options (Blender side only) --
     "use_marked_sharp": True,  # pass edges marked sharp as user features
     "use_marked_seams": False,  # pass UV seams as user features
     "use_marked_creases": False,  # pass edges with crease >= crease_threshold as user features
-    "crease_threshold": 0.5,  # crease weight in [0, 1] from which an edge counts as marked
+    "crease_threshold": 0.5,  # crease weight from which an edge counts as marked (ADDON_RANGES)
     "write_features": True,  # mark feature edges sharp on the result
     "write_singularities": True,  # vertex attribute + vertex group of singular vertices
     "write_uvs": True,  # UV layers "TMesh Param" and "TMesh Patches"
@@ -40,25 +117,10 @@ DEFAULTS = {
     "write_fit": True,  # third object "<name>_tmesh_fit": fitted control mesh under a Subdivision Surface modifier
     "result_topology": "TRIANGLES",  # result mesh: "TRIANGLES" (exact, one polygon per triangle) or "POLYGONS"
 }
-RESULT_TOPOLOGIES = ("TRIANGLES", "POLYGONS")
-REMESH_POLICIES = ("auto", "always", "never")
+# Ranges of the add-on's own numeric settings: (min, max), both included.
+ADDON_RANGES = {"crease_threshold": (0.0, 1.0)}
 
-NATIVE_KEYS = (
-    "until",
-    "repair",
-    "min_triangles",
-    "remesh",
-    "sharp_angle_degrees",
-    "ridge_threshold",
-    "salient_weight",
-    "param_unit",
-    "max_stiffening",
-    "align_singularities",
-    "align_aspect",
-    "max_aspect",
-    "max_error",
-    "fit_level",
-)
+NATIVE_KEYS = ("until",) + tuple(dict.fromkeys(key for key, _ in _NATIVE_FIELDS))
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
 # Settings the stages up to the first fine quad mesh depend on (the feature-marking ones change the feature edges
 # passed in); the others (alignment, optimization, fit, what is written) can reuse an earlier parametrization.
@@ -66,6 +128,38 @@ EARLY_KEYS = ("repair", "min_triangles", "remesh", "sharp_angle_degrees", "ridge
               "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
 # Settings of the align stage: when only these (and later ones) change, the first parametrization is reused.
 ALIGN_KEYS = ("align_singularities", "align_aspect")
+
+
+def in_range(spec, value):
+    """Whether ``value`` is valid for a range of ``native.option_ranges()``: finite, and 0 when 0 is special
+    (``spec["zero"]``), or inside [min, max] with the ends open as flagged."""
+    if value != value or value in (float("inf"), float("-inf")):
+        return False
+    if spec["zero"] is not None and value == 0:
+        return True
+    above = value > spec["min"] if spec["min_open"] else value >= spec["min"]
+    below = value < spec["max"] if spec["max_open"] else value <= spec["max"]
+    return above and below
+
+
+def property_bounds(key):
+    """Keyword arguments ``min`` / ``max`` of the Blender property of a numeric setting, from its range (an
+    unbounded end is left out; an open end is the bound itself, which normalized() then rejects; min is 0 when 0
+    is a special value below the range, e.g. "off")."""
+    if key in ADDON_RANGES:
+        low, high = ADDON_RANGES[key]
+        return {"min": low, "max": high}
+    spec = NATIVE_RANGES[key]
+    cast = int if spec["integer"] else float
+    out = {}
+    low = spec["min"]
+    if spec["zero"] is not None and not low <= 0:
+        low = 0
+    if low != float("-inf"):
+        out["min"] = cast(low)
+    if spec["max"] != float("inf"):
+        out["max"] = cast(spec["max"])
+    return out
 
 
 def normalized(values):
@@ -97,64 +191,25 @@ def normalized(values):
     if remesh not in REMESH_POLICIES:
         raise ValueError("remesh must be one of %s, got %r" % (", ".join(REMESH_POLICIES), out["remesh"]))
     out["remesh"] = remesh
-    for key in ("repair", "align_singularities") + ADDON_KEYS:
-        if key in ("crease_threshold", "result_topology", "remesh"):
-            continue
-        out[key] = bool(out[key])
-    for key in ("sharp_angle_degrees", "ridge_threshold", "salient_weight", "param_unit", "crease_threshold",
-                "max_aspect", "max_error", "align_aspect"):
+    numeric = tuple(NATIVE_RANGES) + tuple(ADDON_RANGES)
+    for key in NATIVE_KEYS + ADDON_KEYS:
+        if key not in numeric + ("until", "remesh", "result_topology"):
+            out[key] = bool(out[key])
+    for key in numeric:
+        integer = key in NATIVE_RANGES and NATIVE_RANGES[key]["integer"]
         try:
-            out[key] = float(out[key])
+            out[key] = int(out[key]) if integer else float(out[key])
         except (TypeError, ValueError):
-            raise ValueError("%s must be a number, got %r" % (key, out[key])) from None
+            raise ValueError("%s must be %s, got %r" % (key, "an integer" if integer else "a number", out[key])) from None
         if out[key] != out[key]:
             raise ValueError("%s must not be NaN" % key)
-    for key in ("max_stiffening", "fit_level", "min_triangles"):
-        try:
-            out[key] = int(out[key])
-        except (TypeError, ValueError):
-            raise ValueError("%s must be an integer, got %r" % (key, out[key])) from None
-
-    _check_range(out, "sharp_angle_degrees", 0.0, 180.0)
-    _check_range(out, "ridge_threshold", 0.0, None)
-    _check_range(out, "salient_weight", 0.0, None)
-    _check_range(out, "crease_threshold", 0.0, 1.0)
-    _check_range(out, "max_stiffening", 0, None)
-    _check_range(out, "min_triangles", 0, 10000000)
-    _check_range(out, "max_error", 0.0, None)
-    _check_range(out, "fit_level", 0, 1)
-    _check_range(out, "align_aspect", 1.0, None)
-    if out["max_aspect"] != 0.0 and not out["max_aspect"] >= 1.0:
-        raise ValueError("max_aspect must be 0 (no bound) or >= 1, got %r" % out["max_aspect"])
-    if not out["param_unit"] > 0.0:
-        raise ValueError("param_unit must be > 0, got %r" % out["param_unit"])
+    for key, spec in NATIVE_RANGES.items():
+        if not in_range(spec, out[key]):
+            raise ValueError("%s must be %s, got %r" % (key, spec["text"], out[key]))
+    for key, (low, high) in ADDON_RANGES.items():
+        if not low <= out[key] <= high:
+            raise ValueError("%s must be in [%s, %s], got %r" % (key, low, high, out[key]))
     return out
-
-
-def _check_range(values, key, low, high):
-    v = values[key]
-    if v < low or (high is not None and v > high):
-        bound = "[%s, %s]" % (low, high) if high is not None else ">= %s" % low
-        raise ValueError("%s must be %s, got %r" % (key, bound, v))
-
-
-# (setting, dotted attribute path on _native.Options)
-_NATIVE_FIELDS = (
-    ("repair", "mesh.repair"),
-    ("min_triangles", "mesh.min_triangles"),
-    ("remesh", "mesh.remesh"),
-    ("sharp_angle_degrees", "mesh.sharp_angle_degrees"),
-    ("sharp_angle_degrees", "features.sharp_angle_degrees"),
-    ("ridge_threshold", "features.ridge_threshold"),
-    ("salient_weight", "field.salient_weight"),
-    ("param_unit", "param.unit_in_edge_lengths"),
-    ("max_stiffening", "param.max_stiffening_iterations"),
-    ("align_singularities", "align.enabled"),
-    ("align_aspect", "align.min_aspect"),
-    ("max_aspect", "optimize.max_aspect"),
-    ("max_error", "optimize.max_error"),
-    ("fit_level", "fit.control_level"),
-)
 
 
 def to_options(values, native):

@@ -5,7 +5,10 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from . import options_map
 
+# Defaults and hard bounds from options_map (for the native settings: from the native module's range tables);
+# soft_min / soft_max are slider ranges only.
 _D = options_map.DEFAULTS
+_B = options_map.property_bounds
 
 UNTIL_ITEMS = (
     ("ALL", "All Stages", "Run every stage the native module provides"),
@@ -33,28 +36,27 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         name="Sharp Angle",
         description="Dihedral angle (degrees) above which an edge is a sharp feature",
         default=_D["sharp_angle_degrees"],
-        min=0.0,
-        max=180.0,
+        **_B("sharp_angle_degrees"),
     )
     ridge_threshold: FloatProperty(
         name="Ridge Threshold",
         description="Threshold of the ridge/valley feature detection (0 disables curvature features)",
         default=_D["ridge_threshold"],
-        min=0.0,
+        **_B("ridge_threshold"),
         soft_max=10.0,
     )
     salient_weight: FloatProperty(
         name="Salient Weight",
         description="Weight of salient directions in the cross-field energy",
         default=_D["salient_weight"],
-        min=0.0,
+        **_B("salient_weight"),
         soft_max=10.0,
     )
     param_unit: FloatProperty(
         name="Param Unit",
         description="Parametric unit length in mean edge lengths (larger = coarser layout)",
         default=_D["param_unit"],
-        min=1e-3,
+        **_B("param_unit"),
         soft_max=20.0,
     )
     min_triangles: IntProperty(
@@ -63,8 +65,7 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         "midpoint subdivision, which keeps its shape, until it has this many; the result is the refined mesh "
         "(0: never refine)",
         default=_D["min_triangles"],
-        min=0,
-        max=10000000,
+        **_B("min_triangles"),
         soft_max=100000,
     )
     remesh: EnumProperty(
@@ -72,8 +73,9 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         description="Remesh a copy into even triangles before the layout, sharp edges, boundaries and marked edges "
         "kept on their curves; the result is the remeshed mesh",
         items=(
-            ("auto", "Auto", "Remesh a mesh of long thin triangles (a CAD tessellation: more than 5% of the "
-             "triangles with an angle under 5 degrees)"),
+            ("auto", "Auto", "Remesh a mesh of long thin triangles (a CAD tessellation: more than %g%% of the "
+             "triangles with an angle under %g degrees)"
+             % (100 * options_map.SLIVER_SHARE, options_map.SLIVER_ANGLE_DEGREES)),
             ("always", "Always", "Remesh every mesh"),
             ("never", "Never", "Lay out the mesh's own triangles"),
         ),
@@ -83,7 +85,7 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         name="Max Stiffening",
         description="Maximum stiffening iterations of the parametrization",
         default=_D["max_stiffening"],
-        min=0,
+        **_B("max_stiffening"),
         soft_max=100,
     )
     align_singularities: BoolProperty(
@@ -97,14 +99,14 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         description="Singularity alignment: smallest ratio distance / mismatch of a pair that is aligned (the larger, "
         "the less the field bends)",
         default=_D["align_aspect"],
-        min=1.0,
+        **_B("align_aspect"),
         soft_max=20.0,
     )
     max_aspect: FloatProperty(
         name="Max Aspect",
         description="Optimization: bound on the patch aspect ratio (0: no bound)",
         default=_D["max_aspect"],
-        min=0.0,
+        **_B("max_aspect"),
         soft_max=20.0,
     )
     max_error: FloatProperty(
@@ -112,7 +114,7 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         description="Optimization: bound on the patch approximation error as a fraction of the bounding diagonal "
         "(0: no bound; 0.002 gives patches fit for a smooth surface fit)",
         default=_D["max_error"],
-        min=0.0,
+        **_B("max_error"),
         soft_max=0.05,
         precision=4,
     )
@@ -121,8 +123,7 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         description="Surface fit: 0 = the T-mesh is the control mesh (one polygon per patch), 1 = its first "
         "Catmull-Clark refinement (all quads, a closer fit)",
         default=_D["fit_level"],
-        min=0,
-        max=1,
+        **_B("fit_level"),
     )
     use_marked_sharp: BoolProperty(
         name="Marked Sharp", description="Use edges marked sharp as features", default=_D["use_marked_sharp"]
@@ -137,8 +138,7 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         name="Crease Threshold",
         description="Edge crease from which an edge counts as a feature",
         default=_D["crease_threshold"],
-        min=0.0,
-        max=1.0,
+        **_B("crease_threshold"),
     )
     write_features: BoolProperty(
         name="Mark Features Sharp", description="Mark the feature edges sharp on the result", default=_D["write_features"]

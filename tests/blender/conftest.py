@@ -50,10 +50,15 @@ def load_native():
         except ImportError:
             return None
         return _native
+    # options_map (loaded on its own) loads the module under this name; a second load under another name fails.
+    name = "tmesh_layout._native"
+    if name in sys.modules:
+        return sys.modules[name]
     for entry in sorted(os.listdir(ADDON_DIR)):
         if entry.startswith("_native.") and entry.endswith(".so"):
-            spec = importlib.util.spec_from_file_location("_native", os.path.join(ADDON_DIR, entry))
+            spec = importlib.util.spec_from_file_location(name, os.path.join(ADDON_DIR, entry))
             module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
             spec.loader.exec_module(module)
             return module
     return None

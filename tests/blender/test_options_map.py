@@ -1,8 +1,11 @@
 """options_map.py as plain Python, against the real native Options (in Blender and with /usr/bin/python3)."""
 
+import math
+import re
+
 import pytest
 
-from conftest import load_native, load_plain_module
+from conftest import IN_BLENDER, load_native, load_plain_module
 
 options_map = load_plain_module("options_map")
 
@@ -105,3 +108,130 @@ def test_format_stats_orders_and_times():
     assert lines[1] == "genus: 1"
     assert "extra: 2.5" in lines
     assert lines[-1] == "time: info 0.50s, total 1.25s"
+
+
+# ---- one source of defaults and ranges: the native range tables (native/include/tmesh/*.h) ----------------------
+
+NUMERIC_NATIVE_KEYS = tuple(options_map.NATIVE_RANGES)
+
+
+def _native_paths(key):
+    return [path for k, path in options_map._NATIVE_FIELDS if k == key]
+
+
+def test_every_native_setting_has_a_native_default_and_numeric_ones_a_range(native):
+    """DEFAULTS of the native settings are a fresh native Options' values and option_ranges()' defaults."""
+    fresh = native.Options()
+    table = native.option_ranges()
+    assert set(options_map.NATIVE_KEYS) == {"until"} | {k for k, _ in options_map._NATIVE_FIELDS}
+    for key in options_map.NATIVE_KEYS:
+        if key == "until":
+            continue
+        for path in _native_paths(key):
+            group, field = path.split(".")
+            value = getattr(getattr(fresh, group), field)
+            assert options_map.DEFAULTS[key] == value and type(options_map.DEFAULTS[key]) is type(value), path
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                spec = table[group][field]
+                assert spec["default"] == value, path
+                assert options_map.NATIVE_RANGES[key] == spec, path  # both paths of sharp_angle_degrees agree
+    assert set(NUMERIC_NATIVE_KEYS) == {"min_triangles", "sharp_angle_degrees", "ridge_threshold", "salient_weight",
+                                        "param_unit", "max_stiffening", "align_aspect", "max_aspect", "max_error",
+                                        "fit_level"}
+
+
+def test_option_ranges_cover_the_bound_members(native):
+    """Every exported range is a member of the bound options object, with the exported default."""
+    fresh = native.Options()
+    for group, fields in native.option_ranges().items():
+        for field, spec in fields.items():
+            assert getattr(getattr(fresh, group), field) == spec["default"], (group, field)
+            assert spec["text"], (group, field)
+
+
+def _just_outside_and_bounds(spec):
+    """(values that must be rejected, values that must be accepted) at the ends of a range."""
+    step = (lambda v, d: v + d) if spec["integer"] else (lambda v, d: math.nextafter(v, d * math.inf))
+    bad, good = [], []
+    for end, inward in ((spec["min"], 1), (spec["max"], -1)):
+        if math.isinf(end):
+            continue
+        is_open = spec["min_open"] if inward == 1 else spec["max_open"]
+        if is_open:
+            bad.append(end)
+            good.append(step(end, inward))
+        else:
+            good.append(end)
+            bad.append(step(end, -inward))
+    if spec["zero"] is not None:
+        good.append(0)
+        bad = [v for v in bad if v != 0]
+    return bad, good
+
+
+@pytest.mark.parametrize("key", NUMERIC_NATIVE_KEYS)
+def test_normalized_checks_the_native_range(native, key):
+    """normalized() accepts each bound and rejects the value just outside it, naming the setting and the native
+    range; the native validate() agrees on every one of those values."""
+    spec = options_map.NATIVE_RANGES[key]
+    bad, good = _just_outside_and_bounds(spec)
+    assert bad, key
+    cast = int if spec["integer"] else float
+    for value in good:
+        assert options_map.normalized({key: value})[key] == cast(value)
+    for value in bad:
+        with pytest.raises(ValueError, match=re.escape("%s must be %s, got " % (key, spec["text"]))):
+            options_map.normalized({key: value})
+    for path in _native_paths(key):
+        group, field = path.split(".")
+        for value, valid in [(v, True) for v in good] + [(v, False) for v in bad]:
+            opts = native.Options()
+            setattr(getattr(opts, group), field, cast(value))
+            if valid:
+                getattr(opts, group).validate()
+                opts.validate()
+            else:
+                with pytest.raises(native.InvalidInputError, match=r"option \w+ must be "):
+                    getattr(opts, group).validate()
+                with pytest.raises(native.InvalidInputError):
+                    opts.validate()
+
+
+@pytest.mark.parametrize("key", NUMERIC_NATIVE_KEYS + tuple(options_map.ADDON_RANGES))
+def test_property_bounds_are_the_ranges(key):
+    """The Blender properties' min / max: the range's ends (0 where 0 means off below the range, none where the
+    range is unbounded)."""
+    bounds = options_map.property_bounds(key)
+    if key in options_map.ADDON_RANGES:
+        assert (bounds["min"], bounds["max"]) == options_map.ADDON_RANGES[key]
+        return
+    spec = options_map.NATIVE_RANGES[key]
+    low = 0 if spec["zero"] is not None and spec["min"] > 0 else spec["min"]
+    assert bounds.get("min", -math.inf) == low
+    assert bounds.get("max", math.inf) == spec["max"]
+
+
+def test_remesh_thresholds_are_the_native_constants(native):
+    assert options_map.SLIVER_SHARE == native.MeshOptions.sliver_share
+    assert options_map.SLIVER_ANGLE_DEGREES == native.MeshOptions.sliver_angle_degrees
+
+
+@pytest.mark.skipif(not IN_BLENDER, reason="the Blender properties need Blender")
+def test_blender_properties_read_the_native_source(addon, native):
+    """Each numeric property's default, hard min and hard max are the native default and range (float properties
+    are single precision), and the Remesh 'auto' description states the native thresholds."""
+    import bpy
+
+    rna = bpy.types.Scene.bl_rna.properties["tmesh_layout"].fixed_type.properties
+    for key in NUMERIC_NATIVE_KEYS + tuple(options_map.ADDON_RANGES):
+        prop = rna[key]
+        assert prop.default == pytest.approx(options_map.DEFAULTS[key], rel=1e-6), key
+        bounds = options_map.property_bounds(key)
+        if "min" in bounds:
+            assert prop.hard_min == pytest.approx(bounds["min"], rel=1e-6), key
+        if "max" in bounds:
+            assert prop.hard_max == pytest.approx(bounds["max"], rel=1e-6), key
+    auto = [item for item in rna["remesh"].enum_items if item.identifier == "auto"][0]
+    expected = "more than %g%% of the triangles with an angle under %g degrees" % (
+        100 * native.MeshOptions.sliver_share, native.MeshOptions.sliver_angle_degrees)
+    assert expected in auto.description

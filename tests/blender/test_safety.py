@@ -168,9 +168,18 @@ def test_non_orientable_input_leaves_scene_source_and_undo_stack(scene):
 
 
 def test_invalid_option_from_native_code_leaves_everything(source):
-    """InvalidInput raised in C++ (sharp angle 0; the property's minimum keeps it from going negative)."""
+    """InvalidInput raised in C++: a fine quad size far too small for the resolution limit (limits.h), which no
+    range of options_map can see (a sharp angle of 0 is now rejected by options_map.normalized before the run)."""
+    bpy.context.scene.tmesh_layout.until = "param"  # the limit is checked for the stages from param on
+    bpy.context.scene.tmesh_layout.param_unit = 1e-4
+    _expect_failure_leaves_everything(source.name, "resolution is too fine")
+
+
+def test_invalid_option_from_options_map_leaves_everything(source):
+    """A value the property allows but the native range does not (the sharp angle's range is open at 0): rejected
+    by options_map.normalized, naming the setting, before any native work."""
     bpy.context.scene.tmesh_layout.sharp_angle_degrees = 0.0
-    _expect_failure_leaves_everything(source.name, "sharpAngleDegrees must be in (0, 180)")
+    _expect_failure_leaves_everything(source.name, "sharp_angle_degrees must be in (0, 180), got 0.0")
 
 
 def test_failure_while_writing_the_result_keeps_the_previous_result(source, monkeypatch):
@@ -347,7 +356,7 @@ def test_invalid_options_raise_invalid_input_error(source):
     assert issubclass(_native.InvalidInputError, ValueError)
     options = _native.Options()
     options.param.unit_in_edge_lengths = -1.0
-    with pytest.raises(_native.InvalidInputError, match="unitInEdgeLengths must be positive"):
+    with pytest.raises(_native.InvalidInputError, match="unitInEdgeLengths must be > 0"):
         _native.run(a.vertices, a.triangles, options)
 
 
