@@ -46,25 +46,33 @@ def parse_args(argv):
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     p.add_argument("--until", default="ALL", choices=("ALL",) + options_map.STAGES, help="last stage to run")
     d = options_map.DEFAULTS
+
+    def valid(key, text=""):  # the help of a numeric setting, with its range from the native module
+        return (text + "; " if text else "") + "valid: " + options_map.NATIVE_RANGES[key]["text"]
+
     p.add_argument("--no-repair", dest="repair", action="store_false", help="reject meshes needing repair")
-    p.add_argument("--sharp-angle", type=float, default=d["sharp_angle_degrees"], help="degrees")
-    p.add_argument("--ridge-threshold", type=float, default=d["ridge_threshold"])
-    p.add_argument("--salient-weight", type=float, default=d["salient_weight"])
-    p.add_argument("--param-unit", type=float, default=d["param_unit"], help="in mean edge lengths")
+    p.add_argument("--sharp-angle", type=float, default=d["sharp_angle_degrees"],
+                   help=valid("sharp_angle_degrees", "degrees"))
+    p.add_argument("--ridge-threshold", type=float, default=d["ridge_threshold"], help=valid("ridge_threshold"))
+    p.add_argument("--salient-weight", type=float, default=d["salient_weight"], help=valid("salient_weight"))
+    p.add_argument("--param-unit", type=float, default=d["param_unit"],
+                   help=valid("param_unit", "in mean edge lengths"))
     p.add_argument("--min-triangles", type=int, default=d["min_triangles"],
-                   help="refine a copy of a coarser mesh (or loose part) to this many triangles (0: never)")
+                   help=valid("min_triangles", "refine a copy of a coarser mesh (or part) to this many triangles"))
     p.add_argument("--remesh", default=d["remesh"], choices=options_map.REMESH_POLICIES,
                    help="isotropic remeshing of a copy, feature curves kept: auto (a mesh of slivers), always, never")
-    p.add_argument("--max-stiffening", type=int, default=d["max_stiffening"])
+    p.add_argument("--max-stiffening", type=int, default=d["max_stiffening"], help=valid("max_stiffening"))
     p.add_argument("--no-align", dest="align_singularities", action="store_false",
                    help="no singularity alignment (one parametrization solve)")
     p.add_argument("--align-aspect", type=float, default=d["align_aspect"],
-                   help="alignment: smallest aspect ratio distance / mismatch of an aligned pair")
-    p.add_argument("--max-aspect", type=float, default=d["max_aspect"], help="optimization: patch aspect bound (0 off)")
+                   help=valid("align_aspect", "alignment: smallest ratio distance / mismatch of an aligned pair"))
+    p.add_argument("--max-aspect", type=float, default=d["max_aspect"],
+                   help=valid("max_aspect", "optimization: patch aspect bound"))
     p.add_argument("--max-error", type=float, default=d["max_error"],
-                   help="optimization: patch error bound, fraction of the diagonal (0 off)")
-    p.add_argument("--fit-level", type=int, default=d["fit_level"], choices=(0, 1),
-                   help="surface fit control mesh: 0 = the T-mesh, 1 = its first Catmull-Clark refinement")
+                   help=valid("max_error", "optimization: patch error bound, fraction of the diagonal"))
+    p.add_argument("--fit-level", type=int, default=d["fit_level"],
+                   help=valid("fit_level", "surface fit control mesh: 0 = the T-mesh, 1 = its first Catmull-Clark "
+                              "refinement"))
     p.add_argument("--no-marked-sharp", dest="use_marked_sharp", action="store_false")
     p.add_argument("--marked-seams", dest="use_marked_seams", action="store_true")
     p.add_argument("--marked-creases", dest="use_marked_creases", action="store_true")
@@ -314,7 +322,10 @@ def render(scene, hidden, result, path, resolution):
 
 def main(argv):
     args = parse_args(argv)
-    settings = settings_from_args(args)
+    try:
+        settings = settings_from_args(args)
+    except (ValueError, KeyError) as exc:  # a value outside its range: a usage error naming the setting
+        raise SystemExit("run_layout.py: error: %s" % exc) from None
     if args.sample:
         inputs = [None]
     elif args.input_list:
