@@ -60,7 +60,8 @@ def parse_args(argv):
     p.add_argument("--min-triangles", type=int, default=d["min_triangles"],
                    help=valid("min_triangles", "refine a copy of a coarser mesh (or part) to this many triangles"))
     p.add_argument("--remesh", default=d["remesh"], choices=options_map.REMESH_POLICIES,
-                   help="isotropic remeshing of a copy, feature curves kept: auto (a mesh of slivers), always, never")
+                   help="isotropic remeshing of a copy, feature curves kept: auto (a mesh of slivers, or a "
+                   "layout that fails or leaves holes on the given triangles), always, never")
     p.add_argument("--max-stiffening", type=int, default=d["max_stiffening"], help=valid("max_stiffening"))
     p.add_argument("--no-align", dest="align_singularities", action="store_false",
                    help="no singularity alignment (one parametrization solve)")

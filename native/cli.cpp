@@ -81,7 +81,9 @@ void addMeshOptions(CLI::App* app, CommonArgs& args) {
   app->add_option("--remesh", args.remesh,
                   "remesh a copy isotropically, feature curves kept: auto = when more than " +
                       str(100 * MeshOptions::kSliverShare) + "% of the triangles have an angle under " +
-                      str(MeshOptions::kSliverAngleDegrees) + " degrees (a CAD tessellation), always, never")
+                      str(MeshOptions::kSliverAngleDegrees) +
+                      " degrees (a CAD tessellation), or after a layout of the given triangles that fails or leaves "
+                      "holes; always; never")
       ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str();
   addRanged(app, "--remesh-edge-length", args.remeshEdgeLength,

@@ -74,7 +74,8 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         "kept on their curves; the result is the remeshed mesh",
         items=(
             ("auto", "Auto", "Remesh a mesh of long thin triangles (a CAD tessellation: more than %g%% of the "
-             "triangles with an angle under %g degrees)"
+             "triangles with an angle under %g degrees), or any mesh whose layout fails or leaves holes on its own "
+             "triangles"
              % (100 * options_map.SLIVER_SHARE, options_map.SLIVER_ANGLE_DEGREES)),
             ("always", "Always", "Remesh every mesh"),
             ("never", "Never", "Lay out the mesh's own triangles"),

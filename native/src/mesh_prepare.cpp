@@ -175,9 +175,14 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
   // row of needles, has more curve than area).
   double curveLength = 0;
   for (const auto& [a, b] : constrained) curveLength += (input.V.row(a) - input.V.row(b)).norm();
-  const double base =
-      options.remeshEdgeLength > 0 ? options.remeshEdgeLength : automaticRemeshEdgeLength(input, options);
-  const double edgeLength = std::max(base, curveLength / remeshTriangles(input, options));
+  // A mesh of slivers gets at least kRemeshMinTriangles (the small features of a CAD part); the copy of a mesh whose
+  // own layout failed keeps its resolution: the remeshing is for the shapes of its triangles, not their number.
+  const double triangles = reason.empty() ? remeshTriangles(input, options)
+                                          : std::max(double(input.numFaces()), double(options.minTriangles));
+  const double base = options.remeshEdgeLength > 0
+                          ? options.remeshEdgeLength
+                          : std::sqrt(4.0 * input.stats.area / (std::sqrt(3.0) * triangles));
+  const double edgeLength = std::max(base, curveLength / triangles);
   constexpr int kIterations = 5;
   RemeshedMesh out = remeshIsotropic(input.V, input.F, constrained, corners, edgeLength, kIterations);
 

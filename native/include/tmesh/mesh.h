@@ -35,7 +35,7 @@ enum class RepairPolicy {
 };
 
 enum class RemeshPolicy {
-  Auto,   ///< remesh a copy of a mesh of poorly shaped triangles (MeshOptions::remesh) (default)
+  Auto,   ///< remesh a copy of a mesh of poorly shaped triangles, or of one whose own layout fails (default)
   Always, ///< remesh a copy of every mesh
   Never   ///< lay out the caller's triangles (refined only where MeshOptions::minTriangles asks)
 };
@@ -85,7 +85,9 @@ struct MeshOptions {
   /// caller's feature edges stay on their curves, their corners stay put, every vertex lies on the input surface)
   /// into about max(#triangles, kRemeshMinTriangles) triangles; the results refer to the remeshed copy
   /// (LayoutResult::refinement, faceOrigin: the caller's triangle nearest each one). Auto remeshes when more than
-  /// kSliverShare of the triangles have a smallest angle under kSliverAngleDegrees.
+  /// kSliverShare of the triangles have a smallest angle under kSliverAngleDegrees, and also, as a last resort, when
+  /// the layout of the triangles as given ends without a fold-free parametrization or with holes in the fine quads
+  /// (the layout on the remeshed copy is kept when it is better; docs/input.md).
   RemeshPolicy remesh = RemeshPolicy::Auto;
   /// Target edge length of a remeshed copy (in model units), or 0: the edge of the equilateral triangles that
   /// cover the mesh in max(#triangles, kRemeshMinTriangles, minTriangles) triangles. The loose parts of a mesh are
