@@ -134,9 +134,17 @@ std::vector<int> featureCorners(const Mesh& mesh, const std::vector<char>& onCur
   return corners;
 }
 
-/// The triangle count the automatic edge length aims at.
-double remeshTriangles(const Mesh& mesh, const MeshOptions& options) {
-  return std::max({double(mesh.numFaces()), double(MeshOptions::kRemeshMinTriangles), double(options.minTriangles)});
+/// The triangle count the automatic edge length aims at. A mesh of slivers gets at least kRemeshMinTriangles (the
+/// small features of a CAD part); the copy of a mesh whose own layout failed (`keepResolution`) keeps its number of
+/// triangles: that remeshing is for their shapes, not their number.
+double remeshTriangles(const Mesh& mesh, const MeshOptions& options, bool keepResolution = false) {
+  const double floor = keepResolution ? 0.0 : double(MeshOptions::kRemeshMinTriangles);
+  return std::max({double(mesh.numFaces()), floor, double(options.minTriangles)});
+}
+
+/// The edge of the equilateral triangles that cover `mesh` in `triangles` triangles (sqrt(3)/4 L^2 each).
+double equilateralEdge(const Mesh& mesh, double triangles) {
+  return std::sqrt(4.0 * mesh.stats.area / (std::sqrt(3.0) * triangles));
 }
 
 /// Remeshes a mesh of needles and caps (MeshOptions::remesh), or any mesh when `reason` says why; false if the
@@ -175,13 +183,8 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
   // row of needles, has more curve than area).
   double curveLength = 0;
   for (const auto& [a, b] : constrained) curveLength += (input.V.row(a) - input.V.row(b)).norm();
-  // A mesh of slivers gets at least kRemeshMinTriangles (the small features of a CAD part); the copy of a mesh whose
-  // own layout failed keeps its resolution: the remeshing is for the shapes of its triangles, not their number.
-  const double triangles = reason.empty() ? remeshTriangles(input, options)
-                                          : std::max(double(input.numFaces()), double(options.minTriangles));
-  const double base = options.remeshEdgeLength > 0
-                          ? options.remeshEdgeLength
-                          : std::sqrt(4.0 * input.stats.area / (std::sqrt(3.0) * triangles));
+  const double triangles = remeshTriangles(input, options, !reason.empty());
+  const double base = options.remeshEdgeLength > 0 ? options.remeshEdgeLength : equilateralEdge(input, triangles);
   const double edgeLength = std::max(base, curveLength / triangles);
   constexpr int kIterations = 5;
   RemeshedMesh out = remeshIsotropic(input.V, input.F, constrained, corners, edgeLength, kIterations);
@@ -251,8 +254,7 @@ RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inp
 
 
 double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options) {
-  // Equilateral triangles of edge L cover sqrt(3)/4 L^2 each.
-  return std::sqrt(4.0 * mesh.stats.area / (std::sqrt(3.0) * remeshTriangles(mesh, options)));
+  return equilateralEdge(mesh, remeshTriangles(mesh, options));
 }
 
 void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges,

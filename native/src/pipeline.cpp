@@ -187,8 +187,9 @@ std::string flippedMessage(const Mesh& mesh, const std::vector<int>& flipped) {
 /// quads) and the chain runs again, with a warning, at most twice and while the finer grid stays small enough that
 /// the chain's solves take seconds, not minutes (kLastResortMaxFineQuads: fandisk has 5k fine quads, joint 20k).
 /// Returns the options the final parametrization ran with (the later solves use them too).
+constexpr int kMaxHalvings = 2;
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
-                                          const ProgressCallback& progress, int maxHalvings = 2) {
+                                          const ProgressCallback& progress, int maxHalvings = kMaxHalvings) {
   constexpr double kLastResortMaxFineQuads = 1e5;
   ParametrizationOptions used = options;
   for (int halving = 0;; ++halving) {
@@ -502,6 +503,7 @@ double peakRssMb() {
 
 namespace {
 
+/// runPipeline's stages; a non-empty `remeshReason` makes it the retry on a remeshed copy (layOutRemeshed).
 LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                     const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
                     const std::string& remeshReason);
@@ -540,15 +542,6 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
     first.warnings.push_back(reason + "; a remeshed copy was laid out too and not kept (" + why + ")");
   return std::nullopt;
 }
-
-} // namespace
-
-LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
-                         const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress) {
-  return layOut(V, F, options, userFeatureEdges, progress, {});
-}
-
-namespace {
 
 LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                     const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
@@ -617,7 +610,7 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     // copy of a failed layout is the last resort itself: one attempt chain, no finer grids (perturbed casting: 290 s
     // of them, still folded).
     const bool refinedCoarse = result.refinement && result.refinement->levels > 0;
-    const int halvings = (mayRetry && refinedCoarse) || !remeshReason.empty() ? 0 : 2;
+    const int halvings = (mayRetry && refinedCoarse) || !remeshReason.empty() ? 0 : kMaxHalvings;
     std::string failure;
     try {
       effective.param = runParametrization(result, options.param, until, progress, halvings);
@@ -652,6 +645,11 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
 }
 
 } // namespace
+
+LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
+                         const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress) {
+  return layOut(V, F, options, userFeatureEdges, progress, {});
+}
 
 LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
                            const ProgressCallback& progress) {
