@@ -236,6 +236,7 @@ void recordParamStats(LayoutResult& result) {
   stats["stiffening_bad_triangles"] = param.iterationBadTriangles;
   stats["seam_residual"] = seamResidual(result.mesh, param);
   stats["param_fold_vertices"] = param.angleDefectVertices;
+  stats["param_snapped_vertices"] = param.snappedBranchVertices;
   stats["param_singularities"] = param.singularVertices.size();
   stats["singularity_merges"] = param.singularityMerges.size();
   stats["released_feature_edges"] = param.releasedFeatureEdges;
@@ -306,6 +307,10 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
     if (why.empty()) {
       try {
         QuadMesh q = extractQuadMesh(mesh, *p, *result.features, progress);
+        if (q.droppedCells > result.quads->droppedCells) {
+          why = std::to_string(q.droppedCells) + " grid cells of its fine quads are holes";
+          break;
+        }
         al.stats.redundant = p->redundantConstraints;
         for (const SingularPair& pair : al.pairs)
           al.stats.alignedAfter += std::abs(evaluateConstraint(*p, pair.constraint)) < 0.5;

@@ -309,3 +309,27 @@ TEST(CoarseMesh, AMeshWithoutAFreeVertexIsRefined) {
   ASSERT_TRUE(r.param);
   EXPECT_EQ(r.param->flippedTriangles, 0);
 }
+
+TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
+  // A CAD part (corpus angle_block, remeshed): its map has boundary vertices of 360 degrees of parametric angle at
+  // non-integer (u, v) (the boundary runs out along an iso-line and back), whose cells the quad extraction left as 8
+  // holes. They are put on grid points by a further pass (param_snapped_vertices): every grid cell is a quad.
+  const fs::path path = fs::path(TMESH_SHARED_MESHES) / "corpus" / "angle_block.obj";
+  if (!fs::exists(path)) GTEST_SKIP() << "no corpus mesh " << path << " (../shared/meshes/corpus)";
+  RowMatrixXd V;
+  std::vector<std::vector<int>> polys;
+  readMeshFile(path.string(), V, polys);
+  const LayoutResult r = runPipeline(V, trianglesFromPolygons(polys, false));
+  ASSERT_TRUE(r.param && r.quads && r.tmesh && r.trianglePatches);
+  EXPECT_GT(int(r.stats["param_snapped_vertices"]), 0);
+  EXPECT_TRUE(offGridBranchVertices(r.mesh, r.param->uv, r.param->vertexQuarterIndex).empty());
+  EXPECT_EQ(r.param->flippedTriangles, 0);
+  EXPECT_EQ(r.quads->droppedCells, 0);
+  EXPECT_EQ(r.quads->defectVertices, 0);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  // KNOWN: one triangle of 22567 is left in no patch by the T-mesh stage (at a snapped tip?); was 18 before.
+  int uncovered = 0;
+  for (int f = 0; f < r.mesh.numFaces(); ++f)
+    uncovered += r.trianglePatches->patch[f] < 0;
+  EXPECT_LE(uncovered, r.mesh.numFaces() / 1000);
+}

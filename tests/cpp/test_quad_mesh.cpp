@@ -566,6 +566,26 @@ TEST(QuadMesh, BranchPointDefectIsSurvived) {
   EXPECT_LE(chi, 1); // a disk with holes
 }
 
+TEST(QuadMesh, BranchPointOnTheGridIsAVertexOfValenceEight) {
+  // The same 720-degree vertex at an integer uv (what snapBranchVertices makes of a fold the attempt chain cannot
+  // remove): every cell is a quad, the vertex has 8 of them, and offGridBranchVertices reports it only off the grid.
+  Mesh mesh = coneDisk(8, 4);
+  const Eigen::VectorXi trivial = Eigen::VectorXi::Zero(mesh.numVertices());
+  const Parametrization off = coneDiskParam(mesh, 8, 5, 0.5);
+  const std::vector<int> reported = offGridBranchVertices(mesh, off.uv, trivial);
+  ASSERT_EQ(reported.size(), 1u);
+  EXPECT_NEAR(mesh.V.row(reported[0]).norm(), 0, 1e-12); // the centre
+  const Parametrization on = coneDiskParam(mesh, 8, 5);
+  EXPECT_TRUE(offGridBranchVertices(mesh, on.uv, trivial).empty());
+  QuadMesh qm = extractQuadMesh(mesh, on, boundaryFeatures(mesh));
+  EXPECT_EQ(qm.defectVertices, 0);
+  EXPECT_EQ(qm.droppedCells, 0);
+  Summary s = checkQuadMesh(mesh, on, qm);
+  EXPECT_EQ(s.quads, 8 * 5 * 5);
+  EXPECT_EQ(s.singularValences[8], 1);
+  EXPECT_NEAR(s.area, mesh.stats.area, 1e-9);
+}
+
 TEST(QuadMesh, CoarseGridManyTrianglesPerQuad) {
   Mesh mesh = torusMeshShared();
   Parametrization param = torusParam(mesh, 7, 3);

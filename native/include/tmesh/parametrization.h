@@ -196,6 +196,7 @@ struct Parametrization {
   int foldedFeatureEdges = 0;      ///< feature edges released because their curve folded onto itself (see the .cpp)
   int releasedFeatureEdges = 0;   ///< feature / boundary edges released around surviving flips (maxReleasePasses)
   int releasePasses = 0;           ///< re-solves run after releasing feature edges
+  int releasedBoundaryEdges = 0;   ///< of the released edges, the boundary ones (their cells become holes)
   bool conesMovedOntoFeatures = false; ///< cones were moved onto feature curves in the result (moveConesOntoFeatures)
   std::vector<std::array<int, 2>> featureConeMoves; ///< (feature vertex, cone): the field cone's index moved onto
                                    ///<   that vertex of a feature curve (moveConesOntoFeatures); applied before the merges
@@ -208,6 +209,10 @@ struct Parametrization {
   int degenerateTriangles = 0;     ///< degenerate (but not flipped) triangles in the result
   int angleDefectVertices = 0;     ///< interior vertices whose parametric angle sum is not their cone angle
                                    ///<   (4 - quarter index) * 90 degrees: folds that no flipped triangle shows
+  int offGridBranchVertices = 0;   ///< vertices the quad extraction cannot pass "straight on" (folds of 720 degrees,
+                                   ///<   boundary vertices of 360 degrees or more) that are not at integer (u, v):
+                                   ///<   their grid cells become holes (see offGridBranchVertices)
+  int snappedBranchVertices = 0;   ///< such boundary vertices put on integer (u, v) by a further pass of the attempt
   int repairIterations = 0;        ///< outer iterations of the local repair (0 if it did not run)
   bool repairedAtPlateau = false;  ///< the repair tried when the counts stopped falling by stiffeningMinGain made the
                                    ///<   map clean, and stiffening stopped there (see stiffeningMinGain)
@@ -257,5 +262,11 @@ std::vector<int> flippedTriangles(const Mesh& mesh, const RowMatrixXd& uv);
 /// (4 - quarterIndex[v]) * 90 degrees by whole turns: branch points of a map whose triangles may all be positive
 /// (a locally injective map has none). In increasing order.
 std::vector<int> angleDefectVertices(const Mesh& mesh, const RowMatrixXd& uv, const Eigen::VectorXi& quarterIndex);
+
+/// Vertices around which the fine quads have no regular "straight on" and that are not at integer (u, v), so that the
+/// quad extraction leaves their grid cells as holes: interior vertices of trivial holonomy (quarterIndex 0) folded to
+/// a parametric angle of 720 degrees, and boundary vertices whose parametric angle is 360 degrees or more (the
+/// boundary runs out along an iso-line and back). In increasing order.
+std::vector<int> offGridBranchVertices(const Mesh& mesh, const RowMatrixXd& uv, const Eigen::VectorXi& quarterIndex);
 
 } // namespace tmesh

@@ -19,13 +19,14 @@ using param::buildCutGraph;
 using param::computeParametrizationOnce;
 using param::secondsSince;
 
-// Order of results: integral first, then fewer flipped / degenerate triangles, then fewer fold vertices.
-std::tuple<int, int, int> key(const Parametrization& p) {
+// Order of results: integral first, then fewer flipped / degenerate triangles, then fewer fold vertices, then fewer
+// of what leaves holes in the fine quads (branch vertices off the grid, boundary edges off their iso-lines).
+std::tuple<int, int, int, int> key(const Parametrization& p) {
   return std::make_tuple(p.integerResidual > 1e-6 ? 1 : 0, p.flippedTriangles + p.degenerateTriangles,
-                         p.angleDefectVertices);
+                         p.angleDefectVertices, p.offGridBranchVertices + p.releasedBoundaryEdges);
 }
 
-const auto clean = std::make_tuple(0, 0, 0);
+const auto clean = std::make_tuple(0, 0, 0, 0);
 
 void markOnto(Parametrization& p) {
   p.conesMovedOntoFeatures = true;

@@ -102,6 +102,8 @@ void SolveAttempt::buildVariables() {
       cutEdgeList.push_back(e);
     }
   nVar = 2 * nw + 2 * int(cutEdgeList.size());
+  snapped.assign(nv, 0);
+  snapTarget.assign(nVar, std::nan(""));
   priority.assign(nVar, 1);
   isInteger.assign(nVar, 1);
   for (int w = 0; w < nw; ++w) {
@@ -260,6 +262,10 @@ void SolveAttempt::buildProblem() {
   for (int i = 0; i < nFree; ++i) roundable[i] = isInteger[freeVar[i]];
   for (const auto& c : iso)
     for (auto [j, coef] : elim.expression(wedgeVar(wedgeOf(c.face, c.p), c.comp))) roundable[freeIndex[j]] = 1;
+  for (int w = 0; w < nw; ++w)
+    if (snapped[wedgeVertex[w]])
+      for (int c = 0; c < 2; ++c)
+        for (auto [j, coef] : elim.expression(wedgeVar(w, c))) roundable[freeIndex[j]] = 1;
   for (int i = 0; i < nFree; ++i)
     if (freeVar[i] >= 2 * nw) ++out.freeTranslations;
   out.freeTranslations /= 2;

@@ -9,6 +9,7 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 
 namespace tmesh::param {
@@ -98,7 +99,14 @@ bool SolveAttempt::releaseFoldedFeatures(int pass) {
 void SolveAttempt::roundAndFixGauge() {
   // 4b. Modest rounding, all at once; the gauge keeps only the translations the integers leave free.
   std::fill(fixed.begin(), fixed.end(), 0);
-  out.roundingConflicts = roundWithoutCollapse(P, roundable, value, fixed);
+  // The integers chosen for snapped vertices (snapBranchVertices), on the free variables that set them.
+  std::vector<double> preferred(nFree, std::nan(""));
+  for (int j = 0; j < nVar; ++j)
+    if (!std::isnan(snapTarget[j])) {
+      const SparseVec e = elim.expression(j);
+      if (e.size() == 1) preferred[freeIndex[e[0].first]] = snapTarget[j] / e[0].second;
+    }
+  out.roundingConflicts = roundWithoutCollapse(P, roundable, value, fixed, preferred);
   Eigen::Matrix2d gram = Eigen::Matrix2d::Zero();
   for (int i = 0; i < nFree; ++i)
     if (roundable[i]) {

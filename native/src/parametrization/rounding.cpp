@@ -75,7 +75,7 @@ int releaseFoldedFeatureEdges(const Mesh& mesh, const std::vector<IsoConstraint>
 /// to a line or flip, in which case the other neighbouring integer is tried. Returns the number of variables whose
 /// nearest integer was rejected.
 int roundWithoutCollapse(const Problem& P, const std::vector<char>& roundable, Eigen::VectorXd& value,
-                         std::vector<char>& fixed) {
+                         std::vector<char>& fixed, const std::vector<double>& preferred) {
   const int nwc = int(P.wedgeExpr.size());
   std::vector<std::vector<int>> usedBy(P.nFree);
   for (int wc = 0; wc < nwc; ++wc)
@@ -121,8 +121,8 @@ int roundWithoutCollapse(const Problem& P, const std::vector<char>& roundable, E
   std::vector<int> faces;
   int conflicts = 0;
   for (int i : order) {
-    double x = value[i], nearest = std::round(x);
-    double other = x < nearest ? nearest - 1 : nearest + 1;
+    const double x = preferred.empty() || std::isnan(preferred[i]) ? value[i] : preferred[i];
+    const double nearest = std::round(x), other = x < nearest ? nearest - 1 : nearest + 1;
     faces.clear();
     for (int wc : usedBy[i])
       for (int f : wedgeFaces[wc / 2]) faces.push_back(f);

@@ -23,8 +23,9 @@ int releaseFoldedFeatureEdges(const Mesh& mesh, const std::vector<IsoConstraint>
 /// Rounds every roundable free variable to an integer, all at once but in order of confidence (closest to an
 /// integer first): the nearest integer unless that makes a triangle whose corners are then fully determined collapse
 /// to a line or flip, in which case the other neighbouring integer is tried. Returns the number of variables whose
-/// nearest integer was rejected.
+/// nearest integer was rejected. `preferred` (empty, or one entry per free variable) gives, where it is not NaN, the
+/// integer to try first instead of the nearest one.
 int roundWithoutCollapse(const Problem& P, const std::vector<char>& roundable, Eigen::VectorXd& value,
-                         std::vector<char>& fixed);
+                         std::vector<char>& fixed, const std::vector<double>& preferred = {});
 
 } // namespace tmesh::param

@@ -44,6 +44,8 @@ Parametrization computeParametrizationOnce(const Mesh& mesh, const Features& fea
     s.roundAndFixGauge();    // 4b
     s.solveRounded();        // 4c stiffening, the repair, 4d unfolding
     s.writeOutput();         // 5
+    s.keepIfBest();
+    if (s.snapBranchVertices()) continue;
     if (s.releaseNearBad()) continue;
     return s.finish(pass);
   }

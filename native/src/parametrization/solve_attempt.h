@@ -40,6 +40,7 @@ struct AttemptPass {
   Eigen::VectorXd x;                    // its unknowns
   int flipped = 0, degenerate = 0;      // bad triangles of x
   std::vector<int> defects;             // fold vertices of the output (angleDefectVertices)
+  std::vector<int> offGrid;             // of the output: offGridBranchVertices
 };
 
 /// The inputs of one attempt, what all its passes share (cut graph, wedges, variables) and the release passes' state;
@@ -75,9 +76,13 @@ struct SolveAttempt : AttemptPass {
   std::vector<int> priority;                 // per variable (pivot order of the elimination)
   std::vector<char> isInteger;               // per variable
   std::vector<char> dropIso;                 // #E: feature edges released from their iso-lines
+  std::vector<char> snapped;                 // #V: vertices made integer by snapBranchVertices (as cones are)
+  std::vector<double> snapTarget;            // per variable: the integer a snapped vertex is rounded to (else NaN)
+  int snapPasses = 0;
   // Release passes (maxReleasePasses): the best result so far, and its number of bad triangles.
   Parametrization bestOut;
-  int bestOutBad = INT_MAX, releasePass = 0, released = 0;
+  std::pair<int, int> bestOutBad{INT_MAX, INT_MAX}; // (flipped + degenerate + folds, off-grid + released boundary)
+  int releasePass = 0, released = 0;
   int continuousBad = 0, roundedBad = -1; // of the first pass / first rounded solve, for the attempt log
 
   int wedgeOf(int f, int vi) const { return cornerWedge[3 * f + cornerIndex(mesh, f, vi)]; }
@@ -110,6 +115,8 @@ struct SolveAttempt : AttemptPass {
   void unfoldFoldCones(const WeightedSolver& solver);
   // Output, release passes and the attempt log (attempt_output.cpp).
   void writeOutput();
+  void keepIfBest();
+  bool snapBranchVertices();
   bool releaseNearBad();
   Parametrization finish(int pass);
 };
