@@ -1,6 +1,5 @@
 // WeightedSolver (Myles et al. 2010, Section 4: the weighted least squares of energy (1) that rounding and
-// stiffening solve again and again): the pattern and product slots of H built once, the numeric refactorization per
-// weight vector, and the helpers that read a solution back (Jacobians, corner (u, v), energy, bad triangles).
+// stiffening solve again and again): the pattern of H built once, the numeric refactorization per weight vector, and the helpers that read a solution back (Jacobians, corner (u, v), energy, bad triangles).
 #include "parametrization/weighted_solver.h"
 
 #include <algorithm>
@@ -8,42 +7,25 @@
 
 namespace tmesh::param {
 
-WeightedSolver::WeightedSolver(const Problem& P, const Assembly& a, const std::vector<int>& freeOrder,
-                               double maxFactorEntries, bool denseLast)
-    : P_(P), a_(a), residual_(targets(P) - a.c0) {
-  // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
-  Brow_ = a.B;
-  const int n = int(a.B.cols());
-  // Lower-triangle pattern (row >= col) of the sum of the per-row outer products, and the slot (index into H's
-  // values) of every product term in the order solve() visits them: the terms bucketed by column (counting sort),
-  // each column's rows made unique (marker per row) and sorted, then each term pointed at its row's entry.
-  std::vector<int> start(n + 1, 0);
-  forEachTerm([&](int col, int) { ++start[col + 1]; });
-  long long total = 0;
-  for (int c = 0; c < n; ++c) {
-    total += start[c + 1];
-    TMESH_CHECK(total <= INT_MAX, "parametrization: the normal matrix has more than 2^31 product terms");
-    start[c + 1] = int(total);
-  }
-  const int terms = start[n];
-  std::vector<int> rowOf(terms), termOf(terms), fill(start.begin(), start.end() - 1);
-  int term = 0;
-  forEachTerm([&](int col, int row) {
-    const int t = fill[col]++;
-    rowOf[t] = row;
-    termOf[t] = term++;
-  });
-  std::vector<int>().swap(fill);
-  std::vector<int> outer(n + 1, 0), inner, seenIn(n, -1), entryOf(n, 0);
-  inner.reserve(size_t(terms) / 2);
-  slot_.resize(terms);
+/// Lower-triangle pattern (row >= col) of H = sum over the rows r of B of b_r^T b_r, column by column: the rows of
+/// B that use column c (B column-major, rows ascending), in each the entries from column c on, made unique (marker
+/// per row) and sorted; the values zero. Memory is that of H, not of its product terms: a wedge whose definition
+/// holds many free variables (an iso-line crossed by many cut branches, as on a scan of genus 73) makes rows of B with
+/// k entries and k^2 / 2 terms each. A table of those terms took 12 bytes per term, over 11 GB for the 918M terms of
+/// a 50k-triangle mesh whose H has a few million entries, and std::bad_alloc when two such runs shared the memory.
+void WeightedSolver::buildPattern(int n) {
+  std::vector<int> outer(n + 1, 0), inner, seenIn(n, -1);
   for (int c = 0; c < n; ++c) {
     const size_t first = inner.size();
-    for (int t = start[c]; t < start[c + 1]; ++t)
-      if (seenIn[rowOf[t]] != c) seenIn[rowOf[t]] = c, inner.push_back(rowOf[t]);
+    for (SpMat::InnerIterator p(a_.B, c); p; ++p)
+      forEachFrom(int(p.row()), c, [&](int row, double) {
+        if (seenIn[row] != c) seenIn[row] = c, inner.push_back(row);
+      });
     std::sort(inner.begin() + first, inner.end());
-    for (size_t i = first; i < inner.size(); ++i) entryOf[inner[i]] = int(i);
-    for (int t = start[c]; t < start[c + 1]; ++t) slot_[termOf[t]] = entryOf[rowOf[t]];
+    // Eigen's int indices: a clear failure instead of an overflowed size.
+    TMESH_CHECK(inner.size() <= size_t(INT_MAX), "parametrization: the normal matrix of "
+                                                     << n << " unknowns has more than 2^31 entries below the diagonal"
+                                                     << " (the seamless constraints couple too many unknowns)");
     outer[c + 1] = int(inner.size());
   }
   H_.resize(n, n);
@@ -51,6 +33,17 @@ WeightedSolver::WeightedSolver(const Problem& P, const Assembly& a, const std::v
   std::copy(outer.begin(), outer.end(), H_.outerIndexPtr());
   std::copy(inner.begin(), inner.end(), H_.innerIndexPtr());
   std::fill(H_.valuePtr(), H_.valuePtr() + inner.size(), 0.0);
+}
+
+WeightedSolver::WeightedSolver(const Problem& P, const Assembly& a, const std::vector<int>& freeOrder,
+                               double maxFactorEntries, bool denseLast)
+    : P_(P), a_(a), residual_(targets(P) - a.c0) {
+  // Row-major B: the entries of each gradient row are contiguous; a row never spans two triangles.
+  Brow_ = a.B;
+  const int n = int(a.B.cols());
+  buildPattern(n);
+  const int* outer = H_.outerIndexPtr();
+  const int* inner = H_.innerIndexPtr();
   std::vector<int> order;
   if (!freeOrder.empty()) {
     order.reserve(n);
@@ -77,18 +70,25 @@ WeightedSolver::WeightedSolver(const Problem& P, const Assembly& a, const std::v
 Eigen::VectorXd WeightedSolver::solve(const std::vector<double>& weight) {
   Eigen::VectorXd D(4 * P_.nf);
   for (int f = 0; f < P_.nf; ++f) D.segment<4>(4 * f).setConstant(weight[f] * P_.area[f]);
+  // Column c of H gathers, in a dense accumulator, the terms of the rows of B that use c in ascending row order:
+  // per entry the same products summed in the same order as the sparse product (B^T D) B, so the result does not
+  // depend on this assembly (the rounding and repair decisions downstream are sensitive to the last bit).
   double* value = H_.valuePtr();
-  std::fill(value, value + H_.nonZeros(), 0.0);
-  // Terms are multiplied and summed in the order of the sparse product (B^T D) B, so the result does not depend on
-  // this assembly (the rounding and repair decisions downstream are sensitive to the last bit).
-  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(H_.cols());
-  size_t k = 0;
-  for (int r = 0; r < Brow_.rows(); ++r) {
-    const double d = D[r];
-    for (RowSpMat::InnerIterator p(Brow_, r); p; ++p) {
-      rhs[p.col()] += p.value() * d * residual_[r];
-      for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
-        if (q.col() >= p.col()) value[slot_[k++]] += q.value() * d * p.value();
+  const int* outer = H_.outerIndexPtr();
+  const int* inner = H_.innerIndexPtr();
+  const int n = int(H_.cols());
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
+  std::vector<double> acc(n, 0.0);
+  for (int c = 0; c < n; ++c) {
+    for (SpMat::InnerIterator p(a_.B, c); p; ++p) {
+      const int r = int(p.row());
+      const double d = D[r];
+      rhs[c] += p.value() * d * residual_[r];
+      forEachFrom(r, c, [&](int row, double q) { acc[row] += q * d * p.value(); });
+    }
+    for (int k = outer[c]; k < outer[c + 1]; ++k) {
+      value[k] = acc[inner[k]];
+      acc[inner[k]] = 0.0;
     }
   }
   TMESH_CHECK(llt_.factorize(H_),

@@ -8,11 +8,14 @@
 
 #include <Eigen/SparseCholesky>
 
+#include <algorithm>
+
 namespace tmesh::param {
 
-/// Weighted least squares on the unknowns: H = B^T D B with D = weight * area per triangle. The pattern of H and the
-/// slot of every product term are built once, so a stiffening iteration only scatters the new weights into H and
-/// refactors numerically (the symbolic analysis is done once per solver).
+/// Weighted least squares on the unknowns: H = B^T D B with D = weight * area per triangle. The pattern of H is built
+/// once, so a stiffening iteration only sums the weighted products into H and refactors numerically (the symbolic
+/// analysis is done once per solver). Memory is that of B and H, whatever the number of product terms. `P` and `a`
+/// must outlive the solver (solve() reads a.B column by column).
 ///
 /// At supernodal sizes the fill-reducing order (METIS, the costliest part of the analysis there) can be handed over
 /// from a solver on a superset of the free variables: `freeOrder` lists free variables in elimination order, and the
@@ -38,14 +41,18 @@ public:
   const RowSpMat& rowMajorB() const { return Brow_; }
 
 private:
-  /// f(col, row) for every product term of H's lower triangle (entry pairs of one row of B with row >= col), in the
-  /// order solve() scatters them.
+  /// H_'s lower-triangle pattern for n unknowns, values zero.
+  void buildPattern(int n);
+
+  /// f(col, value) for the entries of row r of B in columns >= c (ascending): the product terms of that row in
+  /// column c of H's lower triangle.
   template <typename F>
-  void forEachTerm(F&& f) const {
-    for (int r = 0; r < Brow_.rows(); ++r)
-      for (RowSpMat::InnerIterator p(Brow_, r); p; ++p)
-        for (RowSpMat::InnerIterator q(Brow_, r); q; ++q)
-          if (q.col() >= p.col()) f(int(p.col()), int(q.col()));
+  void forEachFrom(int r, int c, F&& f) const {
+    const int* col = Brow_.innerIndexPtr();
+    const double* val = Brow_.valuePtr();
+    const int end = Brow_.outerIndexPtr()[r + 1];
+    for (int k = int(std::lower_bound(col + Brow_.outerIndexPtr()[r], col + end, c) - col); k < end; ++k)
+      f(col[k], val[k]);
   }
 
   const Problem& P_;
@@ -53,7 +60,6 @@ private:
   RowSpMat Brow_;
   Eigen::VectorXd residual_; // 4F: target gradients minus the fixed variables' contribution (constant per system)
   SpMat H_;               // lower triangle
-  std::vector<int> slot_; // per product term (row of B, entry pair with col(q) >= col(p)): index into H_'s values
   // Eigen's simplicial LL^T below detail::kSupernodalFromUnknowns, CHOLMOD supernodal (METIS) from there on.
   detail::SparseCholesky<Eigen::SimplicialLLT<SpMat, Eigen::Lower>> llt_;
 };
