@@ -1,5 +1,6 @@
 // WeightedSolver (Myles et al. 2010, Section 4: the weighted least squares of energy (1) that rounding and
-// stiffening solve again and again): the pattern of H built once, the numeric refactorization per weight vector, and the helpers that read a solution back (Jacobians, corner (u, v), energy, bad triangles).
+// stiffening solve again and again): the pattern of H built once, the numeric refactorization per weight vector, and
+// the helpers that read a solution back (Jacobians, corner (u, v), energy, bad triangles).
 #include "parametrization/weighted_solver.h"
 
 #include <algorithm>
