@@ -508,10 +508,11 @@ double peakRssMb() {
 
 namespace {
 
-/// runPipeline's stages; a non-empty `remeshReason` makes it the retry on a remeshed copy (layOutRemeshed).
+/// runPipeline's stages; a non-empty `remeshReason` makes it the retry on a remeshed copy (layOutRemeshed), with
+/// the finer grids of the parametrization if `finerGrids` (the first layout had none).
 LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                     const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
-                    const std::string& remeshReason);
+                    const std::string& remeshReason, bool finerGrids = false);
 
 /// Whether a layout whose parametrization failed or whose fine quads have holes may be tried on a remeshed copy:
 /// remesh 'auto', a mesh not remeshed already, and stages after the fine quads asked for.
@@ -534,7 +535,10 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
                                              : "the triangles as given gave no fold-free parametrization";
   std::string why;
   try {
-    LayoutResult retry = layOut(V, F, options, userFeatureEdges, progress, reason);
+    // One round of finer grids per mesh: the retry gets them when the first layout, a midpoint-refined coarse mesh,
+    // went without (its needles stay needles at every grid); such meshes are small, so they are cheap there.
+    const bool firstWithout = first.refinement && first.refinement->levels > 0;
+    LayoutResult retry = layOut(V, F, options, userFeatureEdges, progress, reason, firstWithout);
     const int retryHoles = retry.quads ? retry.quads->droppedCells : 0;
     if (!failure.empty() || retryHoles < holes) return retry;
     why = "it left " + std::to_string(retryHoles) + " holes";
@@ -550,7 +554,7 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
 
 LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                     const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
-                    const std::string& remeshReason) {
+                    const std::string& remeshReason, bool finerGrids) {
   const Stage until = options.until ? *options.until : lastImplementedStage();
   TMESH_REQUIRE(int(until) <= int(lastImplementedStage()),
                 "stage '" << stageName(until) << "' is not implemented yet (the last implemented stage is '"
@@ -613,9 +617,10 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     // A coarse mesh refined by midpoints keeps the shapes of its triangles at every level (the needles of an n-gon
     // fill or of a cone's apex fan): a finer grid over them does not help where a remeshed copy does. The remeshed
     // copy of a failed layout is the last resort itself: one attempt chain, no finer grids (perturbed casting: 290 s
-    // of them, still folded).
+    // of them, still folded), unless the first layout had none (`finerGrids`).
     const bool refinedCoarse = result.refinement && result.refinement->levels > 0;
-    const int halvings = (mayRetry && refinedCoarse) || !remeshReason.empty() ? 0 : kMaxHalvings;
+    const int halvings =
+        (mayRetry && refinedCoarse) || (!remeshReason.empty() && !finerGrids) ? 0 : kMaxHalvings;
     std::string failure;
     try {
       effective.param = runParametrization(result, options.param, until, progress, halvings);

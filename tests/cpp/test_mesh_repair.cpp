@@ -333,3 +333,21 @@ TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
     uncovered += r.trianglePatches->patch[f] < 0;
   EXPECT_LE(uncovered, r.mesh.numFaces() / 1000);
 }
+
+TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshGetsTheFinerGrids) {
+  // Corpus non_manif_hole (755 triangles, refined once): the first layout goes without finer grids (midpoints keep
+  // its needles) and folds; its remeshed copy folds at unit 1 too and gets the finer grids the first did not have,
+  // so the mesh gets a layout instead of an error.
+  const fs::path path = fs::path(TMESH_SHARED_MESHES) / "corpus" / "non_manif_hole.obj";
+  if (!fs::exists(path)) GTEST_SKIP() << "no corpus mesh " << path << " (../shared/meshes/corpus)";
+  RowMatrixXd V;
+  std::vector<std::vector<int>> polys;
+  readMeshFile(path.string(), V, polys);
+  LayoutResult r;
+  ASSERT_NO_THROW(r = runPipeline(V, trianglesFromPolygons(polys, false)));
+  ASSERT_TRUE(r.refinement && r.quads && r.tmesh);
+  EXPECT_TRUE(r.refinement->remeshed);
+  EXPECT_LT(r.unitInEdgeLengths, 1.0);
+  EXPECT_EQ(r.param->flippedTriangles, 0);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+}
