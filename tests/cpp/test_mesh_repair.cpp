@@ -135,10 +135,9 @@ TEST(MeshRepair, CorpusMeshesAreRepairedExceptTheMoebiusStrip) {
   int checked = 0;
   for (const auto& entry : fs::directory_iterator(corpus)) {
     if (entry.path().extension() != ".obj") continue;
-    RowMatrixXd V;
-    std::vector<std::vector<int>> polys;
-    readMeshFile(entry.path().string(), V, polys);
-    const RowMatrixXi F = trianglesFromPolygons(polys, false);
+    const tmesh::testing::MeshArrays arrays = tmesh::testing::readShared("corpus/" + entry.path().filename().string());
+    const RowMatrixXd& V = arrays.first;
+    const RowMatrixXi& F = arrays.second; // named (not a structured binding): the lambda below captures them
     const std::string name = entry.path().stem().string();
     ++checked;
     if (name == "moebius") {
@@ -314,12 +313,11 @@ TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
   // A CAD part (corpus angle_block, remeshed): its map has boundary vertices of 360 degrees of parametric angle at
   // non-integer (u, v) (the boundary runs out along an iso-line and back), whose cells the quad extraction left as 8
   // holes. They are put on grid points by a further pass (param_snapped_vertices): every grid cell is a quad.
-  const fs::path path = fs::path(TMESH_SHARED_MESHES) / "corpus" / "angle_block.obj";
-  if (!fs::exists(path)) GTEST_SKIP() << "no corpus mesh " << path << " (../shared/meshes/corpus)";
-  RowMatrixXd V;
-  std::vector<std::vector<int>> polys;
-  readMeshFile(path.string(), V, polys);
-  const LayoutResult r = runPipeline(V, trianglesFromPolygons(polys, false));
+  const std::string name = "corpus/angle_block.obj";
+  if (!fs::exists(tmesh::testing::sharedMeshPath(name)))
+    GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath(name) << " (../shared/meshes/corpus)";
+  const auto [V, F] = tmesh::testing::readShared(name);
+  const LayoutResult r = runPipeline(V, F);
   ASSERT_TRUE(r.param && r.quads && r.tmesh && r.trianglePatches);
   EXPECT_GT(int(r.stats["param_snapped_vertices"]), 0);
   EXPECT_TRUE(offGridBranchVertices(r.mesh, r.param->uv, r.param->vertexQuarterIndex).empty());
@@ -338,13 +336,12 @@ TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshGetsTheFinerGrids) {
   // Corpus non_manif_hole (755 triangles, refined once): the first layout goes without finer grids (midpoints keep
   // its needles) and folds; its remeshed copy folds at unit 1 too and gets the finer grids the first did not have,
   // so the mesh gets a layout instead of an error.
-  const fs::path path = fs::path(TMESH_SHARED_MESHES) / "corpus" / "non_manif_hole.obj";
-  if (!fs::exists(path)) GTEST_SKIP() << "no corpus mesh " << path << " (../shared/meshes/corpus)";
-  RowMatrixXd V;
-  std::vector<std::vector<int>> polys;
-  readMeshFile(path.string(), V, polys);
+  const std::string name = "corpus/non_manif_hole.obj";
+  if (!fs::exists(tmesh::testing::sharedMeshPath(name)))
+    GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath(name) << " (../shared/meshes/corpus)";
+  const auto [V, F] = tmesh::testing::readShared(name);
   LayoutResult r;
-  ASSERT_NO_THROW(r = runPipeline(V, trianglesFromPolygons(polys, false)));
+  ASSERT_NO_THROW(r = runPipeline(V, F));
   ASSERT_TRUE(r.refinement && r.quads && r.tmesh);
   EXPECT_TRUE(r.refinement->remeshed);
   EXPECT_LT(r.unitInEdgeLengths, 1.0);

@@ -32,12 +32,19 @@ inline bool sharedMeshesAvailable() { return std::filesystem::is_directory(TMESH
 
 inline std::string sharedMeshPath(const std::string& name) { return std::string(TMESH_SHARED_MESHES) + "/" + name; }
 
-/// Loads a mesh of ../shared/meshes (the caller checks sharedMeshesAvailable() and skips otherwise).
-inline Mesh loadShared(const std::string& name, const MeshOptions& options = {}) {
+/// The vertices and triangles of a mesh of ../shared/meshes as the file has them, before any repair (the caller checks
+/// that the file exists and skips otherwise).
+inline MeshArrays readShared(const std::string& name) {
   RowMatrixXd V;
   std::vector<std::vector<int>> polys;
   readMeshFile(sharedMeshPath(name), V, polys);
-  return buildMesh(V, trianglesFromPolygons(polys, false), options);
+  return {V, trianglesFromPolygons(polys, false)};
+}
+
+/// Loads a mesh of ../shared/meshes (the caller checks sharedMeshesAvailable() and skips otherwise).
+inline Mesh loadShared(const std::string& name, const MeshOptions& options = {}) {
+  const auto [V, F] = readShared(name);
+  return buildMesh(V, F, options);
 }
 
 /// The shared meshes that the per-mesh suites instantiate: a fixed list, so those tests exist (and skip with a message)

@@ -23,7 +23,7 @@ using param::secondsSince;
 // of what leaves holes in the fine quads (branch vertices off the grid, boundary edges off their iso-lines).
 std::tuple<int, int, int, int> key(const Parametrization& p) {
   return std::make_tuple(p.integerResidual > 1e-6 ? 1 : 0, p.flippedTriangles + p.degenerateTriangles,
-                         p.angleDefectVertices, p.offGridBranchVertices + p.releasedBoundaryEdges);
+                         p.angleDefectVertices, param::holeCauses(p));
 }
 
 const auto clean = std::make_tuple(0, 0, 0, 0);

@@ -75,7 +75,7 @@ void SolveAttempt::writeOutput() {
 // quads (off-grid branch vertices, released boundary edges).
 void SolveAttempt::keepIfBest() {
   const std::pair<int, int> bad{out.flippedTriangles + out.degenerateTriangles + out.angleDefectVertices,
-                                out.offGridBranchVertices + out.releasedBoundaryEdges};
+                                holeCauses(out)};
   if (bad < bestOutBad) {
     bestOutBad = bad;
     bestOut = out;

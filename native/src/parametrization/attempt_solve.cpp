@@ -99,9 +99,11 @@ bool SolveAttempt::releaseFoldedFeatures(int pass) {
 void SolveAttempt::roundAndFixGauge() {
   // 4b. Modest rounding, all at once; the gauge keeps only the translations the integers leave free.
   std::fill(fixed.begin(), fixed.end(), 0);
-  // The integers chosen for snapped vertices (snapBranchVertices), on the free variables that set them.
-  std::vector<double> preferred(nFree, std::nan(""));
-  for (int j = 0; j < nVar; ++j)
+  // The integers chosen for snapped vertices (snapBranchVertices), on the free variables that set them; none before
+  // the first snap pass.
+  std::vector<double> preferred;
+  if (snapPasses > 0) preferred.assign(nFree, std::nan(""));
+  for (int j = 0; j < nVar && snapPasses > 0; ++j)
     if (!std::isnan(snapTarget[j])) {
       const SparseVec e = elim.expression(j);
       if (e.size() == 1) preferred[freeIndex[e[0].first]] = snapTarget[j] / e[0].second;

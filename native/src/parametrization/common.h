@@ -52,6 +52,10 @@ inline bool isAngleDefect(double sum, int quarterIndex) {
   return std::abs(sum - (4 - quarterIndex) * kHalfPi) > 0.5 * kHalfPi;
 }
 
+/// What in a map leaves grid cells of the fine quads as holes: branch vertices off the grid and boundary edges released
+/// from their iso-lines (compared after flips and folds by the release passes and the attempt chain).
+inline int holeCauses(const Parametrization& p) { return p.offGridBranchVertices + p.releasedBoundaryEdges; }
+
 /// Marks the vertices within `rings` rings of the marked set; `front` lists the marked vertices to grow from.
 void growVertexRings(const Mesh& mesh, std::vector<char>& marked, std::vector<int> front, int rings);
 

@@ -25,7 +25,10 @@ std::vector<int> flippedTriangles(const Mesh& mesh, const RowMatrixXd& uv) {
 
 int countFlippedTriangles(const Mesh& mesh, const RowMatrixXd& uv) { return int(flippedTriangles(mesh, uv).size()); }
 
-std::vector<int> angleDefectVertices(const Mesh& mesh, const RowMatrixXd& uv, const Eigen::VectorXi& quarterIndex) {
+namespace {
+
+/// The parametric angle sum of every vertex over its corners in uv, after checking the sizes of uv and quarterIndex.
+std::vector<double> parametricAngleSums(const Mesh& mesh, const RowMatrixXd& uv, const Eigen::VectorXi& quarterIndex) {
   const int nv = mesh.numVertices(), nf = mesh.numFaces();
   TMESH_REQUIRE(uv.rows() == 3 * nf && uv.cols() == 2,
                 "uv must be #F*3 by 2 (" << 3 * nf << " by 2), got " << uv.rows() << " by " << uv.cols());
@@ -35,31 +38,29 @@ std::vector<int> angleDefectVertices(const Mesh& mesh, const RowMatrixXd& uv, co
   for (int f = 0; f < nf; ++f)
     addCornerAngles(mesh, f, {uv.row(3 * f).transpose(), uv.row(3 * f + 1).transpose(), uv.row(3 * f + 2).transpose()},
                     sum);
+  return sum;
+}
+
+} // namespace
+
+std::vector<int> angleDefectVertices(const Mesh& mesh, const RowMatrixXd& uv, const Eigen::VectorXi& quarterIndex) {
+  const std::vector<double> sum = parametricAngleSums(mesh, uv, quarterIndex);
   std::vector<int> out;
-  for (int v = 0; v < nv; ++v)
+  for (int v = 0; v < mesh.numVertices(); ++v)
     if (!mesh.om.is_boundary(mesh.om.vertex_handle(v)) && isAngleDefect(sum[v], quarterIndex[v])) out.push_back(v);
   return out;
 }
 
 std::vector<int> offGridBranchVertices(const Mesh& mesh, const RowMatrixXd& uv, const Eigen::VectorXi& quarterIndex) {
-  const int nv = mesh.numVertices(), nf = mesh.numFaces();
-  TMESH_REQUIRE(uv.rows() == 3 * nf && uv.cols() == 2,
-                "uv must be #F*3 by 2 (" << 3 * nf << " by 2), got " << uv.rows() << " by " << uv.cols());
-  TMESH_REQUIRE(quarterIndex.size() == nv,
-                "quarterIndex must have one entry per vertex (" << nv << "), got " << quarterIndex.size());
-  std::vector<double> sum(nv, 0.0);
-  std::vector<char> offGrid(nv, 0);
+  const std::vector<double> sum = parametricAngleSums(mesh, uv, quarterIndex);
+  std::vector<char> offGrid(mesh.numVertices(), 0);
   const auto offInteger = [](double s) { return std::abs(s - std::round(s)) > 1e-6; };
-  for (int f = 0; f < nf; ++f) {
-    addCornerAngles(mesh, f, {uv.row(3 * f).transpose(), uv.row(3 * f + 1).transpose(), uv.row(3 * f + 2).transpose()},
-                    sum);
-    for (int k = 0; k < 3; ++k)
-      if (offInteger(uv(3 * f + k, 0)) || offInteger(uv(3 * f + k, 1))) offGrid[mesh.F(f, k)] = 1;
-  }
+  for (int c = 0; c < 3 * mesh.numFaces(); ++c)
+    if (offInteger(uv(c, 0)) || offInteger(uv(c, 1))) offGrid[mesh.F(c / 3, c % 3)] = 1;
   // A cone (non-zero quarter index) is an integer variable; a boundary vertex of 360 degrees is a whole turn, less
   // half a quarter of rounding noise.
   std::vector<int> out;
-  for (int v = 0; v < nv; ++v) {
+  for (int v = 0; v < mesh.numVertices(); ++v) {
     if (!offGrid[v]) continue;
     const bool boundary = mesh.om.is_boundary(mesh.om.vertex_handle(v));
     if (boundary ? sum[v] > 4 * param::kHalfPi - 0.5 * param::kHalfPi
