@@ -293,7 +293,7 @@ void bindMeshOptions(py::module_& m) {
 /// FeatureOptions with its fields read-write.
 void bindFeatureOptions(py::module_& m) {
   py::class_<FeatureOptions> cls(m, "FeatureOptions");
-  cls.def(py::init<>());
+  cls.def(py::init<>()).def_readwrite("feature_curves", &FeatureOptions::featureCurves);
   bindFields(cls, kFeatureOptionFields);
 }
 

@@ -22,6 +22,7 @@ struct CommonArgs {
   int minTriangles = tmesh::MeshOptions{}.minTriangles;
   std::string remesh = tmesh::remeshPolicyName(tmesh::MeshOptions{}.remesh);
   double remeshEdgeLength = tmesh::MeshOptions{}.remeshEdgeLength;
+  bool featureCurves = tmesh::FeatureOptions{}.featureCurves;
   double ridgeThreshold = tmesh::FeatureOptions{}.ridgeThreshold;
   double curvatureRadius = tmesh::FeatureOptions{}.curvatureRadius;
   double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
@@ -96,6 +97,10 @@ void addMeshOptions(CLI::App* app, CommonArgs& args) {
 
 void addStageOptions(CLI::App* app, CommonArgs& args) {
   using namespace tmesh;
+  app->add_flag("--feature-curves,!--no-feature-curves", args.featureCurves,
+                "sharp and marked edges are feature curves the patches follow (off: only boundaries and salient "
+                "ridges; the layout turns them off itself when no fold-free map follows them)")
+      ->capture_default_str();
   addRanged(app, "--ridge-threshold", args.ridgeThreshold, "ridge strength threshold for salient vertices",
             optionField(kFeatureOptionFields, &FeatureOptions::ridgeThreshold));
   addRanged(app, "--curvature-radius", args.curvatureRadius,
@@ -153,6 +158,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.mesh.remesh = tmesh::parseRemeshPolicy(args.remesh);
   o.mesh.remeshEdgeLength = args.remeshEdgeLength;
   o.features.sharpAngleDegrees = args.sharpAngle;
+  o.features.featureCurves = args.featureCurves;
   o.features.ridgeThreshold = args.ridgeThreshold;
   o.features.curvatureRadius = args.curvatureRadius;
   o.field.salientWeight = args.salientWeight;

@@ -91,7 +91,7 @@ void FeatureDetector::sharpEdges() {
       continue;
     }
     beta[e] = signedDihedral(mesh, e);
-    if (std::abs(dihedralAngle(mesh, e)) > sharp) out.isFeatureEdge[e] = 1;
+    if (options.featureCurves && std::abs(dihedralAngle(mesh, e)) > sharp) out.isFeatureEdge[e] = 1;
   }
 }
 
@@ -380,7 +380,7 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
   d.sharpEdges();
   if (options.minSharpComponentEdges > 1) d.dropSmallSharpComponents();
   d.countSharpEdges();
-  d.addUserEdges(userFeatureEdges);
+  if (options.featureCurves) d.addUserEdges(userFeatureEdges);
   d.listFeatureEdges();
   d.featureCorners();
   reportProgress(progress, stage, 0.2);

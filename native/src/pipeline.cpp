@@ -509,10 +509,11 @@ double peakRssMb() {
 namespace {
 
 /// runPipeline's stages; a non-empty `remeshReason` makes it the retry on a remeshed copy (layOutRemeshed), with
-/// the finer grids of the parametrization if `finerGrids` (the first layout had none).
+/// the finer grids of the parametrization if `finerGrids` (the first layout had none). `mayGiveUpFeatures`: a
+/// failed parametrization may end in solveWithoutFeatures (not in the retry of a layout that only left holes).
 LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                     const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
-                    const std::string& remeshReason, bool finerGrids = false);
+                    const std::string& remeshReason, bool finerGrids = false, bool mayGiveUpFeatures = true);
 
 /// Whether a layout whose parametrization failed or whose fine quads have holes may be tried on a remeshed copy:
 /// remesh 'auto', a mesh not remeshed already, and stages after the fine quads asked for.
@@ -538,7 +539,7 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
     // One round of finer grids per mesh: the retry gets them when the first layout, a midpoint-refined coarse mesh,
     // went without (its needles stay needles at every grid); such meshes are small, so they are cheap there.
     const bool firstWithout = first.refinement && first.refinement->levels > 0;
-    LayoutResult retry = layOut(V, F, options, userFeatureEdges, progress, reason, firstWithout);
+    LayoutResult retry = layOut(V, F, options, userFeatureEdges, progress, reason, firstWithout, !failure.empty());
     const int retryHoles = retry.quads ? retry.quads->droppedCells : 0;
     if (!failure.empty() || retryHoles < holes) return retry;
     why = "it left " + std::to_string(retryHoles) + " holes";
@@ -552,9 +553,42 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
   return std::nullopt;
 }
 
+/// The last resort of a parametrization that failed (`failure`) with features, on a mesh that is not laid out again
+/// remeshed (it is the remeshed copy, or it may not be remeshed): the features, the field and the parametrization again
+/// on the same triangles with no feature curve (sharp and user-marked edges) and no salient ridge, the field following
+/// the smoothed curvature alone, with a warning that says so. The facets of a coarse mesh under Blender's Subdivision
+/// Surface bend by 30-90 degrees each: half of a subdivided cone's edges are sharp, and its creases are ridges too; such
+/// a net of constraints (or CAD feature curves at the limits of the grid) can leave every attempt folded where the
+/// field without them is smooth. Returns the options the parametrization ran with, or nullopt when there was nothing
+/// to give up (the caller rethrows `failure`); a failure without them propagates.
+std::optional<ParametrizationOptions> solveWithoutFeatures(LayoutResult& result, const PipelineOptions& options,
+                                                           Stage until, const ProgressCallback& progress, int halvings,
+                                                           const std::string& failure) {
+  const size_t curves = result.features ? result.features->featureEdges.size() : 0;
+  const auto ridges = result.features ? std::count(result.features->isSalient.begin(),
+                                                   result.features->isSalient.end(), 1) : 0;
+  if (curves == 0 && ridges == 0) return std::nullopt;
+  FeatureOptions without = options.features;
+  without.featureCurves = false;
+  without.ridgeThreshold = 0;
+  result.features = detectFeatures(result.mesh, without, RowMatrixXi(0, 2), progress);
+  result.field = computeCrossField(result.mesh, *result.features, options.field, progress);
+  result.warnings.push_back(failure + "; solved again without features (" + std::to_string(curves) +
+                            " feature curve edges, " + std::to_string(ridges) +
+                            " salient ridge vertices), which no fold-free parametrization followed");
+  auto& stats = result.stats;
+  stats["dropped_feature_edges"] = curves;
+  stats["dropped_salient_vertices"] = ridges;
+  stats["feature_edges"] = 0;
+  stats["salient_vertices"] = 0;
+  stats["singularities"] = result.field->singularities.size();
+  stats["index_sum"] = result.field->indexSum;
+  return runParametrization(result, options.param, until, progress, halvings);
+}
+
 LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                     const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
-                    const std::string& remeshReason, bool finerGrids) {
+                    const std::string& remeshReason, bool finerGrids, bool mayGiveUpFeatures) {
   const Stage until = options.until ? *options.until : lastImplementedStage();
   TMESH_REQUIRE(int(until) <= int(lastImplementedStage()),
                 "stage '" << stageName(until) << "' is not implemented yet (the last implemented stage is '"
@@ -625,8 +659,15 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     try {
       effective.param = runParametrization(result, options.param, until, progress, halvings);
     } catch (const AlgorithmFailure& e) {
-      if (!mayRetry) throw;
-      failure = e.what();
+      if (mayRetry) {
+        failure = e.what();
+      } else if (std::optional<ParametrizationOptions> used =
+                     mayGiveUpFeatures ? solveWithoutFeatures(result, options, until, progress, halvings, e.what())
+                                       : std::nullopt) {
+        effective.param = *used;
+      } else {
+        throw;
+      }
     }
     if (mayRetry && (!failure.empty() || result.quads->droppedCells > 0)) {
       timer.stop();

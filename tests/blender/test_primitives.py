@@ -24,11 +24,9 @@ PRIMITIVES = {
     "torus": lambda: bpy.ops.mesh.primitive_torus_add(),
     "suzanne": lambda: bpy.ops.mesh.primitive_monkey_add(),
 }
-# Not yet laid out in full (issue 24, "hard shapes" and "no holes"): the subdivided cone folds the parametrization on
-# its triangles as given and on a remeshed copy; Suzanne's thin coarse parts leave a few grid cells as holes. strict:
-# the day one of them passes, the mark must go.
+# Not yet laid out in full (issue 24, "no holes"): Suzanne's head leaves a grid cell around a fold as a hole. strict:
+# the day it passes, the mark must go. (The subdivided cone is laid out without its features, the last resort.)
 KNOWN_FAILURES = {
-    ("cone", 2): "parametrization folds",
     ("suzanne", 0): "holes",
 }
 CASES = [

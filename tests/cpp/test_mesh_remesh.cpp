@@ -273,3 +273,39 @@ TEST(Remesh, ConeWithAnApexFanIsLaidOutAgainRemeshed) {
   expectCovered(r);
   EXPECT_GT(r.stats["patches"].get<int>(), 1);
 }
+
+TEST(Remesh, FeatureCurvesOffAreNoConstraintsButStayInTheRemeshedShape) {
+  // FeatureOptions::featureCurves false (CLI --no-feature-curves): no sharp edge constrains the field; a remeshed
+  // copy still keeps them as polylines, so that it has the shape of the caller's surface.
+  const auto [V, F] = subdividedCone(12, 2);
+  PipelineOptions o;
+  o.until = Stage::Field;
+  o.mesh.remesh = RemeshPolicy::Always;
+  const LayoutResult with = runPipeline(V, F, o);
+  ASSERT_TRUE(with.features);
+  EXPECT_GT(with.features->featureEdges.size(), 0u);
+  o.features.featureCurves = false;
+  const LayoutResult without = runPipeline(V, F, o);
+  ASSERT_TRUE(without.features);
+  EXPECT_EQ(without.features->featureEdges.size(), 0u);
+  EXPECT_EQ(without.features->sharpEdgeCount, 0);
+  EXPECT_EQ(without.mesh.V, with.mesh.V); // the same remeshed copy
+  EXPECT_EQ(without.mesh.F, with.mesh.F);
+}
+
+TEST(Remesh, SubdividedConeIsLaidOutWithoutFeaturesAsTheLastResort) {
+  // Blender's cone with 12 segments under Subdivision Surface 2: its facets bend by more than 35 degrees, and the
+  // net of sharp edges and ridges leaves every attempt folded, on the triangles as given and on the remeshed copy;
+  // the last resort gives the features up and lays the copy out without them.
+  const auto [V, F] = subdividedCone(12, 2);
+  LayoutResult r;
+  ASSERT_NO_THROW(r = runPipeline(V, F, PipelineOptions{}));
+  EXPECT_TRUE(hasWarning(r, "solved again without features"));
+  ASSERT_TRUE(r.stats.contains("dropped_feature_edges"));
+  EXPECT_GT(r.stats["dropped_feature_edges"].get<int>(), 0);
+  ASSERT_TRUE(r.features && r.param && r.quads && r.tmesh);
+  EXPECT_TRUE(r.features->featureEdges.empty());
+  EXPECT_EQ(r.param->flippedTriangles, 0);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  expectCovered(r);
+}

@@ -325,11 +325,12 @@ TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
   EXPECT_EQ(r.quads->droppedCells, 0);
   EXPECT_EQ(r.quads->defectVertices, 0);
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
-  // KNOWN: one triangle of 22567 is left in no patch by the T-mesh stage (at a snapped tip?); was 18 before.
+  // Every triangle in a patch: one of 22567, next to a snapped tip, has its centroid where no trace reaches its
+  // cell's centre; it takes the quad of the nearest cell around it that has one.
   int uncovered = 0;
   for (int f = 0; f < r.mesh.numFaces(); ++f)
     uncovered += r.trianglePatches->patch[f] < 0;
-  EXPECT_LE(uncovered, r.mesh.numFaces() / 1000);
+  EXPECT_EQ(uncovered, 0);
 }
 
 TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshGetsTheFinerGrids) {

@@ -3,11 +3,15 @@
 #include "tmesh/mesh.h"
 
 #include <gtest/gtest.h>
+#include <opensubdiv/far/primvarRefiner.h>
+#include <opensubdiv/far/topologyDescriptor.h>
+#include <opensubdiv/far/topologyRefinerFactory.h>
 
 #include <cmath>
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <memory>
 #include <string>
 #include <tuple>
 #include <utility>
@@ -152,6 +156,67 @@ inline MeshArrays subdivideMidpoint(const RowMatrixXd& V0, RowMatrixXi F, int le
   }
   RowMatrixXd V(pts.size(), 3);
   for (size_t i = 0; i < pts.size(); ++i) V.row(i) = pts[i];
+  return {V, F};
+}
+
+/// Blender's cone (Add > Mesh > Cone: `segments` base vertices on the unit circle at z = -1, the apex at z = 1, the
+/// base an n-gon) under a Subdivision Surface modifier of `levels` (Catmull-Clark by OpenSubdiv, vertices on the
+/// limit surface as Blender puts them), each quad split along its first diagonal as Blender's loop triangles are.
+inline MeshArrays subdividedCone(int segments, int levels) {
+  namespace Far = OpenSubdiv::Far;
+  std::vector<double> points;
+  for (int i = 0; i < segments; ++i) {
+    const double a = 2 * M_PI * i / segments;
+    points.insert(points.end(), {-std::sin(a), std::cos(a), -1.0}); // Blender starts at +y, turning to -x
+  }
+  points.insert(points.end(), {0.0, 0.0, 1.0});
+  std::vector<int> sizes, indices;
+  for (int i = 0; i < segments; ++i) {
+    sizes.push_back(3);
+    indices.insert(indices.end(), {i, (i + 1) % segments, segments});
+  }
+  sizes.push_back(segments);
+  for (int i = segments - 1; i >= 0; --i) indices.push_back(i); // the base, facing down
+  Far::TopologyDescriptor desc;
+  desc.numVertices = segments + 1;
+  desc.numFaces = int(sizes.size());
+  desc.numVertsPerFace = sizes.data();
+  desc.vertIndicesPerFace = indices.data();
+  using Factory = Far::TopologyRefinerFactory<Far::TopologyDescriptor>;
+  std::unique_ptr<Far::TopologyRefiner> refiner(
+      Factory::Create(desc, Factory::Options(OpenSubdiv::Sdc::SCHEME_CATMARK, OpenSubdiv::Sdc::Options())));
+  Far::TopologyRefiner::UniformOptions uniform(levels);
+  uniform.fullTopologyInLastLevel = true; // the limit needs the last level's edges too
+  refiner->RefineUniform(uniform);
+  struct Point {
+    double x[3] = {0, 0, 0};
+    void Clear() { x[0] = x[1] = x[2] = 0; }
+    void AddWithWeight(const Point& p, double w) {
+      for (int k = 0; k < 3; ++k) x[k] += w * p.x[k];
+    }
+  };
+  std::vector<Point> level(points.size() / 3);
+  for (size_t i = 0; i < level.size(); ++i)
+    for (int k = 0; k < 3; ++k) level[i].x[k] = points[3 * i + size_t(k)];
+  Far::PrimvarRefinerReal<double> primvar(*refiner);
+  for (int l = 1; l <= levels; ++l) {
+    std::vector<Point> next(size_t(refiner->GetLevel(l).GetNumVertices()));
+    Point* dst = next.data();
+    primvar.Interpolate(l, level.data(), dst);
+    level = std::move(next);
+  }
+  std::vector<Point> limit(level.size());
+  Point* dst = limit.data();
+  primvar.Limit(level.data(), dst);
+  const Far::TopologyLevel& last = refiner->GetLevel(levels);
+  RowMatrixXd V(Eigen::Index(limit.size()), 3);
+  for (size_t i = 0; i < limit.size(); ++i) V.row(Eigen::Index(i)) << limit[i].x[0], limit[i].x[1], limit[i].x[2];
+  RowMatrixXi F(2 * last.GetNumFaces(), 3);
+  for (int f = 0; f < last.GetNumFaces(); ++f) {
+    const Far::ConstIndexArray q = last.GetFaceVertices(f);
+    F.row(2 * f) << q[0], q[1], q[2];
+    F.row(2 * f + 1) << q[0], q[2], q[3];
+  }
   return {V, F};
 }
 

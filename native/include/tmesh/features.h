@@ -27,6 +27,10 @@ namespace tmesh {
 struct FeatureOptions {
   /// Dihedral angle in degrees: interior edges bending more than this are sharp feature edges.
   double sharpAngleDegrees = kDefaultSharpAngleDegrees;
+  /// Whether sharp and user-marked edges are feature curves at all. The pipeline's last resort turns it off: when no
+  /// parametrization with the feature curves is fold-free, the layout gives them up (boundaries and salient ridges
+  /// stay).
+  bool featureCurves = true;
   /// Ridge strength threshold (dimensionless, scale-independent); vertices on ridges/valleys stronger than this are
   /// salient. 0 disables salient detection.
   double ridgeThreshold = 1.0;

@@ -29,7 +29,9 @@ struct QuadMesh {
   Eigen::VectorXi vertexValence; ///< #QV: number of quads around each vertex
   std::vector<int> singularVertices;     ///< quad vertices whose valence is not 4 (interior) / not 2 (boundary)
   std::vector<std::vector<int>> triangleQuads; ///< #F: quads overlapping each input triangle
-  Eigen::VectorXi triangleQuad;  ///< #F: quad holding the centroid of each input triangle
+  Eigen::VectorXi triangleQuad;  ///< #F: quad holding the centroid of each input triangle (where the centroid's
+                                 ///<   cell is no quad or its centre cannot be reached, the nearest of the 8 cells
+                                 ///<   around it that is; -1 if none is)
   RowMatrixXd triangleCornerInQuad; ///< #F*3 by 2: corner k of triangle f (row 3 f + k) in the local frame of
                                     ///<   triangleQuad[f]: corner 0 of the quad at (0, 0), corner 1 at (1, 0),
                                     ///<   corner 3 at (0, 1); values outside [0, 1] where the triangle leaves the quad

@@ -2,6 +2,8 @@
 // triangles' quads and the quad vertices; run() calls every step in order.
 #include "quad_mesh/extractor.h"
 
+#include <algorithm>
+#include <array>
 #include <sstream>
 
 namespace tmesh::qex {
@@ -243,21 +245,32 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
     if (f % 4096 == 0) reportProgress(progress_, "quad extraction", 0.85 + 0.1 * f / nF_);
     P2 sum = corner(f, 0) + corner(f, 1) + corner(f, 2);
     TMESH_CHECK(sum.x % 3 == 0 && sum.y % 3 == 0, "centroid not exact");
-    P2 cen{sum.x / 3, sum.y / 3};
-    P2 cell{floorDiv(cen.x, kUnit), floorDiv(cen.y, kUnit)};
-    P2 target{cell.x * kUnit + kHalf, cell.y * kUnit + kHalf};
+    const P2 cen{sum.x / 3, sum.y / 3};
+    const P2 cell{floorDiv(cen.x, kUnit), floorDiv(cen.y, kUnit)};
+    // The quad of the cell around the centroid; where that cell is no quad (a hole, or its centre lies past a
+    // boundary or a branch point the trace cannot pass), the nearest of the cells around it that is one.
+    std::array<P2, 9> targets;
+    for (int k = 0; k < 9; ++k)
+      targets[size_t(k)] = {(cell.x + k % 3 - 1) * kUnit + kHalf, (cell.y + k / 3 - 1) * kUnit + kHalf};
+    const auto dist2 = [&](const P2& t) { return (t.x - cen.x) * (t.x - cen.x) + (t.y - cen.y) * (t.y - cen.y); };
+    std::stable_sort(targets.begin(), targets.end(), [&](const P2& a, const P2& b) { return dist2(a) < dist2(b); });
     TraceOut out;
-    if (cen == target) {
-      out.end = classify(f, cen);
-    } else {
-      Walk w;
-      w.f = f, w.mode = 0, w.X = cen, w.Y = target;
-      if (!trace(w, out, nullptr)) continue;
+    const Centre* centre = nullptr;
+    for (const P2& target : targets) {
+      if (cen == target) {
+        out = TraceOut();
+        out.end = classify(f, cen);
+      } else {
+        Walk w;
+        w.f = f, w.mode = 0, w.X = cen, w.Y = target;
+        if (!trace(w, out, nullptr)) continue;
+      }
+      centre = centreOf(keyOf(out.end));
+      if (centre && centre->q >= 0) break;
+      centre = nullptr;
     }
-    const Centre* centre = centreOf(keyOf(out.end));
     if (!centre) continue;
-    int q = centre->q;
-    if (q < 0) continue;
+    const int q = centre->q;
     Xf total = compose(centre->xf, compose(toKeyChart(out.end), out.acc));
     qm.triangleQuad[f] = q;
     for (int k = 0; k < 3; ++k) {
