@@ -399,10 +399,16 @@ void runAlignment(LayoutResult& result, const PipelineOptions& options, Stage un
                               {"conflict", a.droppedConflict},
                               {"trace", a.traceFailures}};
   }
-  if (result.quads && result.quads->droppedCells > 0)
-    result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->droppedCells) +
-                              " grid cells around " + std::to_string(result.quads->defectVertices) +
-                              " parametrization defects were left as holes");
+  if (result.quads && result.quads->droppedCells > 0) {
+    const Eigen::VectorXi& tq = result.quads->triangleQuad;
+    const long inNone = std::count(tq.data(), tq.data() + tq.size(), -1);
+    result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->droppedCells) + " grid cells around " +
+                              std::to_string(result.quads->defectVertices) +
+                              " parametrization defects were left as holes (" +
+                              (inNone == 0 ? std::string("their triangles are in the quads next to them")
+                                           : std::to_string(inNone) + " triangles are in no quad") +
+                              ")");
+  }
 }
 
 /// The stages from `from` (TMesh, Optimize or Fit) to `until` on a result whose earlier stages ran. Records where each

@@ -24,11 +24,10 @@ PRIMITIVES = {
     "torus": lambda: bpy.ops.mesh.primitive_torus_add(),
     "suzanne": lambda: bpy.ops.mesh.primitive_monkey_add(),
 }
-# Not yet laid out in full (issue 24, "no holes"): Suzanne's head leaves a grid cell around a fold as a hole. strict:
-# the day it passes, the mark must go. (The subdivided cone is laid out without its features, the last resort.)
-KNOWN_FAILURES = {
-    ("suzanne", 0): "holes",
-}
+# Not yet laid out in full (issue 24): none. (The subdivided cone is laid out without its features, the last resort;
+# Suzanne's head leaves one grid cell around a fold as a hole, whose triangles are in the quads next to it.) strict:
+# the day a marked case passes, the mark must go.
+KNOWN_FAILURES = {}
 CASES = [
     pytest.param(name, level, marks=pytest.mark.xfail(reason=KNOWN_FAILURES[(name, level)], strict=True))
     if (name, level) in KNOWN_FAILURES
