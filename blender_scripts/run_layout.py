@@ -63,6 +63,8 @@ def parse_args(argv):
                    help="isotropic remeshing of a copy, feature curves kept: auto (a mesh of slivers, or a "
                    "layout that fails or leaves holes on the given triangles), always, never")
     p.add_argument("--max-stiffening", type=int, default=d["max_stiffening"], help=valid("max_stiffening"))
+    p.add_argument("--no-feature-curves", dest="feature_curves", action="store_false",
+                   help="sharp and marked edges are no curves the patches follow")
     p.add_argument("--no-align", dest="align_singularities", action="store_false",
                    help="no singularity alignment (one parametrization solve)")
     p.add_argument("--align-aspect", type=float, default=d["align_aspect"],
@@ -104,7 +106,7 @@ def child_argv(args, path, out_dir):
     flags = ((not args.repair, "--no-repair"), (not args.use_marked_sharp, "--no-marked-sharp"),
              (args.use_marked_seams, "--marked-seams"), (args.use_marked_creases, "--marked-creases"),
              (args.polygons, "--polygons"), (not args.render, "--no-render"),
-             (not args.align_singularities, "--no-align"))
+             (not args.align_singularities, "--no-align"), (not args.feature_curves, "--no-feature-curves"))
     return argv + [flag for on, flag in flags if on]
 
 
@@ -129,6 +131,7 @@ def settings_from_args(args):
             "until": args.until,
             "repair": args.repair,
             "sharp_angle_degrees": args.sharp_angle,
+            "feature_curves": args.feature_curves,
             "ridge_threshold": args.ridge_threshold,
             "salient_weight": args.salient_weight,
             "param_unit": args.param_unit,

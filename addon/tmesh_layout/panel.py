@@ -22,7 +22,10 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         col = layout.column()
         col.prop(settings, "until")
         col.prop(settings, "repair")
-        col.prop(settings, "sharp_angle_degrees")
+        col.prop(settings, "feature_curves")
+        row = col.row()
+        row.enabled = settings.feature_curves
+        row.prop(settings, "sharp_angle_degrees")
         col.prop(settings, "ridge_threshold")
         col.prop(settings, "salient_weight")
         col.prop(settings, "param_unit")

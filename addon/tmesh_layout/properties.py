@@ -38,6 +38,12 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         default=_D["sharp_angle_degrees"],
         **_B("sharp_angle_degrees"),
     )
+    feature_curves: BoolProperty(
+        name="Feature Curves",
+        description="Sharp and marked edges are curves the patches follow (off: only the boundaries and the "
+        "curvature; the layout turns them off by itself when no fold-free map follows them)",
+        default=_D["feature_curves"],
+    )
     ridge_threshold: FloatProperty(
         name="Ridge Threshold",
         description="Threshold of the ridge/valley feature detection (0 disables curvature features)",

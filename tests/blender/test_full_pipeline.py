@@ -238,6 +238,28 @@ def test_later_settings_reuse_the_parametrization(scene):
     assert not other.reused and "rerun_from" not in other.result.stats
 
 
+def test_feature_curves_setting_reaches_the_native_run(scene):
+    """Feature Curves off: the cube's sharp edges constrain nothing (the field follows its curvature alone)."""
+    from tmesh_layout import job
+    from tmesh_layout.properties import settings_dict
+
+    bpy.ops.mesh.primitive_cube_add()
+    obj = bpy.context.active_object
+    job.clear_cache()
+    settings = scene.tmesh_layout
+    settings.until = "field"
+    assert settings.feature_curves  # on by default, like the native option
+    with_curves = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    with_curves.run()
+    assert with_curves.result.stats["feature_edges"] > 0
+    settings.feature_curves = False
+    without = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    without.run()
+    assert not without.reused
+    assert without.result.stats["feature_edges"] == 0
+    assert without.result.stats["triangles"] == with_curves.result.stats["triangles"]
+
+
 def test_align_singularities_setting_reaches_the_native_run(scene):
     from tmesh_layout import job
     from tmesh_layout.properties import settings_dict
