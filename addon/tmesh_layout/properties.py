@@ -40,8 +40,9 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
     )
     feature_curves: BoolProperty(
         name="Feature Curves",
-        description="Sharp and marked edges are curves the patches follow (off: only the boundaries and the "
-        "curvature; the layout turns them off by itself when no fold-free map follows them)",
+        description="Sharp and marked edges are curves the patches follow (off: only the boundaries, the curvature "
+        "and its ridges; with Ridge Threshold 0 too, the quickest layout of a coarse subdivided model; the layout "
+        "turns both off by itself when no fold-free map follows them)",
         default=_D["feature_curves"],
     )
     ridge_threshold: FloatProperty(
