@@ -127,7 +127,8 @@ ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
 # Settings the stages up to the first fine quad mesh depend on (the feature-marking ones change the feature edges
 # passed in); the others (alignment, optimization, fit, what is written) can reuse an earlier parametrization.
 EARLY_KEYS = ("repair", "min_triangles", "remesh", "sharp_angle_degrees", "feature_curves", "ridge_threshold",
-              "salient_weight", "param_unit", "max_stiffening", "use_marked_sharp", "use_marked_seams", "use_marked_creases", "crease_threshold")
+              "salient_weight", "param_unit", "max_stiffening", "use_marked_sharp", "use_marked_seams",
+              "use_marked_creases", "crease_threshold")
 # Settings of the align stage: when only these (and later ones) change, the first parametrization is reused.
 ALIGN_KEYS = ("align_singularities", "align_aspect")
 

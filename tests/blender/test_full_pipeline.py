@@ -194,15 +194,23 @@ def test_rerun_replaces_result_and_quads(scene):
     assert sorted(o.name for o in bpy.data.objects) == sorted([obj.name, obj.name + "_tmesh"])
 
 
+def run_job(obj, settings):
+    """The add-on's job on obj with the scene's settings, prepared and run as the operator does; returns it."""
+    from tmesh_layout import job
+    from tmesh_layout.properties import settings_dict
+
+    prepared = job.prepare_job(bpy.context, obj, settings_dict(settings))
+    prepared.run()
+    return prepared
+
+
 def fresh_run_matching(obj, settings, reused, keys):
     """Runs the job again from an empty cache with the same settings; its stats under `keys` must equal those of the
     `reused` result (a rerun from a later stage). Returns the fresh result."""
     from tmesh_layout import job
-    from tmesh_layout.properties import settings_dict
 
     job.clear_cache()
-    fresh = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    fresh.run()
+    fresh = run_job(obj, settings)
     assert not fresh.reused
     for key in keys:
         assert reused.stats[key] == fresh.result.stats[key], key
@@ -211,7 +219,6 @@ def fresh_run_matching(obj, settings, reused, keys):
 
 def test_later_settings_reuse_the_parametrization(scene):
     from tmesh_layout import job
-    from tmesh_layout.properties import settings_dict
 
     bpy.ops.mesh.primitive_cube_add(size=2.0)
     obj = bpy.context.active_object
@@ -219,13 +226,11 @@ def test_later_settings_reuse_the_parametrization(scene):
     job.clear_cache()
     settings = scene.tmesh_layout
     settings.until = "ALL"
-    first_job = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    first_job.run()
+    first_job = run_job(obj, settings)
     assert not first_job.reused
     # Only an optimization setting changes: the field and parametrization are reused.
     settings.max_aspect = 2.0
-    again = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    again.run()
+    again = run_job(obj, settings)
     assert again.reused and again.result.stats["rerun_from"] == "tmesh"
     assert again.result.stats["seconds"]["param"] == first_job.result.stats["seconds"]["param"]
     # ... and gives what a full run with those settings gives.
@@ -233,15 +238,13 @@ def test_later_settings_reuse_the_parametrization(scene):
     assert np.array_equal(again.result.triangle_patch, fresh.triangle_patch)
     # An early setting changes: everything runs again.
     settings.sharp_angle_degrees = 50.0
-    other = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    other.run()
+    other = run_job(obj, settings)
     assert not other.reused and "rerun_from" not in other.result.stats
 
 
 def test_feature_curves_setting_reaches_the_native_run(scene):
     """Feature Curves off: the cube's sharp edges constrain nothing (the field follows its curvature alone)."""
     from tmesh_layout import job
-    from tmesh_layout.properties import settings_dict
 
     bpy.ops.mesh.primitive_cube_add()
     obj = bpy.context.active_object
@@ -249,12 +252,10 @@ def test_feature_curves_setting_reaches_the_native_run(scene):
     settings = scene.tmesh_layout
     settings.until = "field"
     assert settings.feature_curves  # on by default, like the native option
-    with_curves = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    with_curves.run()
+    with_curves = run_job(obj, settings)
     assert with_curves.result.stats["feature_edges"] > 0
     settings.feature_curves = False
-    without = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    without.run()
+    without = run_job(obj, settings)
     assert not without.reused
     assert without.result.stats["feature_edges"] == 0
     assert without.result.stats["triangles"] == with_curves.result.stats["triangles"]
@@ -262,7 +263,6 @@ def test_feature_curves_setting_reaches_the_native_run(scene):
 
 def test_align_singularities_setting_reaches_the_native_run(scene):
     from tmesh_layout import job
-    from tmesh_layout.properties import settings_dict
 
     # An icosphere from arrays: the same input in every Blender session (a UV sphere primitive is numbered differently
     # per session, and its alignment need not apply).
@@ -271,23 +271,20 @@ def test_align_singularities_setting_reaches_the_native_run(scene):
     settings = scene.tmesh_layout
     settings.until = "tmesh"
     assert settings.align_singularities  # on by default, like the native option
-    aligned = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    aligned.run()
+    aligned = run_job(obj, settings)
     stats = aligned.result.stats
     assert "align_pairs" in stats and stats["align_pairs"] > 0
     assert stats["align_applied"] and stats["align_constraints"] >= stats["aligned_pairs"] > 0
     assert stats["align_graph_aligned_after"] > stats["align_graph_aligned_before"]
     # Only an alignment setting changes: the first parametrization is reused, the alignment runs again.
     settings.align_aspect = 1000.0  # only pairs already aligned qualify
-    strict = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    strict.run()
+    strict = run_job(obj, settings)
     assert strict.reused and strict.result.stats["rerun_from"] == "align"
     assert strict.result.stats["seconds"]["param"] == stats["seconds"]["param"]
     assert strict.result.stats["align_constraints"] < stats["align_constraints"]
     # Switched off: the first parametrization as it was, without the second solve.
     settings.align_singularities = False
-    plain = job.prepare_job(bpy.context, obj, settings_dict(settings))
-    plain.run()
+    plain = run_job(obj, settings)
     assert plain.reused and plain.result.stats["rerun_from"] == "align"
     assert "align_pairs" not in plain.result.stats and "align" not in plain.result.stats["seconds"]
     # The applied alignment moved cones: the maps differ (a count such as T-joints need not).

@@ -27,9 +27,8 @@ namespace tmesh {
 struct FeatureOptions {
   /// Dihedral angle in degrees: interior edges bending more than this are sharp feature edges.
   double sharpAngleDegrees = kDefaultSharpAngleDegrees;
-  /// Whether sharp and user-marked edges are feature curves at all. The pipeline's last resort turns it off: when no
-  /// parametrization with the feature curves is fold-free, the layout gives them up (boundaries and salient ridges
-  /// stay).
+  /// Whether sharp and user-marked edges are feature curves at all (off: boundaries and salient ridges only). The
+  /// pipeline's last resort turns it off, and the ridges too, when no parametrization with them is fold-free.
   bool featureCurves = true;
   /// Ridge strength threshold (dimensionless, scale-independent); vertices on ridges/valleys stronger than this are
   /// salient. 0 disables salient detection.

@@ -249,25 +249,31 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
     const P2 cell{floorDiv(cen.x, kUnit), floorDiv(cen.y, kUnit)};
     // The quad of the cell around the centroid; where that cell is no quad (a hole, or its centre lies past a
     // boundary or a branch point the trace cannot pass), the nearest of the cells around it that is one.
-    std::array<P2, 9> targets;
-    for (int k = 0; k < 9; ++k)
-      targets[size_t(k)] = {(cell.x + k % 3 - 1) * kUnit + kHalf, (cell.y + k / 3 - 1) * kUnit + kHalf};
-    const auto dist2 = [&](const P2& t) { return (t.x - cen.x) * (t.x - cen.x) + (t.y - cen.y) * (t.y - cen.y); };
-    std::stable_sort(targets.begin(), targets.end(), [&](const P2& a, const P2& b) { return dist2(a) < dist2(b); });
     TraceOut out;
-    const Centre* centre = nullptr;
-    for (const P2& target : targets) {
+    const auto quadCentre = [&](int di, int dj) -> const Centre* {
+      const P2 target{(cell.x + di) * kUnit + kHalf, (cell.y + dj) * kUnit + kHalf};
       if (cen == target) {
         out = TraceOut();
         out.end = classify(f, cen);
       } else {
         Walk w;
         w.f = f, w.mode = 0, w.X = cen, w.Y = target;
-        if (!trace(w, out, nullptr)) continue;
+        if (!trace(w, out, nullptr)) return nullptr;
       }
-      centre = centreOf(keyOf(out.end));
-      if (centre && centre->q >= 0) break;
-      centre = nullptr;
+      const Centre* c = centreOf(keyOf(out.end));
+      return c && c->q >= 0 ? c : nullptr;
+    };
+    const Centre* centre = quadCentre(0, 0);
+    if (!centre) {
+      std::array<std::pair<i64, int>, 8> around; // (squared distance of the cell centre, 3 (dj + 1) + di + 1)
+      for (int k = 0, n = 0; k < 9; ++k) {
+        if (k == 4) continue;
+        const i64 dx = (cell.x + k % 3 - 1) * kUnit + kHalf - cen.x, dy = (cell.y + k / 3 - 1) * kUnit + kHalf - cen.y;
+        around[size_t(n++)] = {dx * dx + dy * dy, k};
+      }
+      std::sort(around.begin(), around.end());
+      for (const auto& [d2, k] : around)
+        if ((centre = quadCentre(k % 3 - 1, k / 3 - 1))) break;
     }
     if (!centre) continue;
     const int q = centre->q;
