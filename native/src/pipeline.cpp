@@ -182,6 +182,15 @@ std::string flippedMessage(const Mesh& mesh, const std::vector<int>& flipped) {
   return os.str();
 }
 
+/// The message for a fold-free parametrization whose fine quad mesh has no quad at all (every grid cell is a hole:
+/// a needle whose width is below the grid unit, or a surface too small for it), which no later stage can use.
+std::string emptyQuadsMessage(const QuadMesh& quads) {
+  const std::string cut = quads.droppedCells > 0 ? std::to_string(quads.droppedCells) + " grid cells are cut by it"
+                                                 : "it is smaller than one grid cell";
+  return "fine quad mesh: the fold-free parametrization holds no whole grid cell (" + cut +
+         "); the surface is too narrow for the grid";
+}
+
 /// The param stage: the parametrization and its fine quads. When the attempt chain ends without a fold-free map (or
 /// fails) and later stages need the quads, the last resort is a finer grid: the unit is halved (four times the fine
 /// quads) and the chain runs again, with a warning, at most twice and while the finer grid stays small enough that
@@ -199,9 +208,11 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
       const std::vector<int> flipped = flippedTriangles(result.mesh, result.param->uv);
       if (flipped.empty()) {
         result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
-        break;
+        if (result.quads->Q.rows() > 0) break;
+        failure = emptyQuadsMessage(*result.quads);
+      } else {
+        failure = flippedMessage(result.mesh, flipped);
       }
-      failure = flippedMessage(result.mesh, flipped);
     } catch (const AlgorithmFailure& e) {
       failure = e.what();
     }

@@ -265,6 +265,35 @@ TEST(LoosePartsTest, TheOrderOfComponentsDoesNotChangeTheLayout) {
   EXPECT_EQ(ra.tmesh->patches.size(), rb.tmesh->patches.size());
 }
 
+TEST(LoosePartsTest, ANeedleTooNarrowForAnyGridFailsAloneAndSaysSo) {
+  // A cube and a loose needle triangle (corners of 0.2, 11.6 and 168 degrees: a CAD sliver cut loose by the
+  // non-manifold repair, as on the corpus's office chair). The needle's fold-free map has no whole grid cell at any
+  // unit; that is its own failure with a message that says so, not a failed check of a later stage.
+  const auto [V1, F1] = blenderCube();
+  RowMatrixXd V(11, 3);
+  V << V1, Eigen::RowVector3d(-19.6277, 16.207, 44.1432), Eigen::RowVector3d(-19.6277, 16.2052, 45.4356),
+      Eigen::RowVector3d(-19.6277, 16.201, 45.415);
+  RowMatrixXi F(13, 3);
+  F << F1, Eigen::RowVector3i(8, 9, 10);
+  const LayoutResult r = runPipeline(V, F);
+  ASSERT_EQ(r.parts.size(), 2u);
+  ASSERT_TRUE(r.parts[0].result) << r.parts[0].error;
+  EXPECT_EQ(r.parts[0].result->stats["patches"], 6);
+  if (!r.parts[1].result) {
+    EXPECT_NE(r.parts[1].error.find("fine quad mesh: the fold-free parametrization holds no whole grid cell"),
+              std::string::npos)
+        << r.parts[1].error;
+    const auto warned = std::find_if(r.warnings.begin(), r.warnings.end(), [](const std::string& w) {
+      return w.find("component 2 of 2 (1 triangles") != std::string::npos && w.find("has no layout") != std::string::npos;
+    });
+    EXPECT_NE(warned, r.warnings.end());
+  } else {
+    EXPECT_GT(r.parts[1].result->quads->Q.rows(), 0);
+  }
+  ASSERT_TRUE(r.tmesh && r.quads);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+}
+
 namespace {
 
 /// A CAD-style tessellation: an n-sided prism whose sides are split into two triangles each and whose caps are fans
