@@ -131,6 +131,14 @@ struct PyResult {
     if (!result->quads) return py::none();
     return toArray<int>(result->quads->Q.data(), result->quads->Q.rows(), 4);
   }
+  /// Per fine quad: the triangle holding its centre, in the caller's (or the refined mesh's) triangle order.
+  py::object quadTriangle() const {
+    if (!result->quads) return py::none();
+    const auto& origin = result->mesh.faceOrigin;
+    std::vector<int> out;
+    for (Eigen::Index q = 0; q < result->quads->quadFace.size(); ++q) out.push_back(origin[result->quads->quadFace[q]]);
+    return toArray<int>(out.data(), py::ssize_t(out.size()), 0);
+  }
   py::object fitControlPoints() const {
     if (!result->fit) return py::none();
     const RowMatrixXd& P = result->fit->controlPoints;
@@ -156,6 +164,20 @@ struct PyResult {
     std::vector<int> out;
     for (const auto& q : result->tmesh->quadPatch) out.push_back(q.patch);
     return toArray<int>(out.data(), py::ssize_t(out.size()), 0);
+  }
+  /// Per fine quad corner (row 4 q + c): its patch-local (s, t), in the units of patch_sizes (NaN outside a patch).
+  py::object quadPatchSt() const {
+    if (!result->tmesh) return py::none();
+    constexpr int P[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+    std::vector<double> out;
+    for (const auto& q : result->tmesh->quadPatch)
+      for (int c = 0; c < 4; ++c) {
+        const int* corner = P[((c - q.rotation) % 4 + 4) % 4];
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        out.push_back(q.patch >= 0 ? q.s + corner[0] : nan);
+        out.push_back(q.patch >= 0 ? q.t + corner[1] : nan);
+      }
+    return toArray<double>(out.data(), py::ssize_t(out.size() / 2), 2);
   }
   /// The refined mesh the per-triangle arrays refer to (a coarse input is refined: LayoutResult::refinement).
   py::object refinedVertices() const {
@@ -395,6 +417,10 @@ void bindResult(py::module_& m) {
       .def_property_readonly("quad_vertices", &PyResult::quadVertices, "(QV, 3) fine quad mesh vertices")
       .def_property_readonly("quads", &PyResult::quadFaces, "(Q, 4) fine quad mesh faces")
       .def_property_readonly("quad_patch", &PyResult::quadPatch, "(Q,) patch of each fine quad (tmesh stage)")
+      .def_property_readonly("quad_patch_st", &PyResult::quadPatchSt,
+                             "(4Q, 2) patch-local (s, t) of each fine quad corner (row 4 q + c), as corner_patch_uv")
+      .def_property_readonly("quad_triangle", &PyResult::quadTriangle,
+                             "(Q,) triangle holding each fine quad's centre (indices as in triangle_patch)")
       .def_property_readonly("fit_control_points", &PyResult::fitControlPoints,
                              "(TV, 3) fitted control points, one per T-mesh vertex (fit stage)")
       .def_property_readonly("fit_faces", &PyResult::fitFaces,

@@ -64,7 +64,7 @@ def job_errors():
 class Job:
     """State of one run. ``progress`` (stage, fraction) and ``cancel_requested`` are shared with the worker."""
 
-    def __init__(self, source_name, arrays, features, options, settings, unsupported, material_index):
+    def __init__(self, source_name, arrays, features, options, settings, unsupported, material_index, smooth):
         self.source_name = source_name
         self.arrays = arrays  # mesh_io.MeshArrays of the evaluated source mesh
         self.features = features  # int32 (K, 2) user-marked vertex pairs, or None
@@ -72,6 +72,7 @@ class Job:
         self.settings = settings
         self.unsupported = unsupported
         self.material_index = material_index  # int32 per source polygon
+        self.smooth = smooth  # bool per source polygon: shade smooth
         self.result = None
         self.reused = False  # True when run() reused the parametrization of the previous run (see run)
         self.error = None
@@ -196,11 +197,13 @@ def prepare_job(context, obj, values):
         )
         material_index = np.empty(len(mesh.polygons), dtype=np.int32)
         mesh.polygons.foreach_get("material_index", material_index)
+        smooth = np.empty(len(mesh.polygons), dtype=bool)
+        mesh.polygons.foreach_get("use_smooth", smooth)
     finally:
         evaluated.to_mesh_clear()
     if features.shape[0] == 0:
         features = None
-    return Job(obj.name, arrays, features, options, settings, unsupported, material_index)
+    return Job(obj.name, arrays, features, options, settings, unsupported, material_index, smooth)
 
 
 def run_sync(context, obj, values, progress=None):
@@ -238,9 +241,11 @@ def _new_object(name, mesh, source, collection):
     return obj
 
 
-def _quad_object(res, source, collection):
+def _quad_object(res, source, collection, triangle_smooth=None, islands=None):
     """The fine quad mesh (param stage) as an object, with the patch of each quad (tmesh stage) as INT face
-    attribute tmesh_patch and seams between patches; None when the native result has no quads."""
+    attribute tmesh_patch and seams between patches, each quad shaded as the source polygon under its centre
+    (``triangle_smooth``: per triangle of the result), and the result's packed patch UVs (``islands``) as its active
+    TMesh Patches UV map; None when the native result has no quads."""
     vertices = getattr(res, "quad_vertices", None)
     faces = getattr(res, "quads", None)
     if vertices is None or faces is None or len(faces) == 0:
@@ -251,6 +256,13 @@ def _quad_object(res, source, collection):
     if quad_patch is not None and len(quad_patch) == len(mesh.polygons):
         mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_PATCH, quad_patch)
         mesh_io.write_seams_between(mesh, quad_patch)
+        quad_st = getattr(res, "quad_patch_st", None)
+        if islands is not None and quad_st is not None and len(quad_st) == 4 * len(quad_patch):
+            uv = islands.place(quad_st, np.repeat(quad_patch, 4))
+            mesh_io.make_active_uv(mesh, mesh_io.write_loop_uv(mesh, mesh_io.UV_PATCHES, uv))
+    quad_triangle = getattr(res, "quad_triangle", None)
+    if triangle_smooth is not None and quad_triangle is not None and len(quad_triangle) == len(mesh.polygons):
+        mesh.polygons.foreach_set("use_smooth", np.asarray(triangle_smooth)[quad_triangle])
     return _new_object(name, mesh, source, collection)
 
 
@@ -312,16 +324,17 @@ def write_result_object(context, source, job):
     name = source.name + RESULT_SUFFIX
 
     refined = getattr(res, "refined_triangles", None)
+    # The source polygon of every triangle the native result refers to (the refined ones where it refined a copy).
+    triangle_source = arrays.tri_poly if refined is None else arrays.tri_poly[res.refined_triangle_origin]
     if settings["result_topology"] == "POLYGONS" and refined is None:
         mesh, tri_loops, tri_poly = _polygon_copy(context, source, arrays, name)
     else:
         # One polygon per triangle: per-triangle data maps 1:1; the source polygon is kept as an attribute. A coarse
         # source was refined (or a part of it): the result is the refined mesh, each triangle inside a source one.
-        if refined is None:
-            vertices, triangles, source_poly = arrays.vertices, arrays.triangles, arrays.tri_poly
-        else:
+        vertices, triangles = arrays.vertices, arrays.triangles
+        if refined is not None:
             vertices, triangles = res.refined_vertices, refined
-            source_poly = arrays.tri_poly[res.refined_triangle_origin]
+        source_poly = triangle_source
         mesh = mesh_io.mesh_from_triangles(name, vertices, triangles)
         n_tri = triangles.shape[0]
         tri_loops = np.arange(3 * n_tri, dtype=np.int32).reshape(-1, 3)
@@ -331,6 +344,7 @@ def write_result_object(context, source, job):
             mesh.materials.append(material)
         if len(source.data.materials):
             mesh.polygons.foreach_set("material_index", job.material_index[source_poly])
+        mesh.polygons.foreach_set("use_smooth", job.smooth[source_poly])
 
     result = bpy.data.objects.new(name, mesh)
     collections = source.users_collection or (context.scene.collection,)
@@ -339,10 +353,10 @@ def write_result_object(context, source, job):
     quads = None
     fit = None
     try:
-        _write_arrays(result, mesh, res, settings, tri_loops, tri_poly)
+        islands = _write_arrays(result, mesh, res, settings, tri_loops, tri_poly)
         mesh.update()
         if settings["write_quads"]:
-            quads = _quad_object(res, source, collections[0])
+            quads = _quad_object(res, source, collections[0], job.smooth[triangle_source], islands)
         if settings["write_fit"]:
             fit = _fit_object(res, source, collections[0])
     except Exception:  # do not leave a half-written result behind; the caller reports the error
@@ -395,6 +409,9 @@ def _polygon_copy(context, source, arrays, name):
 
 
 def _write_arrays(obj, mesh, res, settings, tri_loops, tri_poly):
+    """Writes the native arrays onto the result; returns the packed patch islands (packing.PatchIslands) of its
+    TMesh Patches UVs, or None."""
+    islands = None
     if settings["write_features"] and res.feature_edges is not None:
         mesh_io.write_sharp_edges(mesh, res.feature_edges)
     if settings["write_singularities"] and res.singular_vertices is not None:
@@ -411,8 +428,10 @@ def _write_arrays(obj, mesh, res, settings, tri_loops, tri_poly):
         corner_patch_uv = getattr(res, "corner_patch_uv", None)
         if settings["write_uvs"] and corner_patch_uv is not None and patch_sizes is not None:
             # The native (s, t) are in parametric units: [0, L] x [0, W] of the patch (tmesh.h).
-            uv = packing.patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, normalized_st=False)
-            mesh_io.write_corner_uv(mesh, mesh_io.UV_PATCHES, uv, tri_loops)
+            islands = packing.patch_islands(corner_patch_uv, triangle_patch, patch_sizes, normalized_st=False)
+            uv = islands.place(corner_patch_uv, np.repeat(triangle_patch, 3))
+            mesh_io.make_active_uv(mesh, mesh_io.write_corner_uv(mesh, mesh_io.UV_PATCHES, uv, tri_loops))
+    return islands
 
 
 def result_stats(obj):

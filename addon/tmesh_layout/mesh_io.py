@@ -211,11 +211,26 @@ def write_corner_uv(mesh, name, corner_uv, tri_loops):
     # NaN marks triangles the native repair dropped: they get (0, 0). A loop shared by several triangles of a
     # polygon gets the last one's value.
     uv[loops] = np.where(np.isfinite(corner_uv), corner_uv, 0.0)
+    return write_loop_uv(mesh, name, uv)
+
+
+def write_loop_uv(mesh, name, loop_uv):
+    """UV layer ``name`` from one UV per loop (row l -> loop l)."""
+    loop_uv = np.asarray(loop_uv, dtype=np.float32).reshape(-1, 2)
+    if loop_uv.shape[0] != len(mesh.loops):
+        raise ValueError("%s: %d UVs for %d loops" % (name, loop_uv.shape[0], len(mesh.loops)))
     layer = mesh.uv_layers.get(name)
     if layer is None:
         layer = mesh.uv_layers.new(name=name, do_init=False)
-    layer.data.foreach_set("uv", uv.ravel())
+    layer.data.foreach_set("uv", loop_uv.ravel())
     return layer
+
+
+def make_active_uv(mesh, layer):
+    """``layer`` becomes the active UV map (painting, the UV editor) and the one used for rendering (bakes, the
+    render engines' default UV map, glTF's TEXCOORD_0)."""
+    mesh.uv_layers.active = layer
+    layer.active_render = True
 
 
 def polygon_values(triangle_values, tri_poly, n_polygons):

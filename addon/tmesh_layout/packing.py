@@ -94,23 +94,30 @@ def _shelves(sizes, order, shelf_width, gap):
     return pos, used_w, y + shelf_h
 
 
-def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):
-    """Per-corner UVs of the packed patch layout.
+class PatchIslands:
+    """Where every patch's UV island lies in [0, 1]^2: its lower-left (s, t) ``lo``, its packed ``offsets`` and the
+    common ``scale`` (``place`` maps patch-local (s, t) through it)."""
 
-    The patches are unions of fine quads, not of input triangles, so a triangle that straddles a patch border has
-    corners a little outside its patch's rectangle [0, L] x [0, W]. Each patch's UV island is therefore its rectangle
-    grown to the bounding box of its triangles' corners, and the islands (not the bare rectangles) are packed: every
-    corner keeps its exact patch-local (s, t), so every UV triangle is the parametrization's triangle moved by a
-    translation, a quarter rotation and the common scale, and keeps its positive orientation (no flipped or
-    collapsed UV triangles), and the islands stay disjoint.
+    def __init__(self, lo, offsets, scale, sizes, normalized_st):
+        self.lo, self.offsets, self.scale, self.sizes, self.normalized_st = lo, offsets, scale, sizes, normalized_st
 
-    @param corner_patch_uv  #T*3 by 2 patch-local (s, t) per triangle corner (row 3*t + k).
-    @param triangle_patch   #T patch id per triangle, -1 for none (those corners get UV (0, 0)).
-    @param patch_sizes      #P by 2 parametric (length, width) of each patch.
-    @param normalized_st    False (the native convention) if (s, t) are in parametric units, [0, L] x [0, W];
-                            True if they are in [0, 1] and still need scaling by the patch size.
-    @return #T*3 by 2 float64 UVs in [0, 1]^2; non-finite (s, t) (dropped triangles) are put at the patch's (0, 0).
-    """
+    def place(self, st, corner_patch):
+        """UVs of patch-local (s, t) rows ``st`` with patch ids ``corner_patch`` (-1: none, UV (0, 0)); non-finite
+        (s, t) are put at the patch's (0, 0)."""
+        st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
+        corner_patch = np.asarray(corner_patch).reshape(-1)
+        out = np.zeros_like(st)
+        valid = corner_patch >= 0
+        pid = corner_patch[valid]
+        local = np.where(np.isfinite(st[valid]), st[valid], 0.0)
+        if self.normalized_st:
+            local = local * self.sizes[pid]
+        out[valid] = self.offsets[pid] + (local - self.lo[pid]) * self.scale
+        return out
+
+
+def patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):
+    """The packed islands of the patches (PatchIslands); the arguments as for patch_uvs."""
     corner_patch_uv = np.asarray(corner_patch_uv, dtype=np.float64).reshape(-1, 2)
     triangle_patch = np.asarray(triangle_patch).reshape(-1)
     patch_sizes = np.asarray(patch_sizes, dtype=np.float64).reshape(-1, 2)
@@ -123,7 +130,6 @@ def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normal
     sizes = _sanitized(patch_sizes) if patch_sizes.shape[0] else patch_sizes
     corner_patch = np.repeat(triangle_patch, 3)
     valid = corner_patch >= 0
-    out = np.zeros_like(corner_patch_uv)
     pid = corner_patch[valid]
     st = np.where(np.isfinite(corner_patch_uv[valid]), corner_patch_uv[valid], 0.0)
     if normalized_st:
@@ -135,7 +141,26 @@ def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normal
         np.minimum.at(lo, pid, st)
         np.maximum.at(hi, pid, st)
     offsets, scale = pack_rectangles(hi - lo, padding)
-    out[valid] = offsets[pid] + (st - lo[pid]) * scale
-    return out
+    return PatchIslands(lo, offsets, scale, sizes, normalized_st)
 
 
+def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):
+    """Per-corner UVs of the packed patch layout.
+
+    The patches are unions of fine quads, not of input triangles, so a triangle that straddles a patch border has
+    corners a little outside its patch's rectangle [0, L] x [0, W]. Each patch's UV island is therefore its rectangle
+    grown to the bounding box of its triangles' corners, and the islands (not the bare rectangles) are packed: every
+    corner keeps its exact patch-local (s, t), so every UV triangle is the parametrization's triangle moved by a
+    translation, a quarter rotation and the common scale, and keeps its positive orientation (no flipped or
+    collapsed UV triangles), and the islands stay disjoint. The fine quads of a patch lie inside its rectangle, so
+    ``patch_islands(...).place`` gives them UVs on the same islands.
+
+    @param corner_patch_uv  #T*3 by 2 patch-local (s, t) per triangle corner (row 3*t + k).
+    @param triangle_patch   #T patch id per triangle, -1 for none (those corners get UV (0, 0)).
+    @param patch_sizes      #P by 2 parametric (length, width) of each patch.
+    @param normalized_st    False (the native convention) if (s, t) are in parametric units, [0, L] x [0, W];
+                            True if they are in [0, 1] and still need scaling by the patch size.
+    @return #T*3 by 2 float64 UVs in [0, 1]^2; non-finite (s, t) (dropped triangles) are put at the patch's (0, 0).
+    """
+    islands = patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding, normalized_st)
+    return islands.place(corner_patch_uv, np.repeat(np.asarray(triangle_patch).reshape(-1), 3))

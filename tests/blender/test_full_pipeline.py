@@ -341,3 +341,72 @@ def test_reindexed_mesh_reports_in_the_callers_order():
         assert sorted(res.singular_vertices.tolist()) == list(range(8))  # the cube's corners keep ids 0..7
         results[threshold] = res
     assert results[0].stats["euler_characteristic"] == results[-1].stats["euler_characteristic"] == 2
+
+
+def test_shading_and_the_active_uv_map_are_ready_for_texturing(scene):
+    """The source's shading per face goes to the result and to the fine quads, and the packed patch UVs are the
+    active and render-active UV map (what a bake, texture painting and glTF's TEXCOORD_0 use)."""
+    from tmesh_layout import job, mesh_io
+    from tmesh_layout.properties import settings_dict
+
+    bpy.ops.mesh.primitive_torus_add(major_segments=48, minor_segments=20)
+    obj = bpy.context.active_object
+    # Smooth where x > 0, flat elsewhere: the parts are told apart by position, independently of the add-on.
+    smooth = np.array([p.center.x > 0 for p in obj.data.polygons])
+    obj.data.polygons.foreach_set("use_smooth", smooth)
+    obj.data.update()  # so that the evaluated mesh the job reads has the new shading
+    scene.tmesh_layout.until = "ALL"
+    result, res = job.run_sync(bpy.context, obj, settings_dict(scene.tmesh_layout))
+
+    me = result.data
+    assert me.uv_layers.active.name == mesh_io.UV_PATCHES
+    assert [layer.name for layer in me.uv_layers if layer.active_render] == [mesh_io.UV_PATCHES]
+    source_poly = np.empty(len(me.polygons), dtype=np.int32)
+    me.attributes[mesh_io.ATTR_SOURCE_POLYGON].data.foreach_get("value", source_poly)
+    result_smooth = np.empty(len(me.polygons), dtype=bool)
+    me.polygons.foreach_get("use_smooth", result_smooth)
+    assert np.array_equal(result_smooth, smooth[source_poly])
+
+    quads = job.find_quad_objects(obj.name)[0].data
+    quad_smooth = np.empty(len(quads.polygons), dtype=bool)
+    quads.polygons.foreach_get("use_smooth", quad_smooth)
+    x = np.array([p.center.x for p in quads.polygons])
+    size = float(np.ptp(helpers.vertex_array(obj.data)[:, 0]))
+    far = np.abs(x) > 0.02 * size  # quads clear of the line between the two shadings
+    assert far.sum() > 0.9 * len(x)
+    assert np.array_equal(quad_smooth[far], x[far] > 0)
+
+    # The fine quads carry the result's packed patch UVs: each quad a square of the common texel size, axis-aligned,
+    # counter-clockwise, inside the bounding box of its patch's island on the result.
+    assert quads.uv_layers.active.name == mesh_io.UV_PATCHES
+    assert [layer.name for layer in quads.uv_layers if layer.active_render] == [mesh_io.UV_PATCHES]
+    quv = np.empty(2 * len(quads.loops), dtype=np.float32)
+    quads.uv_layers[mesh_io.UV_PATCHES].data.foreach_get("uv", quv)
+    quv = quv.reshape(-1, 4, 2).astype(np.float64)
+    quad_patch = np.empty(len(quads.polygons), dtype=np.int32)
+    quads.attributes[mesh_io.ATTR_PATCH].data.foreach_get("value", quad_patch)
+    inside = quad_patch >= 0
+    assert inside.all()
+    sides = np.roll(quv, -1, axis=1) - quv
+    lengths = np.linalg.norm(sides, axis=2)
+    unit = float(np.median(lengths))
+    assert np.allclose(lengths, unit, rtol=1e-3)
+    assert np.allclose(np.min(np.abs(sides), axis=2), 0, atol=1e-4 * unit)  # each side along u or v
+    nxt = np.roll(quv, -1, axis=1)
+    area = 0.5 * np.sum(quv[:, :, 0] * nxt[:, :, 1] - nxt[:, :, 0] * quv[:, :, 1], axis=1)
+    assert np.all(area > 0)
+    # On the islands of the result's UVs: within a fine quad of its patch's triangles (a triangle across a patch
+    # border belongs to one side), and the islands of the patches (their quads and triangles together) disjoint.
+    ruv = np.empty(2 * len(me.loops), dtype=np.float32)
+    me.uv_layers[mesh_io.UV_PATCHES].data.foreach_get("uv", ruv)
+    ruv = ruv.reshape(-1, 3, 2).astype(np.float64)
+    tri_patch = np.empty(len(me.polygons), dtype=np.int32)
+    me.attributes[mesh_io.ATTR_PATCH].data.foreach_get("value", tri_patch)
+    patches = np.unique(quad_patch)
+    lo, hi = np.empty((len(patches), 2)), np.empty((len(patches), 2))
+    for i, p in enumerate(patches):
+        t, q = ruv[tri_patch == p].reshape(-1, 2), quv[quad_patch == p].reshape(-1, 2)
+        assert np.all(q >= t.min(0) - unit) and np.all(q <= t.max(0) + unit), p
+        both = np.vstack([t, q])
+        lo[i], hi[i] = both.min(0), both.max(0)
+    assert_disjoint_inside(lo, hi, 0.0)
