@@ -53,6 +53,7 @@ def parse_args(argv):
     p.add_argument("--no-repair", dest="repair", action="store_false", help="reject meshes needing repair")
     p.add_argument("--sharp-angle", type=float, default=d["sharp_angle_degrees"],
                    help=valid("sharp_angle_degrees", "degrees"))
+    p.add_argument("--sharp-contrast", type=float, default=d["sharp_contrast"], help=valid("sharp_contrast"))
     p.add_argument("--ridge-threshold", type=float, default=d["ridge_threshold"], help=valid("ridge_threshold"))
     p.add_argument("--salient-weight", type=float, default=d["salient_weight"], help=valid("salient_weight"))
     p.add_argument("--param-unit", type=float, default=d["param_unit"],
@@ -95,6 +96,7 @@ def parse_args(argv):
 def child_argv(args, path, out_dir):
     """The command line of a child run for one input, with this run's options."""
     argv = ["--input", path, "--out", out_dir, "--until", args.until, "--sharp-angle", repr(args.sharp_angle),
+            "--sharp-contrast", repr(args.sharp_contrast),
             "--ridge-threshold", repr(args.ridge_threshold), "--salient-weight", repr(args.salient_weight),
             "--param-unit", repr(args.param_unit), "--min-triangles", str(args.min_triangles),
             "--remesh", args.remesh,
@@ -131,6 +133,7 @@ def settings_from_args(args):
             "until": args.until,
             "repair": args.repair,
             "sharp_angle_degrees": args.sharp_angle,
+            "sharp_contrast": args.sharp_contrast,
             "feature_curves": args.feature_curves,
             "ridge_threshold": args.ridge_threshold,
             "salient_weight": args.salient_weight,

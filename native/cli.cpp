@@ -27,6 +27,7 @@ struct CommonArgs {
   double curvatureRadius = tmesh::FeatureOptions{}.curvatureRadius;
   double salientWeight = tmesh::CrossFieldOptions{}.salientWeight;
   int minSharpComponent = tmesh::FeatureOptions{}.minSharpComponentEdges;
+  double minSharpContrast = tmesh::FeatureOptions{}.minSharpContrast;
   double unit = tmesh::ParametrizationOptions{}.unitInEdgeLengths;
   int maxStiffening = tmesh::ParametrizationOptions{}.maxStiffeningIterations;
   double stiffeningMinGain = tmesh::ParametrizationOptions{}.stiffeningMinGain;
@@ -111,6 +112,9 @@ void addStageOptions(CLI::App* app, CommonArgs& args) {
   addRanged(app, "--min-sharp-component", args.minSharpComponent,
             "drop connected sets of sharp edges with fewer edges than this (noise)",
             optionField(kFeatureOptionFields, &FeatureOptions::minSharpComponentEdges));
+  addRanged(app, "--min-sharp-contrast", args.minSharpContrast,
+            "keep a set of sharp edges only where it bends this many times more than the surface around it",
+            optionField(kFeatureOptionFields, &FeatureOptions::minSharpContrast));
   addRanged(app, "--unit", args.unit, "fine quad size in mean edge lengths",
             optionField(kParametrizationOptionFields, &ParametrizationOptions::unitInEdgeLengths));
   addRanged(app, "--max-stiffening", args.maxStiffening, "cap on stiffening iterations",
@@ -163,6 +167,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.features.curvatureRadius = args.curvatureRadius;
   o.field.salientWeight = args.salientWeight;
   o.features.minSharpComponentEdges = args.minSharpComponent;
+  o.features.minSharpContrast = args.minSharpContrast;
   o.param.unitInEdgeLengths = args.unit;
   o.param.maxStiffeningIterations = args.maxStiffening;
   o.param.stiffeningMinGain = args.stiffeningMinGain;

@@ -28,6 +28,7 @@ _NATIVE_FIELDS = (
     ("sharp_angle_degrees", "mesh.sharp_angle_degrees"),
     ("sharp_angle_degrees", "features.sharp_angle_degrees"),
     ("feature_curves", "features.feature_curves"),
+    ("sharp_contrast", "features.min_sharp_contrast"),
     ("ridge_threshold", "features.ridge_threshold"),
     ("salient_weight", "field.salient_weight"),
     ("param_unit", "param.unit_in_edge_lengths"),
@@ -97,6 +98,8 @@ DEFAULTS = {
     "remesh": _NATIVE_DEFAULTS["remesh"],  # remesh a copy: "auto" (a mesh of slivers), "always", "never"
     "sharp_angle_degrees": _NATIVE_DEFAULTS["sharp_angle_degrees"],  # dihedral angle above which an edge is sharp
     "feature_curves": _NATIVE_DEFAULTS["feature_curves"],  # sharp and marked edges are curves the patches follow
+    # a set of sharp edges bending less than this many times the surface around it is curvature, not a feature
+    "sharp_contrast": _NATIVE_DEFAULTS["sharp_contrast"],
     "ridge_threshold": _NATIVE_DEFAULTS["ridge_threshold"],  # ridge/valley detection threshold (0 disables)
     "salient_weight": _NATIVE_DEFAULTS["salient_weight"],  # weight of salient directions in the cross-field energy
     "param_unit": _NATIVE_DEFAULTS["param_unit"],  # parametric unit in mean edge lengths
@@ -126,8 +129,8 @@ NATIVE_KEYS = ("until",) + tuple(dict.fromkeys(key for key, _ in _NATIVE_FIELDS)
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
 # Settings the stages up to the first fine quad mesh depend on (the feature-marking ones change the feature edges
 # passed in); the others (alignment, optimization, fit, what is written) can reuse an earlier parametrization.
-EARLY_KEYS = ("repair", "min_triangles", "remesh", "sharp_angle_degrees", "feature_curves", "ridge_threshold",
-              "salient_weight", "param_unit", "max_stiffening", "use_marked_sharp", "use_marked_seams",
+EARLY_KEYS = ("repair", "min_triangles", "remesh", "sharp_angle_degrees", "feature_curves", "sharp_contrast",
+              "ridge_threshold", "salient_weight", "param_unit", "max_stiffening", "use_marked_sharp", "use_marked_seams",
               "use_marked_creases", "crease_threshold")
 # Settings of the align stage: when only these (and later ones) change, the first parametrization is reused.
 ALIGN_KEYS = ("align_singularities", "align_aspect")

@@ -26,6 +26,9 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         row = col.row()
         row.enabled = settings.feature_curves
         row.prop(settings, "sharp_angle_degrees")
+        row = col.row()
+        row.enabled = settings.feature_curves
+        row.prop(settings, "sharp_contrast")
         col.prop(settings, "ridge_threshold")
         col.prop(settings, "salient_weight")
         col.prop(settings, "param_unit")

@@ -45,6 +45,14 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         "turns both off by itself when no fold-free map follows them)",
         default=_D["feature_curves"],
     )
+    sharp_contrast: FloatProperty(
+        name="Sharp Contrast",
+        description="A connected set of sharp edges is a feature curve only where it bends this many times more "
+        "than the surface around it; the creases of organic models and scans (35-60 degrees in a surface bending "
+        "10-15 degrees per edge) are curvature instead (0: every sharp edge is a feature curve)",
+        default=_D["sharp_contrast"],
+        **_B("sharp_contrast"),
+    )
     ridge_threshold: FloatProperty(
         name="Ridge Threshold",
         description="Threshold of the ridge/valley feature detection (0 disables curvature features)",

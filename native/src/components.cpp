@@ -138,6 +138,7 @@ void mergeFeatures(Features& out, const Features* p, const Mesh& pm, const Offse
   out.curvatureSmoothingLength = std::max(out.curvatureSmoothingLength, p->curvatureSmoothingLength);
   out.sharpEdgeCount += p->sharpEdgeCount;
   out.droppedSharpEdges += p->droppedSharpEdges;
+  out.lowContrastSharpEdges += p->lowContrastSharpEdges;
   out.userEdgeCount += p->userEdgeCount;
 }
 
@@ -341,6 +342,7 @@ void mergeOptimization(OptimizationStats& s, const OptimizationStats& b) {
 
 /// Counts summed over the parts' stats into the whole's (keys the parts have).
 const char* const kSummedStats[] = {"feature_edges",
+                                    "low_contrast_sharp_edges",
                                     "salient_vertices",
                                     "singularities",
                                     "index_sum",

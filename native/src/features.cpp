@@ -67,6 +67,7 @@ struct FeatureDetector {
 
   void sharpEdges();
   void dropSmallSharpComponents();
+  void dropLowContrastSharpComponents();
   void countSharpEdges();
   void addUserEdges(const RowMatrixXi& userFeatureEdges);
   void listFeatureEdges();
@@ -113,6 +114,53 @@ void FeatureDetector::dropSmallSharpComponents() {
       out.isFeatureEdge[e] = 0;
       ++out.droppedSharpEdges;
     }
+}
+
+// Drop connected sets of sharp edges that bend little more than the surface around them (the creases of organic and
+// scanned meshes): contrast = mean dihedral angle of the set's edges / mean dihedral angle of the other interior edges
+// at its vertices, below options.minSharpContrast. (Judging each chain between junctions alone as well would also
+// drop spurs of noise attached to a real edge, but it dropped 2 edges of casting's CAD chains and a fifth of a
+// remeshed CAD part's: not done.)
+void FeatureDetector::dropLowContrastSharpComponents() {
+  const double sharp = options.sharpAngleDegrees * M_PI / 180.0;
+  std::vector<double> angle(ne, 0.0); // unsigned dihedral of interior edges
+  std::vector<char> isSharp(ne, 0);   // dihedral-detected, whether kept so far or not
+  for (int e = 0; e < ne; ++e)
+    if (!om.is_boundary(om.edge_handle(e))) angle[e] = std::abs(dihedralAngle(mesh, e)), isSharp[e] = angle[e] > sharp;
+  const auto inSet = [&](int e) { return out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e)); };
+  detail::UnionFind component(ne); // over edges
+  for (int v = 0; v < nv; ++v) {
+    int first = -1;
+    for (auto h : om.voh_range(om.vertex_handle(v)))
+      if (inSet(om.edge_handle(h).idx())) {
+        if (first < 0) first = om.edge_handle(h).idx();
+        else component.unite(first, om.edge_handle(h).idx());
+      }
+  }
+  // Per set (at its root edge): the dihedral angles along it, and those of the other interior edges at its vertices.
+  std::vector<double> along(ne, 0.0), around(ne, 0.0);
+  std::vector<int> alongCount(ne, 0), aroundCount(ne, 0);
+  for (int e = 0; e < ne; ++e)
+    if (inSet(e)) along[component.find(e)] += angle[e], ++alongCount[component.find(e)];
+  for (int v = 0; v < nv; ++v) {
+    int root = -1, count = 0;
+    double sum = 0;
+    for (auto h : om.voh_range(om.vertex_handle(v))) {
+      const int e = om.edge_handle(h).idx();
+      if (inSet(e)) root = component.find(e); // one set per vertex: its edges are connected through it
+      else if (!isSharp[e] && !om.is_boundary(om.edge_handle(e))) sum += angle[e], ++count;
+    }
+    if (root >= 0) around[root] += sum, aroundCount[root] += count;
+  }
+  for (int e = 0; e < ne; ++e) {
+    if (!inSet(e)) continue;
+    const int r = component.find(e);
+    const double meanAround = aroundCount[r] > 0 ? around[r] / aroundCount[r] : 0.0;
+    if (along[r] / alongCount[r] < options.minSharpContrast * meanAround) { // flat around: kept
+      out.isFeatureEdge[e] = 0;
+      ++out.lowContrastSharpEdges;
+    }
+  }
 }
 
 void FeatureDetector::countSharpEdges() {
@@ -379,6 +427,7 @@ Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const R
   FeatureDetector d(mesh, options, progress, stage);
   d.sharpEdges();
   if (options.minSharpComponentEdges > 1) d.dropSmallSharpComponents();
+  if (options.minSharpContrast > 0 && options.featureCurves) d.dropLowContrastSharpComponents();
   d.countSharpEdges();
   if (options.featureCurves) d.addUserEdges(userFeatureEdges);
   d.listFeatureEdges();

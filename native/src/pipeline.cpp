@@ -656,6 +656,7 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     timer.stop();
     result.stagesRun.push_back(Stage::Field);
     stats["feature_edges"] = result.features->featureEdges.size();
+    stats["low_contrast_sharp_edges"] = result.features->lowContrastSharpEdges;
     stats["salient_vertices"] = std::count(result.features->isSalient.begin(), result.features->isSalient.end(), 1);
     stats["singularities"] = result.field->singularities.size();
     stats["index_sum"] = result.field->indexSum;

@@ -261,6 +261,33 @@ def test_feature_curves_setting_reaches_the_native_run(scene):
     assert without.result.stats["triangles"] == with_curves.result.stats["triangles"]
 
 
+def test_sharp_contrast_setting_reaches_the_native_run(scene):
+    """Under Subdivision Surface 2, Suzanne's creases at the Sharp Angle bend little more than her surface around them:
+    by default some are curvature, with Sharp Contrast 0 every one is a feature curve; the cube's edges are features
+    either way."""
+    from tmesh_layout import job
+
+    bpy.ops.mesh.primitive_monkey_add()
+    obj = bpy.context.active_object
+    obj.modifiers.new("Subdivision", "SUBSURF").levels = 2
+    job.clear_cache()
+    settings = scene.tmesh_layout
+    settings.until = "field"
+    assert settings.sharp_contrast > 0
+    default = run_job(obj, settings)
+    settings.sharp_contrast = 0.0
+    every = run_job(obj, settings)
+    assert not every.reused
+    assert every.result.stats["low_contrast_sharp_edges"] == 0
+    assert default.result.stats["low_contrast_sharp_edges"] > 0
+    assert default.result.stats["feature_edges"] < every.result.stats["feature_edges"]
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.active_object
+    settings.sharp_contrast = 5.0
+    kept = run_job(cube, settings)
+    assert kept.result.stats["low_contrast_sharp_edges"] == 0 and kept.result.stats["feature_edges"] > 0
+
+
 def test_align_singularities_setting_reaches_the_native_run(scene):
     from tmesh_layout import job
 

@@ -316,9 +316,10 @@ TEST(Features, SalientDetectionIsScaleAndMotionIndependent) {
 TEST(Features, SmallSharpSetsAreDropped) {
   Mesh mesh;
   if (!loadFeatureMesh("rockerarm.obj", mesh)) GTEST_SKIP() << "no shared meshes in " TMESH_SHARED_MESHES;
-  FeatureOptions all;
+  FeatureOptions all, four;
   all.minSharpComponentEdges = 1;
-  Features f1 = detectFeatures(mesh, all), f4 = detectFeatures(mesh);
+  all.minSharpContrast = four.minSharpContrast = 0; // the size filter alone
+  Features f1 = detectFeatures(mesh, all), f4 = detectFeatures(mesh, four);
   EXPECT_EQ(f1.droppedSharpEdges, 0);
   EXPECT_GT(f4.droppedSharpEdges, 0);
   EXPECT_EQ(f4.sharpEdgeCount + f4.droppedSharpEdges, f1.sharpEdgeCount);
@@ -327,4 +328,69 @@ TEST(Features, SmallSharpSetsAreDropped) {
   Mesh fandisk;
   ASSERT_TRUE(loadFeatureMesh("fandisk.obj", fandisk));
   EXPECT_EQ(detectFeatures(fandisk).droppedSharpEdges, 0);
+}
+
+/// A scanned cube: a cube of 20 x 20 quads per face whose vertices are moved along the normal by up to 0.4 of an edge
+/// (a fixed pseudo-random pattern). The noise bends many edges beyond the 35-degree sharp angle, but the surface
+/// around them bends as much (contrast 2-4), so they are curvature for the field, not feature curves; the cube's own
+/// edges bend 90 degrees in that noise (contrast above 5) and stay features. Edges the user marks stay features
+/// whatever their contrast. On the shared meshes every CAD edge (contrast 13-120) is kept and rockerarm's scan noise
+/// (contrast 3-5) goes.
+TEST(Features, LowContrastCreasesAreCurvatureNotFeatures) {
+  const int n = 20;
+  auto [V, F] = tmesh::testing::cubeMesh(n);
+  const double h = 1.0 / n;
+  for (int v = 0; v < V.rows(); ++v) {
+    const Vec3 p = V.row(v).transpose();
+    const double noise = 0.2 * h * std::sin(12.9898 * v + 78.233 * std::sin(v * 0.37)); // in [-0.2 h, 0.2 h]
+    Vec3 normal = Vec3::Zero();
+    int faces = 0;
+    for (int k = 0; k < 3; ++k)
+      if (std::abs(std::abs(p[k]) - 0.5) < 1e-9) normal[k] = p[k] > 0 ? 1 : -1, ++faces; // the faces it lies on
+    if (faces == 1) V.row(v) += noise * normal.transpose(); // the cube's edges stay straight
+
+  }
+  const Mesh scanned = buildMesh(V, F);
+  FeatureOptions keepAll;
+  keepAll.minSharpContrast = 0;
+  const Features all = detectFeatures(scanned, keepAll), f = detectFeatures(scanned);
+  const auto cubeEdge = [&](int e) {
+    auto hh = scanned.om.halfedge_handle(scanned.om.edge_handle(e), 0);
+    const Vec3 a = scanned.V.row(scanned.om.from_vertex_handle(hh).idx()).transpose(),
+               b = scanned.V.row(scanned.om.to_vertex_handle(hh).idx()).transpose();
+    int onEdge = 0; // coordinates at +-0.5 (up to the noise) shared by both ends: two on a cube edge
+    for (int k = 0; k < 3; ++k) onEdge += std::abs(std::abs(a[k]) - 0.5) < 0.5 * h && std::abs(a[k] - b[k]) < 0.5 * h;
+    return onEdge >= 2;
+  };
+  int cubeEdges = 0, noiseEdges = 0;
+  for (int e : all.featureEdges) cubeEdge(e) ? ++cubeEdges : ++noiseEdges;
+  EXPECT_EQ(cubeEdges, 12 * n);
+  EXPECT_GE(noiseEdges, 20) << "the noise should make sharp edges";
+  for (int e : f.featureEdges) {
+    EXPECT_TRUE(cubeEdge(e)) << "edge " << e << " of the noise is a feature";
+  }
+  EXPECT_EQ(int(f.featureEdges.size()), 12 * n);
+  EXPECT_EQ(f.lowContrastSharpEdges, noiseEdges);
+  // Marked by the user, a noise edge stays a feature.
+  RowMatrixXi user(1, 2);
+  for (int e : all.featureEdges)
+    if (!cubeEdge(e)) {
+      auto hh = scanned.om.halfedge_handle(scanned.om.edge_handle(e), 0);
+      user << scanned.om.from_vertex_handle(hh).idx(), scanned.om.to_vertex_handle(hh).idx();
+      break;
+    }
+  EXPECT_EQ(detectFeatures(scanned, {}, user).featureEdges.size(), size_t(12 * n + 1));
+
+  for (const char* name : {"cube.obj", "fandisk.obj", "casting.obj", "joint.obj", "sculpt.obj", "rockerarm.obj"}) {
+    Mesh mesh;
+    if (!loadFeatureMesh(name, mesh)) GTEST_SKIP() << "no shared meshes in " TMESH_SHARED_MESHES;
+    const Features kept = detectFeatures(mesh), every = detectFeatures(mesh, keepAll);
+    if (std::string(name) == "rockerarm.obj") {
+      EXPECT_LT(kept.featureEdges.size() * 10, every.featureEdges.size()) << name;
+      EXPECT_EQ(int(kept.featureEdges.size()) + kept.lowContrastSharpEdges, int(every.featureEdges.size())) << name;
+    } else {
+      EXPECT_EQ(kept.lowContrastSharpEdges, 0) << name;
+      EXPECT_EQ(kept.isFeatureEdge, every.isFeatureEdge) << name;
+    }
+  }
 }

@@ -45,6 +45,14 @@ struct FeatureOptions {
   /// Connected sets of sharp (dihedral-detected) edges with fewer edges than this are dropped as noise;
   /// user-marked and boundary edges are always kept. 1 keeps every sharp edge.
   int minSharpComponentEdges = 4;
+  /// Dihedral contrast (dimensionless): a connected set of sharp (dihedral-detected) edges is a feature curve only
+  /// where the surface bends along it at least this many times more than around it, i.e. the mean dihedral angle of
+  /// its edges over the mean dihedral angle of the other interior edges at its vertices. CAD edges bend 45-90 degrees
+  /// between faces that bend 0.5-7 degrees per edge (contrast 6-170: median 14-120 per mesh); the "sharp" creases of
+  /// organic models and scans bend 35-75 degrees in a surface that bends 9-16 degrees per edge around them
+  /// (contrast 2-9: median 3-4.5 per mesh), so they are curvature, not features. 0 keeps every set; user-marked and
+  /// boundary edges are always kept.
+  double minSharpContrast = 5.0;
   /// Turning angle in degrees: a vertex with exactly two feature edges is a feature corner when the chain
   /// turns by more than this there.
   double cornerAngleDegrees = 30.0;
@@ -62,6 +70,7 @@ inline constexpr OptionField<FeatureOptions> kFeatureOptionFields[] = {
     {"curvatureSmoothingRings", &FeatureOptions::curvatureSmoothingRings, OptionRange::atLeast(0)},
     {"curvatureRadius", &FeatureOptions::curvatureRadius, OptionRange::atLeast(0).withZero("rings only")},
     {"minSharpComponentEdges", &FeatureOptions::minSharpComponentEdges, OptionRange::atLeast(1)},
+    {"minSharpContrast", &FeatureOptions::minSharpContrast, OptionRange::atLeast(0).withZero("keep every set")},
     {"cornerAngleDegrees", &FeatureOptions::cornerAngleDegrees, OptionRange::closed(0, 180)},
     {"salientAnisotropy", &FeatureOptions::salientAnisotropy, OptionRange::atLeast(1)},
     {"salientMinBending", &FeatureOptions::salientMinBending, OptionRange::atLeast(0)},
@@ -88,6 +97,7 @@ struct Features {
   double curvatureSmoothingLength = 0; ///< length of the fixed-scale smoothing (curvatureRadius; 0 if not needed)
   int sharpEdgeCount = 0;            ///< interior edges detected by the dihedral angle (after dropping small sets)
   int droppedSharpEdges = 0;         ///< sharp edges dropped in sets smaller than minSharpComponentEdges
+  int lowContrastSharpEdges = 0;     ///< sharp edges dropped in sets of a contrast below minSharpContrast
   int userEdgeCount = 0;             ///< user-marked edges (distinct) that were not already sharp or boundary
 };
 
