@@ -21,6 +21,27 @@ def _error_types():
         return (job_mod.NativeModuleMissing, ValueError, KeyError)
 
 
+def layout_source(context):
+    """The object the operator lays out: the active mesh or, when that is a T-mesh result, the source it was made from
+    (so that changing a setting and running again redoes the source's layout, as the redo panel would)."""
+    obj = context.active_object
+    name = obj.get(job_mod.PROP_SOURCE) if obj is not None else None
+    source = bpy.data.objects.get(name) if isinstance(name, str) else None
+    return source if source is not None and source.type == "MESH" else obj
+
+
+def show_result(context, result, source):
+    """The result becomes the active object and the only selected one; the source it covers is hidden (eye icon)."""
+    for obj in context.selected_objects:
+        obj.select_set(False)
+    result.select_set(True)
+    context.view_layer.objects.active = result
+    try:
+        source.hide_set(True)
+    except RuntimeError:  # not in the active view layer
+        pass
+
+
 def execute_layout(context, report, progress=None, outcome=None):
     """The synchronous operator body, also called by the headless scripts and the tests.
 
@@ -28,7 +49,7 @@ def execute_layout(context, report, progress=None, outcome=None):
     replaces the job's progress callback; ``outcome`` (a dict, optional) receives "result_object" and
     "native_result" on success, "error" (the exception) on failure. Returns {'FINISHED'} or {'CANCELLED'};
     on failure nothing is created."""
-    source = context.active_object
+    source = layout_source(context)
     errors = _error_types()
     try:
         result, res = job_mod.run_sync(context, source, _settings_values(context), progress)
@@ -40,6 +61,7 @@ def execute_layout(context, report, progress=None, outcome=None):
         outcome["result_object"] = result
         outcome["native_result"] = res
     _report_success(report, result, res)
+    show_result(context, result, source)
     return {"FINISHED"}
 
 
@@ -117,13 +139,13 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
         if context.window is None:  # no window (background): run synchronously
             return self.execute(context)
         try:
-            self._job = job_mod.prepare_job(context, context.active_object, _settings_values(context))
+            self._job = job_mod.prepare_job(context, layout_source(context), _settings_values(context))
         except _error_types() as exc:
             return _report_failure(self.report, exc)
         except Exception as exc:  # noqa: BLE001
             return _report_internal_failure(self.report, exc)
         wm = context.window_manager
-        self._source_name = context.active_object.name
+        self._source_name = layout_source(context).name
         self._timer = wm.event_timer_add(0.1, window=context.window)
         self._job.run_in_thread()
         wm.modal_handler_add(self)
@@ -173,9 +195,7 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
         except _error_types() as exc:
             return _report_failure(self.report, exc)
         _report_success(self.report, result, res)
-        for obj in context.selected_objects:
-            obj.select_set(False)
-        result.select_set(True)
+        show_result(context, result, source)
         return {"FINISHED"}
 
     def _cleanup(self, context):

@@ -212,3 +212,27 @@ def test_missing_native_module_is_reported(scene, monkeypatch):
     assert operators.execute_layout(bpy.context, reports) == {"CANCELLED"}
     assert "not built" in reports.of("ERROR")[0]
     assert helpers.scene_state() == state
+
+
+def test_the_result_is_shown_and_a_rerun_from_it_lays_out_the_source(scene):
+    """After a run the result is the active object and the only selected one, and the source it covers is hidden;
+    running again with the result active (a changed setting) lays out the source again and replaces the result."""
+    from tmesh_layout import job
+
+    bpy.ops.mesh.primitive_torus_add()
+    source = bpy.context.active_object
+    assert bpy.ops.object.tmesh_layout() == {"FINISHED"}
+    result = bpy.data.objects[source.name + "_tmesh"]
+    assert bpy.context.view_layer.objects.active == result
+    assert [o.name for o in bpy.context.selected_objects] == [result.name]
+    assert source.hide_get() and not result.hide_get()
+    first = json.loads(result["tmesh_stats"])
+
+    bpy.context.scene.tmesh_layout.max_aspect = 2.0
+    assert bpy.ops.object.tmesh_layout() == {"FINISHED"}
+    results = job.find_result_objects(source.name)
+    assert [o.name for o in results] == [source.name + "_tmesh"]
+    assert not job.find_result_objects(source.name + "_tmesh"), "the result itself was laid out"
+    again = json.loads(results[0]["tmesh_stats"])
+    assert again["triangles"] == first["triangles"]
+    assert bpy.context.view_layer.objects.active == results[0]
