@@ -129,12 +129,22 @@ VARIANTS = {
     "aligned_geom": [
         {"align.enabled": True, "optimize.max_error": 0.002},
     ],
+    # Table 1's own aspect bound ("maximal patch sizes ... while maintaining aspect ratio constraint 2.5"); our default
+    # is 4. The side-by-side table uses the aligned one.
+    "unaligned_ar25": [
+        {"align.enabled": False, "optimize.max_error": 0.0, "optimize.max_aspect": 2.5},
+    ],
+    "aligned_ar25": [
+        {"align.enabled": True, "optimize.max_error": 0.0, "optimize.max_aspect": 2.5},
+    ],
 }
 VARIANT_TITLES = {
     "unaligned": "unaligned",
     "unaligned_geom": "unaligned with geometric constraint (patch error <= 0.002 of the diagonal)",
     "aligned_ar": "aligned with aspect-ratio constraint",
     "aligned_geom": "aligned with geometric constraint (patch error <= 0.002 of the diagonal)",
+    "unaligned_ar25": "unaligned, at the paper's aspect bound 2.5",
+    "aligned_ar25": "aligned with aspect-ratio constraint, at the paper's aspect bound 2.5",
 }
 # Paper columns compared with each variant (ours key -> paper key).
 VARIANT_PAPER = {
@@ -148,6 +158,10 @@ VARIANT_PAPER = {
     "aligned_geom": {"patches": "geom_N_P", "tmesh_time": "geom_time_P", "tmesh_vertices": "geom_N_V",
                      "t_joints": "geom_T_joints", "aligned_pairs": "pairs"},
 }
+VARIANT_PAPER["unaligned_ar25"] = VARIANT_PAPER["unaligned"]
+VARIANT_PAPER["aligned_ar25"] = VARIANT_PAPER["aligned_ar"]
+# The run the side-by-side table compares with the paper: Table 1's aspect bound, alignment on.
+PAPER_RUN = "aligned_ar25"
 
 STAGE_ORDER = ("info", "field", "param", "align", "tmesh", "optimize", "fit")
 
@@ -1207,7 +1221,7 @@ def growth_exponent(t0, t1, n0, n1):
 
 
 def paper_variant_of(rec):
-    """Paper column group that matches our default run: aligned if we aligned pairs, else unaligned."""
+    """Paper column group that matches our run: aligned if it aligned pairs, else unaligned."""
     pairs = rec.get("stats", {}).get("aligned_pairs")
     return "ar" if _num(pairs) and pairs > 0 else "unaligned"
 
@@ -1305,11 +1319,12 @@ def _report_paper(lines, add_csv, entries):
     """Ours next to the paper's Table 1, and the fit errors next to its Section 7."""
     lines.append("## Side by side with the paper's Table 1")
     lines.append("")
-    lines.append("Each cell: ours / paper (ratio ours ÷ paper). N_Q, N_P, N_V and T-joints are compared with the "
-                 "paper's *unaligned* columns while our run aligns no singularity pairs, else with its *aligned with "
-                 "a.r. constraint* columns; T-mesh time is compared with time_P of the aligned a.r. column. The "
-                 "paper's times are from 2010 hardware. Our joint.obj has 41808 triangles (paper 8766), "
-                 "casting.obj 36852 (paper 36828).")
+    lines.append("Our runs at the paper's aspect bound 2.5 with alignment on (variant `%s`; the default bound is 4, "
+                 "as in the first table). Each cell: ours / paper (ratio ours ÷ paper). N_Q, N_P, N_V and T-joints "
+                 "are compared with the paper's *unaligned* columns while our run aligns no singularity pairs, else "
+                 "with its *aligned with a.r. constraint* columns; T-mesh time is compared with time_P of the "
+                 "aligned a.r. column. The paper's times are from 2010 hardware. Our joint.obj has 41808 triangles "
+                 "(paper 8766), casting.obj 36852 (paper 36828)." % PAPER_RUN)
     lines.append("")
     headers = ["model", "paper cols"] + [h for cid, h, _ in OUR_COLUMNS if cid in dict(PAPER_COMPARE)]
     rows = []
@@ -1317,7 +1332,7 @@ def _report_paper(lines, add_csv, entries):
         paper = PAPER_TABLE1.get(e["name"])
         if paper is None:
             continue
-        rec = e["ours"]
+        rec = e["variants"].get(PAPER_RUN, {"error": NOT_IMPLEMENTED})
         v = paper_variant_of(rec)
         row = [e["name"], "unaligned" if v == "unaligned" else "aligned a.r."]
         for cid, pkey in PAPER_COMPARE:
