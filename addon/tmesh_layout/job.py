@@ -386,6 +386,9 @@ def write_result_object(context, source, job):
                         "the source polygons (set Min Triangles to 0 to keep them)")
     if job.unsupported:
         warnings.append("options not supported by this native build (ignored): " + ", ".join(job.unsupported))
+    scale_warning = non_uniform_scale_warning(source)
+    if scale_warning:
+        warnings.append(scale_warning)
     result[PROP_WARNINGS] = "\n".join(warnings)
     result[PROP_OPTIONS] = json.dumps(options_map.options_summary(job.options))
     scene_settings = getattr(context.scene, "tmesh_layout", None)
@@ -393,6 +396,17 @@ def write_result_object(context, source, job):
         scene_settings.last_stats = json.dumps(stats)
         scene_settings.last_object = source.name
     return result
+
+
+def non_uniform_scale_warning(obj, tolerance=1e-4):
+    """A warning when the object's world scale differs between axes, else None: the layout is of the mesh in its own
+    coordinates (so its patches keep their aspect in object space, not in the scene)."""
+    scale = [abs(c) for c in obj.matrix_world.to_scale()]
+    if min(scale) > 0 and max(scale) <= (1 + tolerance) * min(scale):
+        return None
+    return ("the object's scale (%s) is not uniform: the layout is of the mesh in its own coordinates, so the patches' "
+            "aspect in the scene differs (apply the scale, Ctrl+A > Scale, to lay out what the scene shows)"
+            % ", ".join("%.3g" % c for c in obj.matrix_world.to_scale()))
 
 
 def _polygon_copy(context, source, arrays, name):

@@ -109,6 +109,17 @@ def test_scaled_and_rotated_object_gets_the_same_layout(full):
     result, turned = _lay_out(obj)
     assert turned["patches"] == plain["patches"] and turned["t_joints"] == plain["t_joints"]
     assert np.allclose(np.array(result.matrix_world), np.array(obj.matrix_world), atol=1e-6)
+    assert "scale" not in result["tmesh_warnings"]
+
+
+def test_non_uniform_scale_is_reported(full):
+    """A non-uniform object scale is laid out in object space as well, and the warning says so and how to apply it."""
+    obj = _add("torus", 0)
+    obj.name = "stretched"
+    obj.scale = (1.0, 2.5, 1.0)
+    result, _ = _lay_out(obj)
+    warnings = result["tmesh_warnings"]
+    assert "scale (1, 2.5, 1) is not uniform" in warnings and "Ctrl+A" in warnings, warnings
 
 
 @pytest.mark.xfail(
