@@ -334,17 +334,16 @@ def write_result_object(context, source, job):
         vertices, triangles = arrays.vertices, arrays.triangles
         if refined is not None:
             vertices, triangles = res.refined_vertices, refined
-        source_poly = triangle_source
         mesh = mesh_io.mesh_from_triangles(name, vertices, triangles)
         n_tri = triangles.shape[0]
         tri_loops = np.arange(3 * n_tri, dtype=np.int32).reshape(-1, 3)
         tri_poly = np.arange(n_tri, dtype=np.int32)
-        mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_SOURCE_POLYGON, source_poly)
+        mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_SOURCE_POLYGON, triangle_source)
         for material in source.data.materials:
             mesh.materials.append(material)
         if len(source.data.materials):
-            mesh.polygons.foreach_set("material_index", job.material_index[source_poly])
-        mesh.polygons.foreach_set("use_smooth", job.smooth[source_poly])
+            mesh.polygons.foreach_set("material_index", job.material_index[triangle_source])
+        mesh.polygons.foreach_set("use_smooth", job.smooth[triangle_source])
 
     result = bpy.data.objects.new(name, mesh)
     collections = source.users_collection or (context.scene.collection,)
@@ -401,12 +400,13 @@ def write_result_object(context, source, job):
 def non_uniform_scale_warning(obj, tolerance=1e-4):
     """A warning when the object's world scale differs between axes, else None: the layout is of the mesh in its own
     coordinates (so its patches keep their aspect in object space, not in the scene)."""
-    scale = [abs(c) for c in obj.matrix_world.to_scale()]
-    if min(scale) > 0 and max(scale) <= (1 + tolerance) * min(scale):
+    scale = obj.matrix_world.to_scale()
+    size = [abs(c) for c in scale]
+    if min(size) > 0 and max(size) <= (1 + tolerance) * min(size):
         return None
     return ("the object's scale (%s) is not uniform: the layout is of the mesh in its own coordinates, so the patches' "
             "aspect in the scene differs (apply the scale, Ctrl+A > Scale, to lay out what the scene shows)"
-            % ", ".join("%.3g" % c for c in obj.matrix_world.to_scale()))
+            % ", ".join("%.3g" % c for c in scale))
 
 
 def _polygon_copy(context, source, arrays, name):

@@ -138,14 +138,15 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
     def invoke(self, context, event):
         if context.window is None:  # no window (background): run synchronously
             return self.execute(context)
+        source = layout_source(context)
         try:
-            self._job = job_mod.prepare_job(context, layout_source(context), _settings_values(context))
+            self._job = job_mod.prepare_job(context, source, _settings_values(context))
         except _error_types() as exc:
             return _report_failure(self.report, exc)
         except Exception as exc:  # noqa: BLE001
             return _report_internal_failure(self.report, exc)
         wm = context.window_manager
-        self._source_name = layout_source(context).name
+        self._source_name = source.name
         self._timer = wm.event_timer_add(0.1, window=context.window)
         self._job.run_in_thread()
         wm.modal_handler_add(self)

@@ -109,11 +109,16 @@ class PatchIslands:
         out = np.zeros_like(st)
         valid = corner_patch >= 0
         pid = corner_patch[valid]
-        local = np.where(np.isfinite(st[valid]), st[valid], 0.0)
-        if self.normalized_st:
-            local = local * self.sizes[pid]
+        local = _patch_local(st[valid], pid, self.sizes, self.normalized_st)
         out[valid] = self.offsets[pid] + (local - self.lo[pid]) * self.scale
         return out
+
+
+def _patch_local(st, pid, sizes, normalized_st):
+    """(s, t) rows of patches ``pid`` in parametric units (scaled by the patch size if ``normalized_st``); non-finite
+    ones become (0, 0)."""
+    local = np.where(np.isfinite(st), st, 0.0)
+    return local * sizes[pid] if normalized_st else local
 
 
 def patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):
@@ -131,9 +136,7 @@ def patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, no
     corner_patch = np.repeat(triangle_patch, 3)
     valid = corner_patch >= 0
     pid = corner_patch[valid]
-    st = np.where(np.isfinite(corner_patch_uv[valid]), corner_patch_uv[valid], 0.0)
-    if normalized_st:
-        st = st * sizes[pid]
+    st = _patch_local(corner_patch_uv[valid], pid, sizes, normalized_st)
     # Island of each patch: its rectangle united with the bounding box of its corners.
     lo = np.zeros_like(sizes)
     hi = sizes.copy()

@@ -61,6 +61,7 @@ struct FeatureDetector {
   const int nv, ne, nf;
   Features out;
   std::vector<double> beta;   // per edge: signed dihedral angle (0 on the boundary)
+  std::vector<double> bend;   // per edge: unsigned dihedral angle (dihedralAngle; 0 on the boundary)
   std::vector<Vec3> normal;   // per vertex
   std::vector<double> area;   // per vertex
   std::vector<Mat3> T;        // per vertex: curvature tensor
@@ -85,6 +86,7 @@ void FeatureDetector::sharpEdges() {
   out.isFeatureEdge.assign(ne, 0);
   const double sharp = options.sharpAngleDegrees * M_PI / 180.0;
   beta.assign(ne, 0.0);
+  bend.assign(ne, 0.0);
   for (int e = 0; e < ne; ++e) {
     auto eh = om.edge_handle(e);
     if (om.is_boundary(eh)) {
@@ -92,7 +94,8 @@ void FeatureDetector::sharpEdges() {
       continue;
     }
     beta[e] = signedDihedral(mesh, e);
-    if (options.featureCurves && std::abs(dihedralAngle(mesh, e)) > sharp) out.isFeatureEdge[e] = 1;
+    bend[e] = std::abs(dihedralAngle(mesh, e));
+    if (options.featureCurves && bend[e] > sharp) out.isFeatureEdge[e] = 1;
   }
 }
 
@@ -122,11 +125,7 @@ void FeatureDetector::dropSmallSharpComponents() {
 // drop spurs of noise attached to a real edge, but it dropped 2 edges of casting's CAD chains and a fifth of a
 // remeshed CAD part's: not done.)
 void FeatureDetector::dropLowContrastSharpComponents() {
-  const double sharp = options.sharpAngleDegrees * M_PI / 180.0;
-  std::vector<double> angle(ne, 0.0); // unsigned dihedral of interior edges
-  std::vector<char> isSharp(ne, 0);   // dihedral-detected, whether kept so far or not
-  for (int e = 0; e < ne; ++e)
-    if (!om.is_boundary(om.edge_handle(e))) angle[e] = std::abs(dihedralAngle(mesh, e)), isSharp[e] = angle[e] > sharp;
+  const double sharp = options.sharpAngleDegrees * M_PI / 180.0; // bend[e] > sharp: dihedral-detected, kept or not
   const auto inSet = [&](int e) { return out.isFeatureEdge[e] && !om.is_boundary(om.edge_handle(e)); };
   detail::UnionFind component(ne); // over edges
   for (int v = 0; v < nv; ++v) {
@@ -141,14 +140,14 @@ void FeatureDetector::dropLowContrastSharpComponents() {
   std::vector<double> along(ne, 0.0), around(ne, 0.0);
   std::vector<int> alongCount(ne, 0), aroundCount(ne, 0);
   for (int e = 0; e < ne; ++e)
-    if (inSet(e)) along[component.find(e)] += angle[e], ++alongCount[component.find(e)];
+    if (inSet(e)) along[component.find(e)] += bend[e], ++alongCount[component.find(e)];
   for (int v = 0; v < nv; ++v) {
     int root = -1, count = 0;
     double sum = 0;
     for (auto h : om.voh_range(om.vertex_handle(v))) {
       const int e = om.edge_handle(h).idx();
       if (inSet(e)) root = component.find(e); // one set per vertex: its edges are connected through it
-      else if (!isSharp[e] && !om.is_boundary(om.edge_handle(e))) sum += angle[e], ++count;
+      else if (bend[e] <= sharp && !om.is_boundary(om.edge_handle(e))) sum += bend[e], ++count;
     }
     if (root >= 0) around[root] += sum, aroundCount[root] += count;
   }
