@@ -37,15 +37,25 @@ import tmesh_layout  # noqa: E402
 from tmesh_layout import job, mesh_io, operators, options_map  # noqa: E402
 
 
+def _preset(argv):
+    """(--preset's value or None, the settings the options default to: the preset's or the defaults)."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--preset", choices=tuple(options_map.PRESET_IDS))
+    known, _ = pre.parse_known_args(argv)
+    return known.preset, options_map.preset_values(known.preset) if known.preset else options_map.normalized({})
+
+
 def parse_args(argv):
+    preset, d = _preset(argv)
     p = argparse.ArgumentParser(prog="run_layout.py", description=__doc__.split("\n\n")[0])
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--input", nargs="+", metavar="FILE", help="OBJ file(s); several = batch")
     src.add_argument("--input-list", metavar="TXT", help="text file with one OBJ path per line (batch)")
     src.add_argument("--sample", action="store_true", help="use the embedded sample part (make_sample.py)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
-    p.add_argument("--until", default="ALL", choices=("ALL",) + options_map.STAGES, help="last stage to run")
-    d = options_map.DEFAULTS
+    p.add_argument("--preset", choices=tuple(options_map.PRESET_IDS),
+                   help="the add-on's built-in preset the options below start from (default: the defaults)")
+    p.add_argument("--until", default=d["until"], choices=("ALL",) + options_map.STAGES, help="last stage to run")
 
     def valid(key, text=""):  # the help of a numeric setting, with its range from the native module
         return (text + "; " if text else "") + "valid: " + options_map.NATIVE_RANGES[key]["text"]
@@ -90,6 +100,10 @@ def parse_args(argv):
         help="batch: run all inputs in this Blender process (default: one child process per input, so a crash "
         "in native code fails only that input)",
     )
+    # The on/off flags start from the preset's values too.
+    p.set_defaults(**{key: d[key] for key in ("repair", "feature_curves", "align_singularities", "use_marked_sharp",
+                                              "use_marked_seams", "use_marked_creases")},
+                   polygons=d["result_topology"] == "POLYGONS")
     return p.parse_args(argv)
 
 
@@ -109,7 +123,7 @@ def child_argv(args, path, out_dir):
              (args.use_marked_seams, "--marked-seams"), (args.use_marked_creases, "--marked-creases"),
              (args.polygons, "--polygons"), (not args.render, "--no-render"),
              (not args.align_singularities, "--no-align"), (not args.feature_curves, "--no-feature-curves"))
-    return argv + [flag for on, flag in flags if on]
+    return argv + [flag for on, flag in flags if on] + (["--preset", args.preset] if args.preset else [])
 
 
 def run_child(path, out_dir, args):
@@ -128,8 +142,11 @@ def run_child(path, out_dir, args):
 
 
 def settings_from_args(args):
+    """The settings: the preset's (or the defaults) with the options' values."""
+    base = options_map.preset_values(args.preset) if args.preset else {}
     return options_map.normalized(
         {
+            **base,
             "until": args.until,
             "repair": args.repair,
             "sharp_angle_degrees": args.sharp_angle,

@@ -17,7 +17,7 @@ bl_info = {
 if "bpy" in locals():  # script reload (F8 / importlib.reload of the package)
     import importlib
 
-    for _name in ("options_map", "packing", "mesh_io", "job", "properties", "operators", "panel"):
+    for _name in ("options_map", "packing", "mesh_io", "job", "properties", "panel", "operators"):
         if _name in locals():
             importlib.reload(locals()[_name])
 

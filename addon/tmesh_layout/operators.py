@@ -6,12 +6,19 @@ import traceback
 import bpy
 
 from . import job as job_mod
-from . import options_map
+from . import options_map, panel, properties
 from .properties import settings_dict
 
 
 def _settings_values(context):
     return settings_dict(context.scene.tmesh_layout)
+
+
+def operator_values(operator, context):
+    """The settings of one operator call: the properties the call set (a script's keyword arguments, the redo panel,
+    an earlier invoke) and, for the others, the Scene's values (the panel)."""
+    scene = _settings_values(context)
+    return {key: getattr(operator, key) if operator.properties.is_property_set(key) else scene[key] for key in scene}
 
 
 def _error_types():
@@ -42,17 +49,19 @@ def show_result(context, result, source):
         pass
 
 
-def execute_layout(context, report, progress=None, outcome=None):
+def execute_layout(context, report, progress=None, outcome=None, values=None):
     """The synchronous operator body, also called by the headless scripts and the tests.
 
     ``report(type_set, message)`` is the operator's report (a recorder in scripts and tests); ``progress``
     replaces the job's progress callback; ``outcome`` (a dict, optional) receives "result_object" and
-    "native_result" on success, "error" (the exception) on failure. Returns {'FINISHED'} or {'CANCELLED'};
-    on failure nothing is created."""
+    "native_result" on success, "error" (the exception) on failure; ``values`` are the settings (default: the Scene's).
+    Returns {'FINISHED'} or {'CANCELLED'}; on failure nothing is created."""
     source = layout_source(context)
     errors = _error_types()
+    if values is None:
+        values = _settings_values(context)
     try:
-        result, res = job_mod.run_sync(context, source, _settings_values(context), progress)
+        result, res = job_mod.run_sync(context, source, values, progress)
     except errors as exc:
         if outcome is not None:
             outcome["error"] = exc
@@ -112,6 +121,9 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
     bl_idname = "object.tmesh_layout"
     bl_label = "T-Mesh Layout"
     bl_options = {"REGISTER", "UNDO"}
+    # The settings as operator properties: a call's keyword arguments and the redo panel (F9); a property the call
+    # does not set takes the Scene's value (operator_values).
+    __annotations__ = properties.operator_annotations()
 
     _timer = None
     _job = None
@@ -129,9 +141,18 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
             return False
         return True
 
+    def draw(self, context):
+        panel.draw_settings(self.layout, self)
+
+    def _take_values(self, context):
+        """The call's settings, all set on the operator, so that the redo panel shows them and a redo reuses them."""
+        values = operator_values(self, context)
+        properties.apply_settings(self, values)
+        return values
+
     def execute(self, context):
         try:
-            return execute_layout(context, self.report)
+            return execute_layout(context, self.report, values=self._take_values(context))
         except Exception as exc:  # noqa: BLE001 (see _report_internal_failure)
             return _report_internal_failure(self.report, exc)
 
@@ -140,7 +161,7 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
             return self.execute(context)
         source = layout_source(context)
         try:
-            self._job = job_mod.prepare_job(context, source, _settings_values(context))
+            self._job = job_mod.prepare_job(context, source, self._take_values(context))
         except _error_types() as exc:
             return _report_failure(self.report, exc)
         except Exception as exc:  # noqa: BLE001

@@ -122,6 +122,34 @@ DEFAULTS = {
     "write_fit": True,  # third object "<name>_tmesh_fit": fitted control mesh under a Subdivision Surface modifier
     "result_topology": "TRIANGLES",  # result mesh: "TRIANGLES" (exact, one polygon per triangle) or "POLYGONS"
 }
+# Built-in presets (the panel's preset menu, the headless --preset): the defaults with these values changed. A preset
+# sets every setting, so that the result does not depend on the preset applied before it.
+PRESETS = {
+    "Default": {},
+    # The paper's aspect bound (Table 1): square patches along the part's sharp edges.
+    "Mechanical Part": {"max_aspect": 2.5},
+    # Creases of organic models and scans are curvature: the field follows it and its ridges, no feature curves.
+    "Organic or Scan": {"feature_curves": False},
+    # Patches near square (even texel density over a patch), packed UVs and the quad mesh; no surface fit.
+    "Texturing": {"max_aspect": 2.0, "until": "optimize", "write_fit": False},
+    # Patches small enough for the fitted surface to stay within 0.2% of the bounding diagonal.
+    "Surface Fit": {"max_error": 0.002, "fit_level": 1, "write_fit": True},
+}
+
+
+# Command-line names of the presets ("mechanical-part" for "Mechanical Part").
+PRESET_IDS = {name.lower().replace(" ", "-"): name for name in PRESETS}
+
+
+def preset_values(name):
+    """The full settings dict of a built-in preset, by name or command-line name (KeyError naming the presets for an
+    unknown one)."""
+    name = PRESET_IDS.get(name, name)
+    if name not in PRESETS:
+        raise KeyError("unknown preset %r (presets: %s)" % (name, ", ".join(PRESET_IDS)))
+    return normalized(PRESETS[name])
+
+
 # Ranges of the add-on's own numeric settings: (min, max), both included.
 ADDON_RANGES = {"crease_threshold": (0.0, 1.0)}
 
@@ -251,6 +279,21 @@ def options_summary(options):
             value = getattr(group, field)
             out[path] = value if isinstance(value, (bool, int, float, str)) else str(value)
     return out
+
+
+def summary_rows(stats):
+    """The panel's short table: (label, value) for patches, T-joints, singularities, the fit error and the seconds,
+    those the run computed."""
+    rows = []
+    for key, label in (("patches", "Patches"), ("t_joints", "T-Joints"), ("singularities", "Singularities")):
+        if key in stats:
+            rows.append((label, str(stats[key])))
+    if "fit_l2" in stats and "fit_linf" in stats:
+        rows.append(("Fit Error", "%.3g%% / %.3g%% (L2 / max)" % (100 * stats["fit_l2"], 100 * stats["fit_linf"])))
+    seconds = stats.get("seconds")
+    if isinstance(seconds, dict) and "total" in seconds:
+        rows.append(("Seconds", "%.2f" % float(seconds["total"])))
+    return rows
 
 
 def format_stats(stats):

@@ -203,8 +203,24 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
 
 
 def settings_dict(settings):
-    """The property group as a plain dict with the keys of options_map.DEFAULTS."""
+    """The property group (or the operator) as a plain dict with the keys of options_map.DEFAULTS."""
     return {key: getattr(settings, key) for key in options_map.DEFAULTS}
+
+
+def operator_annotations():
+    """The settings as properties of the operator (the same names, defaults and ranges as the Scene's group, so that
+    the redo panel and ``bpy.ops.object.tmesh_layout(max_aspect=2.5)`` work). SKIP_SAVE: an operator call starts
+    from the Scene's values, not from the last call's, see operators.operator_values."""
+    group = TMeshLayoutSettings.__annotations__
+    return {
+        key: group[key].function(**{**group[key].keywords, "options": {"SKIP_SAVE"}}) for key in options_map.DEFAULTS
+    }
+
+
+def apply_settings(settings, values):
+    """Sets every key of ``values`` (a dict of options_map keys) on the property group or the operator."""
+    for key, value in values.items():
+        setattr(settings, key, value)
 
 
 classes = (TMeshLayoutSettings,)

@@ -42,3 +42,23 @@ def test_batch_and_failure_exit_code(tmp_path):
     summary = json.loads((out / "batch.json").read_text())
     assert summary["failures"] == ["missing"]
     assert summary["results"][0]["stats"]["vertices"] == 1016
+
+
+def test_preset_option_sets_the_defaults_and_reaches_the_child_runs():
+    """--preset starts every setting from the add-on's preset; options given beside it win; a batch's child runs get
+    the same settings."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_layout_under_test", os.path.join(SCRIPTS_DIR, "run_layout.py"))
+    run_layout = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_layout)
+    from tmesh_layout import options_map
+
+    args = run_layout.parse_args(["--sample", "--out", "x", "--preset", "texturing"])
+    assert run_layout.settings_from_args(args) == options_map.preset_values("Texturing")
+    args = run_layout.parse_args(["--sample", "--out", "x", "--preset", "organic-or-scan", "--max-aspect", "3"])
+    settings = run_layout.settings_from_args(args)
+    assert settings["feature_curves"] is False and settings["max_aspect"] == 3.0
+    child = run_layout.parse_args(run_layout.child_argv(args, "in.obj", "out"))
+    assert run_layout.settings_from_args(child) == settings
+    assert run_layout.settings_from_args(run_layout.parse_args(["--sample", "--out", "x"])) == options_map.normalized({})

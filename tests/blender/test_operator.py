@@ -236,3 +236,66 @@ def test_the_result_is_shown_and_a_rerun_from_it_lays_out_the_source(scene):
     again = json.loads(results[0]["tmesh_stats"])
     assert again["triangles"] == first["triangles"]
     assert bpy.context.view_layer.objects.active == results[0]
+
+
+def test_operator_properties_mirror_the_scene_settings(scene):
+    """Every setting is an operator property with the Scene's name, default and range, so that the redo panel (F9)
+    and scripts can set it; the operator registers for undo and redo."""
+    from tmesh_layout import operators, options_map
+
+    op_rna = bpy.ops.object.tmesh_layout.get_rna_type()
+    group_rna = scene.tmesh_layout.bl_rna
+    assert {"REGISTER", "UNDO"} <= operators.OBJECT_OT_tmesh_layout.bl_options
+    for key in options_map.DEFAULTS:
+        op_prop, group_prop = op_rna.properties[key], group_rna.properties[key]
+        assert (op_prop.type, op_prop.name, op_prop.description) == (group_prop.type, group_prop.name,
+                                                                      group_prop.description), key
+        assert op_prop.is_skip_save, key
+        if op_prop.type in ("FLOAT", "INT"):
+            assert (op_prop.default, op_prop.hard_min, op_prop.hard_max) == (group_prop.default, group_prop.hard_min,
+                                                                            group_prop.hard_max), key
+        elif op_prop.type == "ENUM":
+            assert op_prop.default == group_prop.default
+            assert [i.identifier for i in op_prop.enum_items] == [i.identifier for i in group_prop.enum_items], key
+        else:
+            assert op_prop.default == group_prop.default, key
+
+
+def test_keyword_arguments_override_the_scene_for_one_call(scene):
+    """bpy.ops.object.tmesh_layout(max_aspect=2.5, until="tmesh") runs with those values and the Scene's others; the
+    Scene keeps its values and the next call without arguments uses them again."""
+    bpy.ops.mesh.primitive_torus_add()
+    source = bpy.context.active_object
+    scene.tmesh_layout.param_unit = 2.0
+    scene_until = scene.tmesh_layout.until
+    assert scene_until != "tmesh"
+    assert bpy.ops.object.tmesh_layout(max_aspect=2.5, until="tmesh") == {"FINISHED"}
+    result = bpy.data.objects[source.name + "_tmesh"]
+    assert result["tmesh_stages"].split(",")[-1] == "tmesh"
+    used = json.loads(result["tmesh_options"])  # the native options passed
+    assert used["optimize.max_aspect"] == 2.5 and used["param.unit_in_edge_lengths"] == 2.0
+    assert scene.tmesh_layout.max_aspect == 4.0 and scene.tmesh_layout.until == scene_until
+
+    assert bpy.ops.object.tmesh_layout() == {"FINISHED"}
+    result = bpy.data.objects[source.name + "_tmesh"]
+    assert result["tmesh_stages"].split(",")[-1] == scene_until, "the last call's until was remembered"
+
+    with pytest.raises(TypeError):
+        bpy.ops.object.tmesh_layout(no_such_setting=1)
+
+
+def test_undo_removes_the_result_and_a_redo_with_a_changed_setting_replaces_it(scene):
+    """What the redo panel does: undo the call, then execute it again with its properties and the changed one."""
+    bpy.ops.ed.undo_push(message="before the layout")  # undo is off in background mode until the first push
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3)
+    bpy.ops.ed.undo_push(message="sphere")
+    name = bpy.context.active_object.name
+    # undo=True: the call pushes an undo step as a call from the UI does (a script's call does not by default).
+    assert bpy.ops.object.tmesh_layout("EXEC_DEFAULT", True, until="tmesh") == {"FINISHED"}
+    assert bpy.data.objects.get(name + "_tmesh") is not None
+    bpy.ops.ed.undo()
+    assert bpy.data.objects.get(name + "_tmesh") is None and bpy.data.objects.get(name + "_tmesh_quads") is None
+    source = bpy.data.objects[name]
+    assert not source.hide_get() and bpy.context.view_layer.objects.active == source
+    assert bpy.ops.object.tmesh_layout(until="field") == {"FINISHED"}
+    assert bpy.data.objects[name + "_tmesh"]["tmesh_stages"] == "info,field"

@@ -235,3 +235,26 @@ def test_blender_properties_read_the_native_source(addon, native):
     expected = "more than %g%% of the triangles with an angle under %g degrees" % (
         100 * native.MeshOptions.sliver_share, native.MeshOptions.sliver_angle_degrees)
     assert expected in auto.description
+
+
+def test_presets_are_full_valid_settings_that_differ_from_the_defaults():
+    """Every built-in preset is a complete, valid settings dict; each but Default changes something; the
+    command-line names find them; an unknown name is an error naming the presets."""
+    assert options_map.preset_values("Default") == options_map.normalized({})
+    for name, changes in options_map.PRESETS.items():
+        values = options_map.preset_values(name)
+        assert set(values) == set(options_map.DEFAULTS) and values == options_map.normalized(values)
+        assert all(values[key] == value for key, value in changes.items())
+        assert (values != options_map.normalized({})) == (name != "Default"), name
+        assert options_map.preset_values(name.lower().replace(" ", "-")) == values
+    assert options_map.preset_values("texturing")["until"] == "optimize"
+    with pytest.raises(KeyError, match="mechanical-part"):
+        options_map.preset_values("no such preset")
+
+
+def test_summary_rows_are_the_main_statistics():
+    rows = options_map.summary_rows({"patches": 12, "t_joints": 3, "singularities": 8, "fit_l2": 0.0012,
+                                     "fit_linf": 0.02, "vertices": 100, "seconds": {"field": 0.5, "total": 1.25}})
+    assert rows == [("Patches", "12"), ("T-Joints", "3"), ("Singularities", "8"),
+                    ("Fit Error", "0.12% / 2% (L2 / max)"), ("Seconds", "1.25")]
+    assert options_map.summary_rows({"vertices": 3}) == []

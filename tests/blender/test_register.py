@@ -1,5 +1,8 @@
 """Registration of the add-on and the operator's poll."""
 
+import json
+from types import SimpleNamespace
+
 import pytest
 
 bpy = pytest.importorskip("bpy", reason="needs Blender: run tests/run_blender_tests.py")
@@ -84,8 +87,12 @@ class _LayoutStub:
     def label(self, text="", **kwargs):
         self.log.append(("label", text))
 
-    def operator(self, idname, **kwargs):
-        self.log.append(("operator", idname))
+    def separator(self, **kwargs):
+        pass
+
+    def operator(self, idname, text="", **kwargs):
+        self.log.append(("operator", idname, text))
+        return SimpleNamespace()
 
 
 def test_panel_draw_lists_settings_button_and_stats(scene):
@@ -97,13 +104,102 @@ def test_panel_draw_lists_settings_button_and_stats(scene):
     log = []
     fake = SimpleNamespace(layout=_LayoutStub(log))
     panel.VIEW3D_PT_tmesh_layout.draw(fake, bpy.context)
-    assert ("operator", "object.tmesh_layout") in log
+    assert ("operator", "object.tmesh_layout", "") in log
     assert ("label", "No layout computed for this object") in log
-    drawn = {name for kind, name in log if kind == "prop"}
+    drawn = {name for kind, name, *_ in log if kind == "prop"}
     assert {"until", "repair", "sharp_angle_degrees", "param_unit", "max_stiffening", "write_uvs"} <= drawn
 
+    scene.tmesh_layout.until = "ALL"
     assert bpy.ops.object.tmesh_layout() == {"FINISHED"}
+    stats = json.loads(bpy.context.active_object["tmesh_stats"])
     log.clear()
     panel.VIEW3D_PT_tmesh_layout.draw(fake, bpy.context)
-    labels = [name for kind, name in log if kind == "label"]
+    labels = [name for kind, name, *_ in log if kind == "label"]
+    # The short table: label, value pairs of the main statistics.
+    assert labels[labels.index("Patches") + 1] == str(stats["patches"])
+    assert labels[labels.index("T-Joints") + 1] == str(stats["t_joints"])
+    assert labels[labels.index("Singularities") + 1] == str(stats["singularities"])
+    assert "Fit Error" in labels and "Seconds" in labels
+    assert not any(t.startswith("vertices: ") for t in labels), "every statistic is in the sub-panel only"
+
+    # The sub-panel: every statistic, shown once a run exists.
+    assert panel.VIEW3D_PT_tmesh_layout_stats.poll(bpy.context)
+    log.clear()
+    panel.VIEW3D_PT_tmesh_layout_stats.draw(fake, bpy.context)
+    labels = [name for kind, name, *_ in log if kind == "label"]
     assert any(t.startswith("vertices: ") for t in labels) and any(t.startswith("genus: 0") for t in labels)
+    bpy.ops.mesh.primitive_cube_add()
+    assert not panel.VIEW3D_PT_tmesh_layout_stats.poll(bpy.context)
+
+
+def test_operator_redo_panel_draws_the_same_settings(scene):
+    """The redo panel (the operator's draw) shows the same settings as the sidebar panel."""
+    from types import SimpleNamespace
+
+    from tmesh_layout import operators, panel
+
+    log, op_log = [], []
+    panel.VIEW3D_PT_tmesh_layout.draw(SimpleNamespace(layout=_LayoutStub(log)), bpy.context)
+    settings = scene.tmesh_layout
+    fake_op = SimpleNamespace(
+        layout=_LayoutStub(op_log),
+        bl_rna=bpy.ops.object.tmesh_layout.get_rna_type(),  # prop() checks every name against the operator's properties
+        **{key: getattr(settings, key) for key in ("feature_curves", "align_singularities", "use_marked_creases")},
+    )
+    operators.OBJECT_OT_tmesh_layout.draw(fake_op, bpy.context)
+    settings_drawn = [e for e in log if e[0] == "prop"]
+    assert settings_drawn and settings_drawn == [e for e in op_log if e[0] == "prop"]
+
+
+def test_presets_set_every_setting_and_user_presets_save_them(scene, tmp_path, monkeypatch):
+    """A built-in preset sets every setting of the Scene (also those an earlier preset changed); a user preset
+    saved through Blender's preset operator restores the settings it was saved from."""
+    from tmesh_layout import options_map, panel
+
+    settings = scene.tmesh_layout
+    assert bpy.ops.tmesh_layout.apply_preset(name="Organic or Scan") == {"FINISHED"}
+    assert settings.feature_curves is False
+    assert bpy.ops.tmesh_layout.apply_preset(name="Surface Fit") == {"FINISHED"}
+    expected = options_map.preset_values("Surface Fit")
+    for key, value in expected.items():
+        got = getattr(settings, key)
+        assert got == pytest.approx(value) if isinstance(value, float) else got == value, key
+    assert settings.feature_curves is True, "the earlier preset's change stays"
+
+    # A user preset: saved into Blender's user preset folder (here a temporary one), applied back.
+    monkeypatch.setattr(bpy.utils, "user_resource", lambda kind, path="", create=False: _user_dir(tmp_path, path))
+    settings.max_aspect = 3.25
+    settings.remesh = "always"
+    assert bpy.ops.tmesh_layout.preset_add(name="My Part") == {"FINISHED"}
+    path = tmp_path / "presets" / panel.PRESET_SUBDIR / "My_Part.py"
+    assert path.is_file(), list(tmp_path.rglob("*"))
+    bpy.ops.tmesh_layout.apply_preset(name="Default")
+    assert settings.max_aspect == 4.0 and settings.remesh == "auto"
+    assert bpy.ops.script.execute_preset(filepath=str(path), menu_idname="TMESH_PT_presets") == {"FINISHED"}
+    assert settings.max_aspect == 3.25 and settings.remesh == "always"
+
+
+def _user_dir(root, path):
+    out = root / path
+    out.mkdir(parents=True, exist_ok=True)
+    return str(out)
+
+
+def test_preset_popover_lists_built_in_and_saved_presets(scene, tmp_path, monkeypatch):
+    from tmesh_layout import options_map, panel
+
+    def draw(paths):
+        monkeypatch.setattr(bpy.utils, "preset_paths", lambda subdir: paths)
+        log = []
+        fake = SimpleNamespace(layout=_LayoutStub(log), **{k: getattr(panel.TMESH_PT_presets, k) for k in (
+            "preset_subdir", "preset_operator", "preset_add_operator")}, bl_idname="TMESH_PT_presets")
+        fake.path_menu = lambda *args, **kwargs: bpy.types.Menu.path_menu(fake, *args, **kwargs)
+        panel.TMESH_PT_presets.draw(fake, bpy.context)
+        return [e for e in log if e[0] == "operator"]
+
+    built_in = [("operator", "tmesh_layout.apply_preset", name) for name in options_map.PRESETS]
+    assert draw([]) == built_in + [("operator", "tmesh_layout.preset_add", "")]
+    (tmp_path / "My_Part.py").write_text("import bpy\n")
+    entries = draw([str(tmp_path)])
+    assert entries[: len(built_in)] == built_in
+    assert ("operator", "script.execute_preset", "My Part") in entries
