@@ -84,6 +84,10 @@ def parse_args(argv):
                    help=valid("max_aspect", "optimization: patch aspect bound"))
     p.add_argument("--max-error", type=float, default=d["max_error"],
                    help=valid("max_error", "optimization: patch error bound, fraction of the diagonal"))
+    p.add_argument("--target-patches", type=int, default=d["target_patches"],
+                   help=valid("target_patches", "optimization: about this many patches"))
+    p.add_argument("--max-patch-area", type=float, default=d["max_patch_area"],
+                   help=valid("max_patch_area", "optimization: bound on the patch area, model units squared"))
     p.add_argument("--fit-level", type=int, default=d["fit_level"],
                    help=valid("fit_level", "surface fit control mesh: 0 = the T-mesh, 1 = its first Catmull-Clark "
                               "refinement"))
@@ -117,6 +121,7 @@ def child_argv(args, path, out_dir):
             "--max-stiffening", str(args.max_stiffening),
             "--align-aspect", repr(args.align_aspect),
             "--max-aspect", repr(args.max_aspect), "--max-error", repr(args.max_error),
+            "--target-patches", str(args.target_patches), "--max-patch-area", repr(args.max_patch_area),
             "--fit-level", str(args.fit_level),
             "--resolution", args.resolution]
     flags = ((not args.repair, "--no-repair"), (not args.use_marked_sharp, "--no-marked-sharp"),
@@ -162,6 +167,8 @@ def settings_from_args(args):
             "align_aspect": args.align_aspect,
             "max_aspect": args.max_aspect,
             "max_error": args.max_error,
+            "target_patches": args.target_patches,
+            "max_patch_area": args.max_patch_area,
             "fit_level": args.fit_level,
             "use_marked_sharp": args.use_marked_sharp,
             "use_marked_seams": args.use_marked_seams,

@@ -360,7 +360,8 @@ void bindOptimizationOptions(py::module_& m) {
   cls.def(py::init<>())
       .def_readwrite("refine", &OptimizationOptions::refine)
       .def_readwrite("extend", &OptimizationOptions::extend)
-      .def_readwrite("relocate", &OptimizationOptions::relocate);
+      .def_readwrite("relocate", &OptimizationOptions::relocate)
+      .def_readwrite("area_is_target", &OptimizationOptions::areaIsTarget);
   bindFields(cls, kOptimizationOptionFields);
 }
 

@@ -33,6 +33,8 @@ struct CommonArgs {
   double stiffeningMinGain = tmesh::ParametrizationOptions{}.stiffeningMinGain;
   double maxAspect = tmesh::OptimizationOptions{}.maxAspect;
   double maxError = tmesh::OptimizationOptions{}.maxError;
+  double maxPatchArea = tmesh::OptimizationOptions{}.maxPatchArea;
+  int targetPatches = tmesh::OptimizationOptions{}.targetPatches;
   double penaltyWeight = tmesh::OptimizationOptions{}.penaltyWeight;
   int fitLevel = tmesh::FitOptions{}.controlLevel;
   bool align = tmesh::AlignmentOptions{}.enabled;
@@ -132,6 +134,13 @@ void addStageOptions(CLI::App* app, CommonArgs& args) {
   addRanged(app, "--max-error", args.maxError,
             "T-mesh optimization: bound on the patch approximation error, fraction of the bounding diagonal",
             optionField(kOptimizationOptionFields, &OptimizationOptions::maxError));
+  addRanged(app, "--target-patches", args.targetPatches,
+            "T-mesh optimization: about this many patches (more where the layout needs them): patches of at most "
+            "the surface area / N",
+            optionField(kOptimizationOptionFields, &OptimizationOptions::targetPatches));
+  addRanged(app, "--max-patch-area", args.maxPatchArea,
+            "T-mesh optimization: bound on a patch's area, model units squared",
+            optionField(kOptimizationOptionFields, &OptimizationOptions::maxPatchArea));
   addRanged(app, "--penalty-weight", args.penaltyWeight,
             "T-mesh optimization: weight k of the bound penalties 1 + k t^3 (larger: the bounds hold closer)",
             optionField(kOptimizationOptionFields, &OptimizationOptions::penaltyWeight));
@@ -173,6 +182,8 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.param.stiffeningMinGain = args.stiffeningMinGain;
   o.optimize.maxAspect = args.maxAspect;
   o.optimize.maxError = args.maxError;
+  o.optimize.maxPatchArea = args.maxPatchArea;
+  o.optimize.targetPatches = args.targetPatches;
   o.optimize.penaltyWeight = args.penaltyWeight;
   o.fit.controlLevel = args.fitLevel;
   o.align.enabled = args.align;

@@ -241,11 +241,11 @@ def _new_object(name, mesh, source, collection):
     return obj
 
 
-def _quad_object(res, source, collection, triangle_smooth=None, islands=None):
+def _quad_object(res, source, collection, triangle_smooth=None, islands=None, colors=False):
     """The fine quad mesh (param stage) as an object, with the patch of each quad (tmesh stage) as INT face
     attribute tmesh_patch and seams between patches, each quad shaded as the source polygon under its centre
     (``triangle_smooth``: per triangle of the result), and the result's packed patch UVs (``islands``) as its active
-    TMesh Patches UV map; None when the native result has no quads."""
+    TMesh Patches UV map, and with ``colors`` the patch colours; None when the native result has no quads."""
     vertices = getattr(res, "quad_vertices", None)
     faces = getattr(res, "quads", None)
     if vertices is None or faces is None or len(faces) == 0:
@@ -256,6 +256,8 @@ def _quad_object(res, source, collection, triangle_smooth=None, islands=None):
     if quad_patch is not None and len(quad_patch) == len(mesh.polygons):
         mesh_io.write_int_face_attribute(mesh, mesh_io.ATTR_PATCH, quad_patch)
         mesh_io.write_seams_between(mesh, quad_patch)
+        if colors:
+            mesh_io.write_patch_colors(mesh, quad_patch)
         quad_st = getattr(res, "quad_patch_st", None)
         if islands is not None and quad_st is not None and len(quad_st) == 4 * len(quad_patch):
             uv = islands.place(quad_st, np.repeat(quad_patch, 4))
@@ -355,7 +357,8 @@ def write_result_object(context, source, job):
         islands = _write_arrays(result, mesh, res, settings, tri_loops, tri_poly)
         mesh.update()
         if settings["write_quads"]:
-            quads = _quad_object(res, source, collections[0], job.smooth[triangle_source], islands)
+            quads = _quad_object(res, source, collections[0], job.smooth[triangle_source], islands,
+                                 settings["write_patch_colors"])
         if settings["write_fit"]:
             fit = _fit_object(res, source, collections[0])
     except Exception:  # do not leave a half-written result behind; the caller reports the error
@@ -430,21 +433,23 @@ def _write_arrays(obj, mesh, res, settings, tri_loops, tri_poly):
         mesh_io.write_sharp_edges(mesh, res.feature_edges)
     if settings["write_singularities"] and res.singular_vertices is not None:
         mesh_io.write_singularities(obj, mesh, res.singular_vertices, res.singular_indices)
-    corner_uv = getattr(res, "corner_uv", None)
-    if settings["write_uvs"] and corner_uv is not None:
-        mesh_io.write_corner_uv(mesh, mesh_io.UV_PARAM, corner_uv, tri_loops)
     triangle_patch = getattr(res, "triangle_patch", None)
     patch_sizes = getattr(res, "patch_sizes", None)
     if triangle_patch is not None:
         n_patches = patch_sizes.shape[0] if patch_sizes is not None else int(np.max(triangle_patch, initial=-1)) + 1
         if settings["write_patches"]:
-            mesh_io.write_patches(obj, mesh, triangle_patch, tri_poly, n_patches)
+            mesh_io.write_patches(obj, mesh, triangle_patch, tri_poly, n_patches,
+                                  colors=settings["write_patch_colors"])
         corner_patch_uv = getattr(res, "corner_patch_uv", None)
         if settings["write_uvs"] and corner_patch_uv is not None and patch_sizes is not None:
             # The native (s, t) are in parametric units: [0, L] x [0, W] of the patch (tmesh.h).
             islands = packing.patch_islands(corner_patch_uv, triangle_patch, patch_sizes, normalized_st=False)
             uv = islands.place(corner_patch_uv, np.repeat(triangle_patch, 3))
             mesh_io.make_active_uv(mesh, mesh_io.write_corner_uv(mesh, mesh_io.UV_PATCHES, uv, tri_loops))
+    # After the patch UVs: glTF and FBX number UV maps in their order (TEXCOORD_0 = the packed patches).
+    corner_uv = getattr(res, "corner_uv", None)
+    if settings["write_uvs"] and corner_uv is not None:
+        mesh_io.write_corner_uv(mesh, mesh_io.UV_PARAM, corner_uv, tri_loops)
     return islands
 
 

@@ -14,6 +14,8 @@ import numpy as np
 ATTR_SINGULARITY = "tmesh_singularity"
 GROUP_SINGULARITIES = "tmesh_singularities"
 ATTR_PATCH = "tmesh_patch"
+# Colour per patch (face corners; FBX's vertex colours keep it; see write_patch_colors).
+ATTR_PATCH_COLOR = "tmesh_patch_color"
 ATTR_SOURCE_POLYGON = "tmesh_source_polygon"
 ATTR_COLOR = "tmesh_color"
 UV_PARAM = "TMesh Param"
@@ -228,7 +230,7 @@ def write_loop_uv(mesh, name, loop_uv):
 
 def make_active_uv(mesh, layer):
     """``layer`` becomes the active UV map (painting, the UV editor) and the one used for rendering (bakes, the
-    render engines' default UV map, glTF's TEXCOORD_0)."""
+    render engines' default UV map; glTF numbers the maps in their order instead, TEXCOORD_0 the first)."""
     mesh.uv_layers.active = layer
     layer.active_render = True
 
@@ -257,9 +259,10 @@ def polygon_values(triangle_values, tri_poly, n_polygons):
     return out
 
 
-def write_patches(obj, mesh, triangle_patch, tri_poly, n_patches, face_maps=True):
-    """INT face attribute tmesh_patch (-1 = none), one face map patch_N per patch (Blender 3.x), and UV seams on
-    edges between faces of different patches. Returns the per-polygon patch ids."""
+def write_patches(obj, mesh, triangle_patch, tri_poly, n_patches, face_maps=True, colors=False):
+    """INT face attribute tmesh_patch (-1 = none), one face map patch_N per patch (Blender 3.x), UV seams on edges
+    between faces of different patches and, with ``colors``, the colour attribute tmesh_patch_color. Returns the
+    per-polygon patch ids."""
     n_poly = len(mesh.polygons)
     poly_patch = polygon_values(triangle_patch, tri_poly, n_poly).astype(np.int32)
     attr = _fresh_attribute(mesh, ATTR_PATCH, "INT", "FACE")
@@ -276,7 +279,43 @@ def write_patches(obj, mesh, triangle_patch, tri_poly, n_patches, face_maps=True
             mesh.face_maps[0].data.foreach_set("value", poly_patch)
 
     write_seams_between(mesh, poly_patch)
+    if colors:
+        write_patch_colors(mesh, poly_patch)
     return poly_patch
+
+
+def patch_colors(patch):
+    """RGBA (linear floats) of patch ids: hues by the golden ratio, so that neighbouring ids differ, alternating
+    in saturation and value; -1 (no patch) is grey."""
+    p = np.asarray(patch, dtype=np.int64)
+    h = np.mod(np.maximum(p, 0) * 0.6180339887498949, 1.0) * 6.0
+    s = np.where(p % 2 == 0, 0.75, 0.5)
+    v = np.where(p % 3 == 0, 0.95, 0.8)
+    k = np.floor(h).astype(np.int64) % 6
+    f = h - np.floor(h)
+    a, b, c = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
+    r = np.choose(k, [v, b, a, a, c, v])
+    g = np.choose(k, [c, v, v, b, a, a])
+    bl = np.choose(k, [a, a, c, v, v, b])
+    rgb = np.stack([r, g, bl], axis=1)
+    rgb[p < 0] = 0.5
+    return np.hstack([rgb, np.ones((len(p), 1))])
+
+
+def write_patch_colors(mesh, poly_patch):
+    """BYTE_COLOR face-corner attribute tmesh_patch_color, each corner the colour of its polygon's patch, made the
+    active and the render colour (the viewport's Attribute colour; FBX writes every colour attribute). Blender 3.4's
+    glTF exporter reads the render colour of face corners by vertex index (COLOR_0 comes out scrambled): export glTF
+    with Colors off; its Attributes option writes tmesh_patch itself as _TMESH_PATCH."""
+    old = mesh.color_attributes.get(ATTR_PATCH_COLOR)
+    if old is not None:
+        mesh.color_attributes.remove(old)
+    attr = mesh.color_attributes.new(ATTR_PATCH_COLOR, "BYTE_COLOR", "CORNER")
+    colors = patch_colors(np.asarray(poly_patch)[loop_faces(mesh)])
+    attr.data.foreach_set("color", colors.astype(np.float32).reshape(-1))
+    mesh.color_attributes.active_color = attr
+    mesh.color_attributes.render_color_index = mesh.color_attributes.active_color_index
+    return attr
 
 
 def loop_faces(mesh):

@@ -37,6 +37,8 @@ _NATIVE_FIELDS = (
     ("align_aspect", "align.min_aspect"),
     ("max_aspect", "optimize.max_aspect"),
     ("max_error", "optimize.max_error"),
+    ("target_patches", "optimize.target_patches"),
+    ("max_patch_area", "optimize.max_patch_area"),
     ("fit_level", "fit.control_level"),
 )
 _NATIVE_MODULE = "tmesh_layout._native"
@@ -108,6 +110,8 @@ DEFAULTS = {
     "align_aspect": _NATIVE_DEFAULTS["align_aspect"],  # alignment: smallest distance / mismatch of an aligned pair
     "max_aspect": _NATIVE_DEFAULTS["max_aspect"],  # optimization: bound on the patch aspect ratio (0 = no bound)
     "max_error": _NATIVE_DEFAULTS["max_error"],  # optimization: bound on the patch error, fraction of the diagonal
+    "target_patches": _NATIVE_DEFAULTS["target_patches"],  # optimization: about this many patches (0 = off)
+    "max_patch_area": _NATIVE_DEFAULTS["max_patch_area"],  # optimization: bound on the patch area, object units squared
     "fit_level": _NATIVE_DEFAULTS["fit_level"],  # surface fit control mesh: 0 = the T-mesh, 1 = its refinement
     # -- add-on options (Blender side only) --
     "use_marked_sharp": True,  # pass edges marked sharp as user features
@@ -118,6 +122,7 @@ DEFAULTS = {
     "write_singularities": True,  # vertex attribute + vertex group of singular vertices
     "write_uvs": True,  # UV layers "TMesh Param" and "TMesh Patches"
     "write_patches": True,  # face attribute tmesh_patch, face maps, seams between patches
+    "write_patch_colors": False,  # colour attribute tmesh_patch_color (a colour per patch; FBX keeps it)
     "write_quads": True,  # second object "<name>_tmesh_quads": the fine quad mesh, patch per quad
     "write_fit": True,  # third object "<name>_tmesh_fit": fitted control mesh under a Subdivision Surface modifier
     "result_topology": "TRIANGLES",  # result mesh: "TRIANGLES" (exact, one polygon per triangle) or "POLYGONS"

@@ -38,6 +38,8 @@ def draw_settings(layout, settings):
     row.prop(settings, "align_aspect")
     col.prop(settings, "max_aspect")
     col.prop(settings, "max_error")
+    col.prop(settings, "target_patches")
+    col.prop(settings, "max_patch_area")
     col.prop(settings, "fit_level")
 
     box = layout.box()
@@ -57,6 +59,9 @@ def draw_settings(layout, settings):
     box.prop(settings, "write_uvs")
     box.prop(settings, "write_fit")
     box.prop(settings, "write_patches")
+    row = box.row()
+    row.enabled = settings.write_patches
+    row.prop(settings, "write_patch_colors")
     box.prop(settings, "write_quads")
 
 

@@ -134,6 +134,23 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         soft_max=0.05,
         precision=4,
     )
+    target_patches: IntProperty(
+        name="Target Patches",
+        description="About this many patches (more where the singularities and sharp edges need them): the "
+        "optimization bounds the patch area by the surface area over this count and adjusts the bound to come "
+        "close to it (0: as few, large patches as the other bounds allow)",
+        default=_D["target_patches"],
+        **_B("target_patches"),
+        soft_max=2000,
+    )
+    max_patch_area: FloatProperty(
+        name="Max Patch Area",
+        description="Bound on the area of a patch, in object units squared, e.g. for an even texel density "
+        "(0: no bound)",
+        default=_D["max_patch_area"],
+        **_B("max_patch_area"),
+        unit="AREA",
+    )
     fit_level: IntProperty(
         name="Fit Control Level",
         description="Surface fit: 0 = the T-mesh is the control mesh (one polygon per patch), 1 = its first "
@@ -171,6 +188,12 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         name="Write Patches",
         description="Write patch ids (attribute tmesh_patch, face maps) and seams between patches",
         default=_D["write_patches"],
+    )
+    write_patch_colors: BoolProperty(
+        name="Patch Colors",
+        description="Write a colour per patch (colour attribute tmesh_patch_color, the active one): FBX export keeps "
+        "it; for glTF export, turn Colors off and Attributes on (tmesh_patch is written as _TMESH_PATCH)",
+        default=_D["write_patch_colors"],
     )
     write_quads: BoolProperty(
         name="Write Quad Mesh",

@@ -338,6 +338,10 @@ void mergeOptimization(OptimizationStats& s, const OptimizationStats& b) {
   s.evaluated += b.evaluated, s.stale += b.stale, s.rejected += b.rejected;
   s.maxAspect = std::max(s.maxAspect, b.maxAspect), s.maxError = std::max(s.maxError, b.maxError);
   s.meanError = std::max(s.meanError, b.meanError), s.seconds += b.seconds;
+  s.maxPatchArea = std::max(s.maxPatchArea, b.maxPatchArea);
+  s.longestPatch = std::max(s.longestPatch, b.longestPatch);
+  s.largestPatch = std::max(s.largestPatch, b.largestPatch);
+  s.targetRounds = std::max(s.targetRounds, b.targetRounds);
 }
 
 /// Counts summed over the parts' stats into the whole's (keys the parts have).

@@ -475,7 +475,9 @@ void runLateStages(LayoutResult& result, const PipelineOptions& options, Stage f
                              {"relocations", os.relocations},    {"evaluated", os.evaluated},
                              {"stale", os.stale},                {"rejected", os.rejected},
                              {"max_aspect", os.maxAspect},       {"max_error", os.maxError},
-                             {"mean_error", os.meanError}};
+                             {"mean_error", os.meanError},       {"max_patch_area", os.maxPatchArea},
+                             {"longest_patch", os.longestPatch}, {"largest_patch", os.largestPatch},
+                             {"target_rounds", os.targetRounds}};
   }
 
   warningsStart(Stage::Fit);
@@ -713,11 +715,33 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
   return result;
 }
 
+/// Area of the triangles of (V, F) whose corners are vertices of V (the input before repair).
+double triangleArea(const RowMatrixXd& V, const RowMatrixXi& F) {
+  double area = 0;
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    bool valid = true;
+    for (int k = 0; k < 3; ++k) valid = valid && F(f, k) >= 0 && F(f, k) < V.rows();
+    if (!valid) continue;
+    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    area += 0.5 * (b - a).cross(c - a).norm();
+  }
+  return area;
+}
+
+/// `options` with a patch count asked for (optimize.targetPatches) turned into a patch area bound on the whole
+/// surface, so that its loose parts and a remeshed copy share one bound (each part's own area would ask each for
+/// the whole count).
+PipelineOptions withPatchAreaBound(const PipelineOptions& options, double surfaceArea) {
+  PipelineOptions out = options;
+  out.optimize = withTargetArea(options.optimize, surfaceArea);
+  return out;
+}
+
 } // namespace
 
 LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                          const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress) {
-  return layOut(V, F, options, userFeatureEdges, progress, {});
+  return layOut(V, F, withPatchAreaBound(options, triangleArea(V, F)), userFeatureEdges, progress, {});
 }
 
 LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
@@ -731,6 +755,9 @@ LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& 
   if (from == Stage::Optimize)
     TMESH_REQUIRE(previous.tmesh || previous.initialTMesh, "the earlier result has no T-mesh to optimize");
   if (from == Stage::Fit) TMESH_REQUIRE(previous.tmesh.has_value(), "the earlier result has no T-mesh to fit");
+  if (options.optimize.targetPatches > 0) // resolved on the whole surface, as runPipeline does
+    return rerunPipeline(previous, withPatchAreaBound(options, triangleArea(previous.mesh.V, previous.mesh.F)), from,
+                         progress);
   if (!previous.parts.empty()) return rerunComponents(previous, options, from, progress);
   const auto start = std::chrono::steady_clock::now();
   LayoutResult result;

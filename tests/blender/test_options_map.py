@@ -137,6 +137,7 @@ def test_every_native_setting_has_a_native_default_and_numeric_ones_a_range(nati
                 assert options_map.NATIVE_RANGES[key] == spec, path  # both paths of sharp_angle_degrees agree
     assert set(NUMERIC_NATIVE_KEYS) == {"min_triangles", "sharp_angle_degrees", "sharp_contrast", "ridge_threshold",
                                         "salient_weight", "param_unit", "max_stiffening", "align_aspect", "max_aspect", "max_error",
+                                        "target_patches", "max_patch_area",
                                         "fit_level"}
 
 

@@ -144,6 +144,31 @@ TEST(Pipeline, RerunFromALaterStageMatchesAFullRun) {
   tmesh::testing::expectInvalid([&] { rerunPipeline(first, tooEarly, Stage::Fit); }, "needs until");
 }
 
+TEST(Pipeline, TargetPatchesIsSharedByLooseParts) {
+  // Two cubes, one with 4 times the other's area: one target for the object, the parts' counts add up to about
+  // it, the bigger part holding most; a rerun from the optimization with the target gives the full run's layout.
+  const auto a = tmesh::testing::cubeMesh(8);
+  RowMatrixXd V(2 * a.first.rows(), 3);
+  RowMatrixXi F(2 * a.second.rows(), 3);
+  V << a.first, (2.0 * a.first).rowwise() + Eigen::RowVector3d(5, 0, 0);
+  F << a.second, a.second.array() + int(a.first.rows());
+  PipelineOptions o;
+  o.until = Stage::Optimize;
+  o.optimize.targetPatches = 60;
+  const LayoutResult r = runPipeline(V, F, o);
+  ASSERT_EQ(r.parts.size(), 2u);
+  const int total = r.stats["patches"].get<int>();
+  EXPECT_NEAR(total, 60, 0.2 * 60);
+  const int small = r.parts[0].result->stats["patches"].get<int>(), big = r.parts[1].result->stats["patches"].get<int>();
+  EXPECT_GT(big, 2 * small) << small << " / " << big;
+  for (const auto& part : r.parts) EXPECT_GT(part.result->stats["optimization"]["max_patch_area"].get<double>(), 0);
+  PipelineOptions none = o;
+  none.optimize.targetPatches = 0;
+  const LayoutResult plain = runPipeline(V, F, none);
+  const LayoutResult again = rerunPipeline(plain, o, Stage::Optimize);
+  EXPECT_EQ(again.stats["patches"], r.stats["patches"]);
+}
+
 TEST(Pipeline, UserFeatureEdgesMustBeMeshEdges) {
   const auto mesh_VF = tmesh::testing::cubeMesh(2);
   const RowMatrixXd& V = mesh_VF.first;

@@ -724,12 +724,20 @@ double energyOf(const QuadMesh& qm, const TMesh& tm, const OptimizationOptions& 
     return t > 0 ? 1 + o.penaltyWeight * t * t * t : 1.0;
   };
   const double diag = boundingDiagonalOf(qm);
+  double area = 0; // of the fine quads
+  for (int q = 0; q < qm.Q.rows(); ++q) {
+    Eigen::Vector3d c[4];
+    for (int k = 0; k < 4; ++k) c[k] = qm.V.row(qm.Q(q, k)).transpose();
+    area += 0.5 * ((c[1] - c[0]).cross(c[2] - c[0]).norm() + (c[2] - c[0]).cross(c[3] - c[0]).norm());
+  }
+  const double quadSize = area / double(qm.Q.rows());
   double e = 0;
   for (int p = 0; p < int(tm.patches.size()); ++p) {
     const auto& P = tm.patches[p];
     double x = 1.0 / P.length + 1.0 / P.width;
     if (o.maxAspect > 0) x *= pen(P.aspect / o.maxAspect);
     if (o.maxError > 0) x *= pen(patchGeometricError(qm, tm, p, diag) / o.maxError);
+    if (o.maxPatchArea > 0) x *= pen(double(P.quads.size()) * quadSize / o.maxPatchArea);
     e += x;
   }
   return e;
@@ -836,6 +844,54 @@ TEST(Optimize, AspectBoundSplitsLongPatches) {
   // Without the bound the strip stays one patch.
   o.maxAspect = 0;
   EXPECT_EQ(optimizeChecked(qm, tm, o).tmesh.stats.patches, 1);
+}
+
+TEST(Optimize, PatchAreaBoundSplitsLargePatches) {
+  // A 6 x 1 strip of unit cells, 4 x 4 fine quads each (quads of side 1/4). Without bounds one patch; an area bound
+  // of 0.5 keeps every patch within 8 quads, one of 1 within 16 (the longest side the aspect bound's).
+  std::vector<std::pair<int, int>> cells;
+  for (int i = 0; i < 6; ++i) cells.push_back({i, 0});
+  QuadMesh qm = planarMesh(cells, 4);
+  TMesh tm = buildInitialTMesh(qm);
+  OptimizationOptions o;
+  o.maxAspect = 0;
+  ASSERT_EQ(optimizeChecked(qm, tm, o).tmesh.stats.patches, 1);
+  o.maxPatchArea = 1.0;
+  OptimizationResult unit = optimizeChecked(qm, tm, o);
+  for (const auto& p : unit.tmesh.patches) EXPECT_LE(p.quads.size(), 16u);
+  EXPECT_GE(unit.tmesh.stats.patches, 6);
+  o.maxPatchArea = 0.5;
+  OptimizationResult byArea = optimizeChecked(qm, tm, o);
+  for (const auto& p : byArea.tmesh.patches) EXPECT_LE(p.quads.size(), 8u);
+  EXPECT_GE(byArea.tmesh.stats.patches, 12);
+  EXPECT_LE(byArea.stats.largestPatch, 0.5 + 1e-12);
+  EXPECT_EQ(byArea.stats.maxPatchArea, 0.5);
+}
+
+TEST(Optimize, TargetPatchesComesCloseToTheCountAskedFor) {
+  // The smooth cube's lowest energy is two strips; a target asks for more, as near square as the aspect bound
+  // wants: the count is within 15% of the target (the bound is rescaled while that brings it closer).
+  QuadMesh qm = cubeMesh(8);
+  TMesh tm = buildInitialTMesh(qm);
+  for (int target : {12, 24, 48}) {
+    OptimizationOptions o;
+    o.targetPatches = target;
+    OptimizationResult r = optimizeTMesh(qm, tm, o);
+    expectValid(qm, r.tmesh, true);
+    EXPECT_NEAR(double(r.tmesh.stats.patches), target, 0.15 * target) << target;
+    EXPECT_GE(r.stats.targetRounds, 1);
+    EXPECT_GT(r.stats.maxPatchArea, 0);
+  }
+  // A target below what the layout needs leaves the layout of no target.
+  OptimizationOptions few;
+  few.targetPatches = 1;
+  EXPECT_EQ(optimizeTMesh(qm, tm, few).tmesh.stats.patches, optimizeTMesh(qm, tm).tmesh.stats.patches);
+  OptimizationOptions bad;
+  bad.targetPatches = -1;
+  tmesh::testing::expectInvalid([&] { optimizeTMesh(qm, tm, bad); }, "targetPatches");
+  bad = {};
+  bad.maxPatchArea = -1;
+  tmesh::testing::expectInvalid([&] { optimizeTMesh(qm, tm, bad); }, "maxPatchArea");
 }
 
 TEST(Optimize, FeatureLinesStayPatchBoundaries) {

@@ -5,6 +5,9 @@
 ///
 ///   E = sum over patches P of (1/L + 1/W) (1 + w(aspect / maxAspect - 1)) (1 + w(error / maxError - 1)),
 ///
+/// times (1 + w(area / maxPatchArea - 1)) where an area bound is set (not in the paper: a size control for the user;
+/// a bound on the area, not on the length, so that halving a patch that is too large always lowers its penalty),
+///
 /// w(t) = k t^3 for t > 0 and 0 otherwise (the paper's multiplicative penalties, k = penaltyWeight), with L, W the parametric length and
 /// width in fine quads (P / 2A of the paper), aspect = max(L, W) / min(L, W) and error the geometric approximation
 /// error below. Three operations act on the fine-quad layout (PatchLayout) and keep every face a valid rectangle:
@@ -41,6 +44,15 @@ struct OptimizationOptions {
   /// Upper bound epsilon_0 of the geometric error (fraction of the bounding diagonal); 0: no bound (the error is
   /// then not computed).
   double maxError = 0.0;
+  /// Upper bound on a patch's area, model units squared (its fine quads times their mean area); 0: no bound.
+  double maxPatchArea = 0.0;
+  /// A patch count the user asks for (0: none): turned into maxPatchArea = surface area / targetPatches with
+  /// areaIsTarget (the pipeline does it on the whole mesh, so that loose parts share the bound).
+  int targetPatches = 0;
+  /// maxPatchArea is a target: the optimization runs again with it rescaled by count / (area / maxPatchArea), up to
+  /// kTargetRounds times, and keeps the count closest to area / maxPatchArea (patches do not all reach the bound);
+  /// where the singularities and features need more patches, more remain.
+  bool areaIsTarget = false;
   /// Weight k of the penalties, w(t) = k t^3 for t > 0 (the paper uses k = 1: a soft bound that long patches exceed
   /// where they save much energy; the larger k, the closer the bounds hold).
   double penaltyWeight = 1000.0;
@@ -62,6 +74,8 @@ struct OptimizationOptions {
 inline constexpr OptionField<OptimizationOptions> kOptimizationOptionFields[] = {
     {"maxAspect", &OptimizationOptions::maxAspect, OptionRange::atLeast(1).withZero("off")},
     {"maxError", &OptimizationOptions::maxError, OptionRange::atLeast(0).withZero("off")},
+    {"maxPatchArea", &OptimizationOptions::maxPatchArea, OptionRange::atLeast(0).withZero("off")},
+    {"targetPatches", &OptimizationOptions::targetPatches, OptionRange::atLeast(0).withZero("off")},
     {"penaltyWeight", &OptimizationOptions::penaltyWeight, OptionRange::atLeast(0)},
     {"maxMoveSteps", &OptimizationOptions::maxMoveSteps, OptionRange::atLeast(1)},
     {"relocationPatience", &OptimizationOptions::relocationPatience, OptionRange::atLeast(1)},
@@ -86,6 +100,10 @@ struct OptimizationStats {
   double maxAspect = 0; ///< largest patch aspect ratio after the optimization
   double maxError = 0;  ///< largest patch geometric error after it (0 if the error bound is off)
   double meanError = 0; ///< area-weighted mean patch error (0 if off)
+  double maxPatchArea = 0; ///< the patch area bound applied (model units squared; 0: none), see patchAreaBound
+  double longestPatch = 0; ///< longest patch side after it: its length in fine quads times their mean edge length
+  double largestPatch = 0; ///< largest patch area after it: its fine quads times their mean area
+  int targetRounds = 0;    ///< runs of the optimization that adjusted a target area bound (0: no target)
   double seconds = 0;
 };
 
@@ -95,6 +113,13 @@ struct OptimizationResult {
   OptimizationStats stats;
   std::vector<double> patchError;
 };
+
+/// Rounds of the optimization that adjust a target area bound (areaIsTarget), the first one included.
+inline constexpr int kTargetRounds = 4;
+
+/// `options` with targetPatches turned into the target area bound surfaceArea / targetPatches (areaIsTarget set,
+/// targetPatches 0); unchanged without targetPatches.
+OptimizationOptions withTargetArea(const OptimizationOptions& options, double surfaceArea);
 
 /// Geometric error of one patch (see the header comment), in units of `diagonal`.
 double patchGeometricError(const QuadMesh& quads, const TMesh& tmesh, int patch, double diagonal);

@@ -88,10 +88,28 @@ double errorUnit(const QuadMesh& qm) {
   return d > 0 ? d : 1.0;
 }
 
+double meanQuadEdge(const QuadMesh& qm) {
+  double sum = 0;
+  for (Eigen::Index q = 0; q < qm.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k) sum += (qm.V.row(qm.Q(q, (k + 1) % 4)) - qm.V.row(qm.Q(q, k))).norm();
+  return qm.Q.rows() > 0 ? sum / (4.0 * double(qm.Q.rows())) : 0.0;
+}
+
+double quadArea(const QuadMesh& qm) {
+  double area = 0;
+  for (Eigen::Index q = 0; q < qm.Q.rows(); ++q) {
+    const Eigen::Vector3d a = qm.V.row(qm.Q(q, 0)), b = qm.V.row(qm.Q(q, 1)), c = qm.V.row(qm.Q(q, 2)),
+                          d = qm.V.row(qm.Q(q, 3));
+    area += 0.5 * ((b - a).cross(c - a).norm() + (c - a).cross(d - a).norm());
+  }
+  return area;
+}
+
 double Optimizer::sizeEnergy(int Lx, int Wy) const {
   double e = 1.0 / Lx + 1.0 / Wy;
   if (opt_.maxAspect > 0)
     e *= penalty(double(std::max(Lx, Wy)) / std::min(Lx, Wy) / opt_.maxAspect, opt_.penaltyWeight);
+  if (maxQuads_ > 0) e *= penalty(double(Lx) * Wy / maxQuads_, opt_.penaltyWeight);
   return e;
 }
 
@@ -121,6 +139,15 @@ double Optimizer::faceEnergy(int f, bool validate, double* error) {
 }
 
 } // namespace opt
+
+OptimizationOptions withTargetArea(const OptimizationOptions& options, double surfaceArea) {
+  if (options.targetPatches <= 0 || !(surfaceArea > 0)) return options;
+  OptimizationOptions out = options;
+  out.maxPatchArea = surfaceArea / options.targetPatches;
+  out.areaIsTarget = true;
+  out.targetPatches = 0;
+  return out;
+}
 
 double patchGeometricError(const QuadMesh& quads, const TMesh& tmesh, int patch, double diagonal) {
   TMESH_REQUIRE(patch >= 0 && patch < int(tmesh.patches.size()), "patch " << patch << " out of range");

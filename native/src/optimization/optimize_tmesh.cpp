@@ -4,11 +4,53 @@
 #include "optimization/optimizer.h"
 
 #include <chrono>
+#include <cmath>
+#include <utility>
 
 namespace tmesh {
 
 using opt::errorUnit;
 using opt::Optimizer;
+
+namespace {
+
+using Optimized = std::pair<TMesh, OptimizationStats>;
+
+/// One run of the Optimizer on a PatchLayout of `initial`: the T-mesh and the optimizer's counts.
+Optimized optimizeOnce(const QuadMesh& quads, const TMesh& initial, const OptimizationOptions& options,
+                       const ProgressCallback& progress) {
+  PatchLayout layout(quads);
+  for (const TMeshPatch& P : initial.patches) layout.addFace(LayoutFace{}, P.quads);
+  std::string why;
+  TMESH_REQUIRE(layout.validateAll(&why), "T-mesh optimization: the input T-mesh is not a valid layout: " << why);
+  Optimizer opt(quads, layout, options, progress);
+  opt.run();
+  opt.stats.maxPatchArea = options.maxPatchArea;
+  return {tmeshFromLayout(layout), opt.stats};
+}
+
+/// The optimization under a target area bound (areaIsTarget): patches do not all grow to the bound, so the count
+/// comes out above the one asked for (area / bound); the bound is scaled by count / asked and the optimization run
+/// again while that brings the count closer (at most kTargetRounds runs); the closest count is kept.
+Optimized optimizeToTarget(const QuadMesh& quads, const TMesh& initial, OptimizationOptions options,
+                           const ProgressCallback& progress) {
+  const double asked = opt::quadArea(quads) / options.maxPatchArea;
+  Optimized best = optimizeOnce(quads, initial, options, progress);
+  double count = double(best.first.patches.size());
+  for (int round = 1; round < kTargetRounds && count > 1.05 * asked; ++round) {
+    options.maxPatchArea *= count / asked;
+    Optimized next = optimizeOnce(quads, initial, options, progress);
+    const double nextCount = double(next.first.patches.size());
+    if (std::abs(nextCount - asked) >= std::abs(count - asked)) break;
+    best = std::move(next);
+    best.second.targetRounds = round + 1;
+    count = nextCount;
+  }
+  if (best.second.targetRounds == 0) best.second.targetRounds = 1;
+  return best;
+}
+
+} // namespace
 
 OptimizationResult optimizeTMesh(const QuadMesh& quads, const TMesh& initial, const OptimizationOptions& options,
                                  const ProgressCallback& progress) {
@@ -18,16 +60,14 @@ OptimizationResult optimizeTMesh(const QuadMesh& quads, const TMesh& initial, co
                                                        << quads.Q.rows());
   const auto t0 = std::chrono::steady_clock::now();
   reportProgress(progress, "optimize", 0.0);
-  PatchLayout layout(quads);
-  for (const TMeshPatch& P : initial.patches) layout.addFace(LayoutFace{}, P.quads);
-  std::string why;
-  TMESH_REQUIRE(layout.validateAll(&why), "T-mesh optimization: the input T-mesh is not a valid layout: " << why);
-
-  Optimizer opt(quads, layout, options, progress);
-  opt.run();
+  // A patch count asked for: a target area bound on this surface (the pipeline turns it into one on the whole mesh).
+  const OptimizationOptions resolved = withTargetArea(options, opt::quadArea(quads));
+  auto [tmesh, stats] = resolved.areaIsTarget && resolved.maxPatchArea > 0
+                            ? optimizeToTarget(quads, initial, resolved, progress)
+                            : optimizeOnce(quads, initial, resolved, progress);
   OptimizationResult result;
-  result.tmesh = tmeshFromLayout(layout);
-  OptimizationStats& s = opt.stats;
+  result.tmesh = std::move(tmesh);
+  OptimizationStats& s = stats;
   s.patchesBefore = int(initial.patches.size());
   s.patchesAfter = int(result.tmesh.patches.size());
   s.tJointsBefore = initial.stats.tJoints;
@@ -41,7 +81,13 @@ OptimizationResult optimizeTMesh(const QuadMesh& quads, const TMesh& initial, co
   ts.edges = result.tmesh.stats.edges;
   result.tmesh.stats = ts;
   result.tmesh.warnings = initial.warnings;
-  for (const TMeshPatch& P : result.tmesh.patches) s.maxAspect = std::max(s.maxAspect, P.aspect);
+  const double quadEdge = opt::meanQuadEdge(quads);
+  const double quadSize = quads.Q.rows() > 0 ? opt::quadArea(quads) / double(quads.Q.rows()) : 0.0;
+  for (const TMeshPatch& P : result.tmesh.patches) {
+    s.maxAspect = std::max(s.maxAspect, P.aspect);
+    s.longestPatch = std::max(s.longestPatch, std::max(P.length, P.width) * quadEdge);
+    s.largestPatch = std::max(s.largestPatch, double(P.quads.size()) * quadSize);
+  }
   if (options.maxError > 0) {
     const double diagonal = errorUnit(quads);
     double weighted = 0, area = 0;

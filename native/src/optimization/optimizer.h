@@ -26,6 +26,10 @@ inline constexpr int kOutDir[4] = {3, 0, 1, 2};
 
 /// The unit of the geometric error: the quads' bounding diagonal (1 for a degenerate mesh).
 double errorUnit(const QuadMesh& qm);
+/// Mean edge length of the fine quads (the model length of one parametric unit); 0 without quads.
+double meanQuadEdge(const QuadMesh& qm);
+/// Surface area of the fine quads (each split into two triangles).
+double quadArea(const QuadMesh& qm);
 
 enum class OpKind { Refine = 0, Extend = 1, Relocate = 2 };
 
@@ -52,6 +56,8 @@ class Optimizer {
 public:
   Optimizer(const QuadMesh& qm, PatchLayout& layout, const OptimizationOptions& opt, const ProgressCallback& progress)
       : qm_(qm), L_(layout), opt_(opt), progress_(progress), diagonal_(errorUnit(qm)) {
+    const double area = quadArea(qm);
+    if (opt_.maxPatchArea > 0 && area > 0) maxQuads_ = opt_.maxPatchArea * double(qm.Q.rows()) / area;
     const int nq = L_.numQuads();
     posX_.assign(nq, 0);
     posY_.assign(nq, 0);
@@ -261,6 +267,7 @@ private:
   const OptimizationOptions& opt_;
   const ProgressCallback& progress_;
   const double diagonal_;
+  double maxQuads_ = 0; ///< maxPatchArea in fine quads (0: no area bound)
   std::vector<double> energy_; ///< committed energy of every face (0 for removed faces)
   std::vector<int> version_;
   std::priority_queue<Op, std::vector<Op>, OpOrder> queue_;
