@@ -204,3 +204,34 @@ def test_preset_popover_lists_built_in_and_saved_presets(scene, tmp_path, monkey
     entries = draw([str(tmp_path)])
     assert entries[: len(built_in)] == built_in
     assert ("operator", "script.execute_preset", "My Part") in entries
+
+
+def test_packaged_zip_installs_and_runs_in_a_fresh_blender(tmp_path):
+    """scripts/package_addon.sh --no-build: the zip installs through Blender's own add-on installer into an empty
+    user folder, enables, and lays out a cube there."""
+    import os
+    import subprocess
+
+    from conftest import REPO
+
+    out = tmp_path / "dist"
+    subprocess.run(["bash", os.path.join(REPO, "scripts", "package_addon.sh"), "--no-build", "--out", str(out)],
+                   check=True, capture_output=True, text=True, timeout=120)
+    (zip_path,) = out.glob("tmesh_layout-*.zip")
+    script = (
+        "import bpy, sys\n"
+        "bpy.ops.preferences.addon_install(filepath=%r)\n"
+        "bpy.ops.preferences.addon_enable(module='tmesh_layout')\n"
+        "import tmesh_layout\n"
+        "assert tmesh_layout.__file__.startswith(%r), tmesh_layout.__file__\n"
+        "bpy.ops.object.select_all(action='DESELECT')\n"
+        "bpy.context.view_layer.objects.active = bpy.data.objects['Cube']\n"
+        "assert bpy.ops.object.tmesh_layout(until='optimize') == {'FINISHED'}\n"
+        "import json\n"
+        "print('PATCHES', json.loads(bpy.data.objects['Cube_tmesh']['tmesh_stats'])['patches'])\n"
+    ) % (str(zip_path), str(tmp_path / "scripts"))
+    env = dict(os.environ, BLENDER_USER_SCRIPTS=str(tmp_path / "scripts"), BLENDER_USER_CONFIG=str(tmp_path / "config"))
+    proc = subprocess.run([bpy.app.binary_path, "--background", "--factory-startup", "--python-exit-code", "1",
+                           "--python-expr", script], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "PATCHES 6\n" in proc.stdout, proc.stdout[-2000:]
