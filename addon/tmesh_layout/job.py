@@ -55,6 +55,28 @@ def native_module():
     return _native
 
 
+PROP_PROBLEM = "tmesh_problem"  # on the window manager: the elements the last failed run named (JSON)
+
+
+def problem_of(context):
+    """The elements the last failed run named ({"object", "polygons", "vertices", "message"}), or None."""
+    text = context.window_manager.get(PROP_PROBLEM)
+    return json.loads(text) if isinstance(text, str) else None
+
+
+class InputProblem(ValueError):
+    """The native module's input error for an object, with its triangles named as Blender polygons
+    (mesh_io.name_blender_elements). ``polygons`` and ``vertices`` are the elements it names, as indices of the
+    object's own mesh, or empty when its modifiers change the topology (the indices are then of the evaluated
+    mesh, and the message says so)."""
+
+    def __init__(self, message, object_name, polygons, vertices):
+        super().__init__(message)
+        self.object_name = object_name
+        self.polygons = polygons
+        self.vertices = vertices
+
+
 def job_errors():
     """Exception types a job raises for a user-facing failure (the operator reports them as errors)."""
     native = native_module()
@@ -64,8 +86,12 @@ def job_errors():
 class Job:
     """State of one run. ``progress`` (stage, fraction) and ``cancel_requested`` are shared with the worker."""
 
-    def __init__(self, source_name, arrays, features, options, settings, unsupported, material_index, smooth):
+    def __init__(self, source_name, arrays, features, options, settings, unsupported, material_index, smooth,
+                 own_topology=True):
         self.source_name = source_name
+        # The evaluated mesh has the object's own vertices and polygons (no modifier changed them): indices in
+        # messages are the object's.
+        self.own_topology = own_topology
         self.arrays = arrays  # mesh_io.MeshArrays of the evaluated source mesh
         self.features = features  # int32 (K, 2) user-marked vertex pairs, or None
         self.options = options
@@ -133,17 +159,29 @@ class Job:
             self.result = native.rerun(cached[1], options=self.options, from_stage=from_stage, progress=callback)
             self.reused = True
         else:
-            self.result = native.run(
-                self.arrays.vertices,
-                self.arrays.triangles,
-                options=self.options,
-                feature_edges=self.features,
-                progress=callback,
-            )
+            try:
+                self.result = native.run(
+                    self.arrays.vertices,
+                    self.arrays.triangles,
+                    options=self.options,
+                    feature_edges=self.features,
+                    progress=callback,
+                )
+            except native.InvalidInputError as exc:
+                raise self.input_problem(exc) from exc
         if "fine_quads" in self.result.stats and run_number == _RUNS_STARTED[0]:
             _RESULT_CACHE.clear()  # one entry: the result holds the mesh, the parametrization and the quads
             _RESULT_CACHE[self.source_name] = (key, self.result)
         return self.result
+
+    def input_problem(self, exc):
+        """InputProblem for a native input error: its triangles named as polygons of the object."""
+        message, polygons, vertices = mesh_io.name_blender_elements(str(exc), self.arrays.tri_poly)
+        if not self.own_topology:
+            if polygons or vertices:
+                message += " (indices of the mesh with its modifiers applied)"
+            polygons, vertices = [], []
+        return InputProblem(message, self.source_name, polygons, vertices)
 
     def run_in_thread(self):
         """Starts ``run`` on a worker thread; ``done`` is set when it ends, with ``result`` or ``error``."""
@@ -199,11 +237,12 @@ def prepare_job(context, obj, values):
         mesh.polygons.foreach_get("material_index", material_index)
         smooth = np.empty(len(mesh.polygons), dtype=bool)
         mesh.polygons.foreach_get("use_smooth", smooth)
+        own_topology = (len(mesh.vertices), len(mesh.polygons)) == (len(obj.data.vertices), len(obj.data.polygons))
     finally:
         evaluated.to_mesh_clear()
     if features.shape[0] == 0:
         features = None
-    return Job(obj.name, arrays, features, options, settings, unsupported, material_index, smooth)
+    return Job(obj.name, arrays, features, options, settings, unsupported, material_index, smooth, own_topology)
 
 
 def run_sync(context, obj, values, progress=None):

@@ -7,6 +7,8 @@ Conventions shared with the native module:
 - vertex ids are the mesh's vertex indices.
 """
 
+import re
+
 import bpy
 import numpy as np
 
@@ -233,6 +235,56 @@ def make_active_uv(mesh, layer):
     render engines' default UV map; glTF numbers the maps in their order instead, TEXCOORD_0 the first)."""
     mesh.uv_layers.active = layer
     layer.active_render = True
+
+
+_TRIANGLE_REF = re.compile(r"\btriangles? (\d+)(?: and (\d+))?")
+_VERTEX_REF = re.compile(r"\b(?:vertex|vertices) (\d+)(?: and (\d+))?")
+
+
+def name_blender_elements(message, tri_poly):
+    """The elements a native input error names, in Blender's terms: returns (message, polygons, vertices), where
+    every "triangle N" / "triangles N and M" of the message (indices into the triangles passed in, i.e.
+    ``loop_triangles``) is followed by the polygons they come from, and polygons / vertices list the indices named
+    (vertex ids are the mesh's own)."""
+    polygons, vertices = [], []
+
+    def polygon_of(match):
+        ids = [int(g) for g in match.groups() if g is not None]
+        if not all(0 <= t < len(tri_poly) for t in ids):
+            return match.group(0)
+        polys = [int(tri_poly[t]) for t in ids]
+        polygons.extend(polys)
+        return "%s (polygon%s %s)" % (match.group(0), "s" if len(polys) > 1 else "", " and ".join(map(str, polys)))
+
+    message = _TRIANGLE_REF.sub(polygon_of, message)
+    for match in _VERTEX_REF.finditer(message):
+        vertices.extend(int(g) for g in match.groups() if g is not None)
+    return message, sorted(set(polygons)), sorted(set(vertices))
+
+
+def select_elements(mesh, polygons, vertices):
+    """Selects exactly the given polygons (with their edges and vertices) and vertices of ``mesh`` (Object Mode);
+    indices outside the mesh are ignored. Returns (polygons, vertices) selected."""
+    n_v, n_e, n_p = len(mesh.vertices), len(mesh.edges), len(mesh.polygons)
+    poly_sel = np.zeros(n_p, dtype=bool)
+    poly_sel[[p for p in polygons if 0 <= p < n_p]] = True
+    vert_sel = np.zeros(n_v, dtype=bool)
+    vert_sel[[v for v in vertices if 0 <= v < n_v]] = True
+    loop_vert = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", loop_vert)
+    loop_edge = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("edge_index", loop_edge)
+    in_poly = poly_sel[loop_faces(mesh)]
+    vert_sel[loop_vert[in_poly]] = True
+    edge_sel = np.zeros(n_e, dtype=bool)
+    edge_sel[loop_edge[in_poly]] = True
+    edge_verts = np.empty(2 * n_e, dtype=np.int32)
+    mesh.edges.foreach_get("vertices", edge_verts)
+    edge_sel |= vert_sel[edge_verts[0::2]] & vert_sel[edge_verts[1::2]]
+    mesh.vertices.foreach_set("select", vert_sel)
+    mesh.edges.foreach_set("select", edge_sel)
+    mesh.polygons.foreach_set("select", poly_sel)
+    return int(poly_sel.sum()), int(vert_sel.sum())
 
 
 def polygon_values(triangle_values, tri_poly, n_polygons):

@@ -1,12 +1,13 @@
 """The operator ``object.tmesh_layout``: modal with a worker thread when invoked from the UI, synchronous when
 executed from scripts (same job code, see job.py)."""
 
+import json
 import traceback
 
 import bpy
 
 from . import job as job_mod
-from . import options_map, panel, properties
+from . import mesh_io, options_map, panel, properties
 from .properties import settings_dict
 
 
@@ -65,11 +66,12 @@ def execute_layout(context, report, progress=None, outcome=None, values=None):
     except errors as exc:
         if outcome is not None:
             outcome["error"] = exc
-        return _report_failure(report, exc)
+        return _report_failure(report, exc, context)
     if outcome is not None:
         outcome["result_object"] = result
         outcome["native_result"] = res
     _report_success(report, result, res)
+    _record_problem(context, None)
     show_result(context, result, source)
     return {"FINISHED"}
 
@@ -81,12 +83,26 @@ def _is_cancel(exc):
         return False
 
 
-def _report_failure(report, exc):
-    """Cancelling is a warning, everything else an error; both end the operator with {'CANCELLED'}."""
+def _record_problem(context, exc):
+    """Keeps the elements an input error names for Select Problem; forgets an older record otherwise."""
+    wm = context.window_manager
+    if job_mod.PROP_PROBLEM in wm:
+        del wm[job_mod.PROP_PROBLEM]
+    if isinstance(exc, job_mod.InputProblem) and (exc.polygons or exc.vertices):
+        wm[job_mod.PROP_PROBLEM] = json.dumps({"object": exc.object_name, "polygons": exc.polygons,
+                                       "vertices": exc.vertices, "message": str(exc)})
+        return True
+    return False
+
+
+def _report_failure(report, exc, context=None):
+    """Cancelling is a warning, everything else an error; both end the operator with {'CANCELLED'}. An input error
+    naming elements of the mesh is kept for Select Problem (with ``context``)."""
     if _is_cancel(exc):
         report({"WARNING"}, "T-mesh layout cancelled")
     else:
-        report({"ERROR"}, "T-mesh layout failed: %s" % exc)
+        named = context is not None and _record_problem(context, exc)
+        report({"ERROR"}, "T-mesh layout failed: %s%s" % (exc, " (TMesh panel: Select Problem)" if named else ""))
     return {"CANCELLED"}
 
 
@@ -163,7 +179,7 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
         try:
             self._job = job_mod.prepare_job(context, source, self._take_values(context))
         except _error_types() as exc:
-            return _report_failure(self.report, exc)
+            return _report_failure(self.report, exc, context)
         except Exception as exc:  # noqa: BLE001
             return _report_internal_failure(self.report, exc)
         wm = context.window_manager
@@ -215,8 +231,9 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
                 raise ValueError("the source object '%s' was removed during the run" % self._source_name)
             result = self._job.write_result(context, source)
         except _error_types() as exc:
-            return _report_failure(self.report, exc)
+            return _report_failure(self.report, exc, context)
         _report_success(self.report, result, res)
+        _record_problem(context, None)
         show_result(context, result, source)
         return {"FINISHED"}
 
@@ -239,4 +256,36 @@ class OBJECT_OT_tmesh_layout(bpy.types.Operator):
         self._cleanup(context)
 
 
-classes = (OBJECT_OT_tmesh_layout,)
+class OBJECT_OT_tmesh_layout_select_problem(bpy.types.Operator):
+    """Select the polygons and vertices the last failed T-mesh layout named, in Edit Mode of its object"""
+
+    bl_idname = "object.tmesh_layout_select_problem"
+    bl_label = "Select Problem"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        problem = job_mod.problem_of(context)
+        if problem is None or bpy.data.objects.get(problem["object"]) is None:
+            cls.poll_message_set("No failed layout named elements of a mesh")
+            return False
+        return True
+
+    def execute(self, context):
+        problem = job_mod.problem_of(context)
+        obj = bpy.data.objects[problem["object"]]
+        if context.mode != "OBJECT":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        obj.hide_set(False)
+        for other in context.selected_objects:
+            other.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        polygons, vertices = mesh_io.select_elements(obj.data, problem["polygons"], problem["vertices"])
+        context.tool_settings.mesh_select_mode = (not polygons, False, bool(polygons))
+        bpy.ops.object.mode_set(mode="EDIT")
+        self.report({"INFO"}, "Selected %d polygons and %d vertices of %s" % (polygons, vertices, obj.name))
+        return {"FINISHED"}
+
+
+classes = (OBJECT_OT_tmesh_layout, OBJECT_OT_tmesh_layout_select_problem)

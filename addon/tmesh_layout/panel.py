@@ -1,6 +1,8 @@
 """View3D sidebar tab "TMesh": presets, options, the run button and the statistics of the last run per object (a short
 table, the rest in a sub-panel). draw_settings also draws the operator's redo panel."""
 
+import textwrap
+
 import bpy
 from bl_operators.presets import AddPresetBase
 from bl_ui.utils import PresetPanel
@@ -134,6 +136,7 @@ class VIEW3D_PT_tmesh_layout(bpy.types.Panel):
         layout = self.layout
         draw_settings(layout, context.scene.tmesh_layout)
         layout.operator("object.tmesh_layout", icon="MOD_REMESH")
+        _draw_problem(layout, context)
         _draw_summary(layout, context.active_object)
 
 
@@ -156,6 +159,19 @@ class VIEW3D_PT_tmesh_layout_stats(bpy.types.Panel):
         col = self.layout.column(align=True)
         for line in options_map.format_stats(job_mod.result_stats(context.active_object)):
             col.label(text=line)
+
+
+def _draw_problem(layout, context):
+    """The last failure's message when it named elements of the active object's mesh, with Select Problem."""
+    problem = job_mod.problem_of(context)
+    obj = context.active_object
+    if problem is None or obj is None or problem["object"] not in (obj.name, obj.get(job_mod.PROP_SOURCE)):
+        return
+    box = layout.box()
+    col = box.column(align=True)
+    for i, line in enumerate(textwrap.wrap(problem["message"], 48)):  # labels do not wrap
+        col.label(text=line, icon="ERROR" if i == 0 else "BLANK1")
+    box.operator("object.tmesh_layout_select_problem", icon="RESTRICT_SELECT_OFF")
 
 
 def _draw_summary(layout, obj):

@@ -316,3 +316,60 @@ def test_target_patches_and_max_patch_size(scene):
     assert bpy.ops.object.tmesh_layout(until="optimize", max_patch_area=0.25) == {"FINISHED"}
     stats = json.loads(bpy.data.objects[source.name + "_tmesh"]["tmesh_stats"])
     assert stats["optimization"]["largest_patch"] <= 0.25 * 1.1 and stats["patches"] > counts[0]
+
+
+def test_input_errors_name_blender_polygons_and_select_them(scene):
+    """With repair off, an input error names the triangles it found as the object's polygons (a quad is two
+    triangles) and Select Problem selects exactly the polygons and vertices it names, in Edit Mode."""
+    from tmesh_layout import job, mesh_io, operators
+
+    # A strip of three quads whose middle quad is wound the other way: inconsistent orientation.
+    verts = [(x, y, 0) for y in (0, 1) for x in range(4)]
+    faces = [(0, 1, 5, 4), (1, 5, 6, 2), (2, 3, 7, 6)]
+    obj = helpers.object_from_pydata("strip", verts, faces)
+    scene.tmesh_layout.repair = False
+    reports = helpers.Reports()
+    assert operators.execute_layout(bpy.context, reports) == {"CANCELLED"}
+    (message,) = reports.of("ERROR")
+    assert "inconsistent orientation" in message and "(polygons " in message and "Select Problem" in message
+    problem = job.problem_of(bpy.context)
+    assert problem["object"] == obj.name and problem["polygons"] and set(problem["polygons"]) <= {0, 1, 2}
+    assert 1 in problem["polygons"], "the middle quad is one of the two named"
+
+    from test_register import _LayoutStub  # noqa: PLC0415 (the panel's draw recorder)
+    from types import SimpleNamespace  # noqa: PLC0415
+
+    from tmesh_layout import panel  # noqa: PLC0415
+
+    log = []
+    panel.VIEW3D_PT_tmesh_layout.draw(SimpleNamespace(layout=_LayoutStub(log)), bpy.context)
+    assert ("operator", "object.tmesh_layout_select_problem", "") in log
+    assert any(kind == "label" and "inconsistent" in t for kind, t, *_ in log)
+
+    assert bpy.ops.object.tmesh_layout_select_problem() == {"FINISHED"}
+    assert bpy.context.mode == "EDIT_MESH" and bpy.context.active_object == obj
+    bpy.ops.object.mode_set(mode="OBJECT")
+    selected = [p.index for p in obj.data.polygons if p.select]
+    assert selected == problem["polygons"]
+
+    # A non-manifold edge names its two vertices; the selection is that edge.
+    fin = helpers.non_manifold_fin("fin")
+    assert operators.execute_layout(bpy.context, helpers.Reports()) == {"CANCELLED"}
+    assert job.problem_of(bpy.context)["vertices"] == [0, 1]
+    assert bpy.ops.object.tmesh_layout_select_problem() == {"FINISHED"}
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert [v.index for v in fin.data.vertices if v.select] == [0, 1]
+    assert sum(e.select for e in fin.data.edges) == 1 and not any(p.select for p in fin.data.polygons)
+
+    # A success forgets the problem.
+    scene.tmesh_layout.repair = True
+    assert operators.execute_layout(bpy.context, helpers.Reports()) == {"FINISHED"}
+    assert job.problem_of(bpy.context) is None
+    assert not bpy.ops.object.tmesh_layout_select_problem.poll()
+
+    # The message translation on its own: indices past the triangles are left alone.
+    text, polys, verts_named = mesh_io.name_blender_elements(
+        "triangle 3 references vertex 9; triangles 0 and 1 disagree", np.array([0, 0, 1, 1]))
+    assert text == "triangle 3 (polygon 1) references vertex 9; triangles 0 and 1 (polygons 0 and 0) disagree"
+    assert (polys, verts_named) == ([0, 1], [9])
+    assert mesh_io.name_blender_elements("triangle 7 is odd", np.array([0]))[:2] == ("triangle 7 is odd", [])
