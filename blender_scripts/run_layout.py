@@ -94,6 +94,10 @@ def parse_args(argv):
     p.add_argument("--no-marked-sharp", dest="use_marked_sharp", action="store_false")
     p.add_argument("--marked-seams", dest="use_marked_seams", action="store_true")
     p.add_argument("--marked-creases", dest="use_marked_creases", action="store_true")
+    p.add_argument("--texture-size", type=int, default=d["texture_size"],
+                   help="pixels of the square texture the patch UVs are packed for")
+    p.add_argument("--uv-margin", type=float, default=d["uv_margin"],
+                   help="pixels of that texture between patch islands and from the border")
     p.add_argument("--polygons", action="store_true", help="result keeps the source polygons (default: triangles)")
     p.add_argument("--resolution", default="640x480", help="render size WxH")
     p.add_argument("--no-render", dest="render", action="store_false", help="skip result.png")
@@ -121,7 +125,8 @@ def child_argv(args, path, out_dir):
             "--max-stiffening", str(args.max_stiffening),
             "--align-aspect", repr(args.align_aspect),
             "--max-aspect", repr(args.max_aspect), "--max-error", repr(args.max_error),
-            "--target-patches", str(args.target_patches), "--max-patch-area", repr(args.max_patch_area),
+            "--target-patches", str(args.target_patches), "--texture-size", str(args.texture_size),
+            "--uv-margin", repr(args.uv_margin), "--max-patch-area", repr(args.max_patch_area),
             "--fit-level", str(args.fit_level),
             "--resolution", args.resolution]
     flags = ((not args.repair, "--no-repair"), (not args.use_marked_sharp, "--no-marked-sharp"),
@@ -168,6 +173,8 @@ def settings_from_args(args):
             "max_aspect": args.max_aspect,
             "max_error": args.max_error,
             "target_patches": args.target_patches,
+            "texture_size": args.texture_size,
+            "uv_margin": args.uv_margin,
             "max_patch_area": args.max_patch_area,
             "fit_level": args.fit_level,
             "use_marked_sharp": args.use_marked_sharp,

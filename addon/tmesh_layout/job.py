@@ -393,7 +393,7 @@ def write_result_object(context, source, job):
     quads = None
     fit = None
     try:
-        islands = _write_arrays(result, mesh, res, settings, tri_loops, tri_poly)
+        islands, texels = _write_arrays(result, mesh, res, settings, tri_loops, tri_poly)
         mesh.update()
         if settings["write_quads"]:
             quads = _quad_object(res, source, collections[0], job.smooth[triangle_source], islands,
@@ -417,7 +417,9 @@ def write_result_object(context, source, job):
         fit.name = fit.data.name = source.name + FIT_SUFFIX
         fit[PROP_FIT_OF] = source.name
 
-    stats = res.stats
+    stats = dict(res.stats)
+    if texels is not None:
+        stats["texel_density"] = texels  # pixels per object unit of the patches on the packed texture
     result[PROP_SOURCE] = source.name
     result[PROP_STATS] = json.dumps(stats)
     result[PROP_STAGES] = ",".join(res.stages)
@@ -466,8 +468,8 @@ def _polygon_copy(context, source, arrays, name):
 
 def _write_arrays(obj, mesh, res, settings, tri_loops, tri_poly):
     """Writes the native arrays onto the result; returns the packed patch islands (packing.PatchIslands) of its
-    TMesh Patches UVs, or None."""
-    islands = None
+    TMesh Patches UVs and their texel density summary (packing.texel_density), or (None, None)."""
+    islands = texels = None
     if settings["write_features"] and res.feature_edges is not None:
         mesh_io.write_sharp_edges(mesh, res.feature_edges)
     if settings["write_singularities"] and res.singular_vertices is not None:
@@ -482,14 +484,18 @@ def _write_arrays(obj, mesh, res, settings, tri_loops, tri_poly):
         corner_patch_uv = getattr(res, "corner_patch_uv", None)
         if settings["write_uvs"] and corner_patch_uv is not None and patch_sizes is not None:
             # The native (s, t) are in parametric units: [0, L] x [0, W] of the patch (tmesh.h).
-            islands = packing.patch_islands(corner_patch_uv, triangle_patch, patch_sizes, normalized_st=False)
+            padding = settings["uv_margin"] / settings["texture_size"]
+            islands = packing.patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=padding,
+                                            normalized_st=False)
             uv = islands.place(corner_patch_uv, np.repeat(triangle_patch, 3))
             mesh_io.make_active_uv(mesh, mesh_io.write_corner_uv(mesh, mesh_io.UV_PATCHES, uv, tri_loops))
+            corner_xyz = mesh_io.vertex_positions(mesh)[mesh_io.loop_vertices(mesh)[tri_loops.reshape(-1)]]
+            texels = packing.texel_density(uv, corner_xyz, triangle_patch, settings["texture_size"])[1]
     # After the patch UVs: glTF and FBX number UV maps in their order (TEXCOORD_0 = the packed patches).
     corner_uv = getattr(res, "corner_uv", None)
     if settings["write_uvs"] and corner_uv is not None:
         mesh_io.write_corner_uv(mesh, mesh_io.UV_PARAM, corner_uv, tri_loops)
-    return islands
+    return islands, texels
 
 
 def result_stats(obj):

@@ -370,6 +370,13 @@ def write_patch_colors(mesh, poly_patch):
     return attr
 
 
+def loop_vertices(mesh):
+    """Vertex index of every loop (#L int32)."""
+    out = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", out)
+    return out
+
+
 def loop_faces(mesh):
     """Polygon index of every loop (#L int64), from loop_start/loop_total."""
     n_poly = len(mesh.polygons)

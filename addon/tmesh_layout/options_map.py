@@ -121,6 +121,8 @@ DEFAULTS = {
     "write_features": True,  # mark feature edges sharp on the result
     "write_singularities": True,  # vertex attribute + vertex group of singular vertices
     "write_uvs": True,  # UV layers "TMesh Param" and "TMesh Patches"
+    "texture_size": 1024,  # pixels of the square texture the patch UVs are packed for (margin, texel density)
+    "uv_margin": 4.0,  # pixels between the patch islands and from the border, on that texture
     "write_patches": True,  # face attribute tmesh_patch, face maps, seams between patches
     "write_patch_colors": False,  # colour attribute tmesh_patch_color (a colour per patch; FBX keeps it)
     "write_quads": True,  # second object "<name>_tmesh_quads": the fine quad mesh, patch per quad
@@ -156,7 +158,8 @@ def preset_values(name):
 
 
 # Ranges of the add-on's own numeric settings: (min, max), both included.
-ADDON_RANGES = {"crease_threshold": (0.0, 1.0)}
+ADDON_RANGES = {"crease_threshold": (0.0, 1.0), "texture_size": (16, 65536), "uv_margin": (0.0, 64.0)}
+ADDON_INTEGERS = ("texture_size",)
 
 NATIVE_KEYS = ("until",) + tuple(dict.fromkeys(key for key, _ in _NATIVE_FIELDS))
 ADDON_KEYS = tuple(k for k in DEFAULTS if k not in NATIVE_KEYS)
@@ -235,7 +238,7 @@ def normalized(values):
         if key not in numeric + ("until", "remesh", "result_topology"):
             out[key] = bool(out[key])
     for key in numeric:
-        integer = key in NATIVE_RANGES and NATIVE_RANGES[key]["integer"]
+        integer = (key in NATIVE_RANGES and NATIVE_RANGES[key]["integer"]) or key in ADDON_INTEGERS
         try:
             out[key] = int(out[key]) if integer else float(out[key])
         except (TypeError, ValueError):
@@ -248,6 +251,9 @@ def normalized(values):
     for key, (low, high) in ADDON_RANGES.items():
         if not low <= out[key] <= high:
             raise ValueError("%s must be in [%s, %s], got %r" % (key, low, high, out[key]))
+    if not out["uv_margin"] < 0.25 * out["texture_size"]:
+        raise ValueError("uv_margin must be below a quarter of texture_size (%d pixels), got %r"
+                         % (out["texture_size"], out["uv_margin"]))
     return out
 
 
@@ -287,14 +293,18 @@ def options_summary(options):
 
 
 def summary_rows(stats):
-    """The panel's short table: (label, value) for patches, T-joints, singularities, the fit error and the seconds,
-    those the run computed."""
+    """The panel's short table: (label, value) for patches, T-joints, singularities, the fit error, the texel
+    density of the patch UVs and the seconds, those the run computed."""
     rows = []
     for key, label in (("patches", "Patches"), ("t_joints", "T-Joints"), ("singularities", "Singularities")):
         if key in stats:
             rows.append((label, str(stats[key])))
     if "fit_l2" in stats and "fit_linf" in stats:
         rows.append(("Fit Error", "%.3g%% / %.3g%% (L2 / max)" % (100 * stats["fit_l2"], 100 * stats["fit_linf"])))
+    texels = stats.get("texel_density")
+    if isinstance(texels, dict) and "median" in texels:
+        rows.append(("Texel Density", "%.4g px/unit (%.4g-%.4g) at %d px" % (
+            texels["median"], texels["min"], texels["max"], texels["texture_size"])))
     seconds = stats.get("seconds")
     if isinstance(seconds, dict) and "total" in seconds:
         rows.append(("Seconds", "%.2f" % float(seconds["total"])))

@@ -147,6 +147,30 @@ def patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, no
     return PatchIslands(lo, offsets, scale, sizes, normalized_st)
 
 
+def texel_density(corner_uv, corner_xyz, triangle_patch, texture_size):
+    """Texture pixels per model unit of every patch on a square texture of ``texture_size`` pixels: the square
+    root of its triangles' UV area over their surface area, times the size (#T*3 by 2 UVs and by 3 positions,
+    row 3 t + k). Returns (per-patch densities, NaN for a patch of no area; a summary dict with texture_size and
+    the min / median / max over the patches)."""
+    uv = np.asarray(corner_uv, dtype=np.float64).reshape(-1, 3, 2)
+    xyz = np.asarray(corner_xyz, dtype=np.float64).reshape(-1, 3, 3)
+    triangle_patch = np.asarray(triangle_patch).reshape(-1)
+    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    uv_area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    area = 0.5 * np.linalg.norm(np.cross(xyz[:, 1] - xyz[:, 0], xyz[:, 2] - xyz[:, 0]), axis=1)
+    n = int(triangle_patch.max(initial=-1)) + 1
+    inside = triangle_patch >= 0
+    uv_sum = np.bincount(triangle_patch[inside], uv_area[inside], minlength=n)
+    area_sum = np.bincount(triangle_patch[inside], area[inside], minlength=n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        density = np.where(area_sum > 0, np.sqrt(uv_sum / area_sum) * texture_size, np.nan)
+    finite = density[np.isfinite(density)]
+    summary = {"texture_size": int(texture_size)}
+    if finite.size:
+        summary.update(min=float(finite.min()), median=float(np.median(finite)), max=float(finite.max()))
+    return density, summary
+
+
 def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):
     """Per-corner UVs of the packed patch layout.
 

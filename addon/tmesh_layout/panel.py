@@ -59,6 +59,10 @@ def draw_settings(layout, settings):
     box.prop(settings, "write_features")
     box.prop(settings, "write_singularities")
     box.prop(settings, "write_uvs")
+    for key in ("texture_size", "uv_margin"):
+        row = box.row()
+        row.enabled = settings.write_uvs
+        row.prop(settings, key)
     box.prop(settings, "write_fit")
     box.prop(settings, "write_patches")
     row = box.row()

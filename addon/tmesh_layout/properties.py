@@ -184,6 +184,22 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
     write_uvs: BoolProperty(
         name="Write UVs", description="Write the UV layers TMesh Param and TMesh Patches", default=_D["write_uvs"]
     )
+    texture_size: IntProperty(
+        name="Texture Size",
+        description="Pixels of the square texture the patch UVs (TMesh Patches) are packed for: the margin is in "
+        "its pixels and the texel density is reported for it",
+        default=_D["texture_size"],
+        **_B("texture_size"),
+        subtype="PIXEL",
+    )
+    uv_margin: FloatProperty(
+        name="UV Margin",
+        description="Pixels of that texture between the patch islands and from the border (a bake's margin "
+        "grows each island by half of it without bleeding into the next)",
+        default=_D["uv_margin"],
+        **_B("uv_margin"),
+        subtype="PIXEL",
+    )
     write_patches: BoolProperty(
         name="Write Patches",
         description="Write patch ids (attribute tmesh_patch, face maps) and seams between patches",

@@ -111,7 +111,9 @@ def test_all_stages_and_write_back(scene, kind):
         uv = uv.reshape(-1, 2)
         assert uv.min() >= -1e-6 and uv.max() <= 1 + 1e-6
         # The packed layout of the native patch-local corners, every UV triangle positive, disjoint islands.
-        expected_uv = packing.patch_uvs(res.corner_patch_uv, tri_patch, res.patch_sizes)
+        settings = bpy.context.scene.tmesh_layout
+        expected_uv = packing.patch_uvs(res.corner_patch_uv, tri_patch, res.patch_sizes,
+                                        padding=settings.uv_margin / settings.texture_size)
         assert np.allclose(uv, expected_uv, atol=1e-5)
         signed = signed_areas(expected_uv)
         assert np.all(signed[tri_patch >= 0] > 0), "flipped or collapsed TMesh Patches UV triangles"

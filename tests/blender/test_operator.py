@@ -373,3 +373,40 @@ def test_input_errors_name_blender_polygons_and_select_them(scene):
     assert text == "triangle 3 (polygon 1) references vertex 9; triangles 0 and 1 (polygons 0 and 0) disagree"
     assert (polys, verts_named) == ([0, 1], [9])
     assert mesh_io.name_blender_elements("triangle 7 is odd", np.array([0]))[:2] == ("triangle 7 is odd", [])
+
+
+def test_uv_margin_in_pixels_and_texel_density(scene):
+    """The patch islands are at least UV Margin pixels of a Texture Size texture apart and from the border; the
+    texel density is reported, even over a flat grid (an isometric parametrization) and consistent with the UV
+    area the islands take."""
+    from conftest import assert_disjoint_inside
+
+    from tmesh_layout import mesh_io
+
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=40, y_subdivisions=20, size=2.0)
+    obj = bpy.context.active_object
+    obj.scale = (2.0, 1.0, 1.0)
+    bpy.ops.object.transform_apply(scale=True)  # a 4 x 2 rectangle
+    assert bpy.ops.object.tmesh_layout(until="optimize", texture_size=512, uv_margin=8.0, target_patches=8) == {
+        "FINISHED"}
+    result = bpy.data.objects[obj.name + "_tmesh"]
+    stats = json.loads(result["tmesh_stats"])
+    me = result.data
+    uv = np.empty(2 * len(me.loops), dtype=np.float32)
+    me.uv_layers[mesh_io.UV_PATCHES].data.foreach_get("uv", uv)
+    uv = uv.reshape(-1, 3, 2).astype(np.float64)
+    patch = np.empty(len(me.polygons), dtype=np.int32)
+    me.attributes[mesh_io.ATTR_PATCH].data.foreach_get("value", patch)
+    assert stats["patches"] > 2 and np.all(patch >= 0)
+    margin = 8.0 / 512
+    lo = np.array([uv[patch == p].reshape(-1, 2).min(0) for p in range(stats["patches"])])
+    hi = np.array([uv[patch == p].reshape(-1, 2).max(0) for p in range(stats["patches"])])
+    # Grown by half the margin on every side, the islands still do not overlap and stay inside the square.
+    assert_disjoint_inside(lo - margin / 2 + 1e-6, hi + margin / 2 - 1e-6, margin / 2)
+
+    texels = stats["texel_density"]
+    assert texels["texture_size"] == 512 and texels["min"] <= texels["median"] <= texels["max"]
+    assert texels["max"] / texels["min"] < 1.05, texels  # flat and isometric: one density
+    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    uv_area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    assert texels["median"] ** 2 * 8.0 == pytest.approx(uv_area * 512 ** 2, rel=0.05)

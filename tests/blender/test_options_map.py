@@ -255,7 +255,10 @@ def test_presets_are_full_valid_settings_that_differ_from_the_defaults():
 
 def test_summary_rows_are_the_main_statistics():
     rows = options_map.summary_rows({"patches": 12, "t_joints": 3, "singularities": 8, "fit_l2": 0.0012,
-                                     "fit_linf": 0.02, "vertices": 100, "seconds": {"field": 0.5, "total": 1.25}})
+                                     "fit_linf": 0.02, "vertices": 100, "seconds": {"field": 0.5, "total": 1.25},
+                                     "texel_density": {"texture_size": 1024, "min": 80.0, "median": 100.0,
+                                                       "max": 125.5}})
     assert rows == [("Patches", "12"), ("T-Joints", "3"), ("Singularities", "8"),
-                    ("Fit Error", "0.12% / 2% (L2 / max)"), ("Seconds", "1.25")]
+                    ("Fit Error", "0.12% / 2% (L2 / max)"), ("Texel Density", "100 px/unit (80-125.5) at 1024 px"),
+                    ("Seconds", "1.25")]
     assert options_map.summary_rows({"vertices": 3}) == []

@@ -145,7 +145,7 @@ def test_operator_redo_panel_draws_the_same_settings(scene):
         layout=_LayoutStub(op_log),
         bl_rna=bpy.ops.object.tmesh_layout.get_rna_type(),  # prop() checks every name against the operator's properties
         **{key: getattr(settings, key) for key in ("feature_curves", "align_singularities", "use_marked_creases",
-                                                   "write_patches")},
+                                                   "write_patches", "write_uvs")},
     )
     operators.OBJECT_OT_tmesh_layout.draw(fake_op, bpy.context)
     settings_drawn = [e for e in log if e[0] == "prop"]
