@@ -99,6 +99,7 @@ class Job:
         self.unsupported = unsupported
         self.material_index = material_index  # int32 per source polygon
         self.smooth = smooth  # bool per source polygon: shade smooth
+        self.corner_normals = None  # #T*3 by 3 custom split normals of the triangle corners, None if none
         self.result = None
         self.reused = False  # True when run() reused the parametrization of the previous run (see run)
         self.error = None
@@ -238,11 +239,15 @@ def prepare_job(context, obj, values):
         smooth = np.empty(len(mesh.polygons), dtype=bool)
         mesh.polygons.foreach_get("use_smooth", smooth)
         own_topology = (len(mesh.vertices), len(mesh.polygons)) == (len(obj.data.vertices), len(obj.data.polygons))
+        loop_normals = mesh_io.custom_loop_normals(mesh)
+        corner_normals = None if loop_normals is None else loop_normals[arrays.tri_loops.reshape(-1)]
     finally:
         evaluated.to_mesh_clear()
     if features.shape[0] == 0:
         features = None
-    return Job(obj.name, arrays, features, options, settings, unsupported, material_index, smooth, own_topology)
+    job = Job(obj.name, arrays, features, options, settings, unsupported, material_index, smooth, own_topology)
+    job.corner_normals = corner_normals
+    return job
 
 
 def run_sync(context, obj, values, progress=None):
@@ -385,6 +390,8 @@ def write_result_object(context, source, job):
         if len(source.data.materials):
             mesh.polygons.foreach_set("material_index", job.material_index[triangle_source])
         mesh.polygons.foreach_set("use_smooth", job.smooth[triangle_source])
+        if job.corner_normals is not None and refined is None:
+            mesh_io.set_custom_loop_normals(mesh, job.corner_normals)  # result loop 3 t + k = corner k of t
 
     result = bpy.data.objects.new(name, mesh)
     collections = source.users_collection or (context.scene.collection,)
@@ -427,6 +434,8 @@ def write_result_object(context, source, job):
     if settings["result_topology"] == "POLYGONS" and refined is not None:
         warnings.append("the result has one polygon per triangle of the refined mesh: a refined mesh cannot keep "
                         "the source polygons (set Min Triangles to 0 to keep them)")
+    if job.corner_normals is not None and refined is not None:
+        warnings.append("the source's custom normals are not carried over to the refined mesh of the result")
     if job.unsupported:
         warnings.append("options not supported by this native build (ignored): " + ", ".join(job.unsupported))
     scale_warning = non_uniform_scale_warning(source)

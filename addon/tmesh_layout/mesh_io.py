@@ -62,6 +62,23 @@ def read_mesh(mesh):
     return MeshArrays(vertex_positions(mesh), tris.reshape(-1, 3), loops.reshape(-1, 3), poly)
 
 
+def custom_loop_normals(mesh):
+    """#L by 3 split normals of the loops when the mesh has custom normals (set by the user or a modifier such as
+    Weighted Normal), else None."""
+    if not mesh.has_custom_normals:
+        return None
+    mesh.calc_normals_split()
+    normals = np.empty(3 * len(mesh.loops), dtype=np.float32)
+    mesh.loops.foreach_get("normal", normals)
+    return normals.reshape(-1, 3)
+
+
+def set_custom_loop_normals(mesh, normals):
+    """Custom split normals of the loops (#L by 3), with Auto Smooth on as Blender 3.x needs for them."""
+    mesh.use_auto_smooth = True
+    mesh.normals_split_custom_set(np.asarray(normals, dtype=np.float32).reshape(-1, 3).tolist())
+
+
 def edge_vertices(mesh):
     """#E by 2 int32 vertex ids of the mesh edges."""
     ev = np.empty(len(mesh.edges) * 2, dtype=np.int32)

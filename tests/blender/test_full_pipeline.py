@@ -439,3 +439,32 @@ def test_shading_and_the_active_uv_map_are_ready_for_texturing(scene):
         both = np.vstack([t, q])
         lo[i], hi[i] = both.min(0), both.max(0)
     assert_disjoint_inside(lo, hi, 0.0)
+
+
+def test_custom_normals_are_carried_over(scene):
+    """Custom split normals of the source (here all tilted towards +x) are the result's, corner by corner; a coarse
+    source, refined for the layout, keeps its shading per face and says that its custom normals were not
+    carried over."""
+    from tmesh_layout import mesh_io
+
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=40, y_subdivisions=40, size=2.0)
+    obj = bpy.context.active_object
+    me = obj.data
+    tilted = np.tile(np.array([0.6, 0.0, 0.8]), (len(me.loops), 1))
+    mesh_io.set_custom_loop_normals(me, tilted)
+    assert me.has_custom_normals
+    assert bpy.ops.object.tmesh_layout(until="field") == {"FINISHED"}
+    result = bpy.data.objects[obj.name + "_tmesh"]
+    assert result.data.has_custom_normals
+    got = mesh_io.custom_loop_normals(result.data)
+    expected = mesh_io.custom_loop_normals(me)[mesh_io.read_mesh(me).tri_loops.reshape(-1)]
+    assert np.allclose(got, expected, atol=1e-3)
+    assert "custom normals" not in result["tmesh_warnings"]
+
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.active_object
+    mesh_io.set_custom_loop_normals(cube.data, np.tile(np.array([0.0, 0.0, 1.0]), (len(cube.data.loops), 1)))
+    assert bpy.ops.object.tmesh_layout(until="field") == {"FINISHED"}
+    refined = bpy.data.objects[cube.name + "_tmesh"]
+    assert json.loads(refined["tmesh_stats"])["refinement_levels"] > 0
+    assert "custom normals are not carried over" in refined["tmesh_warnings"]
