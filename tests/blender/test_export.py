@@ -88,3 +88,79 @@ def test_fbx_keeps_the_patch_colours(scene, tmp_path):
     distinct = {tuple(c) for c in np.round(data.reshape(-1, 4)[:, :3], 3)}
     assert len(distinct) == patches
     assert [uv.name for uv in imported.data.uv_layers][0] == "TMesh Patches"
+
+
+def _checker_material(scale):
+    """An emission shader of mod(floor(x s) + floor(y s) + floor(z s), 2) over object coordinates, with an image
+    node (the active one) for the bake to write into."""
+    mat = bpy.data.materials.new("checker")
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    xyz = nodes.new("ShaderNodeSeparateXYZ")
+    links.new(nodes.new("ShaderNodeTexCoord").outputs["Object"], xyz.inputs[0])
+    total = None
+    for axis in range(3):
+        scaled = nodes.new("ShaderNodeMath")
+        scaled.operation = "MULTIPLY"
+        scaled.inputs[1].default_value = scale
+        links.new(xyz.outputs[axis], scaled.inputs[0])
+        floor = nodes.new("ShaderNodeMath")
+        floor.operation = "FLOOR"
+        links.new(scaled.outputs[0], floor.inputs[0])
+        if total is not None:
+            add = nodes.new("ShaderNodeMath")
+            add.operation = "ADD"
+            links.new(total.outputs[0], add.inputs[0])
+            links.new(floor.outputs[0], add.inputs[1])
+            floor = add
+        total = floor
+    parity = nodes.new("ShaderNodeMath")
+    parity.operation = "WRAP"  # into [0, 2): a floored modulo (MODULO truncates)
+    parity.inputs[1].default_value = 2.0
+    parity.inputs[2].default_value = 0.0
+    links.new(total.outputs[0], parity.inputs[0])
+    emission = nodes.new("ShaderNodeEmission")
+    links.new(parity.outputs[0], emission.inputs["Color"])
+    links.new(emission.outputs[0], nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
+    image_node = nodes.new("ShaderNodeTexImage")
+    nodes.active = image_node
+    return mat, image_node
+
+
+def test_a_bake_through_the_active_uv_map_reproduces_an_object_space_checker(scene):
+    """Cycles bakes an object-space checker through the result's active UV map (TMesh Patches) into an image; read
+    back at each triangle's UV centroid, the image has the checker's value at the triangle's 3D centroid on >= 95%
+    of the triangles (the others straddle a checker edge). Through the unpacked TMesh Param map, which overlaps
+    itself, it does not."""
+    from tmesh_layout import mesh_io
+
+    result, _ = _lay_out(patch_colors=False)
+    me = result.data
+    assert me.uv_layers.active.name == mesh_io.UV_PATCHES
+    scale = 2.0
+    mat, image_node = _checker_material(scale)
+    me.materials.clear()
+    me.materials.append(mat)
+    size = 512
+    image_node.image = bpy.data.images.new("bake", size, size, float_buffer=True)
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False  # Debian's Blender has no OpenImageDenoise: a bake with it writes nothing
+    xyz = mesh_io.vertex_positions(me)[mesh_io.loop_vertices(me)].reshape(-1, 3, 3).mean(axis=1)
+    expected = np.mod(np.floor(xyz * scale).sum(axis=1), 2.0)
+
+    def share_right(uv_map):
+        me.uv_layers.active = me.uv_layers[uv_map]
+        assert bpy.ops.object.bake(type="EMIT", margin=2, use_clear=True) == {"FINISHED"}
+        pixels = np.empty(size * size * 4, dtype=np.float32)
+        image_node.image.pixels.foreach_get(pixels)
+        red = pixels.reshape(size, size, 4)[:, :, 0]
+        uv = np.empty(2 * len(me.loops), dtype=np.float32)
+        me.uv_layers[uv_map].data.foreach_get("uv", uv)
+        ij = np.clip((uv.reshape(-1, 3, 2).mean(axis=1) * size).astype(int), 0, size - 1)
+        return float(np.mean(np.round(red[ij[:, 1], ij[:, 0]]) == expected))
+
+    patches, param = share_right(mesh_io.UV_PATCHES), share_right(mesh_io.UV_PARAM)
+    print("bake shares: TMesh Patches %.4f, TMesh Param %.4f" % (patches, param))
+    assert patches >= 0.95 and param < 0.8, (patches, param)
