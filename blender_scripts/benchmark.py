@@ -137,7 +137,14 @@ VARIANTS = {
     "aligned_ar25": [
         {"align.enabled": True, "optimize.max_error": 0.0, "optimize.max_aspect": 2.5},
     ],
+    # The fit at the patch count of the paper's fits (Table 1, geometric-constraint column; Section 7): the models of
+    # PAPER_FIT only, the count asked for with optimize.target_patches (PAPER_PATCHES: that model's geom_N_P).
+    "fit_paper_patches": [
+        {"align.enabled": True, "optimize.max_error": 0.0, "optimize.target_patches": "PAPER_PATCHES"},
+    ],
 }
+# The variant value replaced by the mesh's patch count of Table 1's geometric-constraint column.
+PAPER_PATCHES = "PAPER_PATCHES"
 VARIANT_TITLES = {
     "unaligned": "unaligned",
     "unaligned_geom": "unaligned with geometric constraint (patch error <= 0.002 of the diagonal)",
@@ -145,6 +152,7 @@ VARIANT_TITLES = {
     "aligned_geom": "aligned with geometric constraint (patch error <= 0.002 of the diagonal)",
     "unaligned_ar25": "unaligned, at the paper's aspect bound 2.5",
     "aligned_ar25": "aligned with aspect-ratio constraint, at the paper's aspect bound 2.5",
+    "fit_paper_patches": "aligned, Target Patches = the paper's patch count of its fits (geometric-constraint N_P)",
 }
 # Paper columns compared with each variant (ours key -> paper key).
 VARIANT_PAPER = {
@@ -159,6 +167,7 @@ VARIANT_PAPER = {
                      "t_joints": "geom_T_joints", "aligned_pairs": "pairs"},
 }
 VARIANT_PAPER["unaligned_ar25"] = VARIANT_PAPER["unaligned"]
+VARIANT_PAPER["fit_paper_patches"] = {"patches": "geom_N_P", "tmesh_vertices": "geom_N_V", "t_joints": "geom_T_joints"}
 VARIANT_PAPER["aligned_ar25"] = VARIANT_PAPER["aligned_ar"]
 # The run the side-by-side table compares with the paper: Table 1's aspect bound, alignment on.
 PAPER_RUN = "aligned_ar25"
@@ -240,8 +249,11 @@ def variant_settings(opts, name):
     return None
 
 
-def apply_settings(opts, settings):
+def apply_settings(opts, settings, mesh_name=""):
+    """Sets the option paths; PAPER_PATCHES stands for the mesh's geom_N_P of Table 1."""
     for path, value in settings.items():
+        if value == PAPER_PATCHES:
+            value = PAPER_TABLE1[mesh_name]["geom_N_P"]
         obj, attr = _resolve(opts, path)
         setattr(obj, attr, value)
 
@@ -325,8 +337,10 @@ def worker_main(argv):
             settings = variant_settings(opts, args.variant)
             if settings is None:
                 raise RuntimeError("variant %s is not implemented by this native build" % args.variant)
-            apply_settings(opts, settings)
-            out["variant_settings"] = settings
+            mesh_name = os.path.splitext(os.path.basename(args.mesh))[0]
+            apply_settings(opts, settings, mesh_name)
+            out["variant_settings"] = {k: (PAPER_TABLE1[mesh_name]["geom_N_P"] if v == PAPER_PATCHES else v)
+                                       for k, v in settings.items()}
         import gc
 
         gc.collect()
@@ -1057,6 +1071,9 @@ def benchmark_mesh(bpy, args, mesh, tmpdir, variants_available, packing):
         if variants_available.get(vname) is None:
             entry["variants"][vname] = {"error": NOT_IMPLEMENTED}
             continue
+        if vname == "fit_paper_patches" and name not in PAPER_FIT:
+            entry["variants"][vname] = {"error": "not one of the paper's fits"}
+            continue
         entry["variants"][vname] = run_pipeline_repeated(mesh, tmpdir, name, args.variant_repeat, args.timeout,
                                                          variant=vname, npz=False)
         log("  variant %s: %s" % (vname, entry["variants"][vname].get("error", "ok")))
@@ -1349,18 +1366,29 @@ def _report_paper(lines, add_csv, entries):
     lines.append("")
     fit_rows = []
     for e in entries:
-        if e["name"] in PAPER_FIT:
-            l2, linf = PAPER_FIT[e["name"]]
-            st = e["ours"].get("stats", {})
-            fit_rows.append([e["name"], "%s / %s" % (fmt(st.get("fit_l2")), fmt(l2)),
-                             "%s / %s" % (fmt(st.get("fit_linf")), fmt(linf))])
-            add_csv("paper_fit", e["name"], "default", "fit_l2", st.get("fit_l2"), l2)
-            add_csv("paper_fit", e["name"], "default", "fit_linf", st.get("fit_linf"), linf)
+        if e["name"] not in PAPER_FIT:
+            continue
+        l2, linf = PAPER_FIT[e["name"]]
+        paper_patches = PAPER_TABLE1.get(e["name"], {}).get("geom_N_P")
+        for run, rec in (("default", e["ours"]), ("fit_paper_patches", e["variants"].get("fit_paper_patches", {}))):
+            if "error" in rec or "stats" not in rec:
+                continue
+            st = rec["stats"]
+            fit_rows.append([e["name"], "defaults" if run == "default" else "Target Patches %s" % paper_patches,
+                             "%s / %s" % (fmt(st.get("patches")), fmt(paper_patches)),
+                             "%s / %s" % (fmt(st.get("fit_l2")), fmt(l2)),
+                             "%s / %s" % (fmt(st.get("fit_linf")), fmt(linf)),
+                             fmt(seconds_of(rec, "total"))])
+            add_csv("paper_fit", e["name"], run, "fit_l2", st.get("fit_l2"), l2)
+            add_csv("paper_fit", e["name"], run, "fit_linf", st.get("fit_linf"), linf)
+            add_csv("paper_fit", e["name"], run, "patches", st.get("patches"), paper_patches)
     if fit_rows:
-        lines.append("T-spline fit errors, relative L2 / Linf, ours / paper (Section 7, geometric error 0.02 of "
-                     "the diameter):")
+        lines.append("Fitted surface, ours / paper: patches (the paper's are those of its geometric-constraint "
+                     "column, Table 1), relative L2 / Linf errors (Section 7's T-splines, geometric error 0.02 of the "
+                     "diameter; ours: distance of the samples to the Catmull-Clark limit surface over the bounding "
+                     "diagonal), our seconds end to end. The second run asks for the paper's patch count:")
         lines.append("")
-        lines.append(md_table(["model", "L2", "Linf"], fit_rows))
+        lines.append(md_table(["model", "run", "patches", "L2", "Linf", "seconds"], fit_rows))
         lines.append("")
 
 
