@@ -270,6 +270,8 @@ bool PairFinder::traceConstraint(const LayoutFace& cell, int j, int X, int Y, bo
   const int m1 = pair.from, m2 = pair.to;
   // The path: quad centres of the rectangle [0, X] x [0, Y] of sector j, from c1 to c2.
   const std::array<int, 2> f0 = cell.sectorFrames[j];
+  // A quad filled into a face walk has no cell to start from.
+  if (f0[0] < int(quads_.isFilledQuad.size()) && quads_.isFilledQuad[size_t(f0[0])]) return false;
   const int T = quads_.quadFace[f0[0]];
   const Vec2 cellCorner(quads_.quadCell(f0[0], 0), quads_.quadCell(f0[0], 1));
   const Vec2 origin = cellCorner + cornerOffset(f0[1] + 3);

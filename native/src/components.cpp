@@ -229,6 +229,9 @@ void mergeQuads(QuadMesh& out, const QuadMesh* q, const Mesh& pm, const Offsets&
     appendRows(out.vertexBary, &q->vertexBary, nqv, 3);
     appendRows(out.quadFace, &qf, nq, 1);
     appendRows(out.quadCell, &q->quadCell, nq, 2);
+    out.isFilledQuad.resize(out.quadCell.rows() - nq, 0); // a part before this one may lack the flags
+    out.isFilledQuad.insert(out.isFilledQuad.end(), q->isFilledQuad.begin(), q->isFilledQuad.end());
+    out.isFilledQuad.resize(size_t(out.quadCell.rows()), 0);
     RowMatrixXi adj = q->adjacentQuad.unaryExpr([&](int x) { return shift(x, o.quad); });
     appendRows(out.adjacentQuad, &adj, nq, 4);
     appendRows(out.adjacentSide, &q->adjacentSide, nq, 4);
@@ -238,6 +241,8 @@ void mergeQuads(QuadMesh& out, const QuadMesh* q, const Mesh& pm, const Offsets&
       out.singularVertices.push_back(v + o.quadVertex);
     out.danglingIsoLines += q->danglingIsoLines;
     out.droppedCells += q->droppedCells;
+    out.filledCells += q->filledCells;
+    out.collapsedCells += q->collapsedCells;
     out.defectVertices += q->defectVertices;
   }
   for (Eigen::Index f = 0; f < nf; ++f) {

@@ -274,6 +274,8 @@ void recordParamStats(LayoutResult& result) {
   stats["fine_quads"] = result.quads->Q.rows();
   stats["quad_singularities"] = result.quads->singularVertices.size();
   stats["quad_dropped_cells"] = result.quads->droppedCells;
+  stats["quad_filled_cells"] = result.quads->filledCells;
+  stats["quad_collapsed_cells"] = result.quads->collapsedCells;
   stats["quad_defect_vertices"] = result.quads->defectVertices;
 }
 
@@ -410,6 +412,16 @@ void runAlignment(LayoutResult& result, const PipelineOptions& options, Stage un
                               {"conflict", a.droppedConflict},
                               {"trace", a.traceFailures}};
   }
+  if (result.quads && result.quads->filledCells > 0) {
+    const auto& filled = result.quads->isFilledQuad;
+    result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->filledCells) +
+                              " cells around parametrization defects (branch points off the grid) were filled with " +
+                              std::to_string(std::count(filled.begin(), filled.end(), 1)) + " quads");
+  }
+  if (result.quads && result.quads->collapsedCells > 0)
+    result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->collapsedCells) +
+                              " cells at cones of 90 degrees (quad vertices of valence 1) have no quad; the quads "
+                              "around them meet over them");
   if (result.quads && result.quads->droppedCells > 0) {
     const Eigen::VectorXi& tq = result.quads->triangleQuad;
     const long inNone = std::count(tq.data(), tq.data() + tq.size(), -1);

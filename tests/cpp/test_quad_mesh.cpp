@@ -4,9 +4,11 @@
 #include "test_meshes.h"
 
 #include "tmesh/quad_mesh.h"
+#include "tmesh/tmesh.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <cmath>
@@ -584,6 +586,58 @@ TEST(QuadMesh, BranchPointOnTheGridIsAVertexOfValenceEight) {
   EXPECT_EQ(s.quads, 8 * 5 * 5);
   EXPECT_EQ(s.singularValences[8], 1);
   EXPECT_NEAR(s.area, mesh.stats.area, 1e-9);
+}
+
+TEST(QuadMesh, BranchPointInACellIsFilledWithQuads) {
+  // The 720-degree vertex moved inside a cell, the boundary on the grid: the cell around it is covered twice and its
+  // face walk closes after 8 half-edges. It is filled with 3 quads (4 corners of valence 5: the index -1 of the branch
+  // point) and nothing is dropped; every triangle is in a quad and the T-mesh takes the quads.
+  Mesh mesh = coneDisk(8, 4);
+  Parametrization param = coneDiskParam(mesh, 8, 5);
+  const Eigen::Vector2d delta(0.3, 0.2); // the centre in sector 0's chart; sector s's chart is turned by -90 s degrees
+  for (int f = 0; f < mesh.numFaces(); ++f) {
+    Eigen::Vector3d c = (mesh.V.row(mesh.F(f, 0)) + mesh.V.row(mesh.F(f, 1)) + mesh.V.row(mesh.F(f, 2))) / 3;
+    double a = std::atan2(c.y(), c.x());
+    if (a < 0) a += 2 * M_PI;
+    const int s = int(a / (2 * M_PI / 8)) % 8;
+    for (int q = 0; q < 3; ++q)
+      if (mesh.V.row(mesh.F(f, q)).norm() < 1e-12) param.uv.row(3 * f + q) = rot90(delta, -s).transpose();
+  }
+  transitionsFromUv(mesh, param);
+  QuadMesh qm = extractQuadMesh(mesh, param, boundaryFeatures(mesh));
+  EXPECT_EQ(qm.defectVertices, 1);
+  EXPECT_EQ(qm.danglingIsoLines, 0);
+  EXPECT_EQ(qm.droppedCells, 0);
+  EXPECT_EQ(qm.filledCells, 1);
+  const int nq = int(qm.Q.rows());
+  EXPECT_EQ(nq, 8 * 5 * 5 - 2 + 3);
+  ASSERT_EQ(qm.isFilledQuad.size(), size_t(nq));
+  EXPECT_EQ(std::count(qm.isFilledQuad.begin(), qm.isFilledQuad.end(), 1), 3);
+  // A disk whose only open sides are the 80 of its boundary.
+  std::set<std::pair<int, int>> undirected;
+  int open = 0, openOnBoundary = 0, flipped = 0;
+  for (int q = 0; q < nq; ++q) {
+    for (int k = 0; k < 4; ++k) {
+      undirected.insert(std::minmax(qm.Q(q, k), qm.Q(q, (k + 1) % 4)));
+      if (qm.adjacentQuad(q, k) < 0) ++open, openOnBoundary += qm.sideIsFeature(q, k);
+    }
+    Eigen::Vector3d p[4];
+    for (int k = 0; k < 4; ++k) p[k] = qm.V.row(qm.Q(q, k)).transpose();
+    flipped += (p[2] - p[0]).cross(p[3] - p[1]).z() <= 0;
+  }
+  EXPECT_EQ(open, 80);
+  EXPECT_EQ(openOnBoundary, 80);
+  EXPECT_EQ(flipped, 0);
+  EXPECT_EQ(int(qm.V.rows()) - int(undirected.size()) + nq, 1);
+  int valence5 = 0;
+  for (int v : qm.singularVertices) valence5 += qm.vertexValence[v] == 5;
+  EXPECT_EQ(valence5, 4);
+  for (int f = 0; f < mesh.numFaces(); ++f) EXPECT_GE(qm.triangleQuad[f], 0) << "triangle " << f;
+  TMesh tm = buildInitialTMesh(qm);
+  ASSERT_EQ(int(tm.quadPatch.size()), nq);
+  for (int q = 0; q < nq; ++q) EXPECT_GE(tm.quadPatch[q].patch, 0) << "quad " << q;
+  const TrianglePatchMap tp = mapTrianglesToPatches(qm, tm);
+  for (int f = 0; f < mesh.numFaces(); ++f) EXPECT_GE(tp.patch[f], 0) << "triangle " << f;
 }
 
 TEST(QuadMesh, CoarseGridManyTrianglesPerQuad) {

@@ -21,8 +21,12 @@ struct QuadMesh {
   RowMatrixXi Q;                 ///< #Q by 4 corner vertex indices (see the convention above)
   Eigen::VectorXi vertexFace;    ///< #QV: input triangle holding the vertex
   RowMatrixXd vertexBary;        ///< #QV by 3: barycentric coordinates in that triangle (corner order of F)
-  Eigen::VectorXi quadFace;      ///< #Q: input triangle whose chart holds the quad's cell (the one holding its centre)
-  RowMatrixXi quadCell;          ///< #Q by 2: integer (i, j) of the cell in the chart of quadFace
+  Eigen::VectorXi quadFace;      ///< #Q: input triangle whose chart holds the quad's cell (the one holding its centre);
+                                 ///<   for a filled quad the triangle of its corner 0
+  RowMatrixXi quadCell;          ///< #Q by 2: integer (i, j) of the cell in the chart of quadFace ((0, 0) for a
+                                 ///<   filled quad)
+  std::vector<char> isFilledQuad; ///< #Q: 1 for a quad filled into a closed face walk that is no grid cell (see
+                                  ///<   filledCells): its corners are grid points, it has no cell and no chart
   RowMatrixXi adjacentQuad;      ///< #Q by 4: quad across side k, -1 on the boundary
   RowMatrixXi adjacentSide;      ///< #Q by 4: side index of this side in the adjacent quad, -1 on the boundary
   RowMatrixXi sideIsFeature;     ///< #Q by 4: 1 if side k lies on a feature curve or the boundary
@@ -41,6 +45,13 @@ struct QuadMesh {
                                  ///<   parametrization guarantees)
   int droppedCells = 0;          ///< closed or open face walks that are not quads (cells cut by a dangling iso-line
                                  ///<   or around a parametrization defect); they are left as holes
+  int filledCells = 0;           ///< closed face walks of 2 m > 4 half-edges (the double cover of a cell around a
+                                 ///<   720-degree branch point off the grid) filled with m - 1 quads, each chord
+                                 ///<   between two of its grid points; their triangles stay in the grid quads
+                                 ///<   next to them (triangleQuad)
+  int collapsedCells = 0;        ///< face walks at a cone of 90 degrees (a quad vertex of valence 1): the cone's
+                                 ///<   folded cell has no quad, the quads across its two far sides meet (the quad
+                                 ///<   mesh closes over it, no hole); their triangles are in those quads
   int defectVertices = 0;        ///< interior vertices off the integer grid whose parametric angle is not 360
                                  ///<   degrees (e.g. 720: a branch point the parametrization should not produce)
 };

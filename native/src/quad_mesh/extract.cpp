@@ -47,6 +47,8 @@ QuadMesh Extractor::run() {
   fillVertices(qm);
   qm.danglingIsoLines = dangling_;
   qm.droppedCells = dropped_;
+  qm.filledCells = filledWalks_;
+  qm.collapsedCells = collapsed_;
   qm.defectVertices = 0;
   for (int v = 0; v < nV_; ++v)
     if (!regular_[v] && canonCorner_[v] >= 0 && !isGridPoint(c_[canonCorner_[v]])) ++qm.defectVertices;
@@ -116,7 +118,8 @@ int Extractor::nextInFace(int h, int& why) const {
 
 // Faces: the face left of h continues at the twin's clockwise neighbour. A walk stops at an exterior sector (the
 // face left of it is outside the surface), at a dangling iso-line or a degenerate sector (a cell cut by the
-// boundary or touching a parametrization defect), or closes; only 4-cycles are quads.
+// boundary or touching a parametrization defect), or closes; 4-cycles are quads, longer even cycles are filled with
+// quads (fillWalk).
 void Extractor::walkFaces() {
   const int nh = int(slots_.size());
   heFace_.assign(nh, -2);
@@ -126,12 +129,13 @@ void Extractor::walkFaces() {
     if (heFace_[h0] != -2 || heDest_[h0] < 0) continue;
     path.assign(1, h0);
     heFace_[h0] = -3;
-    bool closed = false, counted = true;
+    bool closed = false, counted = true, atTip = false;
     for (int h = h0;;) {
       int why = 0;
       int hn = nextInFace(h, why);
       if (hn < 0) {
         counted = why != kSectorExterior;
+        atTip = why == kSectorDegenerate && grid_[heDest_[h]].slotCount == 1;
         break;
       }
       if (heDest_[hn] < 0) break;
@@ -154,7 +158,8 @@ void Extractor::walkFaces() {
       for (int i = 0; i < 4; ++i) heFace_[path[i]] = int(faces_.size());
       faces_.push_back({path[0], path[1], path[2], path[3]});
     } else {
-      if (counted) ++dropped_;
+      if (counted && atTip) tipWalks_.push_back(path);
+      else if (counted && !(closed && fillWalk(path))) ++dropped_;
       for (int h : path) heFace_[h] = -1;
     }
   }
@@ -205,11 +210,13 @@ void Extractor::numberQuads() {
   // Two cells with one centre (only around a defect): the first keeps it, the later one is dropped.
   for (const Centre& c : centres_)
     if (centreOf(c.key) != &c) info_[c.q].keep = false;
+  dropConflictingFills();
   quadIndex_.assign(faces_.size(), -1);
   for (size_t q = 0; q < faces_.size(); ++q) {
     if (info_[q].keep) quadIndex_[q] = nq_++;
     else ++dropped_;
   }
+  closeOverTips();
   const int nh = int(slots_.size());
   for (int h = 0; h < nh; ++h)
     if (heFace_[h] >= 0) heFace_[h] = quadIndex_[heFace_[h]];
@@ -217,10 +224,12 @@ void Extractor::numberQuads() {
 }
 
 void Extractor::fillQuads(QuadMesh& qm) const {
-  qm.Q.resize(nq_, 4);
-  qm.quadFace.resize(nq_);
-  qm.quadCell.resize(nq_, 2);
-  qm.sideIsFeature.resize(nq_, 4);
+  const int nAll = nq_ + int(filled_.size());
+  qm.Q.resize(nAll, 4);
+  qm.quadFace.resize(nAll);
+  qm.quadCell.resize(nAll, 2);
+  qm.sideIsFeature.resize(nAll, 4);
+  qm.isFilledQuad.assign(size_t(nAll), 0);
   for (size_t fq = 0; fq < faces_.size(); ++fq) {
     int q = quadIndex_[fq];
     if (q < 0) continue;
@@ -232,6 +241,17 @@ void Extractor::fillQuads(QuadMesh& qm) const {
       int h = faces_[fq][m];
       qm.Q(q, (qi.r + m) % 4) = slotOwner_[h];
       qm.sideIsFeature(q, (qi.r + m) % 4) = heFeature_[h];
+    }
+  }
+  // Filled quads: no cell; quadFace is the triangle of corner 0 (its cell (0, 0) means nothing).
+  for (size_t i = 0; i < filled_.size(); ++i) {
+    const int q = nq_ + int(i);
+    qm.isFilledQuad[size_t(q)] = 1;
+    qm.quadFace[q] = grid_[filled_[i].g[0]].loc.f;
+    qm.quadCell.row(q).setZero();
+    for (int k = 0; k < 4; ++k) {
+      qm.Q(q, k) = filled_[i].g[k];
+      qm.sideIsFeature(q, k) = filled_[i].feature[k];
     }
   }
 }
@@ -301,7 +321,7 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
 void Extractor::fillVertices(QuadMesh& qm) const {
   std::vector<int> newIndex(grid_.size(), -1);
   int nv = 0;
-  for (int q = 0; q < nq_; ++q)
+  for (int q = 0; q < int(qm.Q.rows()); ++q)
     for (int k = 0; k < 4; ++k) {
       int& ni = newIndex[qm.Q(q, k)];
       if (ni < 0) ni = nv++;

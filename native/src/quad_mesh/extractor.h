@@ -15,13 +15,15 @@
 /// point of its holonomy); (2) grid points, each found once in the chart of its owner (triangle, edge, vertex);
 /// (3) from each grid point, the iso-line directions that leave it ("slots", ordered counter-clockwise) and a trace of
 /// each to the next grid point across triangles, through vertices, along edges and through seams; (4) faces by
-/// walking the traced edges with a consistent turn; (5) per quad a trace from a corner to the cell centre fixes its
-/// chart (quadFace, quadCell) and the corner numbering; (6) per triangle a trace from its centroid to the centre of
-/// the cell holding it gives triangleQuad and triangleCornerInQuad.
+/// walking the traced edges with a consistent turn, a closed walk of 2 m > 4 half-edges (the cell around a branch
+/// point of 720 degrees off the grid is one of 8) filled with m - 1 quads; (5) per quad a trace from a corner to the
+/// cell centre fixes its chart (quadFace, quadCell) and the corner numbering; (6) per triangle a trace from its
+/// centroid to the centre of the cell holding it gives triangleQuad and triangleCornerInQuad.
 ///
 /// Internal header of the Extractor: one class, its member functions defined by job in the files of this folder
 /// (charts.cpp: step 1; trace.cpp: the predicates and traces; grid.cpp: step 2 and the slots of step 3; extract.cpp:
-/// the traces of step 3, steps 4 to 6 and run(), which calls every step in order).
+/// the traces of step 3, steps 4 to 6 and run(), which calls every step in order; fill.cpp: quads filled into closed
+/// face walks that are no grid cell, and the walks at cones of 90 degrees that the quads around close over).
 
 #include "tmesh/quad_mesh.h"
 
@@ -144,6 +146,13 @@ struct QuadInfo {
   bool keep = false;
 };
 
+/// A quad filled into a closed face walk that is no grid cell (fill.cpp): its corners (grid points, counter-clockwise)
+/// and whether each side (corner k -> k + 1) lies on a feature; chords across the walk are no feature.
+struct FilledQuad {
+  std::array<int, 4> g;
+  std::array<char, 4> feature;
+};
+
 // Cell centres by owner (ownerOf), grouped as a CSR array after the traces: centre key, cell, and the chart change
 // key chart -> cell.
 struct Centre {
@@ -217,6 +226,10 @@ private:
   std::vector<int> heFace_; // -2 unvisited, -3 on the current walk, -1 no face
   std::vector<std::array<int, 4>> faces_;
   int dropped_ = 0;
+  std::vector<FilledQuad> filled_; // quads filled into closed walks of 6, 8, ... half-edges (after the grid quads)
+  int filledWalks_ = 0;
+  std::vector<std::vector<int>> tipWalks_; // counted walks stopped at a cone of 90 degrees (judged in closeOverTips)
+  int collapsed_ = 0;
   std::vector<QuadInfo> info_; // per face
   std::vector<Centre> centres_;
   std::vector<int> centreBegin_, centreAt_; // centres_[centreAt_[centreBegin_[o]]] .. by owner o (ownerOf)
@@ -228,6 +241,10 @@ private:
   void checkTwins() const;
   int nextInFace(int h, int& why) const;
   void walkFaces();
+  bool fillWalk(const std::vector<int>& path);
+  Eigen::Vector3d gridPosition(int g) const;
+  void dropConflictingFills();
+  void closeOverTips();
   void findCellCentres();
   void groupCentres();
   const Centre* centreOf(const Key& k) const;

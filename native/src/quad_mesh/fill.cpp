@@ -1,0 +1,129 @@
+// Quad extraction, repairs of step (4): closed face walks that are no grid cell filled with quads, and the walks at
+// cones of 90 degrees that the quads around them close over.
+#include "quad_mesh/extractor.h"
+
+#include <unordered_set>
+
+namespace tmesh::qex {
+
+/// Position on the surface of grid point g (barycentric in the triangle of its location).
+Eigen::Vector3d Extractor::gridPosition(int g) const {
+  const Loc& L = grid_[g].loc;
+  Eigen::Vector3d x = Eigen::Vector3d::Zero();
+  if (L.cls == 2) return mesh_.V.row(mesh_.F(L.f, L.idx)).transpose();
+  const double area = double(orient(corner(L.f, 0), corner(L.f, 1), corner(L.f, 2)));
+  for (int k = 0; k < 3; ++k)
+    x += double(orient(corner(L.f, k + 1), corner(L.f, k + 2), L.p)) / area * mesh_.V.row(mesh_.F(L.f, k)).transpose();
+  return x;
+}
+
+/// A closed walk of 2 m > 4 half-edges, every corner a quad corner, turns by 2 m quarter turns: it bounds a disk around
+/// a branch point (a vertex of 720 degrees inside a cell, a fold the parametrization left off the grid, makes the
+/// cell's double cover, a walk of 8). It is split into m - 1 quads by a ladder of chords between its grid points (the
+/// chords' ends get one quad more: for 8 half-edges 4 corners of valence 5, together the index -1 of the branch point),
+/// from the start whose chords are shortest on the surface. False (the walk stays a hole) if its grid points repeat or
+/// a chord would join two grid points an iso-line segment joins already.
+bool Extractor::fillWalk(const std::vector<int>& path) {
+  const int n = int(path.size());
+  if (n < 6 || n % 2 != 0) return false;
+  std::vector<int> g(n);
+  for (int i = 0; i < n; ++i) g[i] = slotOwner_[path[i]];
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (g[i] == g[j]) return false;
+  auto joined = [&](int a, int b) {
+    const GridVertex& ga = grid_[a];
+    for (int s = ga.slotBegin; s < ga.slotBegin + ga.slotCount; ++s)
+      if (heDest_[s] == b) return true;
+    return false;
+  };
+  // The ladder from start s, as polygon indices: cut off 4 consecutive corners, keep the chord's ends, turn the
+  // polygon so that the next cut takes the chord with its two neighbours.
+  auto ladder = [&](int s) {
+    std::vector<int> poly(n);
+    for (int i = 0; i < n; ++i) poly[i] = (s + i) % n;
+    std::vector<std::array<int, 4>> quads;
+    while (poly.size() > 4) {
+      quads.push_back({poly[0], poly[1], poly[2], poly[3]});
+      poly.erase(poly.begin() + 1, poly.begin() + 3);
+      std::rotate(poly.rbegin(), poly.rbegin() + 1, poly.rend());
+    }
+    quads.push_back({poly[0], poly[1], poly[2], poly[3]});
+    return quads;
+  };
+  int best = -1;
+  double bestLength = 0;
+  for (int s = 0; s < n; ++s) {
+    double length = 0;
+    bool ok = true;
+    for (const auto& q : ladder(s))
+      for (int k = 0; k < 4 && ok; ++k) {
+        const int a = q[k], b = q[(k + 1) % 4];
+        if ((b - a + n) % n == 1) continue; // a side of the walk
+        ok = !joined(g[a], g[b]);
+        length += 0.5 * (gridPosition(g[a]) - gridPosition(g[b])).norm(); // each chord is counted twice
+      }
+    if (ok && (best < 0 || length < bestLength)) best = s, bestLength = length;
+  }
+  if (best < 0) return false;
+  for (const auto& q : ladder(best)) {
+    FilledQuad fq;
+    for (int k = 0; k < 4; ++k) {
+      fq.g[k] = g[q[k]];
+      fq.feature[k] = (q[(k + 1) % 4] - q[k] + n) % n == 1 ? heFeature_[path[q[k]]] : 0;
+    }
+    filled_.push_back(fq);
+  }
+  ++filledWalks_;
+  return true;
+}
+
+/// A filled quad must not repeat a side of a grid quad or of another filled quad in the same direction (the quad mesh
+/// would be non-manifold there): such a filled quad is dropped (a hole, counted in dropped_). Grid quads that share a
+/// side are left to computeQuadTopology, which rejects them (the pipeline then solves on a finer grid).
+void Extractor::dropConflictingFills() {
+  std::unordered_set<std::uint64_t> used;
+  auto key = [](int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); };
+  for (size_t q = 0; q < faces_.size(); ++q)
+    if (info_[q].keep)
+      for (int m = 0; m < 4; ++m) used.insert(key(slotOwner_[faces_[q][m]], slotOwner_[faces_[q][(m + 1) % 4]]));
+  std::vector<FilledQuad> kept;
+  for (const FilledQuad& fq : filled_) {
+    bool unused = true;
+    for (int k = 0; k < 4; ++k) unused = unused && !used.count(key(fq.g[k], fq.g[(k + 1) % 4]));
+    if (!unused) {
+      ++dropped_;
+      continue;
+    }
+    for (int k = 0; k < 4; ++k) used.insert(key(fq.g[k], fq.g[(k + 1) % 4]));
+    kept.push_back(fq);
+  }
+  filled_ = std::move(kept);
+}
+
+/// The cell at a cone of 90 degrees (one iso-line leaves it: a quad vertex of valence 1) is folded: its corners are the
+/// cone, a, b, a, and its two sides a -> b and b -> a are distinct iso-lines. No quad can have it, but the quads
+/// across those two sides share the grid points a and b, so the quad topology (sides matched by their ends) closes
+/// over it: the cone's cell becomes one side of the quad mesh, which has no hole there. A walk stopped at such a cone
+/// counts as collapsed (collapsed_) when that holds for its every half-edge a -> b: a kept quad has the side a -> b
+/// (the quad across now meets it), or a or b is a grid point with one iso-line, which no quad has; otherwise dropped.
+void Extractor::closeOverTips() {
+  std::unordered_set<std::uint64_t> sides;
+  auto key = [](int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); };
+  for (size_t q = 0; q < faces_.size(); ++q)
+    if (info_[q].keep)
+      for (int m = 0; m < 4; ++m) sides.insert(key(slotOwner_[faces_[q][m]], slotOwner_[faces_[q][(m + 1) % 4]]));
+  for (const FilledQuad& fq : filled_)
+    for (int k = 0; k < 4; ++k) sides.insert(key(fq.g[k], fq.g[(k + 1) % 4]));
+  for (const std::vector<int>& path : tipWalks_) {
+    bool closedOver = true;
+    for (int h : path) {
+      const int a = slotOwner_[h], b = heDest_[h];
+      closedOver = closedOver && (grid_[a].slotCount == 1 || grid_[b].slotCount == 1 || sides.count(key(a, b)));
+    }
+    if (closedOver) ++collapsed_;
+    else ++dropped_;
+  }
+}
+
+} // namespace tmesh::qex
