@@ -46,12 +46,14 @@ struct QuadMesh {
   int droppedCells = 0;          ///< closed or open face walks that are not quads (cells cut by a dangling iso-line
                                  ///<   or around a parametrization defect); they are left as holes
   int filledCells = 0;           ///< closed face walks of 2 m > 4 half-edges (the double cover of a cell around a
-                                 ///<   720-degree branch point off the grid) filled with m - 1 quads, each chord
-                                 ///<   between two of its grid points; their triangles stay in the grid quads
-                                 ///<   next to them (triangleQuad)
-  int collapsedCells = 0;        ///< face walks at a cone of 90 degrees (a quad vertex of valence 1): the cone's
-                                 ///<   folded cell has no quad, the quads across its two far sides meet (the quad
-                                 ///<   mesh closes over it, no hole); their triangles are in those quads
+                                 ///<   720-degree branch point off the grid), or of 2 m >= 4 once the spike into a
+                                 ///<   cone of 90 degrees is cut off, filled with m - 1 quads, each chord between
+                                 ///<   two of its grid points; their triangles stay in the grid quads next to them
+                                 ///<   (triangleQuad)
+  int collapsedCells = 0;        ///< face walks around a cone of 90 degrees (a quad vertex of valence 1) that are
+                                 ///<   2 half-edges a -> b, b -> a without the spike into the cone (its folded cell):
+                                 ///<   no quad, the quads across them meet (the quad mesh closes over it, no hole);
+                                 ///<   their triangles are in those quads
   int defectVertices = 0;        ///< interior vertices off the integer grid whose parametric angle is not 360
                                  ///<   degrees (e.g. 720: a branch point the parametrization should not produce)
 };

@@ -119,7 +119,8 @@ int Extractor::nextInFace(int h, int& why) const {
 // Faces: the face left of h continues at the twin's clockwise neighbour. A walk stops at an exterior sector (the
 // face left of it is outside the surface), at a dangling iso-line or a degenerate sector (a cell cut by the
 // boundary or touching a parametrization defect), or closes; 4-cycles are quads, longer even cycles are filled with
-// quads (fillWalk).
+// quads (fillWalk). At a cone of 90 degrees (one slot) the walk goes on out along the iso-line it came in on; such a
+// spike is cut off the closed walk before it is judged (fillTipWalk).
 void Extractor::walkFaces() {
   const int nh = int(slots_.size());
   heFace_.assign(nh, -2);
@@ -133,9 +134,12 @@ void Extractor::walkFaces() {
     for (int h = h0;;) {
       int why = 0;
       int hn = nextInFace(h, why);
+      if (hn < 0 && why == kSectorDegenerate && grid_[heDest_[h]].slotCount == 1) {
+        hn = grid_[heDest_[h]].slotBegin; // the only iso-line of a cone of 90 degrees: back out along it
+        atTip = true;
+      }
       if (hn < 0) {
         counted = why != kSectorExterior;
-        atTip = why == kSectorDegenerate && grid_[heDest_[h]].slotCount == 1;
         break;
       }
       if (heDest_[hn] < 0) break;
@@ -154,12 +158,11 @@ void Extractor::walkFaces() {
       heFace_[hn] = -3;
       h = hn;
     }
-    if (closed && path.size() == 4) {
+    if (closed && !atTip && path.size() == 4) {
       for (int i = 0; i < 4; ++i) heFace_[path[i]] = int(faces_.size());
       faces_.push_back({path[0], path[1], path[2], path[3]});
     } else {
-      if (counted && atTip) tipWalks_.push_back(path);
-      else if (counted && !(closed && fillWalk(path))) ++dropped_;
+      if (counted && !(closed && (atTip ? fillTipWalk(path) : fillWalk(path)))) ++dropped_;
       for (int h : path) heFace_[h] = -1;
     }
   }

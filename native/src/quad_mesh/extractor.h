@@ -228,7 +228,7 @@ private:
   int dropped_ = 0;
   std::vector<FilledQuad> filled_; // quads filled into closed walks of 6, 8, ... half-edges (after the grid quads)
   int filledWalks_ = 0;
-  std::vector<std::vector<int>> tipWalks_; // counted walks stopped at a cone of 90 degrees (judged in closeOverTips)
+  std::vector<std::vector<int>> tipWalks_; // closed walks of 2 left at cones of 90 degrees (judged in closeOverTips)
   int collapsed_ = 0;
   std::vector<QuadInfo> info_; // per face
   std::vector<Centre> centres_;
@@ -242,6 +242,7 @@ private:
   int nextInFace(int h, int& why) const;
   void walkFaces();
   bool fillWalk(const std::vector<int>& path);
+  bool fillTipWalk(std::vector<int> path);
   Eigen::Vector3d gridPosition(int g) const;
   void dropConflictingFills();
   void closeOverTips();

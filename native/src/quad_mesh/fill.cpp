@@ -1,5 +1,5 @@
-// Quad extraction, repairs of step (4): closed face walks that are no grid cell filled with quads, and the walks at
-// cones of 90 degrees that the quads around them close over.
+// Quad extraction, repairs of step (4): closed face walks that are no grid cell filled with quads, and the walks around
+// cones of 90 degrees cut to what is left of them without the cone.
 #include "quad_mesh/extractor.h"
 
 #include <unordered_set>
@@ -25,7 +25,7 @@ Eigen::Vector3d Extractor::gridPosition(int g) const {
 /// a chord would join two grid points an iso-line segment joins already.
 bool Extractor::fillWalk(const std::vector<int>& path) {
   const int n = int(path.size());
-  if (n < 6 || n % 2 != 0) return false;
+  if (n < 4 || n % 2 != 0) return false; // 4: only a walk left by fillTipWalk
   std::vector<int> g(n);
   for (int i = 0; i < n; ++i) g[i] = slotOwner_[path[i]];
   for (int i = 0; i < n; ++i)
@@ -101,12 +101,37 @@ void Extractor::dropConflictingFills() {
   filled_ = std::move(kept);
 }
 
-/// The cell at a cone of 90 degrees (one iso-line leaves it: a quad vertex of valence 1) is folded: its corners are the
-/// cone, a, b, a, and its two sides a -> b and b -> a are distinct iso-lines. No quad can have it, but the quads
-/// across those two sides share the grid points a and b, so the quad topology (sides matched by their ends) closes
-/// over it: the cone's cell becomes one side of the quad mesh, which has no hole there. A walk stopped at such a cone
-/// counts as collapsed (collapsed_) when that holds for its every half-edge a -> b: a kept quad has the side a -> b
-/// (the quad across now meets it), or a or b is a grid point with one iso-line, which no quad has; otherwise dropped.
+/// A cone of 90 degrees (one iso-line leaves it: a quad vertex of valence 1) has no quad corner: the walk of the face
+/// around it comes in along its iso-line a -> cone and goes back out (cone -> a). That spike is cut off the closed walk
+/// (repeatedly, for a walk that meets several); what is left is judged like any closed walk: 2 half-edges a -> b,
+/// b -> a (the cone's cell was folded: cone, a, b, a) have no quad, but the quads across them share the grid points a
+/// and b, so the quad topology (sides matched by their ends) closes over them (closeOverTips); 4 or more are filled
+/// (fillWalk). False (a hole) otherwise.
+bool Extractor::fillTipWalk(std::vector<int> path) {
+  for (bool cut = true; cut && path.size() >= 2;) {
+    cut = false;
+    const size_t n = path.size();
+    for (size_t i = 0; i < n && !cut; ++i) {
+      const int h = path[i], hn = path[(i + 1) % n];
+      if (grid_[heDest_[h]].slotCount != 1 || hn != heTwin_[h]) continue;
+      if (i + 1 < n) {
+        path.erase(path.begin() + long(i), path.begin() + long(i) + 2);
+      } else {
+        path.pop_back();
+        path.erase(path.begin());
+      }
+      cut = true;
+    }
+  }
+  if (path.size() == 2) {
+    tipWalks_.push_back(path);
+    return true;
+  }
+  return fillWalk(path);
+}
+
+/// The walks of 2 half-edges left by fillTipWalk: collapsed (collapsed_) when every half-edge a -> b has a kept quad
+/// with the side a -> b (the quads across the two meet); otherwise dropped.
 void Extractor::closeOverTips() {
   std::unordered_set<std::uint64_t> sides;
   auto key = [](int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); };
@@ -119,7 +144,7 @@ void Extractor::closeOverTips() {
     bool closedOver = true;
     for (int h : path) {
       const int a = slotOwner_[h], b = heDest_[h];
-      closedOver = closedOver && (grid_[a].slotCount == 1 || grid_[b].slotCount == 1 || sides.count(key(a, b)));
+      closedOver = closedOver && sides.count(key(a, b));
     }
     if (closedOver) ++collapsed_;
     else ++dropped_;
