@@ -87,7 +87,7 @@ class Job:
     """State of one run. ``progress`` (stage, fraction) and ``cancel_requested`` are shared with the worker."""
 
     def __init__(self, source_name, arrays, features, options, settings, unsupported, material_index, smooth,
-                 own_topology=True):
+                 own_topology=True, corner_normals=None):
         self.source_name = source_name
         # The evaluated mesh has the object's own vertices and polygons (no modifier changed them): indices in
         # messages are the object's.
@@ -99,7 +99,7 @@ class Job:
         self.unsupported = unsupported
         self.material_index = material_index  # int32 per source polygon
         self.smooth = smooth  # bool per source polygon: shade smooth
-        self.corner_normals = None  # #T*3 by 3 custom split normals of the triangle corners, None if none
+        self.corner_normals = corner_normals  # #T*3 by 3 custom split normals of the triangle corners, or None
         self.result = None
         self.reused = False  # True when run() reused the parametrization of the previous run (see run)
         self.error = None
@@ -245,9 +245,8 @@ def prepare_job(context, obj, values):
         evaluated.to_mesh_clear()
     if features.shape[0] == 0:
         features = None
-    job = Job(obj.name, arrays, features, options, settings, unsupported, material_index, smooth, own_topology)
-    job.corner_normals = corner_normals
-    return job
+    return Job(obj.name, arrays, features, options, settings, unsupported, material_index, smooth, own_topology,
+               corner_normals)
 
 
 def run_sync(context, obj, values, progress=None):
@@ -499,7 +498,7 @@ def _write_arrays(obj, mesh, res, settings, tri_loops, tri_poly):
             uv = islands.place(corner_patch_uv, np.repeat(triangle_patch, 3))
             mesh_io.make_active_uv(mesh, mesh_io.write_corner_uv(mesh, mesh_io.UV_PATCHES, uv, tri_loops))
             corner_xyz = mesh_io.vertex_positions(mesh)[mesh_io.loop_vertices(mesh)[tri_loops.reshape(-1)]]
-            texels = packing.texel_density(uv, corner_xyz, triangle_patch, settings["texture_size"])[1]
+            texels = packing.texel_density(uv, corner_xyz, triangle_patch, settings["texture_size"])
     # After the patch UVs: glTF and FBX number UV maps in their order (TEXCOORD_0 = the packed patches).
     corner_uv = getattr(res, "corner_uv", None)
     if settings["write_uvs"] and corner_uv is not None:

@@ -287,8 +287,7 @@ def select_elements(mesh, polygons, vertices):
     poly_sel[[p for p in polygons if 0 <= p < n_p]] = True
     vert_sel = np.zeros(n_v, dtype=bool)
     vert_sel[[v for v in vertices if 0 <= v < n_v]] = True
-    loop_vert = np.empty(len(mesh.loops), dtype=np.int32)
-    mesh.loops.foreach_get("vertex_index", loop_vert)
+    loop_vert = loop_vertices(mesh)
     loop_edge = np.empty(len(mesh.loops), dtype=np.int32)
     mesh.loops.foreach_get("edge_index", loop_edge)
     in_poly = poly_sel[loop_faces(mesh)]

@@ -150,8 +150,8 @@ def patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, no
 def texel_density(corner_uv, corner_xyz, triangle_patch, texture_size):
     """Texture pixels per model unit of every patch on a square texture of ``texture_size`` pixels: the square
     root of its triangles' UV area over their surface area, times the size (#T*3 by 2 UVs and by 3 positions,
-    row 3 t + k). Returns (per-patch densities, NaN for a patch of no area; a summary dict with texture_size and
-    the min / median / max over the patches)."""
+    row 3 t + k). Returns a summary dict: texture_size and the min / median / max over the patches that have
+    area."""
     uv = np.asarray(corner_uv, dtype=np.float64).reshape(-1, 3, 2)
     xyz = np.asarray(corner_xyz, dtype=np.float64).reshape(-1, 3, 3)
     triangle_patch = np.asarray(triangle_patch).reshape(-1)
@@ -168,7 +168,7 @@ def texel_density(corner_uv, corner_xyz, triangle_patch, texture_size):
     summary = {"texture_size": int(texture_size)}
     if finite.size:
         summary.update(min=float(finite.min()), median=float(np.median(finite)), max=float(finite.max()))
-    return density, summary
+    return summary
 
 
 def patch_uvs(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):

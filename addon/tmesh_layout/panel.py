@@ -8,7 +8,7 @@ from bl_operators.presets import AddPresetBase
 from bl_ui.utils import PresetPanel
 
 from . import job as job_mod
-from . import options_map
+from . import options_map, properties
 
 PRESET_SUBDIR = "tmesh_layout"
 
@@ -83,9 +83,7 @@ class TMESH_OT_apply_preset(bpy.types.Operator):
     )
 
     def execute(self, context):
-        settings = context.scene.tmesh_layout
-        for key, value in options_map.preset_values(self.name).items():
-            setattr(settings, key, value)
+        properties.apply_settings(context.scene.tmesh_layout, options_map.preset_values(self.name))
         return {"FINISHED"}
 
 

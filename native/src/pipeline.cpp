@@ -741,11 +741,12 @@ double triangleArea(const RowMatrixXd& V, const RowMatrixXi& F) {
 }
 
 /// `options` with a patch count asked for (optimize.targetPatches) turned into a patch area bound on the whole
-/// surface, so that its loose parts and a remeshed copy share one bound (each part's own area would ask each for
-/// the whole count).
-PipelineOptions withPatchAreaBound(const PipelineOptions& options, double surfaceArea) {
+/// surface (V, F), so that its loose parts and a remeshed copy share one bound (each part's own area would ask each
+/// for the whole count). Without a patch count, `options` as they are (the area is not computed).
+PipelineOptions withPatchAreaBound(const PipelineOptions& options, const RowMatrixXd& V, const RowMatrixXi& F) {
+  if (options.optimize.targetPatches <= 0) return options;
   PipelineOptions out = options;
-  out.optimize = withTargetArea(options.optimize, surfaceArea);
+  out.optimize = withTargetArea(options.optimize, triangleArea(V, F));
   return out;
 }
 
@@ -753,7 +754,7 @@ PipelineOptions withPatchAreaBound(const PipelineOptions& options, double surfac
 
 LayoutResult runPipeline(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                          const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress) {
-  return layOut(V, F, withPatchAreaBound(options, triangleArea(V, F)), userFeatureEdges, progress, {});
+  return layOut(V, F, withPatchAreaBound(options, V, F), userFeatureEdges, progress, {});
 }
 
 LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& options, Stage from,
@@ -768,8 +769,7 @@ LayoutResult rerunPipeline(const LayoutResult& previous, const PipelineOptions& 
     TMESH_REQUIRE(previous.tmesh || previous.initialTMesh, "the earlier result has no T-mesh to optimize");
   if (from == Stage::Fit) TMESH_REQUIRE(previous.tmesh.has_value(), "the earlier result has no T-mesh to fit");
   if (options.optimize.targetPatches > 0) // resolved on the whole surface, as runPipeline does
-    return rerunPipeline(previous, withPatchAreaBound(options, triangleArea(previous.mesh.V, previous.mesh.F)), from,
-                         progress);
+    return rerunPipeline(previous, withPatchAreaBound(options, previous.mesh.V, previous.mesh.F), from, progress);
   if (!previous.parts.empty()) return rerunComponents(previous, options, from, progress);
   const auto start = std::chrono::steady_clock::now();
   LayoutResult result;

@@ -25,7 +25,7 @@ PRIMITIVES = {
     "suzanne": lambda: bpy.ops.mesh.primitive_monkey_add(),
 }
 # Not yet laid out in full (issue 24): none. (The subdivided cone is laid out without its features, the last resort;
-# Suzanne's head leaves one grid cell around a fold as a hole, whose triangles are in the quads next to it.) strict:
+# the grid cell around the fold in Suzanne's head is filled with quads since 8e498e6.) strict:
 # the day a marked case passes, the mark must go.
 KNOWN_FAILURES = {}
 CASES = [
