@@ -264,7 +264,8 @@ def run_one(path, out_dir, settings, args):
     if args.render:
         render(scene, [o for o in (source, result) if o is not shown], shown, os.path.join(out_dir, "result.png"),
                args.resolution)
-    bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out_dir, "result.blend"), check_existing=False)
+    # save_as_mainfile rejects a relative path ("--out out/x")
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(os.path.join(out_dir, "result.blend")), check_existing=False)
     return res
 
 
