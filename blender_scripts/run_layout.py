@@ -1,24 +1,24 @@
 """Headless T-mesh layout job (the operator's code path, without a UI).
 
     blender --background --factory-startup --python-exit-code 1 --python blender_scripts/run_layout.py -- \\
-        [--input FILE.obj [FILE.obj ...] | --sample] --out DIR [--until STAGE] [options]
+        [--input FILE.obj [FILE.obj ...] | --input-list TXT | --sample] --out DIR [--until STAGE] [options]
 
 For each input it imports the mesh (or builds the embedded sample part, see make_sample.py), sets the Scene's
 T-mesh settings from the options, runs ``operators.execute_layout`` (what the operator's execute runs) and
-writes into DIR (one sub-folder per input when there are several):
+writes into DIR (one sub-folder per input in a batch: several inputs, or --input-list):
   result.blend  the scene with the source and the result object "<name>_tmesh"
   result.png    Workbench render, flat colours per patch (tmesh_patch) on the fine quad mesh object when it
                 exists, or, before the tmesh stage, grey with feature-edge faces orange and faces at
                 singularities red (index > 0) / blue (< 0)
-With several inputs each runs in its own child Blender process (unless --in-process), so a crash in native
-code fails that input only; DIR/batch.json sums up the stages and statistics of all.
   layout.json   res.to_json()
   report.txt    res.report (also printed)
+A batch runs each input as a Dask task in a child Blender process (batch.py; an embedded LocalCluster, or the
+cluster of --scheduler), so a crash in native code fails that input only, unless --in-process runs them one after
+the other in this process; DIR/batch.json sums up the status, stages and statistics of all (docs/batch.md).
 Exits with 1 (and the message on stderr) if any input fails.
 """
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -32,7 +32,8 @@ for _path in (HERE, ADDON_PARENT):
     if _path not in sys.path:
         sys.path.insert(0, _path)
 
-import make_sample  # noqa: E402  (needs the path set above)
+import batch  # noqa: E402  (needs the path set above)
+import make_sample  # noqa: E402
 import tmesh_layout  # noqa: E402
 from tmesh_layout import job, mesh_io, operators, options_map  # noqa: E402
 
@@ -50,7 +51,8 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog="run_layout.py", description=__doc__.split("\n\n")[0])
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--input", nargs="+", metavar="FILE", help="OBJ file(s); several = batch")
-    src.add_argument("--input-list", metavar="TXT", help="text file with one OBJ path per line (batch)")
+    src.add_argument("--input-list", metavar="TXT",
+                     help="text file with one OBJ path per line, # comments (a batch, even of one input)")
     src.add_argument("--sample", action="store_true", help="use the embedded sample part (make_sample.py)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     p.add_argument("--preset", choices=tuple(options_map.PRESET_IDS),
@@ -105,9 +107,16 @@ def parse_args(argv):
     p.add_argument(
         "--in-process",
         action="store_true",
-        help="batch: run all inputs in this Blender process (default: one child process per input, so a crash "
-        "in native code fails only that input)",
+        help="batch: run all inputs one after the other in this Blender process (default: each in a child Blender "
+        "process, a Dask task, so a crash in native code fails only that input)",
     )
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="batch: run the inputs on the workers of this Dask scheduler (its address, or the file of "
+                   "dask-scheduler --scheduler-file; default: an embedded LocalCluster)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="batch: worker processes of the embedded LocalCluster (default: one per core)")
+    p.add_argument("--resume", action="store_true",
+                   help="batch: skip the inputs whose outputs in DIR/<input>/ are complete")
     # The on/off flags start from the preset's values too.
     p.set_defaults(**{key: d[key] for key in ("repair", "feature_curves", "align_singularities", "use_marked_sharp",
                                               "use_marked_seams", "use_marked_creases")},
@@ -115,9 +124,9 @@ def parse_args(argv):
     return p.parse_args(argv)
 
 
-def child_argv(args, path, out_dir):
-    """The command line of a child run for one input, with this run's options."""
-    argv = ["--input", path, "--out", out_dir, "--until", args.until, "--sharp-angle", repr(args.sharp_angle),
+def child_argv(args, path, out_dir=None):
+    """The command line of a child run for one input, with this run's options (no --out if out_dir is None)."""
+    argv = ["--input", path, "--until", args.until, "--sharp-angle", repr(args.sharp_angle),
             "--sharp-contrast", repr(args.sharp_contrast),
             "--ridge-threshold", repr(args.ridge_threshold), "--salient-weight", repr(args.salient_weight),
             "--param-unit", repr(args.param_unit), "--min-triangles", str(args.min_triangles),
@@ -128,7 +137,7 @@ def child_argv(args, path, out_dir):
             "--target-patches", str(args.target_patches), "--texture-size", str(args.texture_size),
             "--uv-margin", repr(args.uv_margin), "--max-patch-area", repr(args.max_patch_area),
             "--fit-level", str(args.fit_level),
-            "--resolution", args.resolution]
+            "--resolution", args.resolution] + (["--out", out_dir] if out_dir is not None else [])
     flags = ((not args.repair, "--no-repair"), (not args.use_marked_sharp, "--no-marked-sharp"),
              (args.use_marked_seams, "--marked-seams"), (args.use_marked_creases, "--marked-creases"),
              (args.polygons, "--polygons"), (not args.render, "--no-render"),
@@ -136,19 +145,10 @@ def child_argv(args, path, out_dir):
     return argv + [flag for on, flag in flags if on] + (["--preset", args.preset] if args.preset else [])
 
 
-def run_child(path, out_dir, args):
-    """Runs one input in a child Blender; returns the parsed layout.json. Raises RuntimeError on failure."""
-    import subprocess
-
-    cmd = [bpy.app.binary_path, "--background", "--factory-startup", "--python-exit-code", "1", "--python",
-           os.path.abspath(__file__), "--"] + child_argv(args, path, out_dir)
-    rc = subprocess.call(cmd)
-    if rc < 0 or rc > 128:
-        raise RuntimeError("the child Blender crashed (signal %d)" % (-rc if rc < 0 else rc - 128))
-    if rc != 0:
-        raise RuntimeError("the child Blender failed (exit code %d)" % rc)
-    with open(os.path.join(out_dir, "layout.json")) as f:
-        return json.load(f)
+def child_command(args, path):
+    """The command of a child Blender that runs one input with this run's options; batch.run_asset adds --out."""
+    return [bpy.app.binary_path, "--background", "--factory-startup", "--python-exit-code", "1", "--python",
+            os.path.abspath(__file__), "--"] + child_argv(args, path)
 
 
 def settings_from_args(args):
@@ -359,12 +359,8 @@ def render(scene, hidden, result, path, resolution):
     bpy.ops.render.render(write_still=True)
 
 
-def main(argv):
-    args = parse_args(argv)
-    try:
-        settings = settings_from_args(args)
-    except (ValueError, KeyError) as exc:  # a value outside its range: a usage error naming the setting
-        raise SystemExit("run_layout.py: error: %s" % exc) from None
+def read_inputs(args):
+    """The inputs (None: the sample) and whether they are a batch; a usage error for options that need one."""
     if args.sample:
         inputs = [None]
     elif args.input_list:
@@ -372,34 +368,56 @@ def main(argv):
             inputs = [line.strip() for line in f if line.strip() and not line.startswith("#")]
     else:
         inputs = list(args.input)
-    batch = len(inputs) > 1
-    failures = []
-    summary = []
-    for path in inputs:
-        label = "sample" if path is None else os.path.splitext(os.path.basename(path))[0]
-        out_dir = os.path.join(args.out, label) if batch else args.out
-        print("== tmesh layout: %s -> %s" % (label, out_dir), flush=True)
+    is_batch = args.input_list is not None or len(inputs) > 1
+    usage = None
+    if not is_batch and (args.scheduler or args.workers or args.resume):
+        usage = "--scheduler, --workers and --resume are for a batch (several inputs or --input-list)"
+    elif args.in_process and (args.scheduler or args.workers):
+        usage = "--scheduler and --workers run on Dask, --in-process in this process: not both"
+    elif args.scheduler and args.workers:
+        usage = "--workers is the size of the embedded cluster; the workers of --scheduler are started with it"
+    elif args.workers is not None and args.workers < 1:
+        usage = "--workers must be >= 1"
+    labels = [batch.label_of(path) for path in inputs]
+    clash = sorted({label for label in labels if labels.count(label) > 1})
+    if is_batch and clash:
+        usage = "inputs with the same file name would share DIR/<name>/: %s" % ", ".join(clash)
+    if usage:
+        raise SystemExit("run_layout.py: error: " + usage)
+    return inputs, is_batch
+
+
+def main(argv):
+    args = parse_args(argv)
+    try:
+        settings = settings_from_args(args)
+    except (ValueError, KeyError) as exc:  # a value outside its range: a usage error naming the setting
+        raise SystemExit("run_layout.py: error: %s" % exc) from None
+    inputs, is_batch = read_inputs(args)
+    if not is_batch:
+        label = batch.label_of(inputs[0])
+        print("== tmesh layout: %s -> %s" % (label, args.out), flush=True)
         try:
-            if batch and not args.in_process:
-                doc = run_child(path, out_dir, args)
-                summary.append({"input": label, "stages": doc.get("stages"), "stats": doc.get("stats")})
-                continue
-            res = run_one(path, out_dir, settings, args)
+            run_one(inputs[0], args.out, settings, args)
+            return 0
         except (ValueError, RuntimeError, OSError, KeyError) as exc:  # the native errors derive from these
             print("ERROR: %s: %s" % (label, exc), file=sys.stderr, flush=True)
-            failures.append(label)
-            continue
         except tmesh_layout.job.native_module().CancelledError as exc:
             print("ERROR: %s: cancelled: %s" % (label, exc), file=sys.stderr, flush=True)
-            failures.append(label)
-            continue
-        summary.append({"input": label, "stages": res.stages, "stats": res.stats})
-    if batch:
-        os.makedirs(args.out, exist_ok=True)
-        with open(os.path.join(args.out, "batch.json"), "w") as f:
-            json.dump({"results": summary, "failures": failures}, f, indent=1)
-    if failures:
-        print("FAILED: %s" % ", ".join(failures), file=sys.stderr, flush=True)
+        print("FAILED: %s" % label, file=sys.stderr, flush=True)
+        return 1
+
+    def in_process(path, out_dir):
+        print("== tmesh layout: %s -> %s" % (batch.label_of(path), out_dir), flush=True)
+        res = run_one(path, out_dir, settings, args)
+        return {"stages": res.stages, "stats": res.stats, "warnings": list(res.warnings)}
+
+    paths = [os.path.abspath(path) for path in inputs]  # the workers' current folders differ
+    jobs = [(batch.label_of(path), path, child_command(args, path)) for path in paths]
+    doc = batch.run_batch(jobs, args.out, args.render, resume=args.resume, scheduler=args.scheduler,
+                          workers=args.workers, in_process=in_process if args.in_process else None)
+    if doc["failures"]:
+        print("FAILED: %s" % ", ".join(doc["failures"]), file=sys.stderr, flush=True)
         return 1
     return 0
 

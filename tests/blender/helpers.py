@@ -1,8 +1,13 @@
 """Blender-side test helpers: independent topology counts computed straight from a Blender mesh
-(not through the add-on's code), mesh builders, an operator-report recorder."""
+(not through the add-on's code), mesh builders, an operator-report recorder, the headless script's command."""
+
+import os
+import signal
+import subprocess
 
 import bpy
 import numpy as np
+from conftest import SCRIPTS_DIR
 
 
 class Reports:
@@ -158,3 +163,34 @@ def scene_state():
         sorted(o.name for o in bpy.data.objects),
         sorted((m.name, len(m.vertices), len(m.polygons)) for m in bpy.data.meshes),
     )
+
+
+def run_layout_command(args):
+    """The command that runs blender_scripts/run_layout.py in a background Blender with ``args``."""
+    return [bpy.app.binary_path, "--background", "--factory-startup", "--python-exit-code", "1", "--python",
+            os.path.join(SCRIPTS_DIR, "run_layout.py"), "--"] + list(args)
+
+
+def kill_group(proc):
+    """SIGKILL to the process group of a running ``proc`` (started with start_new_session=True: it and what it
+    started that stayed in its group), then reaps it."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    proc.wait()
+
+
+def run_captured(cmd, cwd, timeout):
+    """Runs ``cmd`` in its own session; returns the CompletedProcess (text). On timeout everything in the session
+    is killed and subprocess.TimeoutExpired raised."""
+    proc = subprocess.Popen(cmd, cwd=str(cwd), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        kill_group(proc)
+        proc.communicate()
+        raise
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)

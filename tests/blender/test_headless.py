@@ -2,19 +2,17 @@
 
 import json
 import os
-import subprocess
 
 import pytest
 
 bpy = pytest.importorskip("bpy", reason="needs Blender: run tests/run_blender_tests.py")
 
 from conftest import SCRIPTS_DIR, shared_mesh  # noqa: E402
+from helpers import run_captured, run_layout_command  # noqa: E402
 
 
 def _blender(args, tmp_path):
-    cmd = [bpy.app.binary_path, "--background", "--factory-startup", "--python-exit-code", "1", "--python",
-           os.path.join(SCRIPTS_DIR, "run_layout.py"), "--"] + args
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    return run_captured(run_layout_command(args), tmp_path, timeout=300)
 
 
 def test_sample_writes_blend_png_json(tmp_path):
