@@ -87,7 +87,7 @@ def parse_args(argv):
     p.add_argument("--max-error", type=float, default=d["max_error"],
                    help=valid("max_error", "optimization: patch error bound, fraction of the diagonal"))
     p.add_argument("--target-patches", type=int, default=d["target_patches"],
-                   help=valid("target_patches", "optimization: about this many patches"))
+                   help=valid("target_patches", "optimization: at most this many patches"))
     p.add_argument("--max-patch-area", type=float, default=d["max_patch_area"],
                    help=valid("max_patch_area", "optimization: bound on the patch area, model units squared"))
     p.add_argument("--fit-level", type=int, default=d["fit_level"],

@@ -135,8 +135,8 @@ void addStageOptions(CLI::App* app, CommonArgs& args) {
             "T-mesh optimization: bound on the patch approximation error, fraction of the bounding diagonal",
             optionField(kOptimizationOptionFields, &OptimizationOptions::maxError));
   addRanged(app, "--target-patches", args.targetPatches,
-            "T-mesh optimization: about this many patches (more where the layout needs them): patches of at most "
-            "the surface area / N",
+            "T-mesh optimization: at most this many patches, as close to it as the bound's rescaling finds (more "
+            "only where the layout needs them): patches of at most the surface area / N, rescaled",
             optionField(kOptimizationOptionFields, &OptimizationOptions::targetPatches));
   addRanged(app, "--max-patch-area", args.maxPatchArea,
             "T-mesh optimization: bound on a patch's area, model units squared",

@@ -110,7 +110,7 @@ DEFAULTS = {
     "align_aspect": _NATIVE_DEFAULTS["align_aspect"],  # alignment: smallest distance / mismatch of an aligned pair
     "max_aspect": _NATIVE_DEFAULTS["max_aspect"],  # optimization: bound on the patch aspect ratio (0 = no bound)
     "max_error": _NATIVE_DEFAULTS["max_error"],  # optimization: bound on the patch error, fraction of the diagonal
-    "target_patches": _NATIVE_DEFAULTS["target_patches"],  # optimization: about this many patches (0 = off)
+    "target_patches": _NATIVE_DEFAULTS["target_patches"],  # optimization: at most this many patches (0 = off)
     "max_patch_area": _NATIVE_DEFAULTS["max_patch_area"],  # optimization: bound on the patch area, object units squared
     "fit_level": _NATIVE_DEFAULTS["fit_level"],  # surface fit control mesh: 0 = the T-mesh, 1 = its refinement
     # -- add-on options (Blender side only) --

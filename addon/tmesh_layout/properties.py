@@ -136,9 +136,9 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
     )
     target_patches: IntProperty(
         name="Target Patches",
-        description="About this many patches (more where the singularities and sharp edges need them): the "
-        "optimization bounds the patch area by the surface area over this count and adjusts the bound to come "
-        "close to it (0: as few, large patches as the other bounds allow)",
+        description="At most this many patches, and close to it (more only where the singularities and sharp "
+        "edges need them): the optimization bounds the patch area by the surface area over this count and "
+        "adjusts the bound to come close to it from below (0: as few, large patches as the other bounds allow)",
         default=_D["target_patches"],
         **_B("target_patches"),
         soft_max=2000,

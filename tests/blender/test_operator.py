@@ -302,7 +302,7 @@ def test_undo_removes_the_result_and_a_redo_with_a_changed_setting_replaces_it(s
 
 
 def test_target_patches_and_max_patch_size(scene):
-    """Target Patches gives about that many patches (torus: its natural layout has 4); Max Patch Area bounds the
+    """Target Patches gives at most that many patches, close to it (torus: its natural layout has 4); Max Patch Area bounds the
     largest patch area (object units squared)."""
     bpy.ops.mesh.primitive_torus_add(major_segments=48, minor_segments=16)
     source = bpy.context.active_object
@@ -312,7 +312,7 @@ def test_target_patches_and_max_patch_size(scene):
         counts[target] = json.loads(bpy.data.objects[source.name + "_tmesh"]["tmesh_stats"])["patches"]
     assert counts[0] < 20
     for target in (40, 120):
-        assert abs(counts[target] - target) <= 0.2 * target, counts
+        assert 0.8 * target <= counts[target] <= target, counts
     assert bpy.ops.object.tmesh_layout(until="optimize", max_patch_area=0.25) == {"FINISHED"}
     stats = json.loads(bpy.data.objects[source.name + "_tmesh"]["tmesh_stats"])
     assert stats["optimization"]["largest_patch"] <= 0.25 * 1.1 and stats["patches"] > counts[0]

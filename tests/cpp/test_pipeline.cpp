@@ -158,7 +158,8 @@ TEST(Pipeline, TargetPatchesIsSharedByLooseParts) {
   const LayoutResult r = runPipeline(V, F, o);
   ASSERT_EQ(r.parts.size(), 2u);
   const int total = r.stats["patches"].get<int>();
-  EXPECT_NEAR(total, 60, 0.2 * 60);
+  EXPECT_LE(total, 60);
+  EXPECT_GE(total, 0.8 * 60);
   const int small = r.parts[0].result->stats["patches"].get<int>(), big = r.parts[1].result->stats["patches"].get<int>();
   EXPECT_GT(big, 2 * small) << small << " / " << big;
   for (const auto& part : r.parts) EXPECT_GT(part.result->stats["optimization"]["max_patch_area"].get<double>(), 0);

@@ -868,9 +868,9 @@ TEST(Optimize, PatchAreaBoundSplitsLargePatches) {
   EXPECT_EQ(byArea.stats.maxPatchArea, 0.5);
 }
 
-TEST(Optimize, TargetPatchesComesCloseToTheCountAskedFor) {
+TEST(Optimize, TargetPatchesGivesAtMostTheCountAskedForAndCloseToIt) {
   // The smooth cube's lowest energy is two strips; a target asks for more, as near square as the aspect bound
-  // wants: the count is within 15% of the target (the bound is rescaled while that brings it closer).
+  // wants: at most the target and within 15% of it (the bound is rescaled, then bisected, from above).
   QuadMesh qm = cubeMesh(8);
   TMesh tm = buildInitialTMesh(qm);
   for (int target : {12, 24, 48}) {
@@ -878,7 +878,8 @@ TEST(Optimize, TargetPatchesComesCloseToTheCountAskedFor) {
     o.targetPatches = target;
     OptimizationResult r = optimizeTMesh(qm, tm, o);
     expectValid(qm, r.tmesh, true);
-    EXPECT_NEAR(double(r.tmesh.stats.patches), target, 0.15 * target) << target;
+    EXPECT_LE(r.tmesh.stats.patches, target);
+    EXPECT_GE(double(r.tmesh.stats.patches), 0.85 * target) << target;
     EXPECT_GE(r.stats.targetRounds, 1);
     EXPECT_GT(r.stats.maxPatchArea, 0);
   }

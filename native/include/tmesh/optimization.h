@@ -46,12 +46,12 @@ struct OptimizationOptions {
   double maxError = 0.0;
   /// Upper bound on a patch's area, model units squared (its fine quads times their mean area); 0: no bound.
   double maxPatchArea = 0.0;
-  /// A patch count the user asks for (0: none): turned into maxPatchArea = surface area / targetPatches with
-  /// areaIsTarget (the pipeline does it on the whole mesh, so that loose parts share the bound).
+  /// A patch count the user asks for (0: none), at most this many patches: turned into maxPatchArea = surface area /
+  /// targetPatches with areaIsTarget (the pipeline does it on the whole mesh, so that loose parts share the bound).
   int targetPatches = 0;
-  /// maxPatchArea is a target: the optimization runs again with it rescaled by count / (area / maxPatchArea), up to
-  /// kTargetRounds times, and keeps the count closest to area / maxPatchArea (patches do not all reach the bound);
-  /// where the singularities and features need more patches, more remain.
+  /// maxPatchArea is a target: at most area / maxPatchArea patches, the closest count from below that up to
+  /// kTargetRounds runs find (the bound rescaled by count / asked, then bisected once two runs bracket the count;
+  /// patches do not all reach the bound); where the singularities and features need more patches, the fewest found.
   bool areaIsTarget = false;
   /// Weight k of the penalties, w(t) = k t^3 for t > 0 (the paper uses k = 1: a soft bound that long patches exceed
   /// where they save much energy; the larger k, the closer the bounds hold).
@@ -115,7 +115,7 @@ struct OptimizationResult {
 };
 
 /// Rounds of the optimization that adjust a target area bound (areaIsTarget), the first one included.
-inline constexpr int kTargetRounds = 4;
+inline constexpr int kTargetRounds = 6;
 
 /// `options` with targetPatches turned into the target area bound surfaceArea / targetPatches (areaIsTarget set,
 /// targetPatches 0); unchanged without targetPatches.

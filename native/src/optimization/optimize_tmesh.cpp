@@ -3,6 +3,7 @@
 // per-patch geometric error of the result.
 #include "optimization/optimizer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <utility>
@@ -29,24 +30,45 @@ Optimized optimizeOnce(const QuadMesh& quads, const TMesh& initial, const Optimi
   return {tmeshFromLayout(layout), opt.stats};
 }
 
-/// The optimization under a target area bound (areaIsTarget): patches do not all grow to the bound, so the count
-/// comes out above the one asked for (area / bound); the bound is scaled by count / asked and the optimization run
-/// again while that brings the count closer (at most kTargetRounds runs); the closest count is kept.
+/// The optimization under a target area bound (areaIsTarget): at most the count asked for (area / bound), the
+/// closest from below that the runs find. Patches do not all grow to the bound, so the first run gives more than
+/// asked. While every run is above the count, the next bound follows count ~ bound^-k through the last two runs
+/// (k = 1 after the first, clamped to [0.25, 2]); once two runs bracket the count (one above, one at or below), the
+/// next bound is their geometric mean. At most kTargetRounds runs; they end at exactly the count, or when a run
+/// from above gives no fewer patches than the first (the singularities and features need them: the fewest is kept).
 Optimized optimizeToTarget(const QuadMesh& quads, const TMesh& initial, OptimizationOptions options,
                            const ProgressCallback& progress) {
   const double asked = opt::quadArea(quads) / options.maxPatchArea;
+  const double most = std::floor(asked + 1e-9);
+  const auto count = [](const Optimized& o) { return double(o.first.patches.size()); };
+  const auto better = [&](double c, double than) { // at or below the count and closer; else fewer
+    return c <= most ? (than > most || c > than) : (than > most && c < than);
+  };
   Optimized best = optimizeOnce(quads, initial, options, progress);
-  double count = double(best.first.patches.size());
-  for (int round = 1; round < kTargetRounds && count > 1.05 * asked; ++round) {
-    options.maxPatchArea *= count / asked;
+  best.second.targetRounds = 1;
+  const double first = count(best);
+  double above = 0, below = 0; // bounds of the closest runs above / at or below the count (0: none yet)
+  double lastBound = options.maxPatchArea, lastCount = first, prevBound = 0, prevCount = 0;
+  (first > most ? above : below) = options.maxPatchArea;
+  for (int round = 1; round < kTargetRounds && count(best) != most && above > 0; ++round) {
+    if (below > 0) {
+      options.maxPatchArea = std::sqrt(above * below);
+    } else {
+      double k = 1;
+      if (prevBound > 0)
+        k = lastCount < prevCount ? std::log(prevCount / lastCount) / std::log(lastBound / prevBound) : 0.25;
+      options.maxPatchArea = lastBound * std::pow(lastCount / asked, 1 / std::clamp(k, 0.25, 2.0));
+    }
     Optimized next = optimizeOnce(quads, initial, options, progress);
-    const double nextCount = double(next.first.patches.size());
-    if (std::abs(nextCount - asked) >= std::abs(count - asked)) break;
-    best = std::move(next);
-    best.second.targetRounds = round + 1;
-    count = nextCount;
+    const double c = count(next);
+    if (below == 0 && c > most && c >= first) break; // no fewer patches: the layout needs them
+    prevBound = lastBound, prevCount = lastCount, lastBound = options.maxPatchArea, lastCount = c;
+    (c > most ? above : below) = options.maxPatchArea;
+    if (better(c, count(best))) {
+      best = std::move(next);
+      best.second.targetRounds = round + 1;
+    }
   }
-  if (best.second.targetRounds == 0) best.second.targetRounds = 1;
   return best;
 }
 
