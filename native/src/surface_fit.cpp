@@ -4,6 +4,7 @@
 
 #include "detail/sparse_cholesky.h"
 
+#include <opensubdiv/far/patchMap.h>
 #include <opensubdiv/far/patchTableFactory.h>
 #include <opensubdiv/far/primvarRefiner.h>
 #include <opensubdiv/far/ptexIndices.h>
@@ -92,22 +93,79 @@ struct Cell {
   std::array<Eigen::Vector2d, 4> corner;
 };
 
-using LimitFactory = Far::LimitStencilTableFactoryReal<double>;
-using LimitStencils = Far::LimitStencilTableReal<double>;
+/// Limit stencils of the samples (stencil i: the weights of the control points at sample i's limit point), with the
+/// accessors of OpenSubdiv's limit stencils.
+struct LimitRows {
+  std::vector<int> start{0}, index;
+  std::vector<double> weight;
+  struct Row {
+    const int* idx;
+    const double* w;
+    int n;
+    int GetSize() const { return n; }
+    const int* GetVertexIndices() const { return idx; }
+    const double* GetWeights() const { return w; }
+  };
+  Row GetLimitStencil(int i) const {
+    return {index.data() + start[size_t(i)], weight.data() + start[size_t(i)], start[size_t(i) + 1] - start[size_t(i)]};
+  }
+  int GetNumStencils() const { return int(start.size()) - 1; }
+};
+using LimitStencils = LimitRows;
 
-/// The stencils applied to control points X (rows): A X, or its u / v derivative.
-RowMatrixXd applyStencils(const LimitStencils& stencils, int ns, const RowMatrixXd& X, int which) {
-  RowMatrixXd out = RowMatrixXd::Zero(ns, 3);
-  for (int i = 0; i < ns; ++i) {
-    const auto st = stencils.GetLimitStencil(i);
-    const double* w = which == 0 ? st.GetWeights() : which == 1 ? st.GetDuWeights() : st.GetDvWeights();
-    double* o = out.data() + 3 * size_t(i);
-    for (int j = 0; j < st.GetSize(); ++j) {
-      const double* x = X.data() + 3 * size_t(st.GetVertexIndices()[j]);
-      o[0] += w[j] * x[0], o[1] += w[j] * x[1], o[2] += w[j] * x[2];
+/// Direct evaluation of the limit surface of control points X (point and first derivatives at a ptex face's (u, v)):
+/// the refined and local points of the patch table from X, then each patch's basis. Much cheaper per point than
+/// building limit stencils, so the closest-point search can take several steps per solve.
+class SurfaceEvaluator {
+public:
+  /// `st`: the stencils of the patch table's points beyond the control points (pointStencils).
+  SurfaceEvaluator(const Far::PatchTable& table, const Far::StencilTableReal<double>& st, const RowMatrixXd& X)
+      : table_(table), map_(table) {
+    const int nc = int(X.rows());
+    points_.resize(size_t(nc) + size_t(st.GetNumStencils()));
+    for (int v = 0; v < nc; ++v) points_[size_t(v)] = X.row(v).transpose();
+    for (int i = 0; i < st.GetNumStencils(); ++i) {
+      const auto s = st.GetStencil(Far::Index(i));
+      Eigen::Vector3d p = Eigen::Vector3d::Zero();
+      for (int j = 0; j < s.GetSize(); ++j) p += s.GetWeights()[j] * X.row(s.GetVertexIndices()[j]).transpose();
+      points_[size_t(nc) + size_t(i)] = p;
     }
   }
-  return out;
+
+  /// Point P and derivatives Du, Dv at (u, v) of ptex face `face`; false if no patch covers it.
+  bool evaluate(int face, double u, double v, Eigen::Vector3d& P, Eigen::Vector3d& Du, Eigen::Vector3d& Dv) const {
+    const Far::PatchTable::PatchHandle* h = map_.FindPatch(face, u, v);
+    if (!h) return false;
+    double w[32], wu[32], wv[32];
+    table_.EvaluateBasis(*h, u, v, w, wu, wv);
+    const Far::ConstIndexArray cvs = table_.GetPatchVertices(*h);
+    P.setZero(), Du.setZero(), Dv.setZero();
+    for (int k = 0; k < cvs.size(); ++k) {
+      const Eigen::Vector3d& c = points_[size_t(cvs[k])];
+      P += w[k] * c, Du += wu[k] * c, Dv += wv[k] * c;
+    }
+    return true;
+  }
+
+private:
+  const Far::PatchTable& table_;
+  Far::PatchMap map_;
+  std::vector<Eigen::Vector3d> points_;
+};
+
+/// Stencils of every point a patch of `table` refers to beyond the control points (the refined vertices of every
+/// level of the adaptive refinement, then the local points), in the patch table's order.
+std::unique_ptr<const Far::StencilTableReal<double>> pointStencils(const Far::TopologyRefiner& refiner,
+                                                                   const Far::PatchTable& table) {
+  using StencilFactory = Far::StencilTableFactoryReal<double>;
+  StencilFactory::Options so;
+  so.generateIntermediateLevels = true;
+  so.generateOffsets = true;
+  std::unique_ptr<const Far::StencilTableReal<double>> refined(StencilFactory::Create(refiner, so));
+  if (const auto* local = table.GetLocalPointStencilTable<double>())
+    return std::unique_ptr<const Far::StencilTableReal<double>>(
+        StencilFactory::AppendLocalPointStencilTable(refiner, refined.get(), local));
+  return refined;
 }
 
 void checkFitInputs(const QuadMesh& quads, const TMesh& tm, const FitOptions& options) {
@@ -146,8 +204,15 @@ struct Fitter {
 
   // Least squares.
   std::unique_ptr<const Far::PatchTable> patchTable;
+  std::unique_ptr<const Far::StencilTableReal<double>> patchPoints; // pointStencils of patchTable
+  std::unique_ptr<const Far::PatchMap> patchMap;
   Eigen::SparseMatrix<double> LtL;
-  std::vector<int> order; // stencil index -> sample id
+  std::vector<int> order;     // stencil index -> sample id
+  std::vector<int> orderPtex; // stencil index -> its ptex face
+  std::vector<int> samplePtex; // per sample: its ptex face (closest points may move it to a neighbour)
+  // All-quad control meshes (level 1): per ptex face and side k (from corner k to k + 1), the face across it and
+  // that face's side (-1: boundary). Empty for control meshes with n-gons (closest points stay in their face).
+  std::vector<std::array<int, 4>> acrossFace, acrossSide;
   RowMatrixXd target, residual, bestPoints;
 
   void splitRepeatedEdges();
@@ -163,7 +228,9 @@ struct Fitter {
   std::unique_ptr<const LimitStencils> limitStencils() const;
   void normalEquations(const LimitStencils& stencils, std::vector<Eigen::Triplet<double>>& tn, RowMatrixXd& rhs) const;
   void solveNormalEquations(const std::vector<Eigen::Triplet<double>>& tn, const RowMatrixXd& rhs);
-  void correctParameters(const LimitStencils& stencils, const RowMatrixXd& res);
+  RowMatrixXd projectSamples(const SurfaceEvaluator& surface);
+  void sidesAcross();
+  bool crossSide(int& face, double& u, double& v) const;
   void measureResidual();
   void buildPreview();
 };
@@ -372,6 +439,7 @@ void Fitter::placeSamples() {
       u = std::clamp(u, 0.0, 1.0);
       w = std::clamp(w, 0.0, 1.0);
       samplesOfPtex[face].push_back(int(sampleVertex.size()));
+      samplePtex.push_back(face);
       sampleVertex.push_back(v);
       su.push_back(u);
       sv.push_back(w);
@@ -391,6 +459,8 @@ void Fitter::buildPatchTable() {
   refiner->RefineAdaptive(patchOptions.GetRefineAdaptiveOptions());
   patchTable.reset(Far::PatchTableFactory::Create(*refiner, patchOptions));
   TMESH_CHECK(patchTable, "surface fit: OpenSubdiv did not build the patch table");
+  patchPoints = pointStencils(*refiner, *patchTable);
+  patchMap = std::make_unique<const Far::PatchMap>(*patchTable);
 }
 
 // Umbrella operator of the control polygons' edges (the regularization).
@@ -416,59 +486,76 @@ Eigen::SparseMatrix<double> Fitter::regularization() const {
 }
 
 void Fitter::fitWithParameterCorrections() {
-  for (const auto& [face, ids] : samplesOfPtex) order.insert(order.end(), ids.begin(), ids.end());
-  target.resize(ns, 3);
-  for (int i = 0; i < ns; ++i) target.row(i) = quads.V.row(sampleVertex[order[i]]);
+  sidesAcross();
   double bestSquared = std::numeric_limits<double>::infinity();
   for (int round = 0; round <= options.parameterCorrections; ++round) {
+    // Stencil order: the samples grouped by ptex face.
+    samplesOfPtex.clear();
+    for (int id = 0; id < ns; ++id) samplesOfPtex[samplePtex[id]].push_back(id);
+    order.clear(), orderPtex.clear();
+    for (const auto& [face, ids] : samplesOfPtex) {
+      order.insert(order.end(), ids.begin(), ids.end());
+      orderPtex.insert(orderPtex.end(), ids.size(), face);
+    }
+    target.resize(ns, 3);
+    for (int i = 0; i < ns; ++i) target.row(i) = quads.V.row(sampleVertex[order[i]]);
     const std::unique_ptr<const LimitStencils> stencils = limitStencils();
     std::vector<Eigen::Triplet<double>> tn;
     RowMatrixXd rhs = RowMatrixXd::Zero(nc, 3);
     normalEquations(*stencils, tn, rhs);
     solveNormalEquations(tn, rhs);
-    const RowMatrixXd res = applyStencils(*stencils, ns, fit.controlPoints, 0) - target;
+    // The samples move to their closest points on this surface: the distances measured, and the parameters of the
+    // next solve.
+    const RowMatrixXd res = projectSamples(SurfaceEvaluator(*patchTable, *patchPoints, fit.controlPoints));
     const double sq = res.squaredNorm();
-    if (sq < bestSquared) { // keep the best round (a correction may also make a few samples worse)
+    if (sq < bestSquared) { // keep the best round
       bestSquared = sq;
       bestPoints = fit.controlPoints;
       residual = res;
     }
-    if (round == options.parameterCorrections) break;
-    correctParameters(*stencils, res);
     reportProgress(progress, "fit", 0.3 + 0.5 * (round + 1) / (options.parameterCorrections + 1));
   }
   fit.controlPoints = bestPoints;
 }
 
-// Limit stencils (with first derivatives) at the samples' current (u, v).
+// Limit stencils at the samples' current (u, v), in stencil order: each sample's patch basis composed with the
+// stencils of the patch points (control points, refined and local points). The same weights as OpenSubdiv's limit
+// stencil factory, without its per-stencil scratch over all vertices (which was most of the fit's time).
 std::unique_ptr<const LimitStencils> Fitter::limitStencils() const {
-  LimitFactory::LocationArrayVec locations;
-  std::vector<std::vector<double>> us, vs;
-  for (const auto& [face, ids] : samplesOfPtex) {
-    us.emplace_back();
-    vs.emplace_back();
-    for (int id : ids) {
-      us.back().push_back(su[id]);
-      vs.back().push_back(sv[id]);
+  auto rows = std::make_unique<LimitRows>();
+  rows->start.reserve(size_t(ns) + 1);
+  std::vector<double> acc(size_t(nc), 0.0);
+  std::vector<int> touched;
+  double w[32], wu[32], wv[32];
+  for (int i = 0; i < ns; ++i) {
+    const int id = order[size_t(i)];
+    const Far::PatchTable::PatchHandle* h = patchMap->FindPatch(orderPtex[size_t(i)], su[id], sv[id]);
+    TMESH_CHECK(h, "surface fit: no patch at a sample");
+    patchTable->EvaluateBasis(*h, su[id], sv[id], w, wu, wv);
+    const Far::ConstIndexArray cvs = patchTable->GetPatchVertices(*h);
+    touched.clear();
+    const auto add = [&](int c, double x) {
+      if (acc[size_t(c)] == 0) touched.push_back(c);
+      acc[size_t(c)] += x;
+      if (acc[size_t(c)] == 0) acc[size_t(c)] = 1e-300; // stays touched
+    };
+    for (int k = 0; k < cvs.size(); ++k) {
+      if (w[k] == 0) continue;
+      if (cvs[k] < nc) {
+        add(cvs[k], w[k]);
+        continue;
+      }
+      const auto st = patchPoints->GetStencil(Far::Index(cvs[k] - nc));
+      for (int j = 0; j < st.GetSize(); ++j) add(st.GetVertexIndices()[j], w[k] * st.GetWeights()[j]);
     }
+    for (int c : touched) {
+      rows->index.push_back(c);
+      rows->weight.push_back(acc[size_t(c)]);
+      acc[size_t(c)] = 0;
+    }
+    rows->start.push_back(int(rows->index.size()));
   }
-  size_t k = 0;
-  for (const auto& [face, ids] : samplesOfPtex) {
-    LimitFactory::LocationArray la;
-    la.ptexIdx = face;
-    la.numLocations = int(ids.size());
-    la.s = us[k].data();
-    la.t = vs[k].data();
-    locations.push_back(la);
-    ++k;
-  }
-  LimitFactory::Options lopt;
-  lopt.generate1stDerivatives = true;
-  std::unique_ptr<const LimitStencils> stencils(
-      LimitFactory::Create(*refiner, locations, nullptr, patchTable.get(), lopt));
-  TMESH_CHECK(stencils && stencils->GetNumStencils() == ns,
-              "surface fit: OpenSubdiv did not build the limit stencils");
-  return stencils;
+  return rows;
 }
 
 // Normal equations straight from the stencils. The samples of one ptex face (consecutive stencils) share most of
@@ -532,24 +619,77 @@ void Fitter::solveNormalEquations(const std::vector<Eigen::Triplet<double>>& tn,
   }
 }
 
-// Parameter correction: one Gauss-Newton step of every sample towards its closest point on the surface, within
-// its ptex face.
-void Fitter::correctParameters(const LimitStencils& stencils, const RowMatrixXd& res) {
-  const RowMatrixXd Su = applyStencils(stencils, ns, fit.controlPoints, 1),
-                    Sv = applyStencils(stencils, ns, fit.controlPoints, 2);
+// Sides across (all-quad control meshes): side k of face f runs from its corner k to k + 1; the face across has
+// the same side reversed.
+void Fitter::sidesAcross() {
+  acrossFace.clear(), acrossSide.clear();
+  for (const auto& face : fit.controlFaces)
+    if (face.size() != 4) return;
+  const int nf = int(fit.controlFaces.size());
+  acrossFace.assign(nf, {-1, -1, -1, -1});
+  acrossSide.assign(nf, {-1, -1, -1, -1});
+  std::map<std::pair<int, int>, std::pair<int, int>> sideOf; // directed (a, b) -> (face, side)
+  for (int f = 0; f < nf; ++f)
+    for (int k = 0; k < 4; ++k) sideOf[{fit.controlFaces[f][k], fit.controlFaces[f][(k + 1) % 4]}] = {f, k};
+  for (int f = 0; f < nf; ++f)
+    for (int k = 0; k < 4; ++k) {
+      const auto it = sideOf.find({fit.controlFaces[f][(k + 1) % 4], fit.controlFaces[f][k]});
+      if (it != sideOf.end()) acrossFace[f][k] = it->second.first, acrossSide[f][k] = it->second.second;
+    }
+}
+
+// (u, v) outside face `face` across exactly one side: the same point in the face across that side (t along the
+// side, d the depth inside: side 0 is v = 0, 1 is u = 1, 2 is v = 1, 3 is u = 0, each from corner k to k + 1). False
+// (nothing changed) inside, past a corner, or across the boundary.
+bool Fitter::crossSide(int& face, double& u, double& v) const {
+  if (acrossFace.empty()) return false;
+  const bool outU = u < 0 || u > 1, outV = v < 0 || v > 1;
+  if (outU == outV) return false;
+  const int k = v < 0 ? 0 : u > 1 ? 1 : v > 1 ? 2 : 3;
+  const int g = acrossFace[face][k], m = acrossSide[face][k];
+  if (g < 0) return false;
+  const double t[4] = {u, v, 1 - u, 1 - v}, d[4] = {v, 1 - u, 1 - v, u};
+  const double tg = 1 - t[k], dg = -d[k];
+  const double ug[4] = {tg, 1 - dg, 1 - tg, dg}, vg[4] = {dg, tg, 1 - dg, 1 - tg};
+  face = g, u = std::clamp(ug[m], 0.0, 1.0), v = std::clamp(vg[m], 0.0, 1.0);
+  return true;
+}
+
+// Closest points: every sample's (u, v) moves to the closest point of the surface (Gauss-Newton steps, halved
+// until the distance drops; at most kProjectionSteps), across a side into the face beyond on all-quad control
+// meshes, else within its ptex face; the residuals (surface point minus sample, in stencil order) at the new
+// parameters are returned.
+RowMatrixXd Fitter::projectSamples(const SurfaceEvaluator& surface) {
+  constexpr int kProjectionSteps = 8;
+  RowMatrixXd res(ns, 3);
   for (int i = 0; i < ns; ++i) {
-    Eigen::Matrix<double, 3, 2> J;
-    J.col(0) = Su.row(i).transpose();
-    J.col(1) = Sv.row(i).transpose();
-    const Eigen::Matrix2d JtJ = J.transpose() * J;
-    if (std::abs(JtJ.determinant()) < 1e-24 * std::max(1.0, JtJ.squaredNorm())) continue;
-    Eigen::Vector2d step = JtJ.ldlt().solve(-J.transpose() * res.row(i).transpose());
-    if (!step.allFinite()) continue;
-    if (step.norm() > 0.1) step *= 0.1 / step.norm(); // damped: the linearization holds near the sample only
     const int id = order[i];
-    su[id] = std::clamp(su[id] + step(0), 0.0, 1.0);
-    sv[id] = std::clamp(sv[id] + step(1), 0.0, 1.0);
+    int& face = samplePtex[id];
+    const Eigen::Vector3d x = target.row(i).transpose();
+    Eigen::Vector3d P, Du, Dv, Q, Qu, Qv;
+    TMESH_CHECK(surface.evaluate(face, su[id], sv[id], P, Du, Dv), "surface fit: no patch at a sample");
+    double d2 = (P - x).squaredNorm();
+    for (int it = 0; it < kProjectionSteps; ++it) {
+      Eigen::Matrix<double, 3, 2> J;
+      J << Du, Dv;
+      const Eigen::Matrix2d JtJ = J.transpose() * J;
+      if (!(std::abs(JtJ.determinant()) > 1e-24 * std::max(1.0, JtJ.squaredNorm()))) break;
+      const Eigen::Vector2d step = JtJ.ldlt().solve(-J.transpose() * (P - x));
+      if (!step.allFinite() || step.norm() < 1e-12) break;
+      bool moved = false;
+      for (double t = 1; t > 1.0 / 16 && !moved; t *= 0.5) {
+        int f = face;
+        double u = su[id] + t * step(0), v = sv[id] + t * step(1);
+        if (!crossSide(f, u, v)) u = std::clamp(u, 0.0, 1.0), v = std::clamp(v, 0.0, 1.0);
+        if (!surface.evaluate(f, u, v, Q, Qu, Qv)) break;
+        const double q2 = (Q - x).squaredNorm();
+        if (q2 < d2) face = f, su[id] = u, sv[id] = v, P = Q, Du = Qu, Dv = Qv, d2 = q2, moved = true;
+      }
+      if (!moved) break;
+    }
+    res.row(i) = (P - x).transpose();
   }
+  return res;
 }
 
 void Fitter::measureResidual() {

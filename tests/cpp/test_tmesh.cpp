@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <set>
 
@@ -1054,6 +1055,38 @@ TEST(Fit, FlatRectangleIsExactAndTorusIsClose) {
   FitOptions none;
   none.parameterCorrections = 0;
   EXPECT_LE(ft.l2, fitSurface(torus, tt, none).l2 + 1e-15);
+}
+
+TEST(Fit, ErrorIsTheDistanceToTheSurface) {
+  // The errors are distances to the closest points of the surface: on the torus, per sample, no more than the
+  // distance to the nearest vertex of a fine preview (vertices on the limit surface), and no less than that minus
+  // the preview's edge length.
+  QuadMesh torus = torusMesh(32, 16, 1);
+  TMesh tt = optimizeTMesh(torus, buildInitialTMesh(torus)).tmesh;
+  FitOptions dense;
+  dense.previewLevel = 5;
+  SurfaceFit fit = fitSurface(torus, tt, dense);
+  double edge = 0;
+  for (int q = 0; q < fit.previewQ.rows(); ++q)
+    for (int k = 0; k < 4; ++k)
+      edge = std::max(edge, (fit.previewV.row(fit.previewQ(q, k)) - fit.previewV.row(fit.previewQ(q, (k + 1) % 4))).norm());
+  double worst = 0, sum = 0;
+  for (int v = 0; v < torus.V.rows(); ++v) {
+    double nearest = std::numeric_limits<double>::infinity();
+    for (int w = 0; w < fit.previewV.rows(); ++w)
+      nearest = std::min(nearest, (fit.previewV.row(w) - torus.V.row(v)).squaredNorm());
+    worst = std::max(worst, std::sqrt(nearest));
+    sum += nearest;
+  }
+  const double diag = boundingDiagonalOf(torus);
+  ASSERT_EQ(fit.samples, torus.V.rows());
+  EXPECT_LE(fit.linf * diag, worst * (1 + 1e-6) + 1e-12);
+  EXPECT_GE(fit.linf * diag, worst - edge);
+  EXPECT_LE(fit.l2 * diag, std::sqrt(sum / double(torus.V.rows())) * (1 + 1e-6) + 1e-12);
+  // Closest points that move across control faces and more corrections fit closer than one correction.
+  FitOptions one = dense;
+  one.parameterCorrections = 1;
+  EXPECT_LT(fit.l2, fitSurface(torus, tt, one).l2);
 }
 
 TEST(Fit, RefinedControlMeshFitsCloser) {

@@ -12,10 +12,10 @@
 ///
 /// This is not the paper's T-spline (which keeps the T-joints as T-junctions with knot intervals from the parametric
 /// lengths); it is the standard subdivision surface over the same layout, the one Blender's Subdivision Surface
-/// modifier shows for the fitted control mesh. After each solve the samples' parameters are corrected towards their
-/// closest points on the surface (Gauss-Newton within their ptex face) and the fit is solved again. Errors are
-/// measured at the samples, as the distance between each sample and the limit point it is fitted to, relative to
-/// the bounding diagonal (an upper bound of its distance to the surface).
+/// modifier shows for the fitted control mesh. After each solve every sample moves to its closest point on the
+/// surface (Gauss-Newton within its ptex face) and the fit is solved again at those parameters. Errors are the
+/// distances from the samples to the surface (to the closest point within the sample's ptex face, so an upper bound
+/// of the distance to the whole surface), relative to the bounding diagonal.
 
 #include "tmesh/errors.h"
 #include "tmesh/options.h"
@@ -40,9 +40,10 @@ struct FitOptions {
   int previewLevel = 2;
   /// Feature-adaptive isolation level of the limit evaluation.
   int isolationLevel = 3;
-  /// Parameter corrections: after each solve every sample moves (one Gauss-Newton step, within its ptex face)
-  /// towards its closest point on the fitted surface, and the fit is solved again.
-  int parameterCorrections = 3;
+  /// Parameter corrections: after each solve every sample moves to its closest point on the fitted surface within
+  /// its ptex face (Gauss-Newton steps, each halved until the distance drops), and the fit is solved again at the
+  /// new parameters; the best round is kept.
+  int parameterCorrections = 12;
 };
 
 /// The range of every numeric FitOptions member.
@@ -68,8 +69,8 @@ struct SurfaceFit {
   RowMatrixXi previewQ;                          ///< preview quads
   std::vector<int> previewPatch;                 ///< patch of each preview quad
   int samples = 0;
-  double l2 = 0;   ///< RMS sample distance / bounding diagonal
-  double linf = 0; ///< largest sample distance / bounding diagonal
+  double l2 = 0;   ///< RMS distance of the samples to the surface / bounding diagonal
+  double linf = 0; ///< largest distance of a sample to the surface / bounding diagonal
   double seconds = 0;
 };
 
