@@ -77,7 +77,7 @@ void addMeshOptions(CLI::App* app, CommonArgs& args) {
                 "and vertices and flipped triangles instead of repairing a copy");
   app->add_flag("--triangulate", args.triangulate, "fan-triangulate polygons instead of rejecting them");
   addRanged(app, "--reorder-min-triangles", args.reorderMinTriangles,
-            "re-index meshes with at least this many triangles for memory locality (< 0: never)",
+            "re-index meshes with at least this many triangles into an order of their geometry (the same layout whatever the caller's order, memory locality; < 0: never)",
             optionField(kMeshOptionFields, &MeshOptions::reorderMinTriangles));
   addRanged(app, "--min-triangles", args.minTriangles,
             "refine a copy of a coarser mesh (midpoint subdivision) until it has this many triangles",

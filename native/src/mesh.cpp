@@ -222,6 +222,23 @@ void reorderCanonically(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>& vertex
   faceOrigin = std::move(fo);
 }
 
+/// Removes the vertices no triangle uses (in the statistics an isolated vertex would count in chi and the genus),
+/// keeping the others' order.
+void dropUnusedVertices(RowMatrixXd& V, RowMatrixXi& F, std::vector<int>& vertexOrigin) {
+  std::vector<int> newIndex(V.rows(), 0);
+  for (int i = 0; i < F.size(); ++i) newIndex[F.data()[i]] = 1;
+  int n = 0;
+  for (int& k : newIndex) k = k ? n++ : -1;
+  if (n == V.rows()) return;
+  RowMatrixXd W(n, 3);
+  std::vector<int> origin(n);
+  for (int v = 0; v < V.rows(); ++v)
+    if (newIndex[v] >= 0) W.row(newIndex[v]) = V.row(v), origin[newIndex[v]] = vertexOrigin[v];
+  for (int i = 0; i < F.size(); ++i) F.data()[i] = newIndex[F.data()[i]];
+  V = std::move(W);
+  vertexOrigin = std::move(origin);
+}
+
 /// Non-manifold edges split into sheets, orientation made consistent, bowtie vertices split (detail::repairTopology),
 /// each change a warning that names the first element in the caller's ids.
 void repairTopologyOf(const RowMatrixXi& Fin, const std::vector<int>& keptFaces, RowMatrixXd& V, RowMatrixXi& F,
@@ -466,10 +483,14 @@ void checkManifoldEdges(const RowMatrixXi& F, const HalfEdgeGroups& groups, cons
         for (int g = 0; g < F.rows(); ++g)
           for (int j = 0; j < 3; ++j)
             if (edgeKey(F(g, j), F(g, (j + 1) % 3)) == edgeKey(a, b)) faces.push_back(g);
+        // Named in the caller's ids, lowest first (the same message whatever the order the mesh came in).
+        for (int& g : faces) g = mesh.faceOrigin[g];
+        std::sort(faces.begin(), faces.end());
+        const int oa = mesh.vertexOrigin[a], ob = mesh.vertexOrigin[b];
         std::ostringstream os;
-        os << "non-manifold edge between vertices " << mesh.vertexOrigin[a] << " and " << mesh.vertexOrigin[b]
+        os << "non-manifold edge between vertices " << std::min(oa, ob) << " and " << std::max(oa, ob)
            << ": shared by " << faces.size() << " triangles (";
-        for (size_t i = 0; i < faces.size(); ++i) os << (i ? ", " : "") << mesh.faceOrigin[faces[i]];
+        for (size_t i = 0; i < faces.size(); ++i) os << (i ? ", " : "") << faces[i];
         os << ")";
         throw InvalidInput(os.str());
       }
@@ -582,7 +603,10 @@ Mesh buildMesh(const RowMatrixXd& Vin, const RowMatrixXi& Fin, const MeshOptions
   for (int i = 0; i < F.rows(); ++i)
     for (int k = 0; k < 3; ++k) F(i, k) = newIndex[rep[Fin(keptFaces[i], k)]];
   mesh.faceOrigin = keptFaces;
-  if (options.repair == RepairPolicy::Repair) repairTopologyOf(Fin, keptFaces, V, F, mesh); // may add vertices
+  if (options.repair == RepairPolicy::Repair) {
+    repairTopologyOf(Fin, keptFaces, V, F, mesh); // may add vertices
+    dropUnusedVertices(V, F, mesh.vertexOrigin);   // and leave some unused (office_chair: 16)
+  }
   const int nvOut = int(V.rows());
   if (options.reorderMinTriangles >= 0 && F.rows() >= options.reorderMinTriangles)
     reorderCanonically(V, F, mesh.vertexOrigin, mesh.faceOrigin);

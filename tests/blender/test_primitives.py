@@ -122,11 +122,6 @@ def test_non_uniform_scale_is_reported(full):
     assert "scale (1, 2.5, 1) is not uniform" in warnings and "Ctrl+A" in warnings, warnings
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="meshes below MeshOptions::reorderMinTriangles (100000) keep the caller's order, and the stages break "
-    "ties by index (docs/robustness.md, 'Order independence')",
-)
 def test_face_order_does_not_change_the_layout(full):
     """The same ico sphere in four random face and vertex orders (Mesh > Sort Elements > Random): one layout."""
     counts = set()

@@ -79,7 +79,9 @@ Mesh makeSquare(int n) {
 Mesh transformed(const Mesh& mesh, double scale, const Eigen::Matrix3d& R, const Vec3& t) {
   RowMatrixXd V = mesh.V;
   for (int i = 0; i < V.rows(); ++i) V.row(i) = (scale * (R * V.row(i).transpose()) + t).transpose();
-  return buildMesh(V, mesh.F);
+  MeshOptions sameIds; // not re-indexed by the moved geometry: element i stays element i
+  sameIds.reorderMinTriangles = -1;
+  return buildMesh(V, mesh.F, sameIds);
 }
 
 struct FieldRun {
@@ -186,7 +188,7 @@ TEST(CrossField, SquareCornersAreQuarterSingularities) {
   std::set<int> corners = {0, n, (n + 1) * n, (n + 1) * (n + 1) - 1};
   for (auto [v, q] : m) {
     EXPECT_EQ(q, 1) << "vertex " << v;
-    EXPECT_TRUE(corners.count(v)) << "singularity at vertex " << v << " is not a corner of the square";
+    EXPECT_TRUE(corners.count(sq.vertexOrigin[v])) << "singularity at vertex " << v << " is not a corner of the square";
   }
 }
 
@@ -368,8 +370,9 @@ TEST(CrossField, SeveralComponents) {
   long s0 = 0, s1 = 0, s2 = 0;
   int n0 = 0, n2 = 0;
   for (auto& s : r.field.singularities) {
-    if (s.vertex < a.numVertices()) s0 += s.quarterIndex, ++n0;
-    else if (s.vertex < a.numVertices() + b.numVertices()) s1 += s.quarterIndex;
+    const int v = mesh.vertexOrigin[s.vertex]; // the components by the caller's vertex ids
+    if (v < a.numVertices()) s0 += s.quarterIndex, ++n0;
+    else if (v < a.numVertices() + b.numVertices()) s1 += s.quarterIndex;
     else s2 += s.quarterIndex, ++n2;
   }
   EXPECT_EQ(s0, 8);

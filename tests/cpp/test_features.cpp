@@ -14,6 +14,14 @@ namespace {
 using namespace tmesh;
 using Vec3 = Eigen::Vector3d;
 
+/// Options that keep the caller's ids (no re-indexing by geometry): the tests below address the vertices and edges
+/// of their synthetic meshes by construction, and compare moved copies element by element.
+MeshOptions keepIds() {
+  MeshOptions o;
+  o.reorderMinTriangles = -1;
+  return o;
+}
+
 std::string featureMeshPath(const std::string& name) { return std::string(TMESH_SHARED_MESHES) + "/" + name; }
 
 bool loadFeatureMesh(const std::string& name, Mesh& mesh) {
@@ -47,7 +55,7 @@ Mesh heightField(int n, double x0, double x1, Height z) {
         F.row(k++) << b, c, d;
       }
     }
-  return buildMesh(V, F);
+  return buildMesh(V, F, keepIds());
 }
 
 /// Closed UV sphere-like surface of revolution: a torus with radii R, r, n x m quads.
@@ -66,7 +74,7 @@ Mesh torusMesh(int n, int m, double R, double r) {
       F.row(k++) << a, b, c;
       F.row(k++) << a, c, d;
     }
-  return buildMesh(V, F);
+  return buildMesh(V, F, keepIds());
 }
 
 bool noSharpEdge(const Mesh& mesh) {
@@ -249,7 +257,7 @@ TEST(Features, CurvatureOfTorusAndSphere) {
   }
   // Scaling by s divides curvatures by s.
   RowMatrixXd V = mesh.V * 1e3;
-  Mesh big = buildMesh(V, mesh.F);
+  Mesh big = buildMesh(V, mesh.F, keepIds());
   Features g = detectFeatures(big);
   EXPECT_LT((g.curvatureMax * 1e3 - f.curvatureMax).cwiseAbs().maxCoeff(), 1e-9 * f.curvatureMax.cwiseAbs().maxCoeff());
   EXPECT_LT((g.curvatureMin * 1e3 - f.curvatureMin).cwiseAbs().maxCoeff(), 1e-9 * f.curvatureMax.cwiseAbs().maxCoeff());
@@ -304,7 +312,7 @@ TEST(Features, SalientDetectionIsScaleAndMotionIndependent) {
       RowMatrixXd V = mesh.V;
       for (int i = 0; i < V.rows(); ++i)
         V.row(i) = (scale * (scale == 1.0 ? R : Eigen::Matrix3d::Identity()) * V.row(i).transpose()).transpose();
-      Features f = detectFeatures(buildMesh(V, mesh.F));
+      Features f = detectFeatures(buildMesh(V, mesh.F, keepIds())); // element i stays element i
       EXPECT_EQ(f.isSalient, base.isSalient) << name << " scale " << scale;
       EXPECT_EQ(f.ridgeType, base.ridgeType) << name << " scale " << scale;
       EXPECT_EQ(f.isFeatureEdge, base.isFeatureEdge) << name << " scale " << scale;

@@ -256,7 +256,8 @@ TEST(MeshFiles, SharedMeshesLoadWithDocumentedStats) {
 }
 
 // Meshes are re-indexed along the surface (MeshOptions::reorderMinTriangles); the origin maps lead back to every
-// input triangle with its corners in their cyclic order, and meshes below the threshold keep the caller's order.
+// input triangle with its corners in their cyclic order, and meshes below a threshold (or with it negative) keep the
+// caller's order.
 TEST(MeshReorder, SubdividedMeshIsReindexedAlongTheSurface) {
   const auto base = tmesh::testing::torusMesh(24, 12);
   const auto sub = tmesh::testing::subdivideMidpoint(base.first, base.second, 3); // 36864 triangles
@@ -269,14 +270,14 @@ TEST(MeshReorder, SubdividedMeshIsReindexedAlongTheSurface) {
     return sum / T.rows() / nv;
   };
   MeshOptions keep;
-  EXPECT_LT(F.rows(), keep.reorderMinTriangles);
+  keep.reorderMinTriangles = int(F.rows()) + 1;
   const Mesh kept = buildMesh(V, F, keep);
   for (int i = 0; i < kept.numVertices(); ++i) ASSERT_EQ(kept.vertexOrigin[i], i);
   for (int f = 0; f < kept.numFaces(); ++f) ASSERT_EQ(kept.faceOrigin[f], f);
   EXPECT_EQ(kept.F, F);
 
-  MeshOptions always;
-  always.reorderMinTriangles = 0;
+  const MeshOptions always; // the default: every mesh
+  EXPECT_EQ(always.reorderMinTriangles, 0);
   const Mesh m = buildMesh(V, F, always);
   ASSERT_EQ(m.numFaces(), F.rows());
   ASSERT_EQ(m.numVertices(), V.rows());

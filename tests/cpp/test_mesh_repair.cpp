@@ -120,10 +120,11 @@ TEST(MeshRepair, FlippedTrianglesAreReorientedToTheMajority) {
   const auto [V0, F0] = blenderCube();
   for (int f = 0; f < m.numFaces(); ++f) {
     const int o = m.faceOrigin[f];
-    // Same cyclic order as the unflipped cube's triangle.
+    // Same cyclic order as the unflipped cube's triangle (in the caller's vertex ids).
+    const auto caller = [&](int k) { return m.vertexOrigin[m.F(f, k)]; };
     bool same = false;
     for (int r = 0; r < 3; ++r)
-      same = same || (m.F(f, 0) == F0(o, r) && m.F(f, 1) == F0(o, (r + 1) % 3) && m.F(f, 2) == F0(o, (r + 2) % 3));
+      same = same || (caller(0) == F0(o, r) && caller(1) == F0(o, (r + 1) % 3) && caller(2) == F0(o, (r + 2) % 3));
     EXPECT_TRUE(same) << o;
   }
   EXPECT_EQ(m.stats.eulerCharacteristic, 2);
@@ -173,8 +174,12 @@ TEST(CoarseMesh, BlenderCubeIsRefinedAndLaidOut) {
     for (int k = 0; k < 3; ++k)
       EXPECT_NEAR((r.refinement->V.row(r.refinement->F(f, k)) - a).dot(n), 0.0, 1e-12);
   }
-  for (int v = 0; v < 8; ++v)
-    EXPECT_EQ(r.refinement->vertexOrigin[v], v);
+  for (int v = 0; v < 8; ++v) { // each input vertex is a refined vertex at the same place
+    const auto& origin = r.refinement->vertexOrigin;
+    const auto it = std::find(origin.begin(), origin.end(), v);
+    ASSERT_NE(it, origin.end()) << v;
+    EXPECT_EQ(r.refinement->V.row(it - origin.begin()), V.row(v));
+  }
   expectEveryTriangleInAPatch(r);
   EXPECT_EQ(r.tmesh->patches.size(), 6u); // one patch per side
   EXPECT_EQ(r.param->flippedTriangles, 0);
@@ -260,8 +265,12 @@ TEST(LoosePartsTest, TheOrderOfComponentsDoesNotChangeTheLayout) {
   const LayoutResult ra = runPipeline(V, A, o), rb = runPipeline(V, B, o);
   ASSERT_EQ(ra.parts.size(), 2u);
   // Parts are ordered by size, then by position: the cube at the origin first either way.
-  EXPECT_EQ(ra.parts[0].callerTriangles.front(), 0);
-  EXPECT_EQ(rb.parts[0].callerTriangles.front(), 12);
+  const auto sorted = [](std::vector<int> t) { return std::sort(t.begin(), t.end()), t; };
+  std::vector<int> first(12);
+  std::iota(first.begin(), first.end(), 0);
+  EXPECT_EQ(sorted(ra.parts[0].callerTriangles), first);
+  for (int& t : first) t += 12;
+  EXPECT_EQ(sorted(rb.parts[0].callerTriangles), first);
   EXPECT_EQ(ra.tmesh->patches.size(), rb.tmesh->patches.size());
 }
 
@@ -365,13 +374,16 @@ TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
 TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshGetsTheFinerGrids) {
   // Corpus non_manif_hole (755 triangles, refined once): the first layout goes without finer grids (midpoints keep
   // its needles) and folds; its remeshed copy folds at unit 1 too and gets the finer grids the first did not have,
-  // so the mesh gets a layout instead of an error.
+  // so the mesh gets a layout instead of an error. (In the file's order of its triangles; re-indexed, its copy is
+  // clean at unit 1.)
   const std::string name = "corpus/non_manif_hole.obj";
   if (!fs::exists(tmesh::testing::sharedMeshPath(name)))
     GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath(name) << " (../shared/meshes/corpus)";
   const auto [V, F] = tmesh::testing::readShared(name);
+  PipelineOptions o;
+  o.mesh.reorderMinTriangles = -1;
   LayoutResult r;
-  ASSERT_NO_THROW(r = runPipeline(V, F));
+  ASSERT_NO_THROW(r = runPipeline(V, F, o));
   ASSERT_TRUE(r.refinement && r.quads && r.tmesh);
   EXPECT_TRUE(r.refinement->remeshed);
   EXPECT_LT(r.unitInEdgeLengths, 1.0);

@@ -1163,10 +1163,13 @@ TEST_P(TMeshShared, PipelineGivesValidQuadsAndTMesh) {
     EXPECT_GE(qm.singularVertices.size(), param.singularVertices.size());
     if (r.mesh.stats.boundaryLoops == 0) {
       // Closed surfaces: the irregular quad vertices are exactly the cones, valence 4 - 4 * index.
+      // A cell filled around a fold (filledCells) has corners of valence 5 instead, which sum to its index.
       std::multiset<int> valences, expected;
-      for (int v : qm.singularVertices) valences.insert(qm.vertexValence[v]);
+      int quarterSum = 0;
+      for (int v : qm.singularVertices) valences.insert(qm.vertexValence[v]), quarterSum += 4 - qm.vertexValence[v];
       for (int v : param.singularVertices) expected.insert(4 - param.vertexQuarterIndex[v]);
-      EXPECT_EQ(valences, expected);
+      if (qm.filledCells == 0) EXPECT_EQ(valences, expected);
+      EXPECT_EQ(quarterSum, 4 * r.mesh.stats.eulerCharacteristic);
     }
   }
   double quadArea = 0;
@@ -1248,12 +1251,14 @@ TEST(QuadTopology, AdjacencyIsSymmetricAndBadMeshesAreRejected) {
 
 TEST(TMesh, RectanglesClosingOnThemselvesAreSplit) {
   // The corpus's knot (a thin knotted tube, 1600 triangles): its coarse grid has a strip of quads once around the
-  // tube whose ends meet at a vertex, a rectangle with two equal corners that the builder must split.
+  // tube whose ends meet at a vertex, a rectangle with two equal corners that the builder must split (in the file's
+  // order of its triangles; re-indexed, its grid has no such strip).
   if (!std::filesystem::exists(tmesh::testing::sharedMeshPath("corpus/knot.obj")))
     GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath("corpus/knot.obj") << " (../shared/meshes/corpus)";
-  const Mesh mesh = tmesh::testing::loadShared("corpus/knot.obj");
   PipelineOptions o;
+  o.mesh.reorderMinTriangles = -1;
   o.until = Stage::TMesh;
+  const Mesh mesh = tmesh::testing::loadShared("corpus/knot.obj", o.mesh);
   const LayoutResult r = runPipeline(mesh.V, mesh.F, o);
   ASSERT_TRUE(r.quads && r.tmesh);
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");

@@ -69,10 +69,9 @@ struct MeshOptions {
   /// surface then gives the same layout whatever the order of the caller's triangles and vertices (every tie-break of
   /// the stages is by index), and elements close on the surface are close in memory (a subdivided mesh lists its new
   /// vertices after the old ones; in that order the stages that walk the mesh run up to twice as slow). 0: every
-  /// mesh. Negative: never (the caller's order; the layout may then differ between orders by tie-breaks). Smaller
-  /// meshes keep the caller's order by default: on them the layout still depends on the order (docs/robustness.md,
-  /// "Order independence").
-  int reorderMinTriangles = 100000;
+  /// mesh (the default). Negative: never (the caller's order; the layout may then differ between orders by
+  /// tie-breaks, docs/robustness.md, "Order independence").
+  int reorderMinTriangles = 0;
   /// A mesh with fewer triangles than this is too coarse to carry the field and the fine grid (Blender's cube: 12
   /// triangles, every vertex a corner; no vertex is left free). runPipeline refines a copy by midpoint 1-to-4
   /// subdivision, which keeps the surface exactly, until it has at least this many triangles; the results then refer
