@@ -195,6 +195,11 @@ struct PyResult {
     const auto& o = result->refinement->faceOrigin;
     return toArray<int>(o.data(), py::ssize_t(o.size()), 0);
   }
+  py::object refinedVertexOrigin() const {
+    if (!result->refinement) return py::none();
+    const auto& o = result->refinement->vertexOrigin;
+    return toArray<int>(o.data(), py::ssize_t(o.size()), 0);
+  }
   /// Sets the sizes of the caller's arrays: the input's, or the refined mesh's when the input was refined.
   void setInputSizes(int vertices, int triangles) {
     inputVertices = result->refinement ? int(result->refinement->V.rows()) : vertices;
@@ -433,6 +438,8 @@ void bindResult(py::module_& m) {
                              "(RF, 3) triangles of the refined mesh (None: the input was not refined)")
       .def_property_readonly("refined_triangle_origin", &PyResult::refinedTriangleOrigin,
                              "(RF,) input triangle that each refined triangle lies in (None: not refined)")
+      .def_property_readonly("refined_vertex_origin", &PyResult::refinedVertexOrigin,
+                             "(RV,) input vertex each refined vertex is (-1: a new one; None: not refined)")
       .def_property_readonly("fit_creases", &PyResult::fitCreases,
                              "(K, 2) control edges that are infinitely sharp creases (fit stage)");
 }

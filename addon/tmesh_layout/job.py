@@ -360,6 +360,17 @@ def remove_object(obj):
         bpy.data.meshes.remove(mesh)
 
 
+def _source_vertices_first(res):
+    """The refined mesh with the source's vertices first, in the source's order, then the new ones (the native mesh is
+    in an order of its geometry). Triangles keep their order, so every per-triangle and per-corner array still fits."""
+    origin = np.asarray(res.refined_vertex_origin)
+    kept = origin >= 0
+    order = np.concatenate([np.flatnonzero(kept)[np.argsort(origin[kept], kind="stable")], np.flatnonzero(~kept)])
+    new_index = np.empty_like(order)
+    new_index[order] = np.arange(len(order))
+    return np.asarray(res.refined_vertices)[order], new_index[np.asarray(res.refined_triangles)]
+
+
 def write_result_object(context, source, job):
     """Builds the result completely, then replaces the older result(s) of ``source`` with it, so a failure
     while writing leaves the scene as it was."""
@@ -378,7 +389,7 @@ def write_result_object(context, source, job):
         # source was refined (or a part of it): the result is the refined mesh, each triangle inside a source one.
         vertices, triangles = arrays.vertices, arrays.triangles
         if refined is not None:
-            vertices, triangles = res.refined_vertices, refined
+            vertices, triangles = _source_vertices_first(res)
         mesh = mesh_io.mesh_from_triangles(name, vertices, triangles)
         n_tri = triangles.shape[0]
         tri_loops = np.arange(3 * n_tri, dtype=np.int32).reshape(-1, 3)

@@ -52,7 +52,7 @@ def test_benchmark_writes_table_quadriflow_and_uv_rows(tmp_path):
     header = [i for i, line in enumerate(lines) if line.startswith("| level | triangles | fine quads | solves |")]
     assert header, "no parametrization work table in the scaling section"
     work = [c.strip() for c in lines[header[0] + 2].strip("|").split("|")]
-    assert work[:3] == ["0", "2028", "770"], work  # level, triangles, the cube's 770 fine quads
+    assert work[:3] == ["0", "2028", "816"], work  # level, triangles, the cube's 816 fine quads
     scaled = {(r["config"], r["metric"]): r["value"] for r in rows if r["section"] == "scaling"}
     assert int(work[3]) >= 1 and int(scaled[("level0", "param_solves")]) == int(work[3])
 
