@@ -2,6 +2,8 @@
 // quads' surface points.
 #include "tmesh/surface_fit.h"
 
+#include "detail/trace.h"
+
 #include "detail/sparse_cholesky.h"
 
 #include <opensubdiv/far/patchMap.h>
@@ -187,8 +189,9 @@ struct Fitter {
   const int np;
 
   // Control mesh.
-  std::vector<int> splitVertex, splitAt; // per T-mesh edge: its extra control point (-1: none), fine sides before it
-  std::vector<int> fineOfControl;        // per control point: its fine vertex
+  std::vector<int> splitVertex;   // per T-mesh edge: its extra control point (-1: none)
+  std::vector<double> splitAt;    // per T-mesh edge: where along it from v0, in fine sides
+  int controlPoints = 0;          // of the control mesh: the T-mesh's vertices, then the split points
   ControlMesh cm;
   std::vector<std::vector<Eigen::Vector2d>> loops; // per patch: patch-local positions of its control polygon
   std::vector<std::vector<Cell>> cells;            // per patch
@@ -237,34 +240,25 @@ struct Fitter {
 
 // ---- control mesh ----
 // T-mesh edges that share both end points with another edge (e.g. around a torus) would be one edge to
-// OpenSubdiv: they are split at their middle fine vertex, which becomes an extra control point.
+// OpenSubdiv: they are split in their middle (at the middle fine vertex, or halfway along an edge of one fine side),
+// which becomes an extra control point.
 void Fitter::splitRepeatedEdges() {
   std::map<std::pair<int, int>, int> pairCount;
   for (const TMeshEdge& e : tm.edges) ++pairCount[{std::min(e.v0, e.v1), std::max(e.v0, e.v1)}];
   splitVertex.assign(tm.edges.size(), -1);
   splitAt.assign(tm.edges.size(), 0);
-  for (const TMeshVertex& v : tm.vertices) fineOfControl.push_back(v.quadVertex);
+  controlPoints = int(tm.vertices.size());
   for (size_t i = 0; i < tm.edges.size(); ++i) {
     const TMeshEdge& e = tm.edges[i];
     if (pairCount[{std::min(e.v0, e.v1), std::max(e.v0, e.v1)}] < 2) continue;
-    TMESH_CHECK(e.length >= 2 && int(e.fineEdges.size()) == e.length,
-                "surface fit: two T-mesh edges of length 1 join the same vertices");
-    // The fine vertex shared by fine sides m - 1 and m (m fine sides from v0).
-    const int m = e.length / 2;
-    const FineEdge a = e.fineEdges[m - 1], b = e.fineEdges[m];
-    const int a0 = quads.Q(a.quad, a.side), a1 = quads.Q(a.quad, (a.side + 1) % 4);
-    const int b0 = quads.Q(b.quad, b.side), b1 = quads.Q(b.quad, (b.side + 1) % 4);
-    const int w = (a0 == b0 || a0 == b1) ? a0 : a1;
-    TMESH_CHECK(w == b0 || w == b1, "surface fit: the fine sides of a T-mesh edge are not consecutive");
-    splitVertex[i] = int(fineOfControl.size());
-    splitAt[i] = m;
-    fineOfControl.push_back(w);
+    splitVertex[i] = controlPoints++;
+    splitAt[i] = e.length >= 2 ? double(e.length / 2) : 0.5 * e.length;
   }
 }
 
 // Control polygons through the loops (and the split vertices), with their patch-local positions.
 void Fitter::buildControlPolygons() {
-  const int nv = int(fineOfControl.size());
+  const int nv = controlPoints;
   cm.numVertices = nv;
   loops.resize(np);
   const Eigen::Vector2d dirs[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};
@@ -282,7 +276,7 @@ void Fitter::buildControlPolygons() {
         face.push_back(start);
         loops[p].push_back(cur);
         if (splitVertex[ei] >= 0) {
-          const int d = start == e.v0 ? splitAt[ei] : e.length - splitAt[ei];
+          const double d = start == e.v0 ? splitAt[ei] : e.length - splitAt[ei];
           face.push_back(splitVertex[ei]);
           loops[p].push_back(cur + d * dirs[k]);
         }
@@ -372,7 +366,6 @@ void Fitter::refineControlMesh() {
   }
   fit.controlFaces.clear();
   fit.controlFacePatch.clear();
-  std::vector<Eigen::Vector2d> pos(l1.GetNumVertices());
   std::vector<std::vector<int>> childFaces(np);
   for (int p = 0; p < np; ++p) {
     const auto fv = l0.GetFaceVertices(p);
@@ -380,22 +373,35 @@ void Fitter::refineControlMesh() {
     const auto& loop = loops[p];
     TMESH_CHECK(int(loop.size()) == n, "surface fit: patch " << p << " and its control polygon disagree");
     const TMeshPatch& P = tm.patches[p];
+    const Eigen::Vector2d centre(0.5 * P.length, 0.5 * P.width);
+    const auto children = l0.GetFaceChildFaces(p);
+    TMESH_CHECK(children.size() == n, "surface fit: patch " << p << " has " << children.size() << " child faces");
     for (int k = 0; k < n; ++k) {
-      pos[l0.GetVertexChildVertex(fv[k])] = loop[k];
-      const int e = l0.FindEdge(fv[k], fv[(k + 1) % n]);
-      pos[l0.GetEdgeChildVertex(e)] = 0.5 * (loop[k] + loop[(k + 1) % n]);
-    }
-    pos[l0.GetFaceChildVertex(p)] = Eigen::Vector2d(0.5 * P.length, 0.5 * P.width);
-    for (int c : l0.GetFaceChildFaces(p)) {
-      const auto cv = l1.GetFaceVertices(c);
+      const auto cv = l1.GetFaceVertices(children[k]);
       std::vector<int> face(cv.begin(), cv.end());
       childFaces[p].push_back(int(fit.controlFaces.size()));
       fine.vertsPerFace.push_back(int(face.size()));
       fine.faceVerts.insert(fine.faceVerts.end(), face.begin(), face.end());
       fit.controlFaces.push_back(face);
       fit.controlFacePatch.push_back(p);
-      // Positions are per patch: a vertex on a patch border has the position of the patch being visited.
-      cells[p].push_back({int(fit.controlFaces.size()) - 1, {pos[cv[0]], pos[cv[1]], pos[cv[2]], pos[cv[3]]}});
+      // Positions are per corner of the patch, not per vertex: a patch whose boundary touches itself has a vertex at
+      // two corners of its loop (the corpus thingi_129110: a corner and a T-joint of one patch are one vertex), and
+      // a vertex on a patch border has the position of the patch being visited.
+      const int next = (k + 1) % n, previous = (k + n - 1) % n;
+      const std::array<std::pair<int, Eigen::Vector2d>, 4> known = {{
+          {l0.GetVertexChildVertex(fv[k]), loop[k]},
+          {l0.GetEdgeChildVertex(l0.FindEdge(fv[k], fv[next])), 0.5 * (loop[k] + loop[next])},
+          {l0.GetFaceChildVertex(p), centre},
+          {l0.GetEdgeChildVertex(l0.FindEdge(fv[previous], fv[k])), 0.5 * (loop[k] + loop[previous])},
+      }};
+      std::array<Eigen::Vector2d, 4> corner;
+      for (int m = 0; m < 4; ++m) {
+        const auto it = std::find_if(known.begin(), known.end(), [&](const auto& kv) { return kv.first == cv[m]; });
+        TMESH_CHECK(it != known.end(), "surface fit: child face " << k << " of patch " << p
+                                                                  << " is not at its corner");
+        corner[size_t(m)] = it->second;
+      }
+      cells[p].push_back({int(fit.controlFaces.size()) - 1, corner});
     }
   }
   fit.creases.clear();
@@ -433,6 +439,15 @@ void Fitter::placeSamples() {
           face = cell.ptex;
           break;
         }
+      }
+      if (face < 0) {
+        const TMeshPatch& P = tm.patches[p];
+        TMESH_TRACE("surface fit: patch " << p << " " << P.length << " x " << P.width << ", quad " << q << " at ("
+                                          << tm.quadPatch[q].s << ", " << tm.quadPatch[q].t << ") rotation "
+                                          << tm.quadPatch[q].rotation << ", " << cells[p].size() << " cells");
+        for (const Cell& cell : cells[p])
+          TMESH_TRACE("  cell " << cell.corner[0].transpose() << " | " << cell.corner[1].transpose() << " | "
+                                << cell.corner[2].transpose() << " | " << cell.corner[3].transpose());
       }
       TMESH_CHECK(face >= 0, "surface fit: sample (" << st(0) << ", " << st(1) << ") is outside the cells of patch "
                                                      << p);

@@ -1114,6 +1114,19 @@ TEST(Fit, RefinedControlMeshFitsCloser) {
   EXPECT_LT(fc.l2, 1e-3);
 }
 
+TEST(Fit, RepeatedEdgesOfOneFineSideAreSplitHalfway) {
+  // A 3 x 3 torus of single quads: its four patches have sides of one fine quad that join the same two vertices as
+  // another side; they are split halfway (there is no fine vertex in their middle) instead of failing the fit.
+  QuadMesh torus = torusMesh(3, 3, 1);
+  TMesh tm = buildInitialTMesh(torus);
+  SurfaceFit fit;
+  ASSERT_NO_THROW(fit = fitSurface(torus, tm));
+  EXPECT_GT(fit.controlPoints.rows(), tm.stats.vertices);
+  expectPreview(fit, tm, 2, 0);
+  EXPECT_EQ(fit.samples, torus.V.rows()); // every fine vertex placed in a cell of its patch
+  EXPECT_LT(fit.l2, 0.05);
+}
+
 TEST(Fit, OptionsAreChecked) {
   QuadMesh qm = cubeMesh(2);
   TMesh tm = buildInitialTMesh(qm);
