@@ -142,11 +142,6 @@ double remeshTriangles(const Mesh& mesh, const MeshOptions& options, bool keepRe
   return std::max({double(mesh.numFaces()), floor, double(options.minTriangles)});
 }
 
-/// The edge of the equilateral triangles that cover `mesh` in `triangles` triangles (sqrt(3)/4 L^2 each).
-double equilateralEdge(const Mesh& mesh, double triangles) {
-  return std::sqrt(4.0 * mesh.stats.area / (std::sqrt(3.0) * triangles));
-}
-
 /// Remeshes a mesh of needles and caps (MeshOptions::remesh), or any mesh when `reason` says why; false if the
 /// options or the triangles do not ask for it.
 bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges,
@@ -230,6 +225,10 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
 }
 
 } // namespace
+
+double equilateralEdge(const Mesh& mesh, double triangles) {
+  return std::sqrt(4.0 * mesh.stats.area / (std::sqrt(3.0) * triangles));
+}
 
 RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inputVertices) {
   if (userEdges.rows() == 0) return RowMatrixXi(0, 2);

@@ -3,6 +3,7 @@
 
 #include "detail/components.h"
 #include "detail/mesh_prepare.h"
+#include "detail/trace.h"
 
 #include <sys/resource.h>
 
@@ -226,6 +227,8 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
       result.warnings.push_back(failure + ": no quads extracted");
       break;
     }
+    TMESH_TRACE("finer grid: unit " << used.unitInEdgeLengths << " -> " << finer.unitInEdgeLengths << " (" << failure
+                                    << ")");
     result.warnings.push_back(failure + " at a unit of " + std::to_string(used.unitInEdgeLengths) +
                               " mean edge lengths; solved again on a finer grid (unit " +
                               std::to_string(finer.unitInEdgeLengths) + ", four times the fine quads)");
@@ -566,11 +569,20 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
                                                    " grid cells of the fine quad mesh as holes"
                                              : "the triangles as given gave no fold-free parametrization";
   std::string why;
+  TMESH_TRACE("remeshed copy: " << reason);
   try {
     // One round of finer grids per mesh: the retry gets them when the first layout, a midpoint-refined coarse mesh,
     // went without (its needles stay needles at every grid); such meshes are small, so they are cheap there.
     const bool firstWithout = first.refinement && first.refinement->levels > 0;
-    LayoutResult retry = layOut(V, F, options, userFeatureEdges, progress, reason, firstWithout, !failure.empty());
+    // A coarse mesh that ran refined is remeshed as fine as it ran (the corpus fox: 622 triangles laid out as 2488;
+    // remeshed into 1000 of the input's size, the copy cut its creases and lost 2.9% of the area). Not a mesh of
+    // several parts: they ran at the whole mesh's scale, and its tiny parts refined (1024 triangles for a stray one).
+    PipelineOptions retryOptions = options;
+    if (retryOptions.mesh.remeshEdgeLength == 0 && firstWithout && !first.refinement->remeshed &&
+        first.mesh.stats.components == 1)
+      retryOptions.mesh.remeshEdgeLength = detail::equilateralEdge(first.mesh, double(first.mesh.numFaces()));
+    LayoutResult retry =
+        layOut(V, F, retryOptions, userFeatureEdges, progress, reason, firstWithout, !failure.empty());
     const int retryHoles = retry.quads ? retry.quads->droppedCells : 0;
     if (!failure.empty() || retryHoles < holes) return retry;
     why = "it left " + std::to_string(retryHoles) + " holes";
@@ -599,6 +611,7 @@ std::optional<ParametrizationOptions> solveWithoutFeatures(LayoutResult& result,
   const auto ridges = result.features ? std::count(result.features->isSalient.begin(),
                                                    result.features->isSalient.end(), 1) : 0;
   if (curves == 0 && ridges == 0) return std::nullopt;
+  TMESH_TRACE("without features: " << curves << " feature curve edges, " << ridges << " salient vertices given up");
   FeatureOptions without = options.features;
   without.featureCurves = false;
   without.ridgeThreshold = 0;
@@ -654,6 +667,9 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
       return layOutComponents(std::move(result), options, userEdges, std::move(seconds), start, progress);
     detail::prepareMesh(result, options.mesh, options.features.cornerAngleDegrees, userEdges, remeshReason);
     result.warnings = result.mesh.warnings;
+    TMESH_TRACE("layout of " << result.mesh.numFaces() << " triangles ("
+                             << (result.refinement ? result.refinement->remeshed ? "remeshed" : "refined" : "as given")
+                             << (remeshReason.empty() ? "" : ", the retry on a remeshed copy") << ")");
     stats["refinement_levels"] = result.refinement ? result.refinement->levels : 0;
     if (result.refinement && result.refinement->remeshed) stats["remeshed"] = true;
     if (result.refinement) {

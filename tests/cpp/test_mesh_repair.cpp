@@ -347,6 +347,30 @@ TEST(CoarseMesh, AMeshWithoutAFreeVertexIsRefined) {
   EXPECT_EQ(r.param->flippedTriangles, 0);
 }
 
+TEST(HardShapes, BoundaryCornersSharperThanTheFieldStayOnTheGrid) {
+  // A single triangle, refined: at a corner of 60 or 30 degrees the field follows one of the two boundary edges of
+  // the corner triangle and the other deviates from it by 30 or 60 degrees. Left off its iso-line, the corner was off
+  // the grid and its cells holes (1 and 4 before); constrained, every cell is a quad (and the corners of about 60
+  // degrees are quad vertices).
+  for (const double height : {0.8, 0.57735}) {
+    RowMatrixXd V(3, 3);
+    V << 0, 0, 0, 1, 0, 0, (height > 0.6 ? 0.5 : 0.0), height, 0;
+    RowMatrixXi F(1, 3);
+    F << 0, 1, 2;
+    LayoutResult r;
+    ASSERT_NO_THROW(r = runPipeline(V, F, PipelineOptions{})) << height;
+    ASSERT_TRUE(r.quads && r.tmesh && r.refinement);
+    EXPECT_EQ(r.quads->droppedCells, 0) << height;
+    EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+    for (int c = 0; c < 3 && height > 0.6; ++c) { // (a corner of 30 degrees turns by 180 in the map, on no vertex)
+      double nearest = INFINITY;
+      for (int v = 0; v < r.quads->V.rows(); ++v)
+        nearest = std::min(nearest, (r.quads->V.row(v) - V.row(c)).norm());
+      EXPECT_LT(nearest, 1e-9) << "corner " << c << " of the triangle of height " << height;
+    }
+  }
+}
+
 TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
   // A CAD part (corpus angle_block, remeshed): its map has boundary vertices of 360 degrees of parametric angle at
   // non-integer (u, v) (the boundary runs out along an iso-line and back), whose cells the quad extraction left as 8
@@ -371,22 +395,33 @@ TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
   EXPECT_EQ(uncovered, 0);
 }
 
-TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshGetsTheFinerGrids) {
-  // Corpus non_manif_hole (755 triangles, refined once): the first layout goes without finer grids (midpoints keep
-  // its needles) and folds; its remeshed copy folds at unit 1 too and gets the finer grids the first did not have,
-  // so the mesh gets a layout instead of an error. (In the file's order of its triangles; re-indexed, its copy is
-  // clean at unit 1.)
+TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshIsClean) {
+  // Corpus non_manif_hole (755 triangles, refined once into 3020): the first layout goes without finer grids
+  // (midpoints keep its needles) and folds; its remeshed copy is clean, both as fine as the refined mesh (the
+  // default) and as coarse as the input (an edge length given: about 1000 triangles). (The coarse copy used to fold
+  // at unit 1 and get a layout from the finer grids the first layout did not have; its boundary corners now stay on
+  // the grid. In the file's order of its triangles.)
   const std::string name = "corpus/non_manif_hole.obj";
   if (!fs::exists(tmesh::testing::sharedMeshPath(name)))
     GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath(name) << " (../shared/meshes/corpus)";
   const auto [V, F] = tmesh::testing::readShared(name);
   PipelineOptions o;
   o.mesh.reorderMinTriangles = -1;
-  LayoutResult r;
-  ASSERT_NO_THROW(r = runPipeline(V, F, o));
-  ASSERT_TRUE(r.refinement && r.quads && r.tmesh);
-  EXPECT_TRUE(r.refinement->remeshed);
-  EXPECT_LT(r.unitInEdgeLengths, 1.0);
-  EXPECT_EQ(r.param->flippedTriangles, 0);
-  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  double area = 0;
+  for (int f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    area += 0.5 * (b - a).cross(c - a).norm();
+  }
+  PipelineOptions coarse = o;
+  coarse.mesh.remeshEdgeLength = std::sqrt(4.0 * area / (std::sqrt(3.0) * 1000));
+  for (const PipelineOptions& options : {o, coarse}) {
+    LayoutResult r;
+    ASSERT_NO_THROW(r = runPipeline(V, F, options));
+    ASSERT_TRUE(r.refinement && r.quads && r.tmesh);
+    EXPECT_TRUE(r.refinement->remeshed);
+    if (options.mesh.remeshEdgeLength == 0) EXPECT_GE(r.mesh.numFaces(), 0.8 * 4 * 755); // as fine as the refined
+    else EXPECT_LT(r.mesh.numFaces(), 2000);
+    EXPECT_EQ(r.param->flippedTriangles, 0);
+    EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  }
 }

@@ -9,6 +9,9 @@ namespace tmesh::detail {
 /// vertex the repair removed are dropped. Throws InvalidInput on a pair out of range.
 RowMatrixXi mapUserEdges(const Mesh& mesh, const RowMatrixXi& userEdges, int inputVertices);
 
+/// The edge of the equilateral triangles that cover `mesh` in `triangles` triangles (sqrt(3)/4 L^2 each).
+double equilateralEdge(const Mesh& mesh, double triangles);
+
 /// The edge length a remeshed copy of `mesh` gets when MeshOptions::remeshEdgeLength is 0 (before the bound by its
 /// feature curves).
 double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options);

@@ -1,6 +1,7 @@
 // The attempt chain of the parametrization (Myles et al. 2010, Section 4, with the fold avoidance described in
 // docs/parametrization.md): cones moved onto feature curves, the plain solve, the unmerged, "onto" and fold-move
 // fallbacks, the best result kept; and solveWithConstraints, the alignment's repetition of the kept attempt.
+#include "detail/trace.h"
 #include "parametrization/cut_graph.h"
 #include "parametrization/solve_attempt.h"
 
@@ -75,6 +76,12 @@ Parametrization AttemptChain::solveOnce(const std::string& name, const Parametri
   p.attempts.front().name = name;
   p.setup = {ontoDistance, moves, o.mergeCloseSingularities, o.maxReleasePasses};
   attempts.push_back(p.attempts.front());
+  const ParametrizationAttempt& a = attempts.back();
+  TMESH_TRACE("param attempt '" << name << "' (" << mesh.numFaces() << " triangles, unit " << o.unitInEdgeLengths
+                                << "): " << a.seconds << " s, " << a.passes << " passes, continuous flips "
+                                << a.continuousFlips << ", stiffening " << a.stiffeningIterations << ", flipped "
+                                << a.flippedTriangles << ", degenerate " << a.degenerateTriangles << ", folds "
+                                << a.angleDefectVertices);
   return p;
 }
 

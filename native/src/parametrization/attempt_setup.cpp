@@ -157,34 +157,64 @@ void SolveAttempt::addTransitions() {
 
 void SolveAttempt::addIsoConstraints() {
   const auto& om = mesh.om;
-  // Feature and boundary edges on iso-lines.
+  // Feature and boundary edges on iso-lines: the component an edge keeps constant (along u: v is constant) and how far
+  // it deviates from the field axis it follows, on both sides.
+  struct Candidate {
+    int f, p, q, comp;
+    double deviation;
+  };
+  std::vector<Candidate> candidate(size_t(ne), {-1, -1, -1, -1, 0.0});
   if (!features.isFeatureEdge.empty())
     for (int e = 0; e < ne; ++e) {
       if (!features.isFeatureEdge[e]) continue;
       auto eh = om.edge_handle(e);
       auto h = om.halfedge_handle(eh, 0);
       if (om.is_boundary(h)) h = om.halfedge_handle(eh, 1);
-      int f = om.face_handle(h).idx();
-      int p = om.from_vertex_handle(h).idx(), q = om.to_vertex_handle(h).idx();
-      Vec3 d = pos(mesh, q) - pos(mesh, p);
-      int comp = std::abs(d.dot(cg.u[f])) >= std::abs(d.dot(cg.v[f])) ? 1 : 0; // along u: v is constant
-      // Deviation of the edge from the field axis it follows, on both sides.
-      double deviation = 0;
+      Candidate& c = candidate[size_t(e)];
+      c.f = om.face_handle(h).idx();
+      c.p = om.from_vertex_handle(h).idx(), c.q = om.to_vertex_handle(h).idx();
+      const Vec3 d = pos(mesh, c.q) - pos(mesh, c.p);
+      c.comp = std::abs(d.dot(cg.u[c.f])) >= std::abs(d.dot(cg.v[c.f])) ? 1 : 0;
       for (int s = 0; s < 2; ++s) {
         auto hs = om.halfedge_handle(eh, s);
         if (om.is_boundary(hs)) continue;
         int g = om.face_handle(hs).idx();
         double a = std::atan2(std::abs(d.dot(cg.v[g])), std::abs(d.dot(cg.u[g])));
-        deviation = std::max(deviation, std::min(a, kHalfPi - a));
+        c.deviation = std::max(c.deviation, std::min(a, kHalfPi - a));
       }
-      if (deviation > options.maxFeatureDeviationDegrees * M_PI / 180) {
-        ++out.unalignedFeatureEdges;
-        continue;
-      }
-      if (dropIso[e]) continue;
-      iso.push_back({f, p, q, comp, e, deviation});
-      elim.addRow({{wedgeVar(wedgeOf(f, p), comp), 1.0}, {wedgeVar(wedgeOf(f, q), comp), -1.0}});
     }
+  // An interior feature edge that deviates from the field by more than maxFeatureDeviationDegrees is left free (the
+  // field did not align to it): it only loses its alignment. A boundary edge off its iso-line leaves the grid cells it
+  // cuts as holes in the fine quads, so it is always constrained, unless its triangle has another boundary edge that
+  // keeps the same component constant (a boundary turning by less than 45 degrees within one triangle): then the
+  // triangle would collapse, and the edge of the two that deviates more is left free. Where the field cannot follow
+  // both edges of a triangle (the 60-degree corner of a refined triangle: one edge 30 degrees off the field), the
+  // corner used to be left free, off the grid, and its cell a hole.
+  const double maxDeviation = options.maxFeatureDeviationDegrees * M_PI / 180;
+  auto collapsesWith = [&](int e) {
+    const Candidate& c = candidate[size_t(e)];
+    for (auto fe : om.fe_range(om.face_handle(c.f))) {
+      const int o = fe.idx();
+      if (o == e || !om.is_boundary(fe) || candidate[size_t(o)].f < 0 || dropIso[o]) continue;
+      const Candidate& other = candidate[size_t(o)];
+      if (other.comp == c.comp &&
+          (other.deviation < c.deviation || (other.deviation == c.deviation && o < e)))
+        return true;
+    }
+    return false;
+  };
+  for (int e = 0; e < ne; ++e) {
+    const Candidate& c = candidate[size_t(e)];
+    if (c.f < 0) continue;
+    const bool boundary = om.is_boundary(om.edge_handle(e));
+    if (boundary ? collapsesWith(e) : c.deviation > maxDeviation) {
+      ++out.unalignedFeatureEdges;
+      continue;
+    }
+    if (dropIso[e]) continue;
+    iso.push_back({c.f, c.p, c.q, c.comp, e, c.deviation});
+    elim.addRow({{wedgeVar(wedgeOf(c.f, c.p), c.comp), 1.0}, {wedgeVar(wedgeOf(c.f, c.q), c.comp), -1.0}});
+  }
 }
 
 void SolveAttempt::addExtraConstraints() {

@@ -23,28 +23,52 @@ struct Untangler {
   double eps = 1;
   static constexpr double lambda = 0.5;
 
+  // The energy faces' rows of B, packed once (pack()) in the order of Brow's entries: row 4 k + r of faces[k] holds
+  // entries rowStart[4 k + r] .. rowStart[4 k + r + 1] of (column, its index in opt or -1, value). The sums are the
+  // same, in the same order, as over Brow; contiguous, they are most of the repair's time.
+  std::vector<int> rowStart, column, local;
+  std::vector<double> value, offset, weight; // offset: c0 per row; weight: area * h^2 per face
+
   Untangler(const Problem& P_, const Assembly& a_, const RowSpMat& Brow_) : P(P_), a(a_), Bcol(a_.B), Brow(Brow_) {}
 
   static double chi(double D, double e) { return 0.5 * (D + std::sqrt(e * e + D * D)); }
   static double chiPrime(double D, double e) { return 0.5 * (1 + D / std::sqrt(e * e + D * D)); }
 
+  void pack() {
+    rowStart.assign(1, 0);
+    column.clear(), local.clear(), value.clear(), offset.clear(), weight.clear();
+    for (int f : faces) {
+      for (int r = 0; r < 4; ++r) {
+        offset.push_back(a.c0[4 * f + r]);
+        for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it) {
+          column.push_back(int(it.col()));
+          local.push_back(localIndex[it.col()]);
+          value.push_back(it.value());
+        }
+        rowStart.push_back(int(column.size()));
+      }
+      weight.push_back(P.area[f] * P.h * P.h); // target parametric area: O(1) per triangle at any mesh scale
+    }
+  }
+
   /// Energy and gradient (w.r.t. the optimized columns) at the full unknown vector x.
   double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* grad, double* minDet) const {
     double E = 0, md = INFINITY;
     if (grad) grad->setZero(opt.size());
-    for (int f : faces) {
+    const int nFaces = int(faces.size());
+    for (int k = 0; k < nFaces; ++k) {
+      const int* rows = &rowStart[4 * size_t(k)];
       Eigen::Vector4d J;
       for (int r = 0; r < 4; ++r) {
-        double s = a.c0[4 * f + r];
-        for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it)
-          s += it.value() * x[it.col()];
+        double s = offset[4 * size_t(k) + r];
+        for (int i = rows[r]; i < rows[r + 1]; ++i) s += value[i] * x[column[i]];
         J[r] = s / P.h;
       }
       double D = J[0] * J[3] - J[1] * J[2];
       md = std::min(md, D);
       double tr = J.squaredNorm(), c = chi(D, eps), cp = chiPrime(D, eps);
       double f1 = tr / c, f2 = (D * D + 1) / c;
-      const double wf = P.area[f] * P.h * P.h; // target parametric area: O(1) per triangle at any mesh scale
+      const double wf = weight[k];
       E += wf * ((1 - lambda) * f1 + lambda * f2);
       if (grad) {
         Eigen::Vector4d cof(J[3], -J[2], -J[1], J[0]);
@@ -52,9 +76,9 @@ struct Untangler {
         Eigen::Vector4d dJ = (1 - lambda) * 2 * J / c + dD * cof;
         dJ *= wf / P.h;
         for (int r = 0; r < 4; ++r)
-          for (RowSpMat::InnerIterator it(Brow, 4 * f + r); it; ++it) {
-            int li = localIndex[it.col()];
-            if (li >= 0) (*grad)[li] += dJ[r] * it.value();
+          for (int i = rows[r]; i < rows[r + 1]; ++i) {
+            const int li = local[i];
+            if (li >= 0) (*grad)[li] += dJ[r] * value[i];
           }
       }
     }
@@ -170,6 +194,7 @@ int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpM
     for (SpMat::InnerIterator it(U.Bcol, c); it; ++it) isEnergyFace[it.row() / 4] = 1;
   for (int f = 0; f < P.nf; ++f)
     if (isEnergyFace[f]) U.faces.push_back(f);
+  U.pack();
 
   double md;
   U.eps = 1.0;
