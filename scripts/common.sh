@@ -6,7 +6,7 @@ BUILD="${TMESH_BUILD_DIR:-$REPO/build}"
 JOBS="${TMESH_JOBS:-$(nproc)}"
 PACKAGES=(build-essential cmake blender pybind11-dev libeigen3-dev libopenmesh-dev libosd-dev python3-dev
           python3-numpy python3-pytest libsuitesparse-dev libopenblas0-pthread nlohmann-json3-dev libcli11-dev
-          libgtest-dev libcgal-dev xvfb xauth python3-distributed)
+          libgtest-dev libcgal-dev xvfb xauth python3-distributed python3-markdown)
 
 install_packages() {
   local missing=()

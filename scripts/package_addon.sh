@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds the add-on (unless --no-build) and packs it with its compiled module into an installable zip:
-# dist/tmesh_layout-<version>.zip (Blender: Edit > Preferences > Add-ons > Install...). The module links Debian's
+# dist/tmesh_layout-<version>.zip (Blender: Edit > Preferences > Add-ons > Install...), with the user guide rendered as
+# HTML (scripts/render_guide.py) in tmesh_layout/guide/, which the add-on's Documentation button opens. The module links Debian's
 # shared libraries (OpenMesh, OpenSubdiv, SuiteSparse, OpenBLAS): the zip installs on a Blender 3.4 of a machine
 # with the packages of scripts/common.sh.
 #   bash scripts/package_addon.sh [--no-build] [--out DIR]
@@ -31,14 +32,23 @@ PY
 mkdir -p "$OUT"
 ZIP="$(cd "$OUT" && pwd)/tmesh_layout-$VERSION.zip"
 rm -f "$ZIP"
-(cd "$REPO/addon" && /usr/bin/python3 - "$ZIP" <<'PY'
+GUIDE="$(mktemp -d)"
+trap 'rm -rf "$GUIDE"' EXIT
+/usr/bin/python3 "$REPO/scripts/render_guide.py" "$GUIDE"
+(cd "$REPO/addon" && /usr/bin/python3 - "$ZIP" "$GUIDE" <<'PY'
 import os, sys, zipfile
 with zipfile.ZipFile(sys.argv[1], "w", zipfile.ZIP_DEFLATED) as z:
     for root, dirs, files in os.walk("tmesh_layout"):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        dirs[:] = sorted(d for d in dirs if d not in ("__pycache__", "guide"))
         for name in sorted(files):
             if not name.endswith(".pyc"):
                 z.write(os.path.join(root, name))
+    # The user guide (bl_info["doc_url"] of the installed add-on: tmesh_layout/guide/docs/addon.html).
+    for root, dirs, files in os.walk(sys.argv[2]):
+        dirs.sort()
+        for name in sorted(files):
+            path = os.path.join(root, name)
+            z.write(path, os.path.join("tmesh_layout", "guide", os.path.relpath(path, sys.argv[2])))
 PY
 )
 echo "[tmesh] add-on package: $ZIP"

@@ -206,11 +206,39 @@ def test_preset_popover_lists_built_in_and_saved_presets(scene, tmp_path, monkey
     assert ("operator", "script.execute_preset", "My Part") in entries
 
 
+def test_doc_url_in_the_checkout_is_the_repository_guide(addon):
+    """Run from the repository (addon/ on the script path), the Documentation URL is the checkout's docs/addon.md; the
+    literal in the source (what Blender parses of a disabled add-on) is the bundled guide's path."""
+    import ast
+    import os
+    import urllib.parse
+    import urllib.request
+
+    from conftest import ADDON_DIR, REPO
+
+    url = addon.bl_info["doc_url"]
+    assert url.startswith("file://"), url
+    path = urllib.request.url2pathname(urllib.parse.urlparse(url).path)
+    assert os.path.samefile(path, os.path.join(REPO, "docs", "addon.md"))
+    with open(os.path.join(ADDON_DIR, "__init__.py")) as f:
+        tree = ast.parse(f.read())
+    (literal,) = [ast.literal_eval(n.value) for n in tree.body
+                  if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "bl_info"]
+    assert literal["doc_url"] == "guide/docs/addon.html"
+
+
 def test_packaged_zip_installs_and_runs_in_a_fresh_blender(tmp_path):
     """scripts/package_addon.sh --no-build: the zip installs through Blender's own add-on installer into an empty
-    user folder, enables, and lays out a cube there."""
+    user folder, enables, and lays out a cube there. Its user guide ships in it: before enabling, the bl_info Blender
+    parses of the disabled add-on has a doc_url; after enabling, the doc_url of the module and of what Preferences >
+    Add-ons draws (addon_utils' own parsed module) is a file URL of the guide's page inside the installed folder, and
+    every local link of the guide's pages leads to a file of the guide."""
     import os
+    import re
     import subprocess
+    import urllib.parse
+    import urllib.request
+    import zipfile
 
     from conftest import REPO
 
@@ -218,12 +246,20 @@ def test_packaged_zip_installs_and_runs_in_a_fresh_blender(tmp_path):
     subprocess.run(["bash", os.path.join(REPO, "scripts", "package_addon.sh"), "--no-build", "--out", str(out)],
                    check=True, capture_output=True, text=True, timeout=120)
     (zip_path,) = out.glob("tmesh_layout-*.zip")
+    names = set(zipfile.ZipFile(zip_path).namelist())
+    assert {"tmesh_layout/__init__.py", "tmesh_layout/guide/docs/addon.html", "tmesh_layout/guide/README.html",
+            "tmesh_layout/guide/docs/images/fandisk-layout.png"} <= names
     script = (
-        "import bpy, sys\n"
+        "import bpy, sys, addon_utils\n"
         "bpy.ops.preferences.addon_install(filepath=%r)\n"
+        "listed = addon_utils.addons_fake_modules['tmesh_layout']\n"
+        "print('DISABLED_DOC_URL', addon_utils.module_bl_info(listed)['doc_url'])\n"
         "bpy.ops.preferences.addon_enable(module='tmesh_layout')\n"
         "import tmesh_layout\n"
         "assert tmesh_layout.__file__.startswith(%r), tmesh_layout.__file__\n"
+        "print('DOC_URL', tmesh_layout.bl_info['doc_url'])\n"
+        "listed = {m.__name__: m for m in addon_utils.modules(refresh=False)}['tmesh_layout']\n"
+        "print('LISTED_DOC_URL', addon_utils.module_bl_info(listed)['doc_url'])\n"
         "bpy.ops.object.select_all(action='DESELECT')\n"
         "bpy.context.view_layer.objects.active = bpy.data.objects['Cube']\n"
         "assert bpy.ops.object.tmesh_layout(until='optimize') == {'FINISHED'}\n"
@@ -235,3 +271,22 @@ def test_packaged_zip_installs_and_runs_in_a_fresh_blender(tmp_path):
                            "--python-expr", script], capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "PATCHES 6\n" in proc.stdout, proc.stdout[-2000:]
+    printed = dict(re.findall(r"^(DISABLED_DOC_URL|DOC_URL|LISTED_DOC_URL) (.*)$", proc.stdout, re.M))
+    assert printed["DISABLED_DOC_URL"] == "guide/docs/addon.html", printed
+    url = printed["DOC_URL"]
+    assert printed["LISTED_DOC_URL"] == url, printed
+    assert url.startswith("file://"), url
+    installed = tmp_path / "scripts" / "addons" / "tmesh_layout"
+    page = urllib.request.url2pathname(urllib.parse.urlparse(url).path)
+    assert os.path.isfile(page) and os.path.samefile(page, installed / "guide" / "docs" / "addon.html"), page
+    guide = installed / "guide"
+    pages = sorted(guide.rglob("*.html"))
+    assert len(pages) >= 3
+    for html_page in pages:
+        text = html_page.read_text(encoding="utf-8")
+        assert "<table" in text or html_page.name != "addon.html"  # Markdown rendered (python3-markdown)
+        for target in re.findall(r'(?:href|src)="([^"]+)"', text):
+            if re.match(r"[a-z]+:", target) or target.startswith("#"):
+                continue
+            linked = (html_page.parent / target.split("#")[0]).resolve()
+            assert linked.is_file() and guide.resolve() in linked.parents, "%s links to %s" % (html_page, target)
