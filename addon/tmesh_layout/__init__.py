@@ -21,7 +21,7 @@ bl_info = {
 if "bpy" in locals():  # script reload (F8 / importlib.reload of the package)
     import importlib
 
-    for _name in ("options_map", "packing", "mesh_io", "job", "properties", "panel", "operators"):
+    for _name in ("options_map", "packing", "uv_pack", "mesh_io", "job", "properties", "panel", "operators"):
         if _name in locals():
             importlib.reload(locals()[_name])
 
@@ -29,7 +29,7 @@ import os
 
 import bpy
 
-from . import job, mesh_io, operators, options_map, packing, panel, properties  # noqa: F401 (reload list, API)
+from . import job, mesh_io, operators, options_map, packing, panel, properties, uv_pack  # noqa: F401 (reload, API)
 
 classes = properties.classes + operators.classes + panel.classes
 

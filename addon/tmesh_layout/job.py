@@ -18,7 +18,7 @@ import hashlib
 import bpy
 import numpy as np
 
-from . import mesh_io, options_map, packing
+from . import mesh_io, options_map, packing, uv_pack
 
 RESULT_SUFFIX = "_tmesh"
 QUADS_SUFFIX = "_tmesh_quads"
@@ -504,8 +504,9 @@ def _write_arrays(obj, mesh, res, settings, tri_loops, tri_poly):
         if settings["write_uvs"] and corner_patch_uv is not None and patch_sizes is not None:
             # The native (s, t) are in parametric units: [0, L] x [0, W] of the patch (tmesh.h).
             padding = settings["uv_margin"] / settings["texture_size"]
+            packer = uv_pack.pack_rectangles_blender if settings["uv_packer"] == "BLENDER" else None
             islands = packing.patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=padding,
-                                            normalized_st=False)
+                                            normalized_st=False, packer=packer)
             uv = islands.place(corner_patch_uv, np.repeat(triangle_patch, 3))
             mesh_io.make_active_uv(mesh, mesh_io.write_corner_uv(mesh, mesh_io.UV_PATCHES, uv, tri_loops))
             corner_xyz = mesh_io.vertex_positions(mesh)[mesh_io.loop_vertices(mesh)[tri_loops.reshape(-1)]]

@@ -18,6 +18,7 @@ import sys
 STAGES = ("info", "field", "param", "align", "tmesh", "optimize", "fit")
 UNTIL_ALL = "ALL"
 RESULT_TOPOLOGIES = ("TRIANGLES", "POLYGONS")
+UV_PACKERS = ("SHELF", "BLENDER")  # packing.pack_rectangles, uv_pack.pack_rectangles_blender
 REMESH_POLICIES = ("auto", "always", "never")
 
 # (setting, dotted attribute path on _native.Options): every native setting but "until".
@@ -123,6 +124,8 @@ DEFAULTS = {
     "write_uvs": True,  # UV layers "TMesh Param" and "TMesh Patches"
     "texture_size": 1024,  # pixels of the square texture the patch UVs are packed for (margin, texel density)
     "uv_margin": 4.0,  # pixels between the patch islands and from the border, on that texture
+    # packer of the patch islands' rectangles: "SHELF" (packing.py) or "BLENDER" (Blender's pack_islands, uv_pack.py)
+    "uv_packer": "SHELF",
     "write_patches": True,  # face attribute tmesh_patch, face maps, seams between patches
     "write_patch_colors": False,  # colour attribute tmesh_patch_color (a colour per patch; FBX keeps it)
     "write_quads": True,  # second object "<name>_tmesh_quads": the fine quad mesh, patch per quad
@@ -229,13 +232,17 @@ def normalized(values):
     if topology not in RESULT_TOPOLOGIES:
         raise ValueError("result_topology must be one of %s, got %r" % (", ".join(RESULT_TOPOLOGIES), out["result_topology"]))
     out["result_topology"] = topology
+    packer = str(out["uv_packer"]).upper()
+    if packer not in UV_PACKERS:
+        raise ValueError("uv_packer must be one of %s, got %r" % (", ".join(UV_PACKERS), out["uv_packer"]))
+    out["uv_packer"] = packer
     remesh = str(out["remesh"]).lower()
     if remesh not in REMESH_POLICIES:
         raise ValueError("remesh must be one of %s, got %r" % (", ".join(REMESH_POLICIES), out["remesh"]))
     out["remesh"] = remesh
     numeric = tuple(NATIVE_RANGES) + tuple(ADDON_RANGES)
     for key in NATIVE_KEYS + ADDON_KEYS:
-        if key not in numeric + ("until", "remesh", "result_topology"):
+        if key not in numeric + ("until", "remesh", "result_topology", "uv_packer"):
             out[key] = bool(out[key])
     for key in numeric:
         integer = (key in NATIVE_RANGES and NATIVE_RANGES[key]["integer"]) or key in ADDON_INTEGERS

@@ -121,8 +121,10 @@ def _patch_local(st, pid, sizes, normalized_st):
     return local * sizes[pid] if normalized_st else local
 
 
-def patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False):
-    """The packed islands of the patches (PatchIslands); the arguments as for patch_uvs."""
+def patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, normalized_st=False, packer=None):
+    """The packed islands of the patches (PatchIslands); the arguments as for patch_uvs. ``packer(sizes, padding)``
+    packs the islands' rectangles with pack_rectangles' contract (default: pack_rectangles; in Blender also
+    uv_pack.pack_rectangles_blender)."""
     corner_patch_uv = np.asarray(corner_patch_uv, dtype=np.float64).reshape(-1, 2)
     triangle_patch = np.asarray(triangle_patch).reshape(-1)
     patch_sizes = np.asarray(patch_sizes, dtype=np.float64).reshape(-1, 2)
@@ -143,7 +145,7 @@ def patch_islands(corner_patch_uv, triangle_patch, patch_sizes, padding=0.01, no
     if pid.size:
         np.minimum.at(lo, pid, st)
         np.maximum.at(hi, pid, st)
-    offsets, scale = pack_rectangles(hi - lo, padding)
+    offsets, scale = (packer or pack_rectangles)(hi - lo, padding)
     return PatchIslands(lo, offsets, scale, sizes, normalized_st)
 
 

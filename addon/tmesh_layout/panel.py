@@ -59,7 +59,7 @@ def draw_settings(layout, settings):
     box.prop(settings, "write_features")
     box.prop(settings, "write_singularities")
     box.prop(settings, "write_uvs")
-    for key in ("texture_size", "uv_margin"):
+    for key in ("texture_size", "uv_margin", "uv_packer"):
         row = box.row()
         row.enabled = settings.write_uvs
         row.prop(settings, key)

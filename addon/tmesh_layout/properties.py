@@ -200,6 +200,17 @@ class TMeshLayoutSettings(bpy.types.PropertyGroup):
         **_B("uv_margin"),
         subtype="PIXEL",
     )
+    uv_packer: EnumProperty(
+        name="UV Packer",
+        description="How the patch islands' rectangles are packed into TMesh Patches (each patch stays one "
+        "axis-aligned island at one common scale, UV Margin apart, either way)",
+        items=(
+            ("SHELF", "Shelf", "The add-on's shelf packer: rows of islands by decreasing height"),
+            ("BLENDER", "Blender", "Blender's Pack Islands (no rotation) on one rectangle per island: tighter with "
+             "many islands of mixed sizes"),
+        ),
+        default=_D["uv_packer"],
+    )
     write_patches: BoolProperty(
         name="Write Patches",
         description="Write patch ids (attribute tmesh_patch, face maps) and seams between patches",

@@ -375,10 +375,11 @@ def test_input_errors_name_blender_polygons_and_select_them(scene):
     assert mesh_io.name_blender_elements("triangle 7 is odd", np.array([0]))[:2] == ("triangle 7 is odd", [])
 
 
-def test_uv_margin_in_pixels_and_texel_density(scene):
-    """The patch islands are at least UV Margin pixels of a Texture Size texture apart and from the border; the
-    texel density is reported, even over a flat grid (an isometric parametrization) and consistent with the UV
-    area the islands take."""
+@pytest.mark.parametrize("packer", ["SHELF", "BLENDER"])
+def test_uv_margin_in_pixels_and_texel_density(scene, packer):
+    """The patch islands are at least UV Margin pixels of a Texture Size texture apart and from the border, with
+    either UV Packer; the texel density is reported, even over a flat grid (an isometric parametrization) and
+    consistent with the UV area the islands take."""
     from conftest import assert_disjoint_inside
 
     from tmesh_layout import mesh_io
@@ -387,8 +388,8 @@ def test_uv_margin_in_pixels_and_texel_density(scene):
     obj = bpy.context.active_object
     obj.scale = (2.0, 1.0, 1.0)
     bpy.ops.object.transform_apply(scale=True)  # a 4 x 2 rectangle
-    assert bpy.ops.object.tmesh_layout(until="optimize", texture_size=512, uv_margin=8.0, target_patches=8) == {
-        "FINISHED"}
+    assert bpy.ops.object.tmesh_layout(until="optimize", texture_size=512, uv_margin=8.0, target_patches=8,
+                                       uv_packer=packer) == {"FINISHED"}
     result = bpy.data.objects[obj.name + "_tmesh"]
     stats = json.loads(result["tmesh_stats"])
     me = result.data

@@ -88,11 +88,17 @@ def test_until_names(native, until):
         ({"max_aspect": 0.5}, "max_aspect"),
         ({"max_error": -0.1}, "max_error"),
         ({"fit_level": 2}, "fit_level"),
+        ({"uv_packer": "xatlas"}, "uv_packer"),
     ],
 )
 def test_bad_values_raise_value_error_naming_the_setting(values, message):
     with pytest.raises(ValueError, match=message):
         options_map.normalized(values)
+
+
+def test_uv_packer_names():
+    assert options_map.DEFAULTS["uv_packer"] == "SHELF" and options_map.normalized({})["uv_packer"] == "SHELF"
+    assert options_map.normalized({"uv_packer": "blender"})["uv_packer"] == "BLENDER"
 
 
 def test_unknown_key_raises():
@@ -232,6 +238,8 @@ def test_blender_properties_read_the_native_source(addon, native):
             assert prop.hard_min == pytest.approx(bounds["min"], rel=1e-6), key
         if "max" in bounds:
             assert prop.hard_max == pytest.approx(bounds["max"], rel=1e-6), key
+    assert rna["uv_packer"].default == options_map.DEFAULTS["uv_packer"]
+    assert tuple(item.identifier for item in rna["uv_packer"].enum_items) == options_map.UV_PACKERS
     auto = [item for item in rna["remesh"].enum_items if item.identifier == "auto"][0]
     expected = "more than %g%% of the triangles with an angle under %g degrees" % (
         100 * native.MeshOptions.sliver_share, native.MeshOptions.sliver_angle_degrees)
