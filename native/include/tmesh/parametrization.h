@@ -249,6 +249,14 @@ Parametrization solveWithConstraints(const Mesh& mesh, const Features& features,
                                      const std::vector<ParamConstraint>& constraints,
                                      const ProgressCallback& progress = {});
 
+/// Solves again with the cone placement of `previous` (its setup: cones moved onto features or not, fold moves,
+/// merges) at `options`' unit, with release passes from scratch: the finer grid of a chain that ended flipped
+/// repeats its best attempt first (runPipeline runs the whole chain there only if this is not fold-free).
+/// `attempts` has the one solve, named "finer grid".
+Parametrization solveAgainOnFinerGrid(const Mesh& mesh, const Features& features, const CrossField& field,
+                                      const ParametrizationOptions& options, const Parametrization& previous,
+                                      const ProgressCallback& progress = {});
+
 /// Max over interior edges of |uv_B - (R uv_A + t)| relative to the parametric extent (seamlessness residual).
 double seamResidual(const Mesh& mesh, const Parametrization& param);
 

@@ -238,6 +238,29 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
   return std::move(chain.best);
 }
 
+Parametrization solveAgainOnFinerGrid(const Mesh& mesh, const Features& features, const CrossField& field,
+                                      const ParametrizationOptions& options, const Parametrization& previous,
+                                      const ProgressCallback& progress) {
+  const auto t0 = Clock::now();
+  ParametrizationOptions o = options;
+  validate(o);
+  o.mergeCloseSingularities = previous.setup.mergeCloseSingularities;
+  Parametrization p =
+      computeParametrizationOnce(mesh, features, field, o, progress, previous.setup.onto, previous.setup.moves);
+  p.setup = previous.setup;
+  p.setup.maxReleasePasses = o.maxReleasePasses;
+  p.attempts.front().name = "finer grid";
+  p.conesMovedOntoFeatures = previous.conesMovedOntoFeatures;
+  p.foldMoves = previous.foldMoves;
+  p.totalSeconds = secondsSince(t0);
+  const ParametrizationAttempt& a = p.attempts.front();
+  TMESH_TRACE("param attempt 'finer grid' (" << mesh.numFaces() << " triangles, unit " << o.unitInEdgeLengths
+                                             << "): " << a.seconds << " s, " << a.passes << " passes, flipped "
+                                             << a.flippedTriangles << ", degenerate " << a.degenerateTriangles
+                                             << ", folds " << a.angleDefectVertices);
+  return p;
+}
+
 Parametrization solveWithConstraints(const Mesh& mesh, const Features& features, const CrossField& field,
                                      const ParametrizationOptions& options, const Parametrization& previous,
                                      const std::vector<ParamConstraint>& constraints,
