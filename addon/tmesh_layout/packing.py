@@ -25,13 +25,9 @@ def pack_rectangles(sizes, padding=0.01):
             so rectangle p occupies offsets[p] + [0, sizes[p] * scale]. All rectangles are disjoint and inside
             the unit square (including the padding).
     """
-    sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 2)
-    n = sizes.shape[0]
-    if n == 0:
+    sizes = checked_sizes(sizes, padding)
+    if sizes.shape[0] == 0:
         return np.zeros((0, 2)), 1.0
-    if not 0.0 <= padding < 0.25:
-        raise ValueError("padding must be in [0, 0.25), got %r" % padding)
-    sizes = _sanitized(sizes)
 
     order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))  # decreasing height, then width
     area = float(np.sum(sizes[:, 0] * sizes[:, 1]))
@@ -64,6 +60,17 @@ def _best_layout(sizes, order, gap, area, max_w, total_w):
         if best is None or extent < best[0] - 1e-12:
             best = (extent, pos)
     return best
+
+
+def checked_sizes(sizes, padding):
+    """The packers' arguments: sizes as a #P by 2 float64 array with every non-finite or non-positive entry a tiny
+    square (_sanitized); ValueError on a padding outside [0, 0.25) unless there is nothing to pack."""
+    sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 2)
+    if sizes.shape[0] == 0:
+        return sizes
+    if not 0.0 <= padding < 0.25:
+        raise ValueError("padding must be in [0, 0.25), got %r" % padding)
+    return _sanitized(sizes)
 
 
 def _sanitized(sizes):

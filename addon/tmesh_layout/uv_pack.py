@@ -26,13 +26,10 @@ def pack_rectangles_blender(sizes, padding=0.01):
     padding / (1 - padding) of the packed square, and the packing is then shrunk into [padding / 2, 1 - padding / 2]:
     the rectangles end up at least ``padding`` apart and from the border. Runs operators: needs Object Mode and a
     scene in ``bpy.context``; the active object and the selection are restored, the temporary mesh removed."""
-    sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 2)
+    sizes = packing.checked_sizes(sizes, padding)
     n = sizes.shape[0]
     if n == 0:
         return np.zeros((0, 2)), 1.0
-    if not 0.0 <= padding < 0.25:
-        raise ValueError("padding must be in [0, 0.25), got %r" % padding)
-    sizes = packing._sanitized(sizes)
     # Wanted gap in the packed square (a hair above, for the float32 UVs of the packed quads).
     want = padding / (1.0 - padding) * (1.0 + 1e-4) + 1e-6 if padding > 0 else 0.0
 
