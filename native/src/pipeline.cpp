@@ -206,24 +206,11 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
   for (int halving = 0;; ++halving) {
     std::string failure;
     try {
-      // A finer grid repeats the chain's best attempt first: the continuous map of a cone placement is the same at
-      // every unit, and the finer grid is for its rounding. Where that is not fold-free, the whole chain runs at the
-      // finer unit too (the perturbed casting of the robustness tests is clean only so), and the better one is kept.
-      if (chained) {
-        Parametrization again =
-            solveAgainOnFinerGrid(result.mesh, *result.features, *result.field, used, *result.param, progress);
-        if (again.flippedTriangles + again.degenerateTriangles > 0 || again.integerResidual > 1e-6) {
-          Parametrization chain =
-              computeParametrization(result.mesh, *result.features, *result.field, used, progress);
-          const auto bad = [](const Parametrization& p) {
-            return std::make_pair(p.integerResidual > 1e-6, p.flippedTriangles + p.degenerateTriangles);
-          };
-          if (bad(chain) <= bad(again)) again = std::move(chain);
-        }
-        result.param = std::move(again);
-      } else {
-        result.param = computeParametrization(result.mesh, *result.features, *result.field, used, progress);
-      }
+      // A finer grid repeats the chain's best attempt first (the continuous map of a cone placement is the same at
+      // every unit; the finer grid is for its rounding), the whole chain only where that is not fold-free.
+      result.param = chained ? solveAgainOnFinerGrid(result.mesh, *result.features, *result.field, used,
+                                                     *result.param, progress)
+                             : computeParametrization(result.mesh, *result.features, *result.field, used, progress);
       chained = true;
       const std::vector<int> flipped = flippedTriangles(result.mesh, result.param->uv);
       if (flipped.empty()) {

@@ -29,6 +29,21 @@ std::tuple<int, int, int, int> key(const Parametrization& p) {
 
 const auto clean = std::make_tuple(0, 0, 0, 0);
 
+/// The first two entries of key: integral, then flipped / degenerate triangles (what a finer grid is for).
+std::pair<int, int> foldFreeKey(const Parametrization& p) {
+  const auto k = key(p);
+  return {std::get<0>(k), std::get<1>(k)};
+}
+
+void traceAttempt(const std::string& name, const Mesh& mesh, const ParametrizationOptions& o,
+                  const ParametrizationAttempt& a) {
+  TMESH_TRACE("param attempt '" << name << "' (" << mesh.numFaces() << " triangles, unit " << o.unitInEdgeLengths
+                                << "): " << a.seconds << " s, " << a.passes << " passes, continuous flips "
+                                << a.continuousFlips << ", stiffening " << a.stiffeningIterations << ", flipped "
+                                << a.flippedTriangles << ", degenerate " << a.degenerateTriangles << ", folds "
+                                << a.angleDefectVertices);
+}
+
 void markOnto(Parametrization& p) {
   p.conesMovedOntoFeatures = true;
   p.warnings.push_back("cones next to feature curves were moved onto them (a second solve; the first left folds)");
@@ -76,12 +91,7 @@ Parametrization AttemptChain::solveOnce(const std::string& name, const Parametri
   p.attempts.front().name = name;
   p.setup = {ontoDistance, moves, o.mergeCloseSingularities, o.maxReleasePasses};
   attempts.push_back(p.attempts.front());
-  const ParametrizationAttempt& a = attempts.back();
-  TMESH_TRACE("param attempt '" << name << "' (" << mesh.numFaces() << " triangles, unit " << o.unitInEdgeLengths
-                                << "): " << a.seconds << " s, " << a.passes << " passes, continuous flips "
-                                << a.continuousFlips << ", stiffening " << a.stiffeningIterations << ", flipped "
-                                << a.flippedTriangles << ", degenerate " << a.degenerateTriangles << ", folds "
-                                << a.angleDefectVertices);
+  traceAttempt(name, mesh, o, attempts.back());
   return p;
 }
 
@@ -253,11 +263,13 @@ Parametrization solveAgainOnFinerGrid(const Mesh& mesh, const Features& features
   p.conesMovedOntoFeatures = previous.conesMovedOntoFeatures;
   p.foldMoves = previous.foldMoves;
   p.totalSeconds = secondsSince(t0);
-  const ParametrizationAttempt& a = p.attempts.front();
-  TMESH_TRACE("param attempt 'finer grid' (" << mesh.numFaces() << " triangles, unit " << o.unitInEdgeLengths
-                                             << "): " << a.seconds << " s, " << a.passes << " passes, flipped "
-                                             << a.flippedTriangles << ", degenerate " << a.degenerateTriangles
-                                             << ", folds " << a.angleDefectVertices);
+  traceAttempt("finer grid", mesh, o, p.attempts.front());
+  // Not fold-free: the whole chain at this unit too (the perturbed casting of the robustness tests is clean only so),
+  // the better of the two kept.
+  if (foldFreeKey(p) != std::make_pair(0, 0)) {
+    Parametrization chain = computeParametrization(mesh, features, field, options, progress);
+    if (foldFreeKey(chain) <= foldFreeKey(p)) return chain;
+  }
   return p;
 }
 
