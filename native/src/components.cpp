@@ -242,6 +242,7 @@ void mergeQuads(QuadMesh& out, const QuadMesh* q, const Mesh& pm, const Offsets&
     out.danglingIsoLines += q->danglingIsoLines;
     out.droppedCells += q->droppedCells;
     out.filledCells += q->filledCells;
+    out.filledHoles += q->filledHoles;
     out.collapsedCells += q->collapsedCells;
     out.defectVertices += q->defectVertices;
   }
@@ -360,6 +361,7 @@ const char* const kSummedStats[] = {"feature_edges",
                                     "quad_singularities",
                                     "quad_dropped_cells",
                                     "quad_filled_cells",
+                                    "quad_filled_holes",
                                     "quad_collapsed_cells",
                                     "quad_defect_vertices",
                                     "param_fold_vertices",

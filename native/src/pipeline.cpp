@@ -284,6 +284,7 @@ void recordParamStats(LayoutResult& result) {
   stats["quad_singularities"] = result.quads->singularVertices.size();
   stats["quad_dropped_cells"] = result.quads->droppedCells;
   stats["quad_filled_cells"] = result.quads->filledCells;
+  stats["quad_filled_holes"] = result.quads->filledHoles;
   stats["quad_collapsed_cells"] = result.quads->collapsedCells;
   stats["quad_defect_vertices"] = result.quads->defectVertices;
 }
@@ -427,6 +428,10 @@ void runAlignment(LayoutResult& result, const PipelineOptions& options, Stage un
                               " cells around parametrization defects (branch points off the grid) were filled with " +
                               std::to_string(std::count(filled.begin(), filled.end(), 1)) + " quads");
   }
+  if (result.quads && result.quads->filledHoles > 0)
+    result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->filledHoles) +
+                              " holes (grid cells cut by a boundary off the grid or around parametrization defects) "
+                              "were closed with quads");
   if (result.quads && result.quads->collapsedCells > 0)
     result.warnings.push_back("fine quad mesh: " + std::to_string(result.quads->collapsedCells) +
                               " cells at cones of 90 degrees (quad vertices of valence 1) have no quad; the quads "
@@ -565,15 +570,21 @@ bool mayRetryRemeshed(const LayoutResult& result, const PipelineOptions& options
 /// The last resort of a layout whose parametrization failed (`failure`) or whose fine quads left holes: the whole
 /// layout again on an isotropically remeshed copy of the caller's triangles (the attempt chain and the extraction
 /// are far more reliable on well-shaped triangles: Blender's n-gon fill, a cone's apex fan). Returns it when it is
-/// better (the first failed, or it has fewer holes); otherwise, or when it fails too, nullopt with a warning on
+/// better (the first failed, or it has fewer holes, then fewer holes closed with quads); otherwise, or when it fails too, nullopt with a warning on
 /// `first`, which goes on.
 std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
                                            const RowMatrixXi& userFeatureEdges, const ProgressCallback& progress,
                                            const std::string& failure, LayoutResult& first) {
-  const int holes = first.quads ? first.quads->droppedCells : 0;
-  const std::string reason = failure.empty() ? "the triangles as given left " + std::to_string(holes) +
-                                                   " grid cells of the fine quad mesh as holes"
-                                             : "the triangles as given gave no fold-free parametrization";
+  const auto holesOf = [](const LayoutResult& r) {
+    return r.quads ? std::make_pair(r.quads->droppedCells, r.quads->filledHoles) : std::make_pair(0, 0);
+  };
+  const auto holes = holesOf(first);
+  const std::string reason =
+      !failure.empty()  ? "the triangles as given gave no fold-free parametrization"
+      : holes.first > 0 ? "the triangles as given left " + std::to_string(holes.first) +
+                              " grid cells of the fine quad mesh as holes"
+                        : "the triangles as given left " + std::to_string(holes.second) +
+                              " holes in the fine quad mesh, closed with quads";
   std::string why;
   TMESH_TRACE("remeshed copy: " << reason);
   try {
@@ -589,9 +600,10 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
       retryOptions.mesh.remeshEdgeLength = detail::equilateralEdge(first.mesh, double(first.mesh.numFaces()));
     LayoutResult retry =
         layOut(V, F, retryOptions, userFeatureEdges, progress, reason, firstWithout, !failure.empty());
-    const int retryHoles = retry.quads ? retry.quads->droppedCells : 0;
+    const auto retryHoles = holesOf(retry);
     if (!failure.empty() || retryHoles < holes) return retry;
-    why = "it left " + std::to_string(retryHoles) + " holes";
+    why = "it left " + std::to_string(retryHoles.first) + " grid cells as holes and closed " +
+          std::to_string(retryHoles.second) + " holes with quads";
   } catch (const AlgorithmFailure& e) {
     why = e.what();
   } catch (const InvalidInput& e) {
@@ -723,7 +735,11 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
         throw;
       }
     }
-    if (mayRetry && (!failure.empty() || result.quads->droppedCells > 0)) {
+    // Holes closed with quads are no holes, but a coarse mesh refined by midpoints keeps its needles, and a remeshed
+    // copy of it (small, so cheap) usually needs no such repair: it is tried then too (Blender's filled circle: 7
+    // patches with two holes closed, 2 remeshed).
+    if (mayRetry && (!failure.empty() || result.quads->droppedCells > 0 ||
+                     (refinedCoarse && result.quads->filledHoles > 0))) {
       timer.stop();
       if (std::optional<LayoutResult> retry =
               layOutRemeshed(V, F, options, userFeatureEdges, progress, failure, result)) {

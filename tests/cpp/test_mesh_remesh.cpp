@@ -243,20 +243,26 @@ TEST(Remesh, PolicyNamesRoundTrip) {
   expectInvalid([] { parseRemeshPolicy("sometimes"); }, "'auto', 'always' or 'never'");
 }
 
-TEST(Remesh, FanDiskWhoseLayoutLeavesHolesIsLaidOutAgainRemeshed) {
+TEST(Remesh, FanDiskWhoseHolesWereClosedIsLaidOutAgainRemeshed) {
+  // Blender's filled circle: refined by midpoints its needles stay needles, and its fine quads have holes, which
+  // the extraction closes with quads; the remeshed copy needs no such repair and is kept.
   const auto [V, F] = fanDiskOrCone(32, 0.0);
   PipelineOptions never;
   never.mesh.remesh = RemeshPolicy::Never;
   const LayoutResult given = runPipeline(V, F, never);
   ASSERT_TRUE(given.quads.has_value());
-  ASSERT_GT(given.quads->droppedCells, 0) << "the fixture no longer needs the fallback: find another";
+  ASSERT_GT(given.quads->filledHoles, 0) << "the fixture no longer needs the fallback: find another";
   ASSERT_TRUE(given.refinement.has_value());
   EXPECT_FALSE(given.refinement->remeshed); // 'never' is never remeshed, holes or not
+  expectCovered(given);
 
   const LayoutResult r = runPipeline(V, F, PipelineOptions{});
   ASSERT_TRUE(r.refinement.has_value());
   EXPECT_TRUE(r.refinement->remeshed);
-  EXPECT_TRUE(hasWarning(r, "grid cells of the fine quad mesh as holes: a copy was remeshed")) << r.warnings.front();
+  EXPECT_TRUE(hasWarning(r, "holes in the fine quad mesh, closed with quads: a copy was remeshed"))
+      << r.warnings.front();
+  EXPECT_EQ(r.quads->filledHoles, 0);
+  EXPECT_LT(r.stats["patches"].get<int>(), given.stats["patches"].get<int>());
   expectCovered(r);
   for (int origin : r.refinement->faceOrigin) { // every remeshed triangle names one of the caller's
     EXPECT_GE(origin, 0);

@@ -397,8 +397,9 @@ TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
 
 TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshIsClean) {
   // Corpus non_manif_hole (755 triangles, refined once into 3020): the first layout goes without finer grids
-  // (midpoints keep its needles) and folds; its remeshed copy is clean, both as fine as the refined mesh (the
-  // default) and as coarse as the input (an edge length given: about 1000 triangles). (The coarse copy used to fold
+  // (midpoints keep its needles) and folds or leaves holes (closed with quads); its remeshed copy is clean as fine as
+  // the refined mesh (the default); as coarse as the input (an edge length given: about 1000 triangles) it is kept
+  // where it is better. (The coarse copy used to fold
   // at unit 1 and get a layout from the finer grids the first layout did not have; its boundary corners now stay on
   // the grid. In the file's order of its triangles.)
   const std::string name = "corpus/non_manif_hole.obj";
@@ -418,10 +419,14 @@ TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshIsClean) {
     LayoutResult r;
     ASSERT_NO_THROW(r = runPipeline(V, F, options));
     ASSERT_TRUE(r.refinement && r.quads && r.tmesh);
-    EXPECT_TRUE(r.refinement->remeshed);
-    if (options.mesh.remeshEdgeLength == 0) EXPECT_GE(r.mesh.numFaces(), 0.8 * 4 * 755); // as fine as the refined
-    else EXPECT_LT(r.mesh.numFaces(), 2000);
+    if (options.mesh.remeshEdgeLength == 0) { // remeshed as fine as the refined mesh
+      EXPECT_TRUE(r.refinement->remeshed);
+      EXPECT_GE(r.mesh.numFaces(), 0.8 * 4 * 755);
+    } else if (r.refinement->remeshed) { // the coarse copy is kept only where it is better than the refined layout
+      EXPECT_LT(r.mesh.numFaces(), 2000);
+    }
     EXPECT_EQ(r.param->flippedTriangles, 0);
+    EXPECT_EQ(r.quads->droppedCells, 0);
     EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
   }
 }

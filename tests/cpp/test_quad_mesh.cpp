@@ -26,11 +26,20 @@ Eigen::Vector2d rot90(const Eigen::Vector2d& p, int r) {
   return q;
 }
 
-/// Boundary edges only (what Features::isFeatureEdge holds without interior features).
+/// Boundary edges only (what Features::isFeatureEdge holds without interior features), corners where the boundary
+/// turns by more than 45 degrees.
 Features boundaryFeatures(const Mesh& mesh) {
   Features ft;
   ft.isFeatureEdge.assign(mesh.numEdges(), 0);
   for (int e = 0; e < mesh.numEdges(); ++e) ft.isFeatureEdge[e] = mesh.om.is_boundary(mesh.om.edge_handle(e));
+  ft.isFeatureCorner.assign(mesh.numVertices(), 0);
+  for (int v = 0; v < mesh.numVertices(); ++v) {
+    std::vector<Eigen::Vector3d> d;
+    for (auto h : mesh.om.voh_range(mesh.om.vertex_handle(v)))
+      if (ft.isFeatureEdge[mesh.om.edge_handle(h).idx()])
+        d.push_back((mesh.V.row(mesh.om.to_vertex_handle(h).idx()) - mesh.V.row(v)).normalized().transpose());
+    ft.isFeatureCorner[v] = d.size() == 2 && d[0].dot(d[1]) > std::cos(M_PI - M_PI / 4);
+  }
   return ft;
 }
 
@@ -450,19 +459,85 @@ TEST(QuadMesh, LShapeConcaveCorner) {
   checkPlanarConvention(mesh, qm, n, n);
 }
 
-TEST(QuadMesh, BoundaryOffTheGridDropsCutCells) {
-  // Not a valid input for the pipeline (boundaries must be on iso-lines), but extraction must stay manifold.
+/// Euler characteristic of the quad mesh, quads whose normal points down (planar meshes in z = 0), its area, and the
+/// open sides that do not lie on the square [0, 1]^2's boundary.
+struct PlanarCheck {
+  int euler = 0, flipped = 0, openInside = 0;
+  double area = 0;
+};
+PlanarCheck checkPlanarSquare(const QuadMesh& qm) {
+  PlanarCheck c;
+  std::set<std::pair<int, int>> undirected;
+  auto onSquare = [&](int v) {
+    const double x = qm.V(v, 0), y = qm.V(v, 1);
+    return std::min({std::abs(x), std::abs(y), std::abs(1 - x), std::abs(1 - y)}) < 1e-12;
+  };
+  for (int q = 0; q < qm.Q.rows(); ++q) {
+    for (int k = 0; k < 4; ++k) {
+      const int a = qm.Q(q, k), b = qm.Q(q, (k + 1) % 4);
+      undirected.insert(std::minmax(a, b));
+      if (qm.adjacentQuad(q, k) < 0 && !(onSquare(a) && onSquare(b))) ++c.openInside;
+    }
+    Eigen::Vector3d p[4];
+    for (int k = 0; k < 4; ++k) p[k] = qm.V.row(qm.Q(q, k)).transpose();
+    const double z = 0.5 * (p[2] - p[0]).cross(p[3] - p[1]).z();
+    c.flipped += z <= 0;
+    c.area += z;
+  }
+  c.euler = int(qm.V.rows()) - int(undirected.size()) + int(qm.Q.rows());
+  return c;
+}
+
+TEST(QuadMesh, BoundaryOffTheGridIsClosedWithARing) {
+  // Every side of the square off the grid (the pipeline's parametrization puts boundaries on iso-lines, but it may
+  // release some to stay fold-free): the cut cells around the whole boundary are one hole, a ring of quads between
+  // the grid quads and points on the boundary closes it.
   Mesh mesh = planarGrid(10, 10, 0.3, 4);
   const int n = 9;
   Parametrization param = planarParam(mesh, n, n, 0.5, 0.25);
   QuadMesh qm = extractQuadMesh(mesh, param, boundaryFeatures(mesh));
-  EXPECT_EQ(qm.Q.rows(), (n - 1) * (n - 1));
   EXPECT_GT(qm.danglingIsoLines, 0);
   EXPECT_LE(qm.danglingIsoLines, 4 * n + 4);
-  std::set<std::pair<int, int>> undirected;
+  EXPECT_EQ(qm.droppedCells, 0);
+  EXPECT_EQ(qm.filledHoles, 1);
+  EXPECT_EQ(qm.Q.rows(), (n - 1) * (n - 1) + 4 * (n - 1));
+  EXPECT_EQ(std::count(qm.isFilledQuad.begin(), qm.isFilledQuad.end(), 1), 4 * (n - 1));
+  const PlanarCheck c = checkPlanarSquare(qm);
+  EXPECT_EQ(c.euler, 1);
+  EXPECT_EQ(c.flipped, 0);
+  EXPECT_EQ(c.openInside, 0);  // the quad mesh reaches the boundary everywhere
+  EXPECT_GT(c.area, 0.97);     // the square's corners need not be quad corners
+  EXPECT_LT(c.area, 1 + 1e-9);
+  for (int f = 0; f < mesh.numFaces(); ++f) EXPECT_GE(qm.triangleQuad[f], 0) << "triangle " << f;
+}
+
+TEST(QuadMesh, StripCutByABoundaryOffTheGridIsFilled) {
+  // u = 4.5 x: the right side off the grid, the others on it. The four cut cells are a hole from the boundary to the
+  // boundary: 4 sides of grid quads and the boundary between their ends, which gets points at the square's two corners
+  // and one between: filled with 3 quads, the square covered exactly.
+  Mesh mesh = planarGrid(9, 8, 0.3, 5);
+  Parametrization param = planarParam(mesh, 4.5, 4);
+  QuadMesh qm = extractQuadMesh(mesh, param, boundaryFeatures(mesh));
+  EXPECT_EQ(qm.droppedCells, 0);
+  EXPECT_EQ(qm.filledHoles, 1);
+  EXPECT_EQ(qm.Q.rows(), 16 + 3);
+  const PlanarCheck c = checkPlanarSquare(qm);
+  EXPECT_EQ(c.euler, 1);
+  EXPECT_EQ(c.flipped, 0);
+  EXPECT_EQ(c.openInside, 0);
+  EXPECT_NEAR(c.area, 1.0, 1e-12);
+  // The filled quads' sides on the boundary are feature sides (the boundary), their chords are not.
+  int boundarySides = 0, featureSides = 0;
   for (int q = 0; q < qm.Q.rows(); ++q)
-    for (int k = 0; k < 4; ++k) undirected.insert(std::minmax(qm.Q(q, k), qm.Q(q, (k + 1) % 4)));
-  EXPECT_EQ(int(qm.V.rows()) - int(undirected.size()) + int(qm.Q.rows()), 1);
+    for (int k = 0; k < 4; ++k)
+      if (qm.adjacentQuad(q, k) < 0) ++boundarySides, featureSides += qm.sideIsFeature(q, k);
+  EXPECT_EQ(featureSides, boundarySides);
+  for (int f = 0; f < mesh.numFaces(); ++f) EXPECT_GE(qm.triangleQuad[f], 0) << "triangle " << f;
+  // The T-mesh takes the filled quads, and every triangle gets a patch.
+  TMesh tm = buildInitialTMesh(qm);
+  for (int q = 0; q < int(qm.Q.rows()); ++q) EXPECT_GE(tm.quadPatch[q].patch, 0) << "quad " << q;
+  const TrianglePatchMap tp = mapTrianglesToPatches(qm, tm);
+  for (int f = 0; f < mesh.numFaces(); ++f) EXPECT_GE(tp.patch[f], 0) << "triangle " << f;
 }
 
 TEST(QuadMesh, TorusWithSeams) {
@@ -554,18 +629,24 @@ TEST(QuadMesh, ConeDiskValences) {
 TEST(QuadMesh, BranchPointDefectIsSurvived) {
   // 8 sectors of 90 degrees: a vertex of 720 degrees with trivial holonomy, at uv (0.5, 0.5) (a defect the
   // parametrization must not produce; here also the boundary is off the grid). Extraction must not fail, must stay
-  // manifold and must say what it dropped.
+  // manifold, and closes the holes around the defect and along the boundary with quads: a disk.
   Mesh mesh = coneDisk(8, 4);
   Parametrization param = coneDiskParam(mesh, 8, 5, 0.5);
   QuadMesh qm = extractQuadMesh(mesh, param, boundaryFeatures(mesh));
   EXPECT_EQ(qm.defectVertices, 1);
-  EXPECT_GT(qm.droppedCells, 0);
+  EXPECT_EQ(qm.droppedCells, 0);
+  EXPECT_GE(qm.filledHoles, 1);
   EXPECT_GT(qm.Q.rows(), 8 * 4 * 4 - 8 * 4); // most interior cells survive
   std::set<std::pair<int, int>> undirected;
+  int open = 0, openOnBoundary = 0;
   for (int q = 0; q < qm.Q.rows(); ++q)
-    for (int k = 0; k < 4; ++k) undirected.insert(std::minmax(qm.Q(q, k), qm.Q(q, (k + 1) % 4)));
-  int chi = int(qm.V.rows()) - int(undirected.size()) + int(qm.Q.rows());
-  EXPECT_LE(chi, 1); // a disk with holes
+    for (int k = 0; k < 4; ++k) {
+      undirected.insert(std::minmax(qm.Q(q, k), qm.Q(q, (k + 1) % 4)));
+      if (qm.adjacentQuad(q, k) < 0) ++open, openOnBoundary += qm.sideIsFeature(q, k);
+    }
+  EXPECT_EQ(int(qm.V.rows()) - int(undirected.size()) + int(qm.Q.rows()), 1);
+  EXPECT_EQ(openOnBoundary, open); // every open side on the boundary
+  for (int f = 0; f < mesh.numFaces(); ++f) EXPECT_GE(qm.triangleQuad[f], 0) << "triangle " << f;
 }
 
 TEST(QuadMesh, BranchPointOnTheGridIsAVertexOfValenceEight) {

@@ -26,7 +26,7 @@ struct QuadMesh {
   RowMatrixXi quadCell;          ///< #Q by 2: integer (i, j) of the cell in the chart of quadFace ((0, 0) for a
                                  ///<   filled quad)
   std::vector<char> isFilledQuad; ///< #Q: 1 for a quad filled into a closed face walk that is no grid cell (see
-                                  ///<   filledCells): its corners are grid points, it has no cell and no chart
+                                  ///<   filledCells) or into a hole (filledHoles): it has no cell and no chart
   RowMatrixXi adjacentQuad;      ///< #Q by 4: quad across side k, -1 on the boundary
   RowMatrixXi adjacentSide;      ///< #Q by 4: side index of this side in the adjacent quad, -1 on the boundary
   RowMatrixXi sideIsFeature;     ///< #Q by 4: 1 if side k lies on a feature curve or the boundary
@@ -50,6 +50,10 @@ struct QuadMesh {
                                  ///<   cone of 90 degrees is cut off, filled with m - 1 quads, each chord between
                                  ///<   two of its grid points; their triangles stay in the grid quads next to them
                                  ///<   (triangleQuad)
+  int filledHoles = 0;           ///< holes the face walks left (cells cut by a boundary off the grid, cells around
+                                 ///<   parametrization defects) closed with quads: a strip along the boundary, a ring
+                                 ///<   around a boundary loop no grid quad reaches (corners on the boundary that are
+                                 ///<   no grid points), or a disk; filled quads too (isFilledQuad)
   int collapsedCells = 0;        ///< face walks around a cone of 90 degrees (a quad vertex of valence 1) that are
                                  ///<   2 half-edges a -> b, b -> a without the spike into the cone (its folded cell):
                                  ///<   no quad, the quads across them meet (the quad mesh closes over it, no hole);

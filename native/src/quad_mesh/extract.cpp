@@ -1,5 +1,6 @@
 // Quad extraction, steps (3) to (6): the traces of the slots, the faces they bound, the quads with their charts, the
 // triangles' quads and the quad vertices; run() calls every step in order.
+#include "detail/trace.h"
 #include "quad_mesh/extractor.h"
 
 #include <algorithm>
@@ -48,6 +49,7 @@ QuadMesh Extractor::run() {
   qm.danglingIsoLines = dangling_;
   qm.droppedCells = dropped_;
   qm.filledCells = filledWalks_;
+  qm.filledHoles = filledHoles_;
   qm.collapsedCells = collapsed_;
   qm.defectVertices = 0;
   for (int v = 0; v < nV_; ++v)
@@ -70,6 +72,7 @@ void Extractor::traceHalfEdges() {
   heDest_.assign(nh, -1);
   heTwin_.assign(nh, -1);
   heFeature_.assign(nh, 0);
+  heBoundary_.assign(nh, 0);
   crossedBegin_.assign(nh + 1, 0);
   crossed_.reserve(size_t(nh) * 3);
   for (int h = 0; h < nh; ++h) {
@@ -88,6 +91,7 @@ void Extractor::traceHalfEdges() {
       TMESH_CHECK(heTwin_[h] >= 0, "iso-line arrives at grid point " << b << " in no outgoing direction");
       heDest_[h] = b;
       heFeature_[h] = out.feature;
+      heBoundary_[h] = out.boundary;
     } else {
       crossed_.resize(before);
       ++dangling_;
@@ -131,6 +135,7 @@ void Extractor::walkFaces() {
     path.assign(1, h0);
     heFace_[h0] = -3;
     bool closed = false, counted = true, atTip = false;
+    const char* stop = "long";
     for (int h = h0;;) {
       int why = 0;
       int hn = nextInFace(h, why);
@@ -140,9 +145,13 @@ void Extractor::walkFaces() {
       }
       if (hn < 0) {
         counted = why != kSectorExterior;
+        stop = "degenerate sector";
         break;
       }
-      if (heDest_[hn] < 0) break;
+      if (heDest_[hn] < 0) {
+        stop = "dangling iso-line";
+        break;
+      }
       if (heFace_[hn] == -1) { // joins a walk that was counted already
         counted = false;
         break;
@@ -162,7 +171,12 @@ void Extractor::walkFaces() {
       for (int i = 0; i < 4; ++i) heFace_[path[i]] = int(faces_.size());
       faces_.push_back({path[0], path[1], path[2], path[3]});
     } else {
-      if (counted && !(closed && (atTip ? fillTipWalk(path) : fillWalk(path)))) ++dropped_;
+      if (counted && !(closed && (atTip ? fillTipWalk(path) : fillWalk(path)))) {
+        ++dropped_;
+        droppedWalks_.push_back(path);
+        TMESH_TRACE("quad extraction: walk of " << path.size() << " dropped at (" << gridPosition(slotOwner_[h0]).transpose()
+                                                << "): " << (closed ? "closed, not filled" : stop));
+      }
       for (int h : path) heFace_[h] = -1;
     }
   }
@@ -220,6 +234,7 @@ void Extractor::numberQuads() {
     else ++dropped_;
   }
   closeOverTips();
+  fillHoles();
   const int nh = int(slots_.size());
   for (int h = 0; h < nh; ++h)
     if (heFace_[h] >= 0) heFace_[h] = quadIndex_[heFace_[h]];
@@ -250,7 +265,7 @@ void Extractor::fillQuads(QuadMesh& qm) const {
   for (size_t i = 0; i < filled_.size(); ++i) {
     const int q = nq_ + int(i);
     qm.isFilledQuad[size_t(q)] = 1;
-    qm.quadFace[q] = grid_[filled_[i].g[0]].loc.f;
+    qm.quadFace[q] = triangleOf(filled_[i].g[0]);
     qm.quadCell.row(q).setZero();
     for (int k = 0; k < 4; ++k) {
       qm.Q(q, k) = filled_[i].g[k];
@@ -264,6 +279,17 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
   qm.triangleQuads.assign(nF_, {});
   qm.triangleQuad = Eigen::VectorXi::Constant(nF_, -1);
   qm.triangleCornerInQuad = RowMatrixXd::Zero(3 * nF_, 2);
+  std::vector<Xf> toQuad(static_cast<size_t>(nF_)); // per triangle with a quad: its chart -> the chart of the quad's cell
+  std::vector<char> inOwnCell(static_cast<size_t>(nF_), 0); // the cell around its centroid is a quad
+  const auto place = [&](int f, int q) {
+    qm.triangleQuad[f] = q;
+    for (int k = 0; k < 3; ++k) {
+      P2 p = toQuad[size_t(f)](corner(f, k));
+      qm.triangleCornerInQuad(3 * f + k, 0) = double(p.x - i64(qm.quadCell(q, 0)) * kUnit) / double(kUnit);
+      qm.triangleCornerInQuad(3 * f + k, 1) = double(p.y - i64(qm.quadCell(q, 1)) * kUnit) / double(kUnit);
+    }
+    qm.triangleQuads[f].push_back(q);
+  };
   for (int f = 0; f < nF_; ++f) {
     if (f % 4096 == 0) reportProgress(progress_, "quad extraction", 0.85 + 0.1 * f / nF_);
     P2 sum = corner(f, 0) + corner(f, 1) + corner(f, 2);
@@ -287,6 +313,7 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
       return c && c->q >= 0 ? c : nullptr;
     };
     const Centre* centre = quadCentre(0, 0);
+    inOwnCell[size_t(f)] = centre != nullptr;
     if (!centre) {
       std::array<std::pair<i64, int>, 8> around; // (squared distance of the cell centre, 3 (dj + 1) + di + 1)
       for (int k = 0, n = 0; k < 9; ++k) {
@@ -299,16 +326,25 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
         if ((centre = quadCentre(k % 3 - 1, k / 3 - 1))) break;
     }
     if (!centre) continue;
-    const int q = centre->q;
-    Xf total = compose(centre->xf, compose(toKeyChart(out.end), out.acc));
-    qm.triangleQuad[f] = q;
-    for (int k = 0; k < 3; ++k) {
-      P2 p = total(corner(f, k));
-      qm.triangleCornerInQuad(3 * f + k, 0) = double(p.x - i64(qm.quadCell(q, 0)) * kUnit) / double(kUnit);
-      qm.triangleCornerInQuad(3 * f + k, 1) = double(p.y - i64(qm.quadCell(q, 1)) * kUnit) / double(kUnit);
-    }
-    qm.triangleQuads[f].push_back(q);
+    toQuad[size_t(f)] = compose(centre->xf, compose(toKeyChart(out.end), out.acc));
+    place(f, centre->q);
   }
+  // Triangles with no quad in the cells around their own (deep in a hole that fillHoles closed, or next to a boundary
+  // off the grid): the quad of a neighbour across an edge, in that neighbour's frame carried across the edge.
+  std::vector<int> front;
+  for (int f = 0; f < nF_; ++f)
+    if (qm.triangleQuad[f] >= 0) front.push_back(f);
+  for (size_t i = 0; i < front.size(); ++i) {
+    const int g = front[i];
+    for (int k = 0; k < 3; ++k) {
+      const int f = nbr_[3 * g + k];
+      if (f < 0 || qm.triangleQuad[f] >= 0) continue;
+      toQuad[size_t(f)] = compose(toQuad[size_t(g)], xf_[3 * f + nbrLocal_[3 * g + k]]);
+      place(f, qm.triangleQuad[g]);
+      front.push_back(f);
+    }
+  }
+  moveIntoFilledQuads(qm, inOwnCell);
   const int nh = int(slots_.size());
   for (int h = 0; h < nh; ++h) {
     if (heFace_[h] < 0) continue;
@@ -320,28 +356,36 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
   }
 }
 
-// Vertices: only grid points that are quad corners, positions by barycentric interpolation.
+// Vertices: only grid points that are quad corners, positions by barycentric interpolation; then the boundary points
+// of holes.cpp that are quad corners.
 void Extractor::fillVertices(QuadMesh& qm) const {
-  std::vector<int> newIndex(grid_.size(), -1);
+  const int nGrid = int(grid_.size());
+  std::vector<int> newIndex(grid_.size() + boundaryPoints_.size(), -1);
   int nv = 0;
   for (int q = 0; q < int(qm.Q.rows()); ++q)
     for (int k = 0; k < 4; ++k) {
-      int& ni = newIndex[qm.Q(q, k)];
+      int& ni = newIndex[size_t(qm.Q(q, k))];
       if (ni < 0) ni = nv++;
       qm.Q(q, k) = ni;
     }
   qm.V.resize(nv, 3);
   qm.vertexFace.resize(nv);
   qm.vertexBary.resize(nv, 3);
-  for (int g = 0; g < int(grid_.size()); ++g) {
-    int ni = newIndex[g];
+  for (int g = 0; g < int(newIndex.size()); ++g) {
+    int ni = newIndex[size_t(g)];
     if (ni < 0) continue;
-    const Loc& L = grid_[g].loc;
-    int f = L.f;
-    double area = double(orient(corner(f, 0), corner(f, 1), corner(f, 2)));
     Eigen::Vector3d bary;
-    for (int k = 0; k < 3; ++k) bary[k] = double(orient(corner(f, k + 1), corner(f, k + 2), L.p)) / area;
-    if (L.cls == 2) bary = Eigen::Vector3d::Unit(L.idx);
+    int f = -1;
+    if (g >= nGrid) {
+      const BoundaryPoint& b = boundaryPoints_[size_t(g - nGrid)];
+      f = b.f, bary = b.bary;
+    } else {
+      const Loc& L = grid_[g].loc;
+      f = L.f;
+      double area = double(orient(corner(f, 0), corner(f, 1), corner(f, 2)));
+      for (int k = 0; k < 3; ++k) bary[k] = double(orient(corner(f, k + 1), corner(f, k + 2), L.p)) / area;
+      if (L.cls == 2) bary = Eigen::Vector3d::Unit(L.idx);
+    }
     qm.vertexFace[ni] = f;
     qm.vertexBary.row(ni) = bary.transpose();
     Eigen::RowVector3d x = Eigen::RowVector3d::Zero();

@@ -120,6 +120,7 @@ struct TraceOut {
   P2 dir;        ///< Y - X in the chart of end.f
   Xf acc;        ///< start chart -> chart of end.f
   bool feature = false; ///< the whole segment runs along feature (or boundary) edges
+  bool boundary = false; ///< the whole segment runs along boundary edges
 };
 
 struct Key {
@@ -146,11 +147,18 @@ struct QuadInfo {
   bool keep = false;
 };
 
-/// A quad filled into a closed face walk that is no grid cell (fill.cpp): its corners (grid points, counter-clockwise)
-/// and whether each side (corner k -> k + 1) lies on a feature; chords across the walk are no feature.
+/// A quad filled into a closed face walk that is no grid cell (fill.cpp) or into a hole (holes.cpp): its corners (grid
+/// points, or boundary points numbered from grid_.size() on, counter-clockwise) and whether each side (corner k -> k + 1)
+/// lies on a feature; chords across the walk are no feature.
 struct FilledQuad {
   std::array<int, 4> g;
   std::array<char, 4> feature;
+};
+
+/// A quad corner that is no grid point: a point on a boundary edge (holes.cpp), barycentric in its triangle.
+struct BoundaryPoint {
+  int f = -1;
+  Eigen::Vector3d bary;
 };
 
 // Cell centres by owner (ownerOf), grouped as a CSR array after the traces: centre key, cell, and the chart change
@@ -220,7 +228,7 @@ private:
   // Per half-edge (slot): the grid point its trace ends at (-1: dangling), its twin, whether it runs along feature
   // edges, and the triangles it crosses (crossed_[crossedBegin_[h]] .. crossed_[crossedBegin_[h + 1] - 1]).
   std::vector<int> heDest_, heTwin_;
-  std::vector<char> heFeature_;
+  std::vector<char> heFeature_, heBoundary_;
   std::vector<int> crossedBegin_, crossed_;
   int dangling_ = 0;
   std::vector<int> heFace_; // -2 unvisited, -3 on the current walk, -1 no face
@@ -230,6 +238,9 @@ private:
   int filledWalks_ = 0;
   std::vector<std::vector<int>> tipWalks_; // closed walks of 2 left at cones of 90 degrees (judged in closeOverTips)
   int collapsed_ = 0;
+  std::vector<std::vector<int>> droppedWalks_; // the half-edges of each walk counted in dropped_ by walkFaces
+  std::vector<BoundaryPoint> boundaryPoints_;  // quad corners grid_.size() + i (holes.cpp)
+  int filledHoles_ = 0;                        // holes closed by fillHoles
   std::vector<QuadInfo> info_; // per face
   std::vector<Centre> centres_;
   std::vector<int> centreBegin_, centreAt_; // centres_[centreAt_[centreBegin_[o]]] .. by owner o (ownerOf)
@@ -242,6 +253,9 @@ private:
   int nextInFace(int h, int& why) const;
   void walkFaces();
   bool fillWalk(const std::vector<int>& path);
+  bool fillPolygon(const std::vector<int>& g, const std::vector<char>& sideFeature, int pinch = -1);
+  int triangleOf(int g) const;
+  void fillHoles();
   bool fillTipWalk(std::vector<int> path);
   Eigen::Vector3d gridPosition(int g) const;
   void dropConflictingFills();
@@ -252,6 +266,7 @@ private:
   void numberQuads();
   void fillQuads(QuadMesh& qm) const;
   void coverTriangles(QuadMesh& qm) const;
+  void moveIntoFilledQuads(QuadMesh& qm, const std::vector<char>& inOwnCell) const;
   void fillVertices(QuadMesh& qm) const;
 };
 

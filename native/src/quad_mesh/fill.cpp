@@ -6,10 +6,16 @@
 
 namespace tmesh::qex {
 
-/// Position on the surface of grid point g (barycentric in the triangle of its location).
+/// Position on the surface of quad corner g (a grid point: barycentric in the triangle of its location; a boundary
+/// point of holes.cpp: its own barycentric coordinates).
 Eigen::Vector3d Extractor::gridPosition(int g) const {
-  const Loc& L = grid_[g].loc;
   Eigen::Vector3d x = Eigen::Vector3d::Zero();
+  if (g >= int(grid_.size())) {
+    const BoundaryPoint& b = boundaryPoints_[size_t(g) - grid_.size()];
+    for (int k = 0; k < 3; ++k) x += b.bary[k] * mesh_.V.row(mesh_.F(b.f, k)).transpose();
+    return x;
+  }
+  const Loc& L = grid_[g].loc;
   if (L.cls == 2) return mesh_.V.row(mesh_.F(L.f, L.idx)).transpose();
   const double area = double(orient(corner(L.f, 0), corner(L.f, 1), corner(L.f, 2)));
   for (int k = 0; k < 3; ++k)
@@ -17,21 +23,40 @@ Eigen::Vector3d Extractor::gridPosition(int g) const {
   return x;
 }
 
+/// The triangle holding quad corner g.
+int Extractor::triangleOf(int g) const {
+  return g >= int(grid_.size()) ? boundaryPoints_[size_t(g) - grid_.size()].f : grid_[g].loc.f;
+}
+
 /// A closed walk of 2 m > 4 half-edges, every corner a quad corner, turns by 2 m quarter turns: it bounds a disk around
 /// a branch point (a vertex of 720 degrees inside a cell, a fold the parametrization left off the grid, makes the
-/// cell's double cover, a walk of 8). It is split into m - 1 quads by a ladder of chords between its grid points (the
-/// chords' ends get one quad more: for 8 half-edges 4 corners of valence 5, together the index -1 of the branch point),
-/// from the start whose chords are shortest on the surface. False (the walk stays a hole) if its grid points repeat or
-/// a chord would join two grid points an iso-line segment joins already.
+/// cell's double cover, a walk of 8). It is filled by fillPolygon. False (the walk stays a hole) if it cannot be.
 bool Extractor::fillWalk(const std::vector<int>& path) {
   const int n = int(path.size());
   if (n < 4 || n % 2 != 0) return false; // 4: only a walk left by fillTipWalk
   std::vector<int> g(n);
-  for (int i = 0; i < n; ++i) g[i] = slotOwner_[path[i]];
+  std::vector<char> feature(n);
+  for (int i = 0; i < n; ++i) g[i] = slotOwner_[path[i]], feature[i] = heFeature_[path[i]];
+  if (!fillPolygon(g, feature)) return false;
+  ++filledWalks_;
+  return true;
+}
+
+/// Fills the polygon g[0], ..., g[n - 1] (counter-clockwise, n even; side i from g[i] to g[i + 1] on a feature if
+/// sideFeature[i]) with n / 2 - 1 quads by a ladder of chords between its corners (the chords' ends get one quad
+/// more: for 8 sides 4 corners of valence 5, together the index -1 of a branch point inside), from the start whose
+/// chords are shortest on the surface. False if its corners repeat (but for corner `pinch`, which may be corner 0: a
+/// polygon pinched there, no quad may hold it twice) or every ladder has a chord between two grid points an iso-line
+/// segment joins already.
+bool Extractor::fillPolygon(const std::vector<int>& g, const std::vector<char>& sideFeature, int pinch) {
+  const int n = int(g.size());
+  if (n < 4 || n % 2 != 0) return false;
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j)
-      if (g[i] == g[j]) return false;
+      if (g[i] == g[j] && !(i == 0 && j == pinch)) return false;
+  const int nGrid = int(grid_.size());
   auto joined = [&](int a, int b) {
+    if (a >= nGrid || b >= nGrid) return false;
     const GridVertex& ga = grid_[a];
     for (int s = ga.slotBegin; s < ga.slotBegin + ga.slotCount; ++s)
       if (heDest_[s] == b) return true;
@@ -56,13 +81,15 @@ bool Extractor::fillWalk(const std::vector<int>& path) {
   for (int s = 0; s < n; ++s) {
     double length = 0;
     bool ok = true;
-    for (const auto& q : ladder(s))
+    for (const auto& q : ladder(s)) {
+      ok = ok && !(pinch > 0 && std::count(q.begin(), q.end(), 0) && std::count(q.begin(), q.end(), pinch));
       for (int k = 0; k < 4 && ok; ++k) {
         const int a = q[k], b = q[(k + 1) % 4];
-        if ((b - a + n) % n == 1) continue; // a side of the walk
+        if ((b - a + n) % n == 1) continue; // a side of the polygon
         ok = !joined(g[a], g[b]);
         length += 0.5 * (gridPosition(g[a]) - gridPosition(g[b])).norm(); // each chord is counted twice
       }
+    }
     if (ok && (best < 0 || length < bestLength)) best = s, bestLength = length;
   }
   if (best < 0) return false;
@@ -70,11 +97,10 @@ bool Extractor::fillWalk(const std::vector<int>& path) {
     FilledQuad fq;
     for (int k = 0; k < 4; ++k) {
       fq.g[k] = g[q[k]];
-      fq.feature[k] = (q[(k + 1) % 4] - q[k] + n) % n == 1 ? heFeature_[path[q[k]]] : 0;
+      fq.feature[k] = (q[(k + 1) % 4] - q[k] + n) % n == 1 ? sideFeature[q[k]] : 0;
     }
     filled_.push_back(fq);
   }
-  ++filledWalks_;
   return true;
 }
 

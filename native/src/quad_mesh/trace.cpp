@@ -148,15 +148,15 @@ bool Extractor::passVertex(Walk& w, int k) const {
 /// Traces the segment of w to its end; false if it leaves the surface. Appends the triangles whose interior it
 /// crosses to `crossed`.
 bool Extractor::trace(Walk w, TraceOut& out, std::vector<int>* crossed) const {
-  bool allFeature = true;
+  bool allFeature = true, allBoundary = true;
   for (int guard = 0;; ++guard) {
     TMESH_CHECK(guard <= 4 * nF_ + 16, "iso-line trace does not end");
     if (w.mode == 0) {
-      allFeature = false;
+      allFeature = allBoundary = false;
       if (crossed) crossed->push_back(w.f);
       Loc ly = classify(w.f, w.Y);
       if (ly.cls >= 0) {
-        out.end = ly, out.dir = w.Y - w.X, out.acc = w.acc, out.feature = false;
+        out.end = ly, out.dir = w.Y - w.X, out.acc = w.acc, out.feature = out.boundary = false;
         return true;
       }
       int s[3];
@@ -180,11 +180,12 @@ bool Extractor::trace(Walk w, TraceOut& out, std::vector<int>* crossed) const {
     } else {
       int k = w.edge, m = w.target, o = (m == (k + 1) % 3) ? k : (k + 1) % 3;
       allFeature = allFeature && isFeature_[edgeOf_[3 * w.f + k]];
+      allBoundary = allBoundary && nbr_[3 * w.f + k] < 0;
       P2 cm = corner(w.f, m), ed = cm - corner(w.f, o);
       i128 dy = dot(w.Y - cm, ed);
       if (dy <= 0) {
         out.end = dy < 0 ? Loc{w.f, 1, k, w.Y} : Loc{w.f, 2, m, w.Y};
-        out.dir = w.Y - w.X, out.acc = w.acc, out.feature = allFeature;
+        out.dir = w.Y - w.X, out.acc = w.acc, out.feature = allFeature, out.boundary = allBoundary;
         return true;
       }
       if (!passVertex(w, m)) return false;

@@ -1,0 +1,458 @@
+// Quad extraction, step (4) after the face walks: the holes they left closed with quads. A hole is bounded by the
+// sides of quads with no quad across that do not run along the boundary: cells cut by a boundary edge off its
+// iso-line (the parametrization released it to stay fold-free) and cells around a parametrization defect.
+//  - A chain of such sides from the boundary back to the boundary bounds, with the part of the boundary between its
+//    ends, a strip of cut cells: the boundary part gets points of its own (boundaryPoints_) and the polygon of both is
+//    filled with quads (fillPolygon).
+//  - A closed chain around a whole boundary loop that no quad reaches bounds an annulus of cut cells: one ring of quads
+//    between the chain and as many points on the boundary loop (pillowing, as in hex meshing's boundary layers).
+//  - Any other closed chain bounds a disk around defects: filled like the closed walks of fill.cpp.
+// Its triangles stay in the grid quads next to them (triangleQuad), as for the walks fill.cpp fills.
+#include "detail/trace.h"
+#include "quad_mesh/extractor.h"
+
+#include <cmath>
+#include <unordered_map>
+#include <unordered_set>
+
+namespace tmesh::qex {
+namespace {
+
+std::uint64_t sideKey(int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); }
+
+/// A side of a hole (the hole on its left): the reverse of a quad side with no quad across.
+struct HoleSide {
+  int a, b;
+  char feature;
+};
+
+/// The boundary loops of the triangle mesh, each in the direction that has the surface on its left, with arc length.
+struct BoundaryLoops {
+  std::vector<int> next, face, local; // per vertex: the boundary edge leaving it (-1: none), its triangle and edge
+  std::vector<int> loopOf, position;  // per vertex: its loop and index in it (-1: none)
+  std::vector<std::vector<int>> loops;
+  std::vector<std::vector<double>> length; // per loop: arc length at each of its vertices, then the whole loop's
+  std::vector<char> usable;               // per loop: every vertex has one boundary edge leaving it
+};
+
+BoundaryLoops boundaryLoops(const Mesh& mesh, const std::vector<int>& nbr) {
+  const int nv = mesh.numVertices(), nf = mesh.numFaces();
+  BoundaryLoops b;
+  b.next.assign(nv, -1), b.face.assign(nv, -1), b.local.assign(nv, -1);
+  b.loopOf.assign(nv, -1), b.position.assign(nv, -1);
+  std::vector<char> pinched(nv, 0);
+  for (int f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k)
+      if (nbr[3 * f + k] < 0) {
+        const int v = mesh.F(f, k);
+        if (b.next[v] >= 0) pinched[v] = 1;
+        b.next[v] = mesh.F(f, (k + 1) % 3), b.face[v] = f, b.local[v] = k;
+      }
+  for (int v0 = 0; v0 < nv; ++v0) {
+    if (b.next[v0] < 0 || b.loopOf[v0] >= 0) continue;
+    const int id = int(b.loops.size());
+    std::vector<int> loop;
+    std::vector<double> s{0.0};
+    bool usable = true;
+    for (int v = v0; v >= 0 && b.loopOf[v] < 0; v = b.next[v]) {
+      b.loopOf[v] = id, b.position[v] = int(loop.size());
+      loop.push_back(v);
+      usable = usable && !pinched[v] && b.next[v] >= 0;
+      if (b.next[v] >= 0) s.push_back(s.back() + (mesh.V.row(b.next[v]) - mesh.V.row(v)).norm());
+    }
+    usable = usable && b.next[loop.back()] == v0;
+    b.loops.push_back(std::move(loop));
+    b.length.push_back(std::move(s));
+    b.usable.push_back(usable);
+  }
+  return b;
+}
+
+double wrap(double s, double total) {
+  s = std::fmod(s, total);
+  return s < 0 ? s + total : s;
+}
+
+} // namespace
+
+void Extractor::fillHoles() {
+  // The sides of the quads so far, in a fixed order.
+  std::unordered_set<std::uint64_t> used, alongBoundary;
+  std::vector<HoleSide> sides;
+  for (size_t fq = 0; fq < faces_.size(); ++fq) {
+    if (!info_[fq].keep) continue;
+    for (int h : faces_[fq]) {
+      used.insert(sideKey(slotOwner_[h], heDest_[h]));
+      if (heBoundary_[h]) alongBoundary.insert(sideKey(slotOwner_[h], heDest_[h]));
+      sides.push_back({slotOwner_[h], heDest_[h], heFeature_[h]});
+    }
+  }
+  for (const FilledQuad& fq : filled_)
+    for (int k = 0; k < 4; ++k) {
+      used.insert(sideKey(fq.g[k], fq.g[(k + 1) % 4]));
+      sides.push_back({fq.g[k], fq.g[(k + 1) % 4], fq.feature[k]});
+    }
+  std::vector<HoleSide> hole;
+  for (const HoleSide& s : sides)
+    if (!used.count(sideKey(s.b, s.a)) && !alongBoundary.count(sideKey(s.a, s.b))) hole.push_back({s.b, s.a, s.feature});
+  if (hole.empty()) return;
+
+  // Chains of hole sides: from a corner with no hole side arriving, or closed; a corner with two leaving or arriving
+  // is left alone (which way the hole goes on there is not known).
+  std::unordered_map<int, std::vector<int>> leaving;
+  std::unordered_map<int, int> arriving;
+  for (int i = 0; i < int(hole.size()); ++i) leaving[hole[i].a].push_back(i), ++arriving[hole[i].b];
+  auto simple = [&](int g) {
+    const auto l = leaving.find(g);
+    const auto a = arriving.find(g);
+    return (l == leaving.end() || l->second.size() == 1) && (a == arriving.end() || a->second == 1);
+  };
+  std::vector<char> taken(hole.size(), 0), filled(hole.size(), 0);
+  struct Chain {
+    std::vector<int> sides;
+    bool closed = false, simple = true;
+  };
+  std::vector<Chain> chains;
+  auto follow = [&](int i0) {
+    Chain c;
+    for (int i = i0; i >= 0 && !taken[size_t(i)];) {
+      taken[size_t(i)] = 1;
+      c.sides.push_back(i);
+      c.simple = c.simple && simple(hole[size_t(i)].a) && simple(hole[size_t(i)].b);
+      const auto l = leaving.find(hole[size_t(i)].b);
+      i = l == leaving.end() ? -1 : l->second.front();
+      if (i == i0) c.closed = true;
+    }
+    chains.push_back(std::move(c));
+  };
+  for (int i = 0; i < int(hole.size()); ++i)
+    if (!taken[size_t(i)] && !arriving.count(hole[size_t(i)].a)) follow(i);
+  for (int i = 0; i < int(hole.size()); ++i)
+    if (!taken[size_t(i)]) follow(i);
+
+  // Where quad corners lie on the boundary: loop and arc length.
+  const BoundaryLoops bl = boundaryLoops(mesh_, nbr_);
+  const int nGrid = int(grid_.size());
+  auto onBoundary = [&](int g, int& loop, double& s) {
+    if (g >= nGrid) return false;
+    const Loc& L = grid_[g].loc;
+    if (L.cls == 2) {
+      const int v = mesh_.F(L.f, L.idx);
+      loop = bl.loopOf[v];
+      if (loop < 0) return false;
+      s = bl.length[size_t(loop)][size_t(bl.position[v])];
+      return true;
+    }
+    if (L.cls != 1 || nbr_[3 * L.f + L.idx] >= 0) return false;
+    const int v = mesh_.F(L.f, L.idx);
+    loop = bl.loopOf[v];
+    if (loop < 0 || bl.face[v] != L.f) return false;
+    const P2 c0 = corner(L.f, L.idx), c1 = corner(L.f, L.idx + 1);
+    const double t = double(dot(L.p - c0, c1 - c0)) / double(dot(c1 - c0, c1 - c0));
+    const int i = bl.position[v];
+    s = bl.length[size_t(loop)][size_t(i)] + t * (bl.length[size_t(loop)][size_t(i) + 1] - bl.length[size_t(loop)][size_t(i)]);
+    return true;
+  };
+  std::vector<std::vector<double>> cornersOnLoop(bl.loops.size());
+  {
+    std::unordered_set<int> seen;
+    auto note = [&](int g) {
+      int loop = -1;
+      double s = 0;
+      if (seen.insert(g).second && onBoundary(g, loop, s)) cornersOnLoop[size_t(loop)].push_back(s);
+    };
+    for (size_t fq = 0; fq < faces_.size(); ++fq)
+      if (info_[fq].keep)
+        for (int h : faces_[fq]) note(slotOwner_[h]);
+    for (const FilledQuad& fq : filled_)
+      for (int g : fq.g) note(g);
+  }
+  // A new quad corner at arc length s of a boundary loop.
+  auto boundaryPoint = [&](int loop, double s) {
+    const std::vector<double>& len = bl.length[size_t(loop)];
+    s = wrap(s, len.back());
+    const size_t i = std::min<size_t>(size_t(std::upper_bound(len.begin(), len.end(), s) - len.begin()), len.size() - 1) - 1;
+    const int v = bl.loops[size_t(loop)][i];
+    const double t = std::clamp((s - len[i]) / std::max(len[i + 1] - len[i], 1e-300), 0.0, 1.0);
+    BoundaryPoint p;
+    p.f = bl.face[v];
+    p.bary = Eigen::Vector3d::Zero();
+    p.bary[bl.local[v]] = 1 - t;
+    p.bary[(bl.local[v] + 1) % 3] = t;
+    boundaryPoints_.push_back(p);
+    return nGrid + int(boundaryPoints_.size()) - 1;
+  };
+
+  // Arc lengths of `count` points in (from, from + span) along a loop: at its corners (Features::isFeatureCorner) in
+  // the span first, as long as there are no more of them than points, the others spread evenly over the pieces between.
+  auto cornersIn = [&](int loop, double from, double span) {
+    const std::vector<int>& verts = bl.loops[size_t(loop)];
+    const double total = bl.length[size_t(loop)].back(), eps = 1e-9 * total;
+    std::vector<double> corners;
+    if (!features_.isFeatureCorner.empty())
+      for (size_t i = 0; i < verts.size(); ++i) {
+        const double d = wrap(bl.length[size_t(loop)][i] - from, total);
+        if (features_.isFeatureCorner[size_t(verts[i])] && d > eps && d < span - eps) corners.push_back(d);
+      }
+    std::sort(corners.begin(), corners.end());
+    return corners;
+  };
+  auto spread = [&](int loop, double from, double span, int count) {
+    std::vector<double> corners = cornersIn(loop, from, span);
+    if (int(corners.size()) > count) corners.clear();
+    std::vector<double> ends{0.0};
+    ends.insert(ends.end(), corners.begin(), corners.end());
+    ends.push_back(span);
+    std::vector<int> inPiece(ends.size() - 1, 0); // points inside each piece between fixed ones
+    for (int left = count - int(corners.size()); left > 0; --left) {
+      size_t best = 0;
+      for (size_t j = 1; j < inPiece.size(); ++j)
+        if ((ends[j + 1] - ends[j]) / (inPiece[j] + 1) > (ends[best + 1] - ends[best]) / (inPiece[best] + 1)) best = j;
+      ++inPiece[best];
+    }
+    std::vector<double> at;
+    for (size_t j = 0; j < inPiece.size(); ++j) {
+      if (j > 0) at.push_back(from + ends[j]);
+      for (int i = 1; i <= inPiece[j]; ++i) at.push_back(from + ends[j] + (ends[j + 1] - ends[j]) * i / (inPiece[j] + 1));
+    }
+    return at;
+  };
+
+  // The quads filled since (quads, points) make the hole of chain c a quad mesh with the others only if none of their
+  // sides is a side of another quad in the same direction (two sides between the same corners are one side of the
+  // quad mesh); then c is filled, otherwise they are taken back.
+  auto commit = [&](const Chain& c, size_t quads, size_t points) {
+    std::unordered_set<std::uint64_t> added;
+    bool manifold = filled_.size() > quads;
+    for (size_t q = quads; q < filled_.size() && manifold; ++q)
+      for (int k = 0; k < 4 && manifold; ++k) {
+        const std::uint64_t key = sideKey(filled_[q].g[k], filled_[q].g[(k + 1) % 4]);
+        manifold = !used.count(key) && added.insert(key).second;
+      }
+    if (!manifold) {
+      filled_.resize(quads);
+      boundaryPoints_.resize(points);
+      return;
+    }
+    used.insert(added.begin(), added.end());
+    for (int i : c.sides) filled[size_t(i)] = 1;
+    ++filledHoles_;
+  };
+
+  // Strips: a chain from the boundary to the boundary and the boundary part between its ends (from the last corner
+  // to the first, the surface on the left) in n - 2 sides for n >= 3 chain sides (the polygon stays even; 2 for 2, 3
+  // for 1).
+  // A chain that touches the boundary between its ends is a chain of holes, one between each two such corners.
+  {
+    std::vector<Chain> pieces;
+    for (Chain& c : chains) {
+      std::vector<size_t> cuts; // sides starting at a corner on the boundary
+      for (size_t j = 0; j < c.sides.size(); ++j) {
+        int loop = -1;
+        double at = 0;
+        if ((c.closed || j > 0) && onBoundary(hole[size_t(c.sides[j])].a, loop, at)) cuts.push_back(j);
+      }
+      if (!c.simple || cuts.empty()) {
+        pieces.push_back(std::move(c));
+        continue;
+      }
+      if (c.closed) { // open it at its first corner on the boundary
+        const size_t offset = cuts.front();
+        std::rotate(c.sides.begin(), c.sides.begin() + long(offset), c.sides.end());
+        for (size_t& j : cuts) j -= offset;
+        c.closed = false;
+      }
+      cuts.push_back(c.sides.size());
+      for (size_t k = 0, from = 0; k < cuts.size(); from = cuts[k++])
+        if (cuts[k] > from) {
+          Chain piece;
+          piece.sides.assign(c.sides.begin() + long(from), c.sides.begin() + long(cuts[k]));
+          pieces.push_back(std::move(piece));
+        }
+    }
+    chains = std::move(pieces);
+  }
+  std::vector<Chain*> rings;
+  for (Chain& c : chains) {
+    if (!c.simple) continue;
+    if (c.closed) {
+      rings.push_back(&c);
+      continue;
+    }
+    const int first = hole[size_t(c.sides.front())].a, last = hole[size_t(c.sides.back())].b;
+    int loop0 = -1, loop1 = -1;
+    double s0 = 0, s1 = 0;
+    // A chain that leaves the boundary and comes back to the same corner goes around a whole boundary loop (pinched
+    // there): the strip runs from that corner around the loop back to it.
+    const bool pinched = first == last;
+    if (!onBoundary(first, loop0, s0) || !onBoundary(last, loop1, s1) || loop0 != loop1 || !bl.usable[size_t(loop0)] ||
+        (pinched && c.sides.size() < 4))
+      continue;
+    const double total = bl.length[size_t(loop0)].back(), span = pinched ? total : wrap(s0 - s1, total);
+    const double eps = 1e-9 * total;
+    bool clear = span > eps;
+    for (double s : cornersOnLoop[size_t(loop0)]) {
+      const double d = wrap(s - s1, total);
+      clear = clear && !(d > eps && d < span - eps);
+    }
+    if (!clear) continue;
+    const int n = int(c.sides.size());
+    int m = (n >= 3 ? n - 2 : 4 - n) - 1;
+    // No point: the boundary part is one side from the last corner to the first; two sides between the same corners
+    // (another quad's) would be one side of the quad mesh, so it gets two points then.
+    if (m == 0 && (used.count(sideKey(first, last)) || used.count(sideKey(last, first)))) m = 2;
+    const int corners = int(cornersIn(loop0, s1, span).size()); // each a point: as many more as the parity allows
+    if (corners > m) m = corners + (corners - m) % 2;
+    const size_t mark = boundaryPoints_.size(), filledBefore = filled_.size();
+    std::vector<int> g;
+    std::vector<char> feature;
+    for (int i : c.sides) g.push_back(hole[size_t(i)].a), feature.push_back(hole[size_t(i)].feature);
+    g.push_back(last), feature.push_back(1);
+    for (double at : spread(loop0, s1, span, m)) g.push_back(boundaryPoint(loop0, at)), feature.push_back(1);
+    fillPolygon(g, feature, pinched ? n : -1);
+    commit(c, filledBefore, mark);
+  }
+
+  // Rings: a boundary loop with no quad corner is inside the nearest closed chain (by the mean distance of its corners
+  // to the loop's vertices): one ring of quads between them. The other closed chains bound disks.
+  std::vector<int> ringLoop(rings.size(), -1);
+  for (int loop = 0; loop < int(bl.loops.size()); ++loop) {
+    if (!cornersOnLoop[size_t(loop)].empty() || !bl.usable[size_t(loop)]) continue;
+    int best = -1;
+    double bestDistance = 0;
+    for (int r = 0; r < int(rings.size()); ++r) {
+      if (ringLoop[size_t(r)] >= 0) continue;
+      double sum = 0;
+      for (int i : rings[size_t(r)]->sides) {
+        const Eigen::Vector3d x = gridPosition(hole[size_t(i)].a);
+        double nearest = INFINITY;
+        for (int v : bl.loops[size_t(loop)]) nearest = std::min(nearest, (mesh_.V.row(v).transpose() - x).norm());
+        sum += nearest;
+      }
+      const double mean = sum / double(rings[size_t(r)]->sides.size());
+      if (best < 0 || mean < bestDistance) best = r, bestDistance = mean;
+    }
+    if (best >= 0) ringLoop[size_t(best)] = loop;
+  }
+  for (size_t r = 0; r < rings.size(); ++r) {
+    const Chain& c = *rings[r];
+    const int n = int(c.sides.size());
+    std::vector<int> g;
+    std::vector<char> feature;
+    for (int i : c.sides) g.push_back(hole[size_t(i)].a), feature.push_back(hole[size_t(i)].feature);
+    const size_t filledBefore = filled_.size(), mark = boundaryPoints_.size();
+    if (ringLoop[r] < 0) {
+      fillPolygon(g, feature);
+    } else if (n >= 3) {
+      const int loop = ringLoop[r];
+      const std::vector<int>& verts = bl.loops[size_t(loop)];
+      const Eigen::Vector3d x0 = gridPosition(g[0]);
+      size_t nearest = 0;
+      for (size_t i = 1; i < verts.size(); ++i)
+        if ((mesh_.V.row(verts[i]).transpose() - x0).norm() < (mesh_.V.row(verts[nearest]).transpose() - x0).norm())
+          nearest = i;
+      const double total = bl.length[size_t(loop)].back(), s0 = bl.length[size_t(loop)][nearest];
+      std::vector<int> b(n);
+      std::vector<double> at{s0}; // forward from s0; b runs backward: b[0] at s0, b[1] the last of them, ...
+      for (double a : spread(loop, s0, total, n - 1)) at.push_back(a);
+      for (int i = 0; i < n; ++i) b[size_t(i)] = boundaryPoint(loop, at[size_t((n - i) % n)]);
+      for (int i = 0; i < n; ++i) {
+        const int j = (i + 1) % n;
+        filled_.push_back(FilledQuad{{g[size_t(i)], g[size_t(j)], b[size_t(j)], b[size_t(i)]}, {feature[size_t(i)], 0, 1, 0}});
+      }
+    }
+    commit(c, filledBefore, mark);
+  }
+
+  // What is left as holes: every dropped walk while a hole side is left unfilled, else none (a walk whose hole sides
+  // are all filled is closed over).
+  std::unordered_set<std::uint64_t> open, closed;
+  for (size_t i = 0; i < hole.size(); ++i) (filled[i] ? closed : open).insert(sideKey(hole[i].a, hole[i].b));
+  if (open.empty()) {
+    dropped_ = 0;
+  } else {
+    for (const std::vector<int>& walk : droppedWalks_) {
+      bool anyClosed = false, anyOpen = false;
+      for (int h : walk) {
+        const std::uint64_t k = sideKey(slotOwner_[h], heDest_[h]);
+        anyClosed = anyClosed || closed.count(k);
+        anyOpen = anyOpen || open.count(k);
+      }
+      if (anyClosed && !anyOpen) --dropped_;
+    }
+  }
+  TMESH_TRACE("quad extraction: " << chains.size() << " holes, " << filledHoles_ << " filled (" << rings.size()
+                                  << " closed), " << open.size() << " hole sides left");
+}
+
+/// Triangles whose own cell is no quad (in a hole, or a walk fill.cpp filled) take the filled quad nearest to their
+/// centroid (corner centroids on the surface, by a uniform grid of their bounding box) when it is nearer than the quad
+/// they have; their corners in its frame are the inverse of its bilinear map (Gauss-Newton, from its centre).
+void Extractor::moveIntoFilledQuads(QuadMesh& qm, const std::vector<char>& inOwnCell) const {
+  const int nFilled = int(filled_.size());
+  if (nFilled == 0) return;
+  auto cornerOf = [&](int q, int k) { return gridPosition(qm.Q(q, k)); }; // (Q still holds grid point indices)
+  auto centreOf = [&](int q) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 4; ++k) c += cornerOf(q, k) / 4;
+    return c;
+  };
+  // Bucket the filled quads' centres; the bucket size is their mean diagonal.
+  std::vector<Eigen::Vector3d> centre(static_cast<size_t>(nFilled));
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+  double size = 0;
+  for (int i = 0; i < nFilled; ++i) {
+    centre[size_t(i)] = centreOf(nq_ + i);
+    lo = lo.cwiseMin(centre[size_t(i)]), hi = hi.cwiseMax(centre[size_t(i)]);
+    size += (cornerOf(nq_ + i, 2) - cornerOf(nq_ + i, 0)).norm() / nFilled;
+  }
+  size = std::max(size, 1e-12 * std::max(1.0, (hi - lo).norm()));
+  auto cellOf = [&](const Eigen::Vector3d& x) {
+    return std::array<long, 3>{long(std::floor((x.x() - lo.x()) / size)), long(std::floor((x.y() - lo.y()) / size)),
+                               long(std::floor((x.z() - lo.z()) / size))};
+  };
+  auto hash = [](const std::array<long, 3>& c) {
+    return std::uint64_t(c[0]) * 73856093u ^ std::uint64_t(c[1]) * 19349663u ^ std::uint64_t(c[2]) * 83492791u;
+  };
+  std::unordered_map<std::uint64_t, std::vector<int>> bucket;
+  for (int i = 0; i < nFilled; ++i) bucket[hash(cellOf(centre[size_t(i)]))].push_back(i);
+  for (int f = 0; f < nF_; ++f) {
+    if (inOwnCell[size_t(f)]) continue;
+    const Eigen::Vector3d x = (mesh_.V.row(mesh_.F(f, 0)) + mesh_.V.row(mesh_.F(f, 1)) + mesh_.V.row(mesh_.F(f, 2)))
+                                  .transpose() / 3;
+    const std::array<long, 3> c = cellOf(x);
+    int best = -1;
+    double bestDistance = qm.triangleQuad[f] >= 0 ? (centreOf(qm.triangleQuad[f]) - x).norm() : INFINITY;
+    for (long dx = -1; dx <= 1; ++dx)
+      for (long dy = -1; dy <= 1; ++dy)
+        for (long dz = -1; dz <= 1; ++dz) {
+          const auto it = bucket.find(hash({c[0] + dx, c[1] + dy, c[2] + dz}));
+          if (it == bucket.end()) continue;
+          for (int i : it->second)
+            if ((centre[size_t(i)] - x).norm() < bestDistance) best = i, bestDistance = (centre[size_t(i)] - x).norm();
+        }
+    if (best < 0) continue;
+    const int q = nq_ + best;
+    Eigen::Vector3d p[4];
+    for (int k = 0; k < 4; ++k) p[k] = cornerOf(q, k);
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d y = mesh_.V.row(mesh_.F(f, k)).transpose();
+      Eigen::Vector2d st(0.5, 0.5);
+      for (int it = 0; it < 8; ++it) {
+        const double s = st.x(), t = st.y();
+        const Eigen::Vector3d b = (1 - s) * (1 - t) * p[0] + s * (1 - t) * p[1] + s * t * p[2] + (1 - s) * t * p[3];
+        Eigen::Matrix<double, 3, 2> J;
+        J.col(0) = (1 - t) * (p[1] - p[0]) + t * (p[2] - p[3]);
+        J.col(1) = (1 - s) * (p[3] - p[0]) + s * (p[2] - p[1]);
+        const Eigen::Matrix2d JtJ = J.transpose() * J;
+        if (std::abs(JtJ.determinant()) < 1e-30) break;
+        st -= JtJ.ldlt().solve(J.transpose() * (b - y));
+      }
+      qm.triangleCornerInQuad.row(3 * f + k) = st.transpose();
+    }
+    qm.triangleQuad[f] = q;
+    qm.triangleQuads[size_t(f)].push_back(q); // (sorted after)
+  }
+}
+
+} // namespace tmesh::qex
