@@ -334,6 +334,13 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
           why = std::to_string(q.droppedCells) + " grid cells of its fine quads are holes";
           break;
         }
+        // Holes closed with quads are repairs too: not more of them than the first (its branch vertices off the grid
+        // are not snapped as the first's are, and the cells around them are such holes).
+        if (q.droppedCells + q.filledHoles > result.quads->droppedCells + result.quads->filledHoles) {
+          why = std::to_string(q.filledHoles) + " holes of its fine quads had to be closed with quads (the first: " +
+                std::to_string(result.quads->filledHoles) + ")";
+          break;
+        }
         al.stats.redundant = p->redundantConstraints;
         for (const SingularPair& pair : al.pairs)
           al.stats.alignedAfter += std::abs(evaluateConstraint(*p, pair.constraint)) < 0.5;

@@ -374,18 +374,20 @@ TEST(HardShapes, BoundaryCornersSharperThanTheFieldStayOnTheGrid) {
 TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
   // A CAD part (corpus angle_block, remeshed): its map has boundary vertices of 360 degrees of parametric angle at
   // non-integer (u, v) (the boundary runs out along an iso-line and back), whose cells the quad extraction left as 8
-  // holes. They are put on grid points by a further pass (param_snapped_vertices): every grid cell is a quad.
+  // holes. They are put on grid points by a further pass (param_snapped_vertices), or the cells around those left
+  // off the grid are closed with quads (the alignment's solve is kept when it needs no more such repairs than the
+  // first): no grid cell is left as a hole.
   const std::string name = "corpus/angle_block.obj";
   if (!fs::exists(tmesh::testing::sharedMeshPath(name)))
     GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath(name) << " (../shared/meshes/corpus)";
   const auto [V, F] = tmesh::testing::readShared(name);
   const LayoutResult r = runPipeline(V, F);
   ASSERT_TRUE(r.param && r.quads && r.tmesh && r.trianglePatches);
-  EXPECT_GT(int(r.stats["param_snapped_vertices"]), 0);
-  EXPECT_TRUE(offGridBranchVertices(r.mesh, r.param->uv, r.param->vertexQuarterIndex).empty());
+  const bool offGrid = !offGridBranchVertices(r.mesh, r.param->uv, r.param->vertexQuarterIndex).empty();
+  EXPECT_TRUE(int(r.stats["param_snapped_vertices"]) > 0 || (offGrid && r.quads->filledHoles > 0));
   EXPECT_EQ(r.param->flippedTriangles, 0);
   EXPECT_EQ(r.quads->droppedCells, 0);
-  EXPECT_EQ(r.quads->defectVertices, 0);
+  if (!offGrid) EXPECT_EQ(r.quads->defectVertices, 0);
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
   // Every triangle in a patch: one of 22567, next to a snapped tip, has its centroid where no trace reaches its
   // cell's centre; it takes the quad of the nearest cell around it that has one.

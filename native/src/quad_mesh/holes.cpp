@@ -24,6 +24,7 @@ std::uint64_t sideKey(int a, int b) { return (std::uint64_t(std::uint32_t(a)) <<
 struct HoleSide {
   int a, b;
   char feature;
+  int slotAtA = -1, slotAtB = -1; ///< for the side of a grid quad: its slots at a (towards b) and at b (towards a)
 };
 
 /// The boundary loops of the triangle mesh, each in the direction that has the surface on its left, with arc length.
@@ -84,7 +85,7 @@ void Extractor::fillHoles() {
     for (int h : faces_[fq]) {
       used.insert(sideKey(slotOwner_[h], heDest_[h]));
       if (heBoundary_[h]) alongBoundary.insert(sideKey(slotOwner_[h], heDest_[h]));
-      sides.push_back({slotOwner_[h], heDest_[h], heFeature_[h]});
+      sides.push_back({slotOwner_[h], heDest_[h], heFeature_[h], h, heTwin_[h]});
     }
   }
   for (const FilledQuad& fq : filled_)
@@ -94,18 +95,33 @@ void Extractor::fillHoles() {
     }
   std::vector<HoleSide> hole;
   for (const HoleSide& s : sides)
-    if (!used.count(sideKey(s.b, s.a)) && !alongBoundary.count(sideKey(s.a, s.b))) hole.push_back({s.b, s.a, s.feature});
+    if (!used.count(sideKey(s.b, s.a)) && !alongBoundary.count(sideKey(s.a, s.b)))
+      hole.push_back({s.b, s.a, s.feature, s.slotAtB, s.slotAtA});
   if (hole.empty()) return;
 
-  // Chains of hole sides: from a corner with no hole side arriving, or closed; a corner with two leaving or arriving
-  // is left alone (which way the hole goes on there is not known).
+  // Chains of hole sides: from a corner with no hole side arriving, or closed. Where two holes meet at a corner (two
+  // sides leave it), the chain goes on along the first one clockwise from where it came in, as a face walk does; a
+  // corner where that is not known (sides of filled quads) is left alone.
   std::unordered_map<int, std::vector<int>> leaving;
   std::unordered_map<int, int> arriving;
   for (int i = 0; i < int(hole.size()); ++i) leaving[hole[i].a].push_back(i), ++arriving[hole[i].b];
-  auto simple = [&](int g) {
-    const auto l = leaving.find(g);
-    const auto a = arriving.find(g);
-    return (l == leaving.end() || l->second.size() == 1) && (a == arriving.end() || a->second == 1);
+  auto next = [&](int i, bool& known) {
+    const auto l = leaving.find(hole[size_t(i)].b);
+    if (l == leaving.end()) return -1;
+    if (l->second.size() == 1) return l->second.front();
+    const int in = hole[size_t(i)].slotAtB;
+    int best = -1, bestTurn = 0;
+    for (int j : l->second) {
+      const int out = hole[size_t(j)].slotAtA;
+      if (in < 0 || out < 0 || slotOwner_[in] != slotOwner_[out]) {
+        known = false;
+        return l->second.front();
+      }
+      const GridVertex& gv = grid_[slotOwner_[in]];
+      const int turn = ((in - out) % gv.slotCount + gv.slotCount) % gv.slotCount; // clockwise steps from in to out
+      if (best < 0 || turn < bestTurn) best = j, bestTurn = turn;
+    }
+    return best;
   };
   std::vector<char> taken(hole.size(), 0), filled(hole.size(), 0);
   struct Chain {
@@ -118,9 +134,7 @@ void Extractor::fillHoles() {
     for (int i = i0; i >= 0 && !taken[size_t(i)];) {
       taken[size_t(i)] = 1;
       c.sides.push_back(i);
-      c.simple = c.simple && simple(hole[size_t(i)].a) && simple(hole[size_t(i)].b);
-      const auto l = leaving.find(hole[size_t(i)].b);
-      i = l == leaving.end() ? -1 : l->second.front();
+      i = next(i, c.simple);
       if (i == i0) c.closed = true;
     }
     chains.push_back(std::move(c));
@@ -311,6 +325,98 @@ void Extractor::fillHoles() {
     for (double at : spread(loop0, s1, span, m)) g.push_back(boundaryPoint(loop0, at)), feature.push_back(1);
     fillPolygon(g, feature, pinched ? n : -1);
     commit(c, filledBefore, mark);
+  }
+
+  // Bands: the other open chains with both ends on the boundary bound holes with several of them (a band of cut cells
+  // from one boundary loop to another: two chains and a boundary piece at each end). From the last corner of a chain
+  // the boundary leads, surface on the left, to the next quad corner on it; where that is the first corner of another
+  // chain, the hole goes on along that one. A cycle of chains and the boundary pieces between them is filled like a
+  // strip; each piece gets points about a chain side apart (and its corners), one more on the longest for parity.
+  {
+    struct End {
+      int loop = -1;
+      double s = 0;
+    };
+    const int nc = int(chains.size());
+    std::vector<End> from(static_cast<size_t>(nc)), to(static_cast<size_t>(nc));
+    std::vector<char> candidate(static_cast<size_t>(nc), 0);
+    for (int k = 0; k < nc; ++k) {
+      const Chain& c = chains[size_t(k)];
+      if (c.closed || !c.simple || filled[size_t(c.sides.front())]) continue;
+      End& a = from[size_t(k)];
+      End& b = to[size_t(k)];
+      candidate[size_t(k)] = onBoundary(hole[size_t(c.sides.front())].a, a.loop, a.s) &&
+                             onBoundary(hole[size_t(c.sides.back())].b, b.loop, b.s) && bl.usable[size_t(a.loop)] &&
+                             bl.usable[size_t(b.loop)];
+    }
+    // The chain the boundary leads to from the end of chain k, and how far (-1: none, another quad corner is first).
+    auto successor = [&](int k, double& distance) {
+      const End& e = to[size_t(k)];
+      const double total = bl.length[size_t(e.loop)].back(), eps = 1e-9 * total;
+      int best = -1;
+      distance = INFINITY;
+      for (int j = 0; j < nc; ++j) {
+        if (!candidate[size_t(j)] || from[size_t(j)].loop != e.loop) continue;
+        double d = wrap(from[size_t(j)].s - e.s, total);
+        if (d < eps || d > total - eps) d = j == k ? total : 0;
+        if (d < distance) distance = d, best = j;
+      }
+      for (double s : cornersOnLoop[size_t(e.loop)]) {
+        const double d = wrap(s - e.s, total);
+        if (d > eps && d < total - eps && d < distance - eps) return -1;
+      }
+      return best;
+    };
+    std::vector<char> seen(static_cast<size_t>(nc), 0);
+    for (int k0 = 0; k0 < nc; ++k0) {
+      if (!candidate[size_t(k0)] || seen[size_t(k0)]) continue;
+      std::vector<int> cycle;
+      std::vector<double> gap;
+      int k = k0;
+      while (k >= 0 && !seen[size_t(k)]) {
+        seen[size_t(k)] = 1;
+        cycle.push_back(k);
+        double d = 0;
+        k = successor(k, d);
+        gap.push_back(d);
+      }
+      if (k != k0 || cycle.size() < 2) continue;
+      double side = 0;
+      int sides = 0;
+      for (int j : cycle)
+        for (int i : chains[size_t(j)].sides)
+          side += (gridPosition(hole[size_t(i)].b) - gridPosition(hole[size_t(i)].a)).norm(), ++sides;
+      side /= std::max(sides, 1);
+      std::vector<int> points(cycle.size(), 0);
+      int corners = 0, longest = -1;
+      for (size_t j = 0; j < cycle.size(); ++j) {
+        if (gap[j] <= 0) continue;
+        const End& e = to[size_t(cycle[j])];
+        const int atCorners = int(cornersIn(e.loop, e.s, gap[j]).size());
+        points[j] = std::max(atCorners, int(std::lround(gap[j] / std::max(side, 1e-300))) - 1);
+        if (longest < 0 || gap[j] > gap[size_t(longest)]) longest = int(j);
+        corners += points[j] + 1; // its points and the chain's last corner
+      }
+      if ((sides + corners) % 2 != 0) {
+        if (longest < 0) continue;
+        ++points[size_t(longest)];
+      }
+      const size_t filledBefore = filled_.size(), mark = boundaryPoints_.size();
+      std::vector<int> g;
+      std::vector<char> feature;
+      for (size_t j = 0; j < cycle.size(); ++j) {
+        const Chain& c = chains[size_t(cycle[j])];
+        for (int i : c.sides) g.push_back(hole[size_t(i)].a), feature.push_back(hole[size_t(i)].feature);
+        if (gap[j] <= 0) continue;
+        g.push_back(hole[size_t(c.sides.back())].b), feature.push_back(1);
+        const End& e = to[size_t(cycle[j])];
+        for (double at : spread(e.loop, e.s, gap[j], points[j])) g.push_back(boundaryPoint(e.loop, at)), feature.push_back(1);
+      }
+      fillPolygon(g, feature);
+      Chain all;
+      for (int j : cycle) all.sides.insert(all.sides.end(), chains[size_t(j)].sides.begin(), chains[size_t(j)].sides.end());
+      commit(all, filledBefore, mark);
+    }
   }
 
   // Rings: a boundary loop with no quad corner is inside the nearest closed chain (by the mean distance of its corners
