@@ -169,7 +169,11 @@ struct Centre {
   Xf xf;
 };
 
+class HoleFiller;
+
 class Extractor {
+  friend class HoleFiller; // holes.cpp: fillHoles' steps
+
 public:
   Extractor(const Mesh& mesh, const Parametrization& param, const Features& features,
             const ProgressCallback& progress)
