@@ -109,6 +109,28 @@ void addPartSeconds(const std::vector<ComponentPart>& parts, nlohmann::ordered_j
   }
 }
 
+/// One part at the whole mesh's scale (options); when that fails and `mayRescale`, and the part's own automatic edge
+/// length is less than half of it (a stray sliver triangle beside the rest: remeshed at the whole mesh's length it is
+/// a strip narrower than the grid), once more at its own scale, with a warning.
+LayoutResult layOutPart(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options, bool mayRescale,
+                        const RowMatrixXi& edges, const ProgressCallback& progress) {
+  try {
+    return runPipeline(V, F, options, edges, progress);
+  } catch (const AlgorithmFailure& e) {
+    if (!mayRescale) throw;
+    MeshOptions own = options.mesh;
+    own.remeshEdgeLength = 0;
+    const double length = detail::automaticRemeshEdgeLength(buildMesh(V, F, own), own);
+    if (!(length < 0.5 * options.mesh.remeshEdgeLength)) throw;
+    PipelineOptions rescaled = options;
+    rescaled.mesh.remeshEdgeLength = 0;
+    LayoutResult r = runPipeline(V, F, rescaled, edges, progress);
+    r.warnings.push_back(std::string("at the whole mesh's edge length (") + std::to_string(options.mesh.remeshEdgeLength) +
+                         ") this part failed (" + e.what() + "); it was laid out at its own scale");
+    return r;
+  }
+}
+
 /// Lays out each edge-connected component of result.mesh on its own (in parallel, one part per core) and merges the
 /// parts (detail::mergeParts). A part that fails is a warning; only when every part fails is the first part's error
 /// thrown.
@@ -128,8 +150,10 @@ LayoutResult layOutComponents(LayoutResult whole, const PipelineOptions& options
     partOptions.mesh.remeshEdgeLength = detail::automaticRemeshEdgeLength(whole.mesh, options.mesh);
   forEachPart(components.size(), std::max(1u, std::thread::hardware_concurrency()), progress,
               [&](size_t i, const ProgressCallback& partProgress) {
-                runPart(parts[i], failures[i],
-                        [&] { return runPipeline(V[i], F[i], partOptions, edges[i], partProgress); });
+                runPart(parts[i], failures[i], [&] {
+                  return layOutPart(V[i], F[i], partOptions, options.mesh.remeshEdgeLength == 0, edges[i],
+                                    partProgress);
+                });
               });
   whole.parts = std::move(parts);
   rethrowIfNoPartLaidOut(whole.parts, failures);

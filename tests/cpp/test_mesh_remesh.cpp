@@ -237,6 +237,29 @@ TEST(Remesh, LoosePartsAreRemeshedAtTheWholeMeshScale) {
   expectInvalid([&] { runPipeline(V, F, bad); }, "remeshEdgeLength");
 }
 
+TEST(Remesh, ASliverPartThatFailsAtTheWholeMeshScaleIsLaidOutAtItsOwn) {
+  // The needle cube and a stray sliver triangle (angles 180, 0.008 and 0.001 degrees: the corpus office_chair has
+  // four such parts). At the cube's edge length its copy is a strip narrower than the grid and folds at every unit;
+  // at its own scale it gets a layout, with a warning, and every triangle is in a patch.
+  auto [V, F] = fanCube(40);
+  const LayoutResult cube = runPipeline(V, F, upTo(Stage::Field));
+  ASSERT_TRUE(cube.refinement && cube.refinement->remeshed);
+  const double L = cube.refinement->edgeLength; // the sliver as long as office_chair's against its whole mesh
+  const Eigen::Index n = V.rows();
+  V.conservativeResize(n + 3, 3);
+  V.row(n) << 5, 0, 0;
+  V.row(n + 1) << 5 + 2.1095 * L, 0, 0;
+  V.row(n + 2) << 5 + 1.8857 * L, 0.0000318 * L, 0;
+  F.conservativeResize(F.rows() + 1, 3);
+  F.row(F.rows() - 1) << int(n), int(n) + 1, int(n) + 2;
+  const LayoutResult r = runPipeline(V, F, PipelineOptions{});
+  ASSERT_EQ(r.parts.size(), 2u);
+  ASSERT_TRUE(r.parts[0].result && r.parts[1].result) << r.parts[1].error;
+  EXPECT_TRUE(hasWarning(*r.parts[1].result, "it was laid out at its own scale"));
+  ASSERT_TRUE(r.trianglePatches.has_value());
+  for (Eigen::Index f = 0; f < r.trianglePatches->patch.size(); ++f) EXPECT_GE(r.trianglePatches->patch[f], 0);
+}
+
 TEST(Remesh, PolicyNamesRoundTrip) {
   for (RemeshPolicy p : {RemeshPolicy::Auto, RemeshPolicy::Always, RemeshPolicy::Never})
     EXPECT_EQ(parseRemeshPolicy(remeshPolicyName(p)), p);
