@@ -265,7 +265,7 @@ void Extractor::fillQuads(QuadMesh& qm) const {
   for (size_t i = 0; i < filled_.size(); ++i) {
     const int q = nq_ + int(i);
     qm.isFilledQuad[size_t(q)] = 1;
-    qm.quadFace[q] = triangleOf(filled_[i].g[0]);
+    qm.quadFace[q] = cornerBarycentric(filled_[i].g[0]).first;
     qm.quadCell.row(q).setZero();
     for (int k = 0; k < 4; ++k) {
       qm.Q(q, k) = filled_[i].g[k];
@@ -356,10 +356,9 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
   }
 }
 
-// Vertices: only grid points that are quad corners, positions by barycentric interpolation; then the boundary points
-// of holes.cpp that are quad corners.
+// Vertices: only grid points that are quad corners (and the boundary points of holes.cpp that are), positions by
+// barycentric interpolation.
 void Extractor::fillVertices(QuadMesh& qm) const {
-  const int nGrid = int(grid_.size());
   std::vector<int> newIndex(grid_.size() + boundaryPoints_.size(), -1);
   int nv = 0;
   for (int q = 0; q < int(qm.Q.rows()); ++q)
@@ -372,25 +371,12 @@ void Extractor::fillVertices(QuadMesh& qm) const {
   qm.vertexFace.resize(nv);
   qm.vertexBary.resize(nv, 3);
   for (int g = 0; g < int(newIndex.size()); ++g) {
-    int ni = newIndex[size_t(g)];
+    const int ni = newIndex[size_t(g)];
     if (ni < 0) continue;
-    Eigen::Vector3d bary;
-    int f = -1;
-    if (g >= nGrid) {
-      const BoundaryPoint& b = boundaryPoints_[size_t(g - nGrid)];
-      f = b.f, bary = b.bary;
-    } else {
-      const Loc& L = grid_[g].loc;
-      f = L.f;
-      double area = double(orient(corner(f, 0), corner(f, 1), corner(f, 2)));
-      for (int k = 0; k < 3; ++k) bary[k] = double(orient(corner(f, k + 1), corner(f, k + 2), L.p)) / area;
-      if (L.cls == 2) bary = Eigen::Vector3d::Unit(L.idx);
-    }
+    const auto [f, bary] = cornerBarycentric(g);
     qm.vertexFace[ni] = f;
     qm.vertexBary.row(ni) = bary.transpose();
-    Eigen::RowVector3d x = Eigen::RowVector3d::Zero();
-    for (int k = 0; k < 3; ++k) x += bary[k] * mesh_.V.row(mesh_.F(f, k));
-    qm.V.row(ni) = x;
+    qm.V.row(ni) = gridPosition(g).transpose();
   }
 }
 

@@ -32,6 +32,7 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace tmesh::qex {
@@ -258,7 +259,7 @@ private:
   void walkFaces();
   bool fillWalk(const std::vector<int>& path);
   bool fillPolygon(const std::vector<int>& g, const std::vector<char>& sideFeature, int pinch = -1);
-  int triangleOf(int g) const;
+  std::pair<int, Eigen::Vector3d> cornerBarycentric(int g) const;
   void fillHoles();
   bool fillTipWalk(std::vector<int> path);
   Eigen::Vector3d gridPosition(int g) const;

@@ -6,26 +6,27 @@
 
 namespace tmesh::qex {
 
-/// Position on the surface of quad corner g (a grid point: barycentric in the triangle of its location; a boundary
-/// point of holes.cpp: its own barycentric coordinates).
-Eigen::Vector3d Extractor::gridPosition(int g) const {
-  Eigen::Vector3d x = Eigen::Vector3d::Zero();
+/// The triangle holding quad corner g and g's barycentric coordinates in it (a grid point: from its location; a
+/// boundary point of holes.cpp: its own).
+std::pair<int, Eigen::Vector3d> Extractor::cornerBarycentric(int g) const {
   if (g >= int(grid_.size())) {
     const BoundaryPoint& b = boundaryPoints_[size_t(g) - grid_.size()];
-    for (int k = 0; k < 3; ++k) x += b.bary[k] * mesh_.V.row(mesh_.F(b.f, k)).transpose();
-    return x;
+    return {b.f, b.bary};
   }
   const Loc& L = grid_[g].loc;
-  if (L.cls == 2) return mesh_.V.row(mesh_.F(L.f, L.idx)).transpose();
+  if (L.cls == 2) return {L.f, Eigen::Vector3d::Unit(L.idx)};
   const double area = double(orient(corner(L.f, 0), corner(L.f, 1), corner(L.f, 2)));
-  for (int k = 0; k < 3; ++k)
-    x += double(orient(corner(L.f, k + 1), corner(L.f, k + 2), L.p)) / area * mesh_.V.row(mesh_.F(L.f, k)).transpose();
-  return x;
+  Eigen::Vector3d bary;
+  for (int k = 0; k < 3; ++k) bary[k] = double(orient(corner(L.f, k + 1), corner(L.f, k + 2), L.p)) / area;
+  return {L.f, bary};
 }
 
-/// The triangle holding quad corner g.
-int Extractor::triangleOf(int g) const {
-  return g >= int(grid_.size()) ? boundaryPoints_[size_t(g) - grid_.size()].f : grid_[g].loc.f;
+/// Position on the surface of quad corner g.
+Eigen::Vector3d Extractor::gridPosition(int g) const {
+  const auto [f, bary] = cornerBarycentric(g);
+  Eigen::Vector3d x = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 3; ++k) x += bary[k] * mesh_.V.row(mesh_.F(f, k)).transpose();
+  return x;
 }
 
 /// A closed walk of 2 m > 4 half-edges, every corner a quad corner, turns by 2 m quarter turns: it bounds a disk around
