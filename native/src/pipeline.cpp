@@ -220,10 +220,15 @@ std::string emptyQuadsMessage(const QuadMesh& quads) {
 /// fails) and later stages need the quads, the last resort is a finer grid: the unit is halved (four times the fine
 /// quads) and the chain runs again, with a warning, at most twice and while the finer grid stays small enough that
 /// the chain's solves take seconds, not minutes (kLastResortMaxFineQuads: fandisk has 5k fine quads, joint 20k).
-/// Returns the options the final parametrization ran with (the later solves use them too).
-constexpr int kMaxHalvings = 2;
+/// `finerGrids` bounds the halvings and says whether a finer grid may run the whole chain again or only its best
+/// attempt. Returns the options the final parametrization ran with (the later solves use them too).
+struct FinerGrids {
+  int halvings = 2;
+  bool wholeChain = true;
+};
+constexpr FinerGrids kFinerGrids{};
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
-                                          const ProgressCallback& progress, int maxHalvings = kMaxHalvings) {
+                                          const ProgressCallback& progress, FinerGrids finerGrids = kFinerGrids) {
   constexpr double kLastResortMaxFineQuads = 1e5;
   ParametrizationOptions used = options;
   bool chained = false; // result.param is this call's chain (or a finer grid of it)
@@ -233,7 +238,7 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
       // A finer grid repeats the chain's best attempt first (the continuous map of a cone placement is the same at
       // every unit; the finer grid is for its rounding), the whole chain only where that is not fold-free.
       result.param = chained ? solveAgainOnFinerGrid(result.mesh, *result.features, *result.field, used,
-                                                     *result.param, progress)
+                                                     *result.param, progress, finerGrids.wholeChain)
                              : computeParametrization(result.mesh, *result.features, *result.field, used, progress);
       chained = true;
       const std::vector<int> flipped = flippedTriangles(result.mesh, result.param->uv);
@@ -250,7 +255,7 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
     result.quads.reset();
     ParametrizationOptions finer = used;
     finer.unitInEdgeLengths *= 0.5;
-    const bool fits = int(until) > int(Stage::Param) && halving < maxHalvings &&
+    const bool fits = int(until) > int(Stage::Param) && halving < finerGrids.halvings &&
                       estimateFineQuads(result.mesh, finer) <= kLastResortMaxFineQuads;
     if (!fits) {
       if (int(until) > int(Stage::Param) || !result.param) throw AlgorithmFailure(failure);
@@ -654,8 +659,8 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
 /// field without them is smooth. Returns the options the parametrization ran with, or nullopt when there was nothing
 /// to give up (the caller rethrows `failure`); a failure without them propagates.
 std::optional<ParametrizationOptions> solveWithoutFeatures(LayoutResult& result, const PipelineOptions& options,
-                                                           Stage until, const ProgressCallback& progress, int halvings,
-                                                           const std::string& failure) {
+                                                           Stage until, const ProgressCallback& progress,
+                                                           FinerGrids finerGrids, const std::string& failure) {
   const size_t curves = result.features ? result.features->featureEdges.size() : 0;
   const auto ridges = result.features ? std::count(result.features->isSalient.begin(),
                                                    result.features->isSalient.end(), 1) : 0;
@@ -676,7 +681,7 @@ std::optional<ParametrizationOptions> solveWithoutFeatures(LayoutResult& result,
   stats["salient_vertices"] = 0;
   stats["singularities"] = result.field->singularities.size();
   stats["index_sum"] = result.field->indexSum;
-  return runParametrization(result, options.param, until, progress, halvings);
+  return runParametrization(result, options.param, until, progress, finerGrids);
 }
 
 LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
@@ -746,20 +751,23 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     StageTimer timer(seconds, "param");
     const bool mayRetry = mayRetryRemeshed(result, options, until);
     // A coarse mesh refined by midpoints keeps the shapes of its triangles at every level (the needles of an n-gon
-    // fill or of a cone's apex fan): a finer grid over them does not help where a remeshed copy does. The remeshed
-    // copy of a failed layout is the last resort itself: one attempt chain, no finer grids (perturbed casting: 290 s
-    // of them, still folded), unless the first layout had none (`finerGrids`).
+    // fill or of a cone's apex fan): a finer grid over them rarely helps where a remeshed copy does, but the copy
+    // cuts the creases of a facetted surface (the corpus fox: 1.4% of its area lost). It gets the chain's best attempt
+    // on one finer grid (small, so cheap; the fox is clean there), not the whole chain again. The remeshed copy of a
+    // failed layout is the last resort itself: one attempt chain, no finer grids (perturbed casting: 290 s of them,
+    // still folded), unless the first layout had none (`finerGrids`).
     const bool refinedCoarse = result.refinement && result.refinement->levels > 0;
-    const int halvings =
-        (mayRetry && refinedCoarse) || (!remeshReason.empty() && !finerGrids) ? 0 : kMaxHalvings;
+    const FinerGrids grids = mayRetry && refinedCoarse                  ? FinerGrids{1, false}
+                             : !remeshReason.empty() && !finerGrids ? FinerGrids{0, false}
+                                                                    : kFinerGrids;
     std::string failure;
     try {
-      effective.param = runParametrization(result, options.param, until, progress, halvings);
+      effective.param = runParametrization(result, options.param, until, progress, grids);
     } catch (const AlgorithmFailure& e) {
       if (mayRetry) {
         failure = e.what();
       } else if (std::optional<ParametrizationOptions> used =
-                     mayGiveUpFeatures ? solveWithoutFeatures(result, options, until, progress, halvings, e.what())
+                     mayGiveUpFeatures ? solveWithoutFeatures(result, options, until, progress, grids, e.what())
                                        : std::nullopt) {
         effective.param = *used;
       } else {

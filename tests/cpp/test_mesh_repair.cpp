@@ -397,6 +397,32 @@ TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
   EXPECT_EQ(uncovered, 0);
 }
 
+TEST(HardShapes, FacettedCoarseMeshKeepsItsShapeOnAFinerGrid) {
+  // Corpus fox (622 triangles of a low-poly model, refined once into 2488): every attempt at unit 1 ends with a few
+  // flipped triangles. Its remeshed copy cuts the creases between the facets (1.4% of the area lost); the chain's
+  // best attempt on one finer grid is clean, so the layout keeps the refined triangles, whose surface is the input's.
+  const std::string name = "corpus/fox.obj";
+  if (!fs::exists(tmesh::testing::sharedMeshPath(name)))
+    GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath(name) << " (../shared/meshes/corpus)";
+  const auto [V, F] = tmesh::testing::readShared(name);
+  LayoutResult r;
+  ASSERT_NO_THROW(r = runPipeline(V, F));
+  ASSERT_TRUE(r.refinement && r.param && r.quads && r.tmesh && r.trianglePatches);
+  EXPECT_FALSE(r.refinement->remeshed);
+  EXPECT_EQ(r.refinement->levels, 1);
+  EXPECT_LT(r.unitInEdgeLengths, 1.0);
+  double area = 0;
+  for (int f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    area += 0.5 * (b - a).cross(c - a).norm();
+  }
+  EXPECT_NEAR(r.mesh.stats.area, area, 1e-9 * area);
+  EXPECT_EQ(r.param->flippedTriangles, 0);
+  EXPECT_EQ(r.quads->droppedCells, 0);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  for (int f = 0; f < r.mesh.numFaces(); ++f) ASSERT_GE(r.trianglePatches->patch[f], 0) << "triangle " << f;
+}
+
 TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshIsClean) {
   // Corpus non_manif_hole (755 triangles, refined once into 3020): the first layout goes without finer grids
   // (midpoints keep its needles) and folds or leaves holes (closed with quads); its remeshed copy is clean as fine as

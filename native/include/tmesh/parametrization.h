@@ -252,11 +252,11 @@ Parametrization solveWithConstraints(const Mesh& mesh, const Features& features,
 /// Solves again with the cone placement of `previous` (its setup: cones moved onto features or not, fold moves,
 /// merges) at `options`' unit, with release passes from scratch: the finer grid of a chain that ended flipped
 /// repeats its best attempt first (one solve in `attempts`, named "finer grid"). Where that is not fold-free (integral
-/// and without flipped or degenerate triangles), computeParametrization runs at this unit too and the better of the
-/// two is returned (the chain on a tie).
+/// and without flipped or degenerate triangles) and `wholeChain`, computeParametrization runs at this unit too and the
+/// better of the two is returned (the chain on a tie).
 Parametrization solveAgainOnFinerGrid(const Mesh& mesh, const Features& features, const CrossField& field,
                                       const ParametrizationOptions& options, const Parametrization& previous,
-                                      const ProgressCallback& progress = {});
+                                      const ProgressCallback& progress = {}, bool wholeChain = true);
 
 /// Max over interior edges of |uv_B - (R uv_A + t)| relative to the parametric extent (seamlessness residual).
 double seamResidual(const Mesh& mesh, const Parametrization& param);

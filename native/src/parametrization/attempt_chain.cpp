@@ -250,7 +250,7 @@ Parametrization computeParametrization(const Mesh& mesh, const Features& feature
 
 Parametrization solveAgainOnFinerGrid(const Mesh& mesh, const Features& features, const CrossField& field,
                                       const ParametrizationOptions& options, const Parametrization& previous,
-                                      const ProgressCallback& progress) {
+                                      const ProgressCallback& progress, bool wholeChain) {
   const auto t0 = Clock::now();
   ParametrizationOptions o = options;
   validate(o);
@@ -266,7 +266,7 @@ Parametrization solveAgainOnFinerGrid(const Mesh& mesh, const Features& features
   traceAttempt("finer grid", mesh, o, p.attempts.front());
   // Not fold-free: the whole chain at this unit too (the perturbed casting of the robustness tests is clean only so),
   // the better of the two kept.
-  if (foldFreeKey(p) != std::make_pair(0, 0)) {
+  if (wholeChain && foldFreeKey(p) != std::make_pair(0, 0)) {
     Parametrization chain = computeParametrization(mesh, features, field, options, progress);
     if (foldFreeKey(chain) <= foldFreeKey(p)) return chain;
   }
