@@ -10,6 +10,9 @@
 #include <algorithm>
 #include <chrono>
 #include <climits>
+#include <cmath>
+#include <iomanip>
+#include <sstream>
 #include <atomic>
 #include <exception>
 #include <functional>
@@ -222,16 +225,20 @@ std::string emptyQuadsMessage(const QuadMesh& quads) {
 /// the chain's solves take seconds, not minutes (kLastResortMaxFineQuads: fandisk has 5k fine quads, joint 20k).
 /// `finerGrids` bounds the halvings and says whether a finer grid may run the whole chain again or only its best
 /// attempt. Returns the options the final parametrization ran with (the later solves use them too).
+/// `fromPrevious`: result.param is a chain's best attempt at `options`' unit that ended flipped, and the first solve is
+/// it on the finer grid.
 struct FinerGrids {
   int halvings = 2;
   bool wholeChain = true;
+  bool fromPrevious = false;
 };
 constexpr FinerGrids kFinerGrids{};
+constexpr double kLastResortMaxFineQuads = 1e5;
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
                                           const ProgressCallback& progress, FinerGrids finerGrids = kFinerGrids) {
-  constexpr double kLastResortMaxFineQuads = 1e5;
   ParametrizationOptions used = options;
-  bool chained = false; // result.param is this call's chain (or a finer grid of it)
+  bool chained = finerGrids.fromPrevious && result.param; // result.param is this call's chain (or a finer grid of it)
+  if (chained) used.unitInEdgeLengths *= 0.5;
   for (int halving = 0;; ++halving) {
     std::string failure;
     try {
@@ -650,6 +657,44 @@ std::optional<LayoutResult> layOutRemeshed(const RowMatrixXd& V, const RowMatrix
   return std::nullopt;
 }
 
+/// A remeshed copy that changes the area by more than this share of it is not the caller's surface.
+constexpr double kMaxRemeshedAreaChange = 0.01;
+
+/// After a coarse mesh refined by midpoints failed (`failure`) and was laid out again remeshed (`retry`, nullopt when
+/// that failed too): where the copy failed or lost the surface (its area off by more than kMaxRemeshedAreaChange: it
+/// cuts the creases of a facetted model, the corpus fox lost 1.4%), the refined chain's best attempt is solved once
+/// more on a finer grid (small, so cheap; midpoints keep needles, so no finer grid ran before). Returns the options it
+/// ran with when that is clean (result holds its parametrization and quads), with a warning; otherwise nullopt.
+std::optional<ParametrizationOptions> solveRefinedOnFinerGrid(LayoutResult& result,
+                                                              const std::optional<LayoutResult>& retry,
+                                                              const ParametrizationOptions& options, Stage until,
+                                                              const ProgressCallback& progress,
+                                                              const std::string& failure) {
+  const double area = result.mesh.stats.area;
+  const double change = retry ? std::abs(retry->mesh.stats.area - area) / area : 1.0;
+  if (!result.param || change <= kMaxRemeshedAreaChange) return std::nullopt;
+  ParametrizationOptions finer = options;
+  finer.unitInEdgeLengths *= 0.5;
+  if (estimateFineQuads(result.mesh, finer) > kLastResortMaxFineQuads) return std::nullopt;
+  TMESH_TRACE("finer grid for the refined triangles: the remeshed copy "
+              << (retry ? "changed the area by " + std::to_string(100 * change) + "%" : std::string("failed")));
+  try {
+    const ParametrizationOptions used =
+        runParametrization(result, options, until, progress, FinerGrids{0, false, true});
+    std::ostringstream why;
+    why << failure << "; a remeshed copy ";
+    if (retry)
+      why << "changed the surface's area by " << std::setprecision(2) << 100 * change << "% and was not kept";
+    else
+      why << "failed too";
+    why << ": the refined triangles were solved again on a finer grid (unit " << used.unitInEdgeLengths << ")";
+    result.warnings.push_back(why.str());
+    return used;
+  } catch (const AlgorithmFailure&) {
+    return std::nullopt;
+  }
+}
+
 /// The last resort of a parametrization that failed (`failure`) with features, on a mesh that is not laid out again
 /// remeshed (it is the remeshed copy, or it may not be remeshed): the features, the field and the parametrization again
 /// on the same triangles with no feature curve (sharp and user-marked edges) and no salient ridge, the field following
@@ -751,15 +796,12 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     StageTimer timer(seconds, "param");
     const bool mayRetry = mayRetryRemeshed(result, options, until);
     // A coarse mesh refined by midpoints keeps the shapes of its triangles at every level (the needles of an n-gon
-    // fill or of a cone's apex fan): a finer grid over them rarely helps where a remeshed copy does, but the copy
-    // cuts the creases of a facetted surface (the corpus fox: 1.4% of its area lost). It gets the chain's best attempt
-    // on one finer grid (small, so cheap; the fox is clean there), not the whole chain again. The remeshed copy of a
-    // failed layout is the last resort itself: one attempt chain, no finer grids (perturbed casting: 290 s of them,
-    // still folded), unless the first layout had none (`finerGrids`).
+    // fill or of a cone's apex fan): a finer grid over them does not help where a remeshed copy does. The remeshed
+    // copy of a failed layout is the last resort itself: one attempt chain, no finer grids (perturbed casting: 290 s
+    // of them, still folded), unless the first layout had none (`finerGrids`).
     const bool refinedCoarse = result.refinement && result.refinement->levels > 0;
-    const FinerGrids grids = mayRetry && refinedCoarse                  ? FinerGrids{1, false}
-                             : !remeshReason.empty() && !finerGrids ? FinerGrids{0, false}
-                                                                    : kFinerGrids;
+    const FinerGrids grids =
+        (mayRetry && refinedCoarse) || (!remeshReason.empty() && !finerGrids) ? FinerGrids{0} : kFinerGrids;
     std::string failure;
     try {
       effective.param = runParametrization(result, options.param, until, progress, grids);
@@ -780,8 +822,16 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     if (mayRetry && (!failure.empty() || result.quads->droppedCells > 0 ||
                      (refinedCoarse && result.quads->filledHoles > 0))) {
       timer.stop();
-      if (std::optional<LayoutResult> retry =
-              layOutRemeshed(V, F, options, userFeatureEdges, progress, failure, result)) {
+      std::optional<LayoutResult> retry = layOutRemeshed(V, F, options, userFeatureEdges, progress, failure, result);
+      if (refinedCoarse && !failure.empty()) {
+        if (std::optional<ParametrizationOptions> used =
+                solveRefinedOnFinerGrid(result, retry, options.param, until, progress, failure)) {
+          effective.param = *used;
+          failure.clear();
+          retry.reset();
+        }
+      }
+      if (retry) {
         const double before = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() -
                               retry->stats["seconds"]["total"].get<double>();
         retry->stats["seconds"]["before_remesh"] = before;

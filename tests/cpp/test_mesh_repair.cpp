@@ -411,6 +411,7 @@ TEST(HardShapes, FacettedCoarseMeshKeepsItsShapeOnAFinerGrid) {
   EXPECT_FALSE(r.refinement->remeshed);
   EXPECT_EQ(r.refinement->levels, 1);
   EXPECT_LT(r.unitInEdgeLengths, 1.0);
+  EXPECT_TRUE(hasWarning(r.warnings, "the refined triangles were solved again on a finer grid"));
   double area = 0;
   for (int f = 0; f < F.rows(); ++f) {
     const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
