@@ -9,6 +9,7 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Polygon_mesh_processing/remesh.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/boost/graph/Euler_operations.h>
 
 #include <algorithm>
 #include <cmath>
@@ -53,6 +54,37 @@ std::vector<int> nearestInputFaces(const SurfaceMesh& input, const SurfaceMesh& 
   return origin;
 }
 
+/// Collapses the edges shorter than `minLength` that the remeshing kept: the ones between two protected corners (the
+/// corpus gear_small has near-coincident corners 1e-8 apart, the remeshed copy edges of 6e-10 where the target is
+/// 5e-4), which no map can follow (their triangles end flipped or degenerate). A collapse keeps the constrained flag of
+/// the edge it merges away and the corner flag of either end. Returns the number of edges collapsed.
+template <typename ConstrainedMap, typename CornerMap>
+int collapseTinyEdges(SurfaceMesh& sm, ConstrainedMap& isConstrained, CornerMap& isCorner, double minLength) {
+  const double min2 = minLength * minLength;
+  const auto length2 = [&](SurfaceMesh::Edge_index e) {
+    return CGAL::squared_distance(sm.point(sm.vertex(e, 0)), sm.point(sm.vertex(e, 1)));
+  };
+  int collapsed = 0;
+  for (bool again = true; again;) {
+    again = false;
+    std::vector<std::pair<double, SurfaceMesh::Edge_index>> tiny;
+    for (auto e : sm.edges())
+      if (length2(e) < min2) tiny.emplace_back(length2(e), e);
+    std::sort(tiny.begin(), tiny.end());
+    for (const auto& [l2, e] : tiny) {
+      if (sm.is_removed(e) || length2(e) >= min2 || !CGAL::Euler::does_satisfy_link_condition(e, sm)) continue;
+      const auto h = sm.halfedge(e);
+      for (const auto g : {h, sm.opposite(h)}) // prev(g)'s edge is merged into next(g)'s
+        if (!sm.is_border(g) && isConstrained[sm.edge(sm.prev(g))]) isConstrained[sm.edge(sm.next(g))] = true;
+      const bool corner = isCorner[sm.source(h)] || isCorner[sm.target(h)];
+      isCorner[CGAL::Euler::collapse_edge(e, sm)] = corner;
+      ++collapsed;
+      again = true;
+    }
+  }
+  return collapsed;
+}
+
 } // namespace
 
 double sliverShare(const RowMatrixXd& V, const RowMatrixXi& F, double angleDegrees) {
@@ -92,6 +124,8 @@ RemeshedMesh remeshIsotropic(const RowMatrixXd& V, const RowMatrixXi& F,
                                .vertex_is_constrained_map(isCorner)
                                .protect_constraints(false)
                                .relax_constraints(true));
+  // A thousandth of the target length is a point at the layout's scale.
+  collapseTinyEdges(sm, isConstrained, isCorner, 1e-3 * edgeLength);
   sm.collect_garbage();
 
   RemeshedMesh out;

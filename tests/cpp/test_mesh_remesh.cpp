@@ -150,6 +150,34 @@ TEST(Remesh, SliverBoxIsRemeshedOnItsSurfaceWithEdgesAndCornersKept) {
   EXPECT_TRUE(warned);
 }
 
+TEST(Remesh, NearCoincidentCornersAreMergedByTheRemeshing) {
+  // A unit square fanned from its centre, its outline and a diagonal constrained and every outline vertex a corner,
+  // with the diagonal's corner repeated 1e-9 away along the bottom edge (an STL export's near-coincident vertices: the
+  // corpus gear_small). The remeshing may not move or merge corners where curves meet, so the 1e-9 edge stayed and its
+  // triangles could only map flipped or degenerate; it is collapsed, and the curves stay constrained.
+  RowMatrixXd V(6, 3);
+  V << 0.5, 0.5, 0, 0, 0, 0, 1e-9, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0;
+  RowMatrixXi F(5, 3);
+  F << 0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 5, 0, 5, 1;
+  const std::vector<std::array<int, 2>> outline = {{1, 2}, {2, 3}, {3, 4}, {4, 5}, {5, 1}, {0, 2}};
+  const double length = 0.1;
+  const detail::RemeshedMesh out = detail::remeshIsotropic(V, F, outline, {1, 2, 3, 4, 5}, length, 5);
+  double shortest = INFINITY, constrainedLength = 0;
+  for (Eigen::Index f = 0; f < out.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      shortest = std::min(shortest, (out.V.row(out.F(f, k)) - out.V.row(out.F(f, (k + 1) % 3))).norm());
+  for (const auto& [a, b] : out.constrained) constrainedLength += (out.V.row(a) - out.V.row(b)).norm();
+  EXPECT_GT(shortest, 1e-3 * length);
+  EXPECT_NEAR(constrainedLength, 4.0 + std::sqrt(0.5), 1e-6); // the outline and the diagonal to the corner
+  double area = 0;
+  for (Eigen::Index f = 0; f < out.F.rows(); ++f) {
+    const Eigen::Vector3d a = out.V.row(out.F(f, 0)), b = out.V.row(out.F(f, 1)), c = out.V.row(out.F(f, 2));
+    area += 0.5 * (b - a).cross(c - a).z();
+    EXPECT_GT((b - a).cross(c - a).z(), 0.0) << "triangle " << f;
+  }
+  EXPECT_NEAR(area, 1.0, 1e-9);
+}
+
 TEST(Remesh, SliverBoxGetsAFlipFreeLayoutCoveringEveryTriangle) {
   const auto [V, F] = fanCube(40);
   const LayoutResult r = runPipeline(V, F, PipelineOptions{});
