@@ -24,6 +24,16 @@ bool hasWarning(const std::vector<std::string>& warnings, const std::string& nee
                      [&](const std::string& w) { return w.find(needle) != std::string::npos; });
 }
 
+/// The surface area of the triangles (V, F).
+double surfaceArea(const RowMatrixXd& V, const RowMatrixXi& F) {
+  double area = 0;
+  for (int f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    area += 0.5 * (b - a).cross(c - a).norm();
+  }
+  return area;
+}
+
 /// Every input triangle is in the repaired mesh exactly once (repairs of topology never drop a triangle).
 void expectAllTrianglesKept(const Mesh& m, int inputTriangles) {
   std::vector<int> origin = m.faceOrigin;
@@ -412,11 +422,7 @@ TEST(HardShapes, FacettedCoarseMeshKeepsItsShapeOnAFinerGrid) {
   EXPECT_EQ(r.refinement->levels, 1);
   EXPECT_LT(r.unitInEdgeLengths, 1.0);
   EXPECT_TRUE(hasWarning(r.warnings, "the refined triangles were solved again on a finer grid"));
-  double area = 0;
-  for (int f = 0; f < F.rows(); ++f) {
-    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
-    area += 0.5 * (b - a).cross(c - a).norm();
-  }
+  const double area = surfaceArea(V, F);
   EXPECT_NEAR(r.mesh.stats.area, area, 1e-9 * area);
   EXPECT_EQ(r.param->flippedTriangles, 0);
   EXPECT_EQ(r.quads->droppedCells, 0);
@@ -437,11 +443,7 @@ TEST(HardShapes, RemeshedRetryOfARefinedCoarseMeshIsClean) {
   const auto [V, F] = tmesh::testing::readShared(name);
   PipelineOptions o;
   o.mesh.reorderMinTriangles = -1;
-  double area = 0;
-  for (int f = 0; f < F.rows(); ++f) {
-    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
-    area += 0.5 * (b - a).cross(c - a).norm();
-  }
+  const double area = surfaceArea(V, F);
   PipelineOptions coarse = o;
   coarse.mesh.remeshEdgeLength = std::sqrt(4.0 * area / (std::sqrt(3.0) * 1000));
   for (const PipelineOptions& options : {o, coarse}) {
