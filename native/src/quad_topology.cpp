@@ -1,5 +1,6 @@
 #include "tmesh/quad_mesh.h"
 
+#include <sstream>
 #include <vector>
 
 namespace tmesh {
@@ -32,11 +33,18 @@ void computeQuadTopology(QuadMesh& quads) {
       if (head(sides[i]) == b) return sides[i];
     return -1;
   };
+  // Two traced iso-lines can join the same two grid points (a digon of the map: seen on loose parts of the corpus
+  // cycloidal at the whole mesh's scale): a failure of that map (the param stage's finer grid or remeshed copy takes
+  // over), not an internal error.
   for (int s = 0; s < 4 * nq; ++s) {
     const int other = sameDirection(s);
-    TMESH_CHECK(other < 0, "quad side " << quads.Q(s / 4, s % 4) << "->" << head(s)
-                                        << " is used twice in the same direction (quads " << other / 4 << " and "
-                                        << s / 4 << "): non-manifold or inconsistently oriented quad mesh");
+    if (other < 0) continue;
+    const int a = quads.Q(s / 4, s % 4);
+    std::ostringstream os;
+    os << "fine quad mesh: the side " << a << "->" << head(s) << " at (" << quads.V.row(a)
+       << ") is used twice in the same direction (quads " << other / 4 << " and " << s / 4
+       << "): two iso-lines of the parametrization join the same grid points";
+    throw AlgorithmFailure(os.str());
   }
   std::vector<char> onBoundary(nv, 0);
   for (int q = 0; q < nq; ++q) {

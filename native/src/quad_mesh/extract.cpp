@@ -5,9 +5,7 @@
 
 #include <algorithm>
 #include <array>
-#include <cstdint>
 #include <sstream>
-#include <unordered_map>
 
 namespace tmesh::qex {
 
@@ -56,29 +54,9 @@ QuadMesh Extractor::run() {
   qm.defectVertices = 0;
   for (int v = 0; v < nV_; ++v)
     if (!regular_[v] && canonCorner_[v] >= 0 && !isGridPoint(c_[canonCorner_[v]])) ++qm.defectVertices;
-  checkSidesUsedOnce(qm);
   computeQuadTopology(qm);
   reportProgress(progress_, "quad extraction", 1.0);
   return qm;
-}
-
-// Two traced iso-lines can join the same two grid points (a digon of the map: seen on loose parts of the corpus
-// cycloidal at the whole mesh's scale); the quads on their left then share a side in the same direction, which is no
-// quad mesh. A failure of this map (the param stage's finer grid or remeshed copy takes over), not an internal error.
-void Extractor::checkSidesUsedOnce(const QuadMesh& qm) const {
-  std::unordered_map<std::uint64_t, int> quadOfSide;
-  quadOfSide.reserve(size_t(4 * qm.Q.rows()));
-  for (int q = 0; q < int(qm.Q.rows()); ++q)
-    for (int k = 0; k < 4; ++k) {
-      const int a = qm.Q(q, k), b = qm.Q(q, (k + 1) % 4);
-      const auto [it, added] = quadOfSide.emplace((std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b), q);
-      if (added) continue;
-      std::ostringstream os;
-      os << "fine quad mesh: quads " << it->second << " and " << q << " both have the side from quad vertex " << a
-         << " at (" << qm.V.row(a) << ") to " << b << " (two iso-lines of the parametrization join the same grid "
-         << "points)";
-      throw AlgorithmFailure(os.str());
-    }
 }
 
 void Extractor::findSlots() {

@@ -270,8 +270,6 @@ private:
   const Centre* centreOf(const Key& k) const;
   void numberQuads();
   void fillQuads(QuadMesh& qm) const;
-  /// Throws AlgorithmFailure where two quads have the same side in the same direction.
-  void checkSidesUsedOnce(const QuadMesh& qm) const;
   void coverTriangles(QuadMesh& qm) const;
   void moveIntoFilledQuads(QuadMesh& qm, const std::vector<char>& inOwnCell) const;
   void fillVertices(QuadMesh& qm) const;
