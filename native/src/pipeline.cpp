@@ -358,6 +358,13 @@ void alignParametrization(LayoutResult& result, const PipelineOptions& options, 
       why = e.what();
       break;
     }
+    {
+      const ParametrizationAttempt& a = p->attempts.front();
+      TMESH_TRACE("align solve " << al.stats.solves << " (" << misaligned.size() << " misaligned pairs): " << a.seconds
+                                 << " s, stiffening " << a.stiffeningIterations << ", flipped " << a.flippedTriangles
+                                 << ", degenerate " << a.degenerateTriangles << ", folds " << a.angleDefectVertices
+                                 << ", repair " << p->repairSeconds << " s");
+    }
     if (p->integerResidual > 1e-6) why = "its integer variables are not integral";
     else if (p->flippedTriangles + p->degenerateTriangles > 0)
       why = std::to_string(p->flippedTriangles + p->degenerateTriangles) + " triangles are flipped or degenerate";
