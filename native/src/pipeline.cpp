@@ -2,6 +2,7 @@
 #include "tmesh/limits.h"
 
 #include "detail/components.h"
+#include "detail/cores.h"
 #include "detail/mesh_prepare.h"
 #include "detail/trace.h"
 
@@ -74,7 +75,8 @@ void forEachPart(size_t count, unsigned threads, const ProgressCallback& progres
     }
   };
   std::vector<std::thread> pool;
-  for (unsigned t = 1; t < std::min<size_t>(threads, count); ++t) pool.emplace_back(work);
+  for (unsigned t = 1; t < std::min<size_t>(threads, count); ++t)
+    pool.emplace_back([&, core = detail::TakenCore::take()] { work(); });
   work();
   for (auto& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);
@@ -313,7 +315,8 @@ void recordParamStats(LayoutResult& result) {
                         {"flipped_triangles", a.flippedTriangles},
                         {"degenerate_triangles", a.degenerateTriangles},
                         {"fold_vertices", a.angleDefectVertices},
-                        {"seconds", a.seconds}});
+                        {"seconds", a.seconds},
+                        {"speculative", a.speculative}});
   stats["param_attempts"] = attempts;
   if (!result.quads) return;
   stats["fine_quads"] = result.quads->Q.rows();

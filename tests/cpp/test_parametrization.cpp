@@ -1,4 +1,5 @@
 // Cut graph and seamless parametrization: seamlessness, integrality, feature alignment and injectivity.
+#include "detail/cores.h"
 #include "test_meshes.h"
 
 #include "tmesh/cross_field.h"
@@ -8,10 +9,13 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <numeric>
 #include <set>
+#include <thread>
 
 using namespace tmesh;
 
@@ -242,13 +246,15 @@ void checkParametrization(const Mesh& mesh, const Features& features, const Cros
     EXPECT_GE(a.passes, 1) << name << " " << a.name;
     EXPECT_GE(a.continuousFlips, 0) << name << " " << a.name;
     EXPECT_GT(a.seconds, 0) << name << " " << a.name;
+    EXPECT_LE(a.seconds, param.totalSeconds + 1e-6) << name << " " << a.name;
     attemptSeconds += a.seconds;
     resultLogged = resultLogged || (a.flippedTriangles == param.flippedTriangles &&
                                     a.degenerateTriangles == param.degenerateTriangles &&
                                     a.angleDefectVertices == param.angleDefectVertices &&
                                     a.stiffeningIterations == param.stiffeningIterations);
   }
-  EXPECT_LE(attemptSeconds, param.totalSeconds + 1e-6) << name;
+  // At most two solves run at once (a speculative one beside the chain's own, attempt_chain.cpp).
+  EXPECT_LE(attemptSeconds, 2 * param.totalSeconds + 1e-6) << name;
   // One bad-triangle count per solve of the kept pass: the first rounded solve and each stiffening iteration.
   EXPECT_EQ(param.iterationBadTriangles.size(), size_t(param.stiffeningIterations) + 1) << name;
   EXPECT_EQ(param.flipsBeforeRepair + param.degenerateBeforeRepair,
@@ -506,4 +512,62 @@ TEST(ParametrizationOrder, LargeMeshesShareOneVertexOrder) {
   EXPECT_LT((param.uv - paramOwn.uv).cwiseAbs().maxCoeff(), 1e-6);
   ASSERT_GT(paramOwn.eliminationFactorEntries, 0); // supernodal size
   EXPECT_LT(param.eliminationFactorEntries, 1.25 * paramOwn.eliminationFactorEntries);
+}
+
+TEST(ParametrizationSpeculation, SolvesBesideTheChainChangeNoResult) {
+  // rockerarm's chain: "moved 0.2" and "moved 0.1" flip, "onto" is clean. Where a core is free, the half distance runs
+  // beside the full one, and "plain" beside "onto" (then abandoned: "onto" is clean). With every core taken (as while
+  // loose parts run on all of them) the chain runs one solve at a time; both give the same attempts and the same map
+  // to the last bit. (On a machine with one hardware thread both are sequential.)
+  REQUIRE_SHARED();
+  Mesh mesh = tmesh::testing::loadShared("rockerarm.obj");
+  const Features features = detectFeatures(mesh);
+  const CrossField field = computeCrossField(mesh, features);
+  const Parametrization beside = computeParametrization(mesh, features, field);
+  std::vector<tmesh::detail::TakenCore> all;
+  for (unsigned t = 0; t < std::max(1u, std::thread::hardware_concurrency()); ++t)
+    all.push_back(tmesh::detail::TakenCore::take());
+  EXPECT_FALSE(tmesh::detail::TakenCore::anyFree());
+  const Parametrization alone = computeParametrization(mesh, features, field);
+  all.clear();
+  EXPECT_EQ(tmesh::detail::TakenCore::anyFree(), std::thread::hardware_concurrency() > 1);
+  ASSERT_EQ(beside.attempts.size(), alone.attempts.size());
+  for (size_t i = 0; i < alone.attempts.size(); ++i) {
+    EXPECT_EQ(beside.attempts[i].name, alone.attempts[i].name) << i;
+    EXPECT_EQ(beside.attempts[i].flippedTriangles, alone.attempts[i].flippedTriangles) << i;
+    EXPECT_EQ(beside.attempts[i].iterationBadTriangles, alone.attempts[i].iterationBadTriangles) << i;
+  }
+  const auto speculative = [](const Parametrization& p) {
+    return std::count_if(p.attempts.begin(), p.attempts.end(), [](const auto& a) { return a.speculative; });
+  };
+  EXPECT_EQ(speculative(alone), 0);
+  EXPECT_EQ(speculative(beside), std::thread::hardware_concurrency() > 1 ? 1 : 0); // "moved 0.1"
+  ASSERT_GE(alone.attempts.size(), 3u);
+  EXPECT_EQ(alone.attempts.back().name, "onto");
+  EXPECT_EQ(beside.uv, alone.uv);
+  EXPECT_EQ(beside.flippedTriangles, 0);
+}
+
+TEST(ParametrizationSpeculation, AnAbandonedSolveStopsAtItsNextProgressCall) {
+  // A computation that reports progress until told to stop: abandoned, it ends (the destructor waits for it), and a
+  // result taken is the computation's own.
+  std::atomic<int> calls{0};
+  {
+    tmesh::detail::Speculation<int> s(
+        [&](const ProgressCallback& progress) {
+          while (progress("test", 0.5)) ++calls, std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          return -1;
+        },
+        ProgressCallback{});
+    if (!s.running()) GTEST_SKIP() << "no free core (one hardware thread)";
+    while (calls < 3) std::this_thread::yield();
+    s.abandon();
+    EXPECT_FALSE(s.running());
+  }
+  const int after = calls;
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(calls, after);
+  tmesh::detail::Speculation<int> t([](const ProgressCallback&) { return 42; }, ProgressCallback{});
+  ASSERT_TRUE(t.running()); // the first one's core was given back
+  EXPECT_EQ(t.take(), 42);
 }

@@ -163,6 +163,7 @@ struct ParametrizationAttempt {
   int degenerateTriangles = 0;  ///< degenerate triangles of the attempt's result
   int angleDefectVertices = 0;  ///< fold vertices of the attempt's result
   double seconds = 0;           ///< wall time of the attempt
+  bool speculative = false;     ///< solved on a second core beside the chain's previous solve (same result)
 };
 
 struct Parametrization {

@@ -1,6 +1,7 @@
 // The attempt chain of the parametrization (Myles et al. 2010, Section 4, with the fold avoidance described in
 // docs/parametrization.md): cones moved onto feature curves, the plain solve, the unmerged, "onto" and fold-move
 // fallbacks, the best result kept; and solveWithConstraints, the alignment's repetition of the kept attempt.
+#include "detail/cores.h"
 #include "detail/trace.h"
 #include "parametrization/cut_graph.h"
 #include "parametrization/solve_attempt.h"
@@ -19,6 +20,11 @@ using param::CutGraph;
 using param::buildCutGraph;
 using param::computeParametrizationOnce;
 using param::secondsSince;
+using Speculation = detail::Speculation<Parametrization>;
+
+/// Speculative solves (a variant the chain may need next, on a second core while its own solve runs) only on meshes
+/// up to this size: two factorizations at once need twice the memory (754k triangles: 1.8 GiB for one).
+constexpr int kMaxSpeculativeTriangles = 200000;
 
 // Order of results: integral first, then fewer flipped / degenerate triangles, then fewer fold vertices, then fewer
 // of what leaves holes in the fine quads (branch vertices off the grid, boundary edges off their iso-lines).
@@ -57,7 +63,8 @@ struct AttemptChain {
   const Mesh& mesh;
   const Features& features;
   const CrossField& field;
-  const ProgressCallback& progress;
+  detail::SerializedProgress serialized; // the chain's solves and a speculative one report through it
+  const ProgressCallback progress;
   const Clock::time_point t0;
   ParametrizationOptions opt;
   bool haveFeatures = false;
@@ -65,9 +72,16 @@ struct AttemptChain {
   std::optional<Parametrization> moved, earlyOnto;
   Parametrization best;
   bool onto = false, triedOnto = false;
+  Speculation plainSolve; // "plain", started beside an early "onto" that may not be clean (declared last: destroyed first)
 
   Parametrization solveOnce(const std::string& name, const ParametrizationOptions& o, double ontoDistance,
                             const std::vector<std::array<int, 2>>& moves);
+  Parametrization logged(const std::string& name, const ParametrizationOptions& o, double ontoDistance,
+                         const std::vector<std::array<int, 2>>& moves, Parametrization p);
+  Parametrization taken(const std::string& name, const ParametrizationOptions& o, double ontoDistance,
+                        Speculation& solve);
+  Speculation speculate(const ParametrizationOptions& o, double ontoDistance);
+  std::vector<std::array<int, 2>> featureMovesAt(double ontoDistance) const;
   void finish(Parametrization& p);
   std::optional<Parametrization> tryMovedCones();
   std::optional<Parametrization> tryEarlyOnto();
@@ -79,20 +93,56 @@ struct AttemptChain {
 
 AttemptChain::AttemptChain(const Mesh& mesh_, const Features& features_, const CrossField& field_,
                            const ParametrizationOptions& options, const ProgressCallback& progress_)
-    : mesh(mesh_), features(features_), field(field_), progress(progress_), t0(Clock::now()), opt(options) {
+    : mesh(mesh_), features(features_), field(field_), serialized(progress_),
+      progress([this](std::string_view stage, double fraction) { return serialized(stage, fraction); }),
+      t0(Clock::now()), opt(options) {
   validate(opt);
+  param::checkInputSizes(mesh, features, field); // before any cut graph is built
   haveFeatures = std::any_of(features.isFeatureEdge.begin(), features.isFeatureEdge.end(),
                              [](char c) { return c != 0; });
 }
 
 Parametrization AttemptChain::solveOnce(const std::string& name, const ParametrizationOptions& o, double ontoDistance,
                                         const std::vector<std::array<int, 2>>& moves) {
-  Parametrization p = computeParametrizationOnce(mesh, features, field, o, progress, ontoDistance, moves);
+  return logged(name, o, ontoDistance, moves,
+                computeParametrizationOnce(mesh, features, field, o, progress, ontoDistance, moves));
+}
+
+/// A solve's result named and logged as an attempt of the chain (in the order the chain takes the results).
+Parametrization AttemptChain::logged(const std::string& name, const ParametrizationOptions& o, double ontoDistance,
+                                     const std::vector<std::array<int, 2>>& moves, Parametrization p) {
   p.attempts.front().name = name;
   p.setup = {ontoDistance, moves, o.mergeCloseSingularities, o.maxReleasePasses};
   attempts.push_back(p.attempts.front());
   traceAttempt(name, mesh, o, attempts.back());
   return p;
+}
+
+/// A speculative solve's result (it ran beside the chain's previous solve), logged where the chain takes it.
+Parametrization AttemptChain::taken(const std::string& name, const ParametrizationOptions& o, double ontoDistance,
+                                    Speculation& solve) {
+  Parametrization p = solve.take();
+  p.attempts.front().speculative = true;
+  return logged(name, o, ontoDistance, {}, std::move(p));
+}
+
+/// The solve of a variant with no cone moves of its own (`ontoDistance` as in computeParametrizationOnce) started on
+/// a free core, if there is one, for the chain to take where it would have solved it (the same result, earlier) or
+/// to abandon. The variants are independent solves, so what runs beside what changes no result.
+Speculation AttemptChain::speculate(const ParametrizationOptions& o, double ontoDistance) {
+  if (mesh.numFaces() > kMaxSpeculativeTriangles || !detail::TakenCore::anyFree()) return {};
+  return Speculation(
+      [this, o, ontoDistance](const ProgressCallback& checked) {
+        return computeParametrizationOnce(mesh, features, field, o, checked, ontoDistance, {});
+      },
+      progress);
+}
+
+/// The cones a solve at `ontoDistance` moves onto feature curves (its cut graph's, as computeParametrizationOnce
+/// builds it).
+std::vector<std::array<int, 2>> AttemptChain::featureMovesAt(double ontoDistance) const {
+  return buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, opt.mergeCloseSingularities, ontoDistance, {})
+      .featureMoves;
 }
 
 void AttemptChain::finish(Parametrization& p) {
@@ -105,27 +155,31 @@ void AttemptChain::finish(Parametrization& p) {
 // The first clean result ends here. (Which cones must move is not monotone in the distance: fandisk subdivided
 // once is clean at 0.2 but not at 0.1, twice at 0.1 but not at 0.15 or 0.2.)
 std::optional<Parametrization> AttemptChain::tryMovedCones() {
-  if (opt.moveConesOntoFeatures && haveFeatures && opt.coneFeatureDistance > 0) {
-    ParametrizationOptions single = opt;
-    single.maxReleasePasses = 0;
-    std::vector<std::array<int, 2>> previousMoves;
-    for (double fraction : {1.0, 0.5}) {
-      const double onto = fraction * opt.coneFeatureDistance * mesh.stats.diagonal;
-      // The same cones moved at the half distance (casting: all 69 paths are shorter) would repeat the same solve.
-      if (fraction < 1 && buildCutGraph(mesh, field.faceDir, features.isFeatureEdge, opt.mergeCloseSingularities, onto,
-                                        {}).featureMoves == previousMoves)
-        break;
-      std::ostringstream name;
-      name << "moved " << fraction * opt.coneFeatureDistance;
-      Parametrization p = solveOnce(name.str(), single, onto, {});
-      p.conesMovedOntoFeatures = !p.featureConeMoves.empty();
-      if (key(p) == clean) {
-        finish(p);
-        return p;
-      }
-      previousMoves = p.featureConeMoves;
-      if (!moved || key(p) < key(*moved)) moved = std::move(p);
+  if (!opt.moveConesOntoFeatures || !haveFeatures || opt.coneFeatureDistance <= 0) return std::nullopt;
+  ParametrizationOptions single = opt;
+  single.maxReleasePasses = 0;
+  const double far = opt.coneFeatureDistance * mesh.stats.diagonal, near = 0.5 * far;
+  // The half distance runs beside the full one where a core is free (it is needed unless the full one is clean); the
+  // same cones moved at the half distance (casting: all 69 paths are shorter) would repeat the same solve.
+  std::optional<bool> nearMovesOthers;
+  Speculation nearSolve;
+  if (detail::TakenCore::anyFree() && mesh.numFaces() <= kMaxSpeculativeTriangles) {
+    nearMovesOthers = featureMovesAt(near) != featureMovesAt(far);
+    if (*nearMovesOthers) nearSolve = speculate(single, near);
+  }
+  for (double fraction : {1.0, 0.5}) {
+    const double onto = fraction < 1 ? near : far;
+    std::ostringstream name;
+    name << "moved " << fraction * opt.coneFeatureDistance;
+    if (fraction < 1 && !nearMovesOthers.value_or(featureMovesAt(near) != moved->featureConeMoves)) break;
+    Parametrization p = fraction < 1 && nearSolve.running() ? taken(name.str(), single, onto, nearSolve)
+                                                            : solveOnce(name.str(), single, onto, {});
+    p.conesMovedOntoFeatures = !p.featureConeMoves.empty();
+    if (key(p) == clean) {
+      finish(p);
+      return p;
     }
+    if (!moved || key(p) < key(*moved)) moved = std::move(p);
   }
   return std::nullopt;
 }
@@ -133,9 +187,13 @@ std::optional<Parametrization> AttemptChain::tryMovedCones() {
 // Otherwise the cones stay where the field put them, and the fallbacks below run. The nearest variant of the failed
 // moves comes first: only the cones one edge from a feature curve moved onto it (with release passes). Casting ends
 // here, clean (the plain solve before it took 5 release passes, 35 s of 57, and left 19 fold vertices); where it
-// is not clean (rockerarm) its result waits for tryOnto below instead of being solved again.
+// is not clean (rockerarm) its result waits for tryOnto below instead of being solved again. The plain solve that
+// follows an "onto" which is not clean runs beside it where a core is free.
 std::optional<Parametrization> AttemptChain::tryEarlyOnto() {
   if (moved) {
+    if (detail::TakenCore::anyFree() && mesh.numFaces() <= kMaxSpeculativeTriangles &&
+        !featureMovesAt(-1.0).empty())
+      plainSolve = speculate(opt, 0.0);
     earlyOnto = solveOnce("onto", opt, -1.0, {});
     if (key(*earlyOnto) == clean) {
       markOnto(*earlyOnto);
@@ -150,7 +208,8 @@ std::optional<Parametrization> AttemptChain::tryEarlyOnto() {
 // (fandisk subdivided twice: the same four solves twice, ~10 s); tryOnto below then finds it no better, as before.
 void AttemptChain::solvePlain() {
   best = [&] {
-    if (!earlyOnto || !earlyOnto->featureConeMoves.empty()) return solveOnce("plain", opt, 0.0, {});
+    if (!earlyOnto || !earlyOnto->featureConeMoves.empty())
+      return plainSolve.running() ? taken("plain", opt, 0.0, plainSolve) : solveOnce("plain", opt, 0.0, {});
     Parametrization plain = *earlyOnto;
     plain.setup.onto = 0.0;
     return plain;

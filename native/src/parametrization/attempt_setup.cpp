@@ -20,8 +20,8 @@ SolveAttempt::SolveAttempt(const Mesh& mesh_, const Features& features_, const C
       initialRelease(initialRelease_), givenOrder(givenOrder_), givenOrderFactorEntries(givenOrderFactorEntries_),
       nv(mesh_.numVertices()), nf(mesh_.numFaces()), ne(mesh_.numEdges()), minDet(options_.minAreaRatio) {}
 
-void SolveAttempt::validateInput() {
-  validate(options);
+void checkInputSizes(const Mesh& mesh, const Features& features, const CrossField& field) {
+  const int nf = mesh.numFaces(), ne = mesh.numEdges();
   TMESH_REQUIRE(field.faceDir.rows() == nf && field.faceDir.cols() == 3,
                 "CrossField::faceDir must be #F by 3 (" << nf << " by 3), got " << field.faceDir.rows() << " by "
                                                         << field.faceDir.cols());
@@ -29,6 +29,11 @@ void SolveAttempt::validateInput() {
                 "Features::isFeatureEdge must have one entry per edge (" << ne << "), got "
                                                                          << features.isFeatureEdge.size());
   TMESH_REQUIRE(nf > 0, "the mesh has no triangles");
+}
+
+void SolveAttempt::validateInput() {
+  validate(options);
+  checkInputSizes(mesh, features, field);
   reportProgress(progress, kStage, 0.0);
   out.scale = 1.0 / (options.unitInEdgeLengths * mesh.stats.meanEdgeLength);
   TMESH_REQUIRE(std::isfinite(out.scale) && out.scale > 0, "mean edge length must be positive");

@@ -10,6 +10,10 @@
 
 namespace tmesh::param {
 
+/// Throws InvalidInput when the field or the features do not have one entry per face / edge of the mesh, or the mesh
+/// has no triangles.
+void checkInputSizes(const Mesh& mesh, const Features& features, const CrossField& field);
+
 /// One solve with a given cone placement (`onto` and `moves` as in buildCutGraph), the release passes included;
 /// `extra`, `initialRelease`, `givenOrder` and `givenOrderFactorEntries` are solveWithConstraints' repetition of an
 /// earlier solve. The result's `attempts` holds this one solve (unnamed).

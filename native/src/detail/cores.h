@@ -1,0 +1,92 @@
+#pragma once
+// The cores the library computes on, process-wide: loose parts run on a pool of threads (one per core), and the
+// attempt chain of the parametrization runs a solve it may need next beside its own while a core is free
+// (parametrization/attempt_chain.cpp). Which work runs where never changes a result, only when it is ready.
+#include "tmesh/errors.h"
+
+#include <atomic>
+#include <future>
+#include <memory>
+#include <mutex>
+
+namespace tmesh::detail {
+
+/// One core taken for a thread of the library for as long as it lives (the caller's own thread is not counted).
+class TakenCore {
+public:
+  /// A core for a thread that runs in any case (a worker of the loose parts' pool).
+  static TakenCore take();
+  /// A core if one is free (fewer threads of the library than hardware threads, counting the caller's), else none.
+  static TakenCore takeIfFree();
+  /// Whether takeIfFree would take one now (another thread may take it first).
+  static bool anyFree();
+  TakenCore(TakenCore&& other) noexcept : taken_(other.taken_) { other.taken_ = false; }
+  TakenCore& operator=(TakenCore&&) = delete;
+  TakenCore(const TakenCore&) = delete;
+  ~TakenCore();
+  explicit operator bool() const { return taken_; }
+
+private:
+  explicit TakenCore(bool taken) : taken_(taken) {}
+  bool taken_ = false;
+};
+
+/// Progress calls from several threads, one at a time (the caller's callback need not be thread-safe).
+class SerializedProgress {
+public:
+  explicit SerializedProgress(const ProgressCallback& progress) : progress_(progress) {}
+  bool operator()(std::string_view stage, double fraction) {
+    if (!progress_) return true;
+    std::lock_guard<std::mutex> lock(mutex_);
+    return progress_(stage, fraction);
+  }
+
+private:
+  const ProgressCallback& progress_;
+  std::mutex mutex_;
+};
+
+/// A computation started on a free core, whose result may be taken later or abandoned. Abandoned (or destroyed
+/// untaken), it stops at its next progress call, which then returns false, and the destructor waits for its thread;
+/// its exceptions are dropped. Without a free core nothing starts, and running() is false.
+template <typename Result>
+class Speculation {
+public:
+  Speculation() = default;
+  /// `compute(progress)` on a free core, with `progress` (called from that thread; serialize it) as its callback.
+  template <typename Compute>
+  Speculation(Compute compute, const ProgressCallback& progress) {
+    TakenCore core = TakenCore::takeIfFree();
+    if (!core) return;
+    stop_ = std::make_shared<std::atomic<bool>>(false);
+    ProgressCallback checked = [stop = stop_, &progress](std::string_view stage, double fraction) {
+      return !*stop && (!progress || progress(stage, fraction));
+    };
+    future_ = std::async(std::launch::async, [compute = std::move(compute), checked, held = std::move(core)]() mutable {
+      return compute(checked);
+    });
+  }
+  Speculation(Speculation&&) = default;
+  Speculation& operator=(Speculation&& other) {
+    abandon();
+    stop_ = std::move(other.stop_);
+    future_ = std::move(other.future_);
+    return *this;
+  }
+  ~Speculation() { abandon(); }
+  bool running() const { return future_.valid(); }
+  /// The result (rethrows the computation's exception); only when running().
+  Result take() { return future_.get(); }
+  void abandon() {
+    if (!future_.valid()) return;
+    *stop_ = true;
+    future_.wait();
+    future_ = {};
+  }
+
+private:
+  std::shared_ptr<std::atomic<bool>> stop_;
+  std::future<Result> future_;
+};
+
+} // namespace tmesh::detail
