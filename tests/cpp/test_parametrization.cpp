@@ -558,7 +558,7 @@ TEST(ParametrizationSpeculation, AnAbandonedSolveStopsAtItsNextProgressCall) {
           while (progress("test", 0.5)) ++calls, std::this_thread::sleep_for(std::chrono::milliseconds(1));
           return -1;
         },
-        ProgressCallback{});
+        nullptr);
     if (!s.running()) GTEST_SKIP() << "no free core (one hardware thread)";
     while (calls < 3) std::this_thread::yield();
     s.abandon();
@@ -567,7 +567,36 @@ TEST(ParametrizationSpeculation, AnAbandonedSolveStopsAtItsNextProgressCall) {
   const int after = calls;
   std::this_thread::sleep_for(std::chrono::milliseconds(5));
   EXPECT_EQ(calls, after);
-  tmesh::detail::Speculation<int> t([](const ProgressCallback&) { return 42; }, ProgressCallback{});
+  tmesh::detail::Speculation<int> t([](const ProgressCallback&) { return 42; }, nullptr);
   ASSERT_TRUE(t.running()); // the first one's core was given back
   EXPECT_EQ(t.take(), 42);
+}
+
+TEST(ParametrizationSpeculation, ProgressIsSerializedAndCancelStopsBothSolves) {
+  // rockerarm again: the caller's callback is never called by two threads at once, a "false" from it stops the chain
+  // (Cancelled) with the solve beside it, and no call comes after the throw.
+  REQUIRE_SHARED();
+  Mesh mesh = tmesh::testing::loadShared("rockerarm.obj");
+  const Features features = detectFeatures(mesh);
+  const CrossField field = computeCrossField(mesh, features);
+  std::atomic<bool> inside{false}, overlapped{false};
+  std::atomic<int> calls{0};
+  int stopAt = 0;
+  const ProgressCallback progress = [&](std::string_view, double) {
+    if (inside.exchange(true)) overlapped = true;
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+    const bool go = ++calls < stopAt;
+    inside = false;
+    return go;
+  };
+  stopAt = 1 << 30;
+  const Parametrization all = computeParametrization(mesh, features, field, {}, progress);
+  EXPECT_FALSE(overlapped);
+  ASSERT_GT(calls.load(), 20);
+  stopAt = calls / 2, calls = 0; // in the middle of the chain
+  EXPECT_THROW(computeParametrization(mesh, features, field, {}, progress), Cancelled);
+  const int atThrow = calls;
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(calls.load(), atThrow);
+  EXPECT_FALSE(overlapped);
 }

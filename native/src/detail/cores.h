@@ -5,9 +5,11 @@
 #include "tmesh/errors.h"
 
 #include <atomic>
+#include <functional>
 #include <future>
 #include <memory>
 #include <mutex>
+#include <string>
 
 namespace tmesh::detail {
 
@@ -31,19 +33,29 @@ private:
   bool taken_ = false;
 };
 
-/// Progress calls from several threads, one at a time (the caller's callback need not be thread-safe).
+/// The caller's progress callback for work on several threads, called by one at a time (it need not be thread-safe).
+/// The main work reports through operator(); work beside it asks goOn(), which repeats the last report (so the
+/// caller's progress bar does not jump between the two) and returns whether to go on.
 class SerializedProgress {
 public:
   explicit SerializedProgress(const ProgressCallback& progress) : progress_(progress) {}
   bool operator()(std::string_view stage, double fraction) {
     if (!progress_) return true;
     std::lock_guard<std::mutex> lock(mutex_);
+    stage_ = stage, fraction_ = fraction;
     return progress_(stage, fraction);
+  }
+  bool goOn() {
+    if (!progress_) return true;
+    std::lock_guard<std::mutex> lock(mutex_);
+    return stage_.empty() || progress_(stage_, fraction_);
   }
 
 private:
   const ProgressCallback& progress_;
   std::mutex mutex_;
+  std::string stage_;
+  double fraction_ = 0;
 };
 
 /// A computation started on a free core, whose result may be taken later or abandoned. Abandoned (or destroyed
@@ -53,14 +65,15 @@ template <typename Result>
 class Speculation {
 public:
   Speculation() = default;
-  /// `compute(progress)` on a free core, with `progress` (called from that thread; serialize it) as its callback.
+  /// `compute(progress)` on a free core; its progress calls go on while `goOn()` (called from that thread: serialize
+  /// it) says so and it is not abandoned.
   template <typename Compute>
-  Speculation(Compute compute, const ProgressCallback& progress) {
+  Speculation(Compute compute, std::function<bool()> goOn) {
     TakenCore core = TakenCore::takeIfFree();
     if (!core) return;
     stop_ = std::make_shared<std::atomic<bool>>(false);
-    ProgressCallback checked = [stop = stop_, &progress](std::string_view stage, double fraction) {
-      return !*stop && (!progress || progress(stage, fraction));
+    ProgressCallback checked = [stop = stop_, goOn = std::move(goOn)](std::string_view, double) {
+      return !*stop && (!goOn || goOn());
     };
     future_ = std::async(std::launch::async, [compute = std::move(compute), checked, held = std::move(core)]() mutable {
       return compute(checked);

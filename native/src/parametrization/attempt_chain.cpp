@@ -135,7 +135,7 @@ Speculation AttemptChain::speculate(const ParametrizationOptions& o, double onto
       [this, o, ontoDistance](const ProgressCallback& checked) {
         return computeParametrizationOnce(mesh, features, field, o, checked, ontoDistance, {});
       },
-      progress);
+      [this] { return serialized.goOn(); });
 }
 
 /// The cones a solve at `ontoDistance` moves onto feature curves (its cut graph's, as computeParametrizationOnce
