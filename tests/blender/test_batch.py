@@ -224,16 +224,20 @@ def test_a_killed_worker_loses_no_asset(dask_cluster, tmp_path):
             assert line is not None, "the batch ended before its first asset:\n" + "".join(stdout)
             stdout.append(line)
         assert "[1/3] " in stdout[-1] and " ok " in stdout[-1], "".join(stdout)
-        # The victim: the worker whose child Blender started last (the most of its asset is still to run).
+        # The victim: the worker whose child Blender started last (the most of its asset is still to run). The child
+        # process and the scheduler's view of the worker's task are read at different moments: a child that is just
+        # ending (its task done) or just starting (its task not yet listed) is passed over until both agree.
         by_pid = {proc.pid: w for w, proc in workers.items()}
-        children = []
-        while not children and time.time() < deadline:
+        children, killed_labels = [], set()
+        while not killed_labels and time.time() < deadline:
             children = sorted(c for c in _processes_mentioning(str(out)) if c[2] in by_pid)
-            time.sleep(0.05)
+            if children:
+                victim = by_pid[children[-1][2]]
+                killed_labels = {key.split("-", 1)[1].rsplit("-", 1)[0] for key in client.processing()[victim]}
+            if not killed_labels:
+                time.sleep(0.05)
         assert children, "no worker runs a child Blender after the first asset"
-        victim = by_pid[children[-1][2]]
-        killed_labels = {key.split("-", 1)[1].rsplit("-", 1)[0] for key in client.processing()[victim]}
-        assert killed_labels, "the victim has no task"
+        assert killed_labels, "no worker that runs a child Blender has a task"
         orphans = [c[1] for c in children if c[2] == workers[victim].pid]
         os.kill(workers[victim].pid, signal.SIGKILL)
         workers[victim].wait(timeout=30)
