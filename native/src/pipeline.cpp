@@ -153,7 +153,7 @@ LayoutResult layOutComponents(LayoutResult whole, const PipelineOptions& options
   partOptions.mesh.mergeDuplicateVertices = false; // a part of a repaired mesh: its split copies stay apart
   if (partOptions.mesh.remeshEdgeLength == 0) // every part remeshed (if at all) at the whole mesh's scale
     partOptions.mesh.remeshEdgeLength = detail::automaticRemeshEdgeLength(whole.mesh, options.mesh);
-  forEachPart(components.size(), std::max(1u, std::thread::hardware_concurrency()), progress,
+  forEachPart(components.size(), unsigned(detail::libraryThreads()), progress,
               [&](size_t i, const ProgressCallback& partProgress) {
                 runPart(parts[i], failures[i], [&] {
                   return layOutPart(V[i], F[i], partOptions, options.mesh.remeshEdgeLength == 0, edges[i],
@@ -182,7 +182,7 @@ LayoutResult rerunComponents(const LayoutResult& previous, const PipelineOptions
     if (previous.stats.contains(key)) whole.stats[key] = previous.stats[key];
   whole.parts = previous.parts;
   std::vector<std::exception_ptr> failures(whole.parts.size());
-  forEachPart(whole.parts.size(), std::max(1u, std::thread::hardware_concurrency()), progress,
+  forEachPart(whole.parts.size(), unsigned(detail::libraryThreads()), progress,
               [&](size_t i, const ProgressCallback& partProgress) {
                 ComponentPart& part = whole.parts[i];
                 if (!part.result) return;

@@ -525,12 +525,12 @@ TEST(ParametrizationSpeculation, SolvesBesideTheChainChangeNoResult) {
   const CrossField field = computeCrossField(mesh, features);
   const Parametrization beside = computeParametrization(mesh, features, field);
   std::vector<tmesh::detail::TakenCore> all;
-  for (unsigned t = 0; t < std::max(1u, std::thread::hardware_concurrency()); ++t)
+  for (int t = 0; t < tmesh::detail::libraryThreads(); ++t)
     all.push_back(tmesh::detail::TakenCore::take());
   EXPECT_FALSE(tmesh::detail::TakenCore::anyFree());
   const Parametrization alone = computeParametrization(mesh, features, field);
   all.clear();
-  EXPECT_EQ(tmesh::detail::TakenCore::anyFree(), std::thread::hardware_concurrency() > 1);
+  EXPECT_EQ(tmesh::detail::TakenCore::anyFree(), tmesh::detail::libraryThreads() > 1);
   ASSERT_EQ(beside.attempts.size(), alone.attempts.size());
   for (size_t i = 0; i < alone.attempts.size(); ++i) {
     EXPECT_EQ(beside.attempts[i].name, alone.attempts[i].name) << i;
@@ -541,7 +541,7 @@ TEST(ParametrizationSpeculation, SolvesBesideTheChainChangeNoResult) {
     return std::count_if(p.attempts.begin(), p.attempts.end(), [](const auto& a) { return a.speculative; });
   };
   EXPECT_EQ(speculative(alone), 0);
-  EXPECT_EQ(speculative(beside), std::thread::hardware_concurrency() > 1 ? 1 : 0); // "moved 0.1"
+  EXPECT_EQ(speculative(beside), tmesh::detail::libraryThreads() > 1 ? 1 : 0); // "moved 0.1"
   ASSERT_GE(alone.attempts.size(), 3u);
   EXPECT_EQ(alone.attempts.back().name, "onto");
   EXPECT_EQ(beside.uv, alone.uv);
@@ -599,4 +599,27 @@ TEST(ParametrizationSpeculation, ProgressIsSerializedAndCancelStopsBothSolves) {
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
   EXPECT_EQ(calls.load(), atThrow);
   EXPECT_FALSE(overlapped);
+}
+
+TEST(ParametrizationSpeculation, TmeshThreadsBoundsTheLibrarysThreads) {
+  // TMESH_THREADS=1: no core is free beside the caller's, so nothing runs beside the chain; unset, the CPUs of the
+  // process's affinity mask; not a positive integer, ignored.
+  const char* before = std::getenv("TMESH_THREADS");
+  const std::string saved = before ? before : "";
+  unsetenv("TMESH_THREADS");
+  const int all = tmesh::detail::libraryThreads();
+  EXPECT_GE(all, 1);
+  setenv("TMESH_THREADS", "1", 1);
+  EXPECT_EQ(tmesh::detail::libraryThreads(), 1);
+  EXPECT_FALSE(tmesh::detail::TakenCore::anyFree());
+  tmesh::detail::Speculation<int> none([](const ProgressCallback&) { return 1; }, nullptr);
+  EXPECT_FALSE(none.running());
+  setenv("TMESH_THREADS", "3", 1);
+  EXPECT_EQ(tmesh::detail::libraryThreads(), 3);
+  for (const char* bad : {"0", "-2", "two", "2x", ""}) {
+    setenv("TMESH_THREADS", bad, 1);
+    EXPECT_EQ(tmesh::detail::libraryThreads(), all) << "'" << bad << "'";
+  }
+  if (before) setenv("TMESH_THREADS", saved.c_str(), 1);
+  else unsetenv("TMESH_THREADS");
 }

@@ -13,6 +13,10 @@
 
 namespace tmesh::detail {
 
+/// The threads the library may compute on: the environment variable TMESH_THREADS (a positive integer) if set, else
+/// the CPUs this process may run on (its affinity mask: `taskset`, a container's limit), else the hardware threads.
+int libraryThreads();
+
 /// One core taken for a thread of the library for as long as it lives (the caller's own thread is not counted).
 class TakenCore {
 public:
