@@ -53,12 +53,10 @@ private:
 /// progress call.
 void forEachPart(size_t count, unsigned threads, const ProgressCallback& progress,
                  const std::function<void(size_t, const ProgressCallback&)>& job) {
-  std::mutex progressMutex;
+  detail::SerializedProgress serial(progress);
   std::atomic<bool> stop{false};
   const ProgressCallback serialized = [&](std::string_view stage, double fraction) {
-    if (stop) return false;
-    std::lock_guard<std::mutex> lock(progressMutex);
-    return !progress || progress(stage, fraction);
+    return !stop && serial(stage, fraction);
   };
   std::atomic<size_t> next{0};
   std::exception_ptr failure;

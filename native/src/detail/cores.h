@@ -22,7 +22,7 @@ class TakenCore {
 public:
   /// A core for a thread that runs in any case (a worker of the loose parts' pool).
   static TakenCore take();
-  /// A core if one is free (fewer threads of the library than hardware threads, counting the caller's), else none.
+  /// A core if one is free (fewer threads of the library than libraryThreads(), counting the caller's), else none.
   static TakenCore takeIfFree();
   /// Whether takeIfFree would take one now (another thread may take it first).
   static bool anyFree();

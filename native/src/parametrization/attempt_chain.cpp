@@ -80,6 +80,7 @@ struct AttemptChain {
                          const std::vector<std::array<int, 2>>& moves, Parametrization p);
   Parametrization taken(const std::string& name, const ParametrizationOptions& o, double ontoDistance,
                         Speculation& solve);
+  bool mayRunBeside() const;
   Speculation speculate(const ParametrizationOptions& o, double ontoDistance);
   std::vector<std::array<int, 2>> featureMovesAt(double ontoDistance) const;
   void finish(Parametrization& p);
@@ -126,11 +127,16 @@ Parametrization AttemptChain::taken(const std::string& name, const Parametrizati
   return logged(name, o, ontoDistance, {}, std::move(p));
 }
 
+/// Whether a solve may run beside the chain's own now: a free core, and a mesh small enough for two factorizations.
+bool AttemptChain::mayRunBeside() const {
+  return mesh.numFaces() <= kMaxSpeculativeTriangles && detail::TakenCore::anyFree();
+}
+
 /// The solve of a variant with no cone moves of its own (`ontoDistance` as in computeParametrizationOnce) started on
 /// a free core, if there is one, for the chain to take where it would have solved it (the same result, earlier) or
 /// to abandon. The variants are independent solves, so what runs beside what changes no result.
 Speculation AttemptChain::speculate(const ParametrizationOptions& o, double ontoDistance) {
-  if (mesh.numFaces() > kMaxSpeculativeTriangles || !detail::TakenCore::anyFree()) return {};
+  if (!mayRunBeside()) return {};
   return Speculation(
       [this, o, ontoDistance](const ProgressCallback& checked) {
         return computeParametrizationOnce(mesh, features, field, o, checked, ontoDistance, {});
@@ -163,7 +169,7 @@ std::optional<Parametrization> AttemptChain::tryMovedCones() {
   // same cones moved at the half distance (casting: all 69 paths are shorter) would repeat the same solve.
   std::optional<bool> nearMovesOthers;
   Speculation nearSolve;
-  if (detail::TakenCore::anyFree() && mesh.numFaces() <= kMaxSpeculativeTriangles) {
+  if (mayRunBeside()) {
     nearMovesOthers = featureMovesAt(near) != featureMovesAt(far);
     if (*nearMovesOthers) nearSolve = speculate(single, near);
   }
@@ -191,8 +197,7 @@ std::optional<Parametrization> AttemptChain::tryMovedCones() {
 // follows an "onto" which is not clean runs beside it where a core is free.
 std::optional<Parametrization> AttemptChain::tryEarlyOnto() {
   if (moved) {
-    if (detail::TakenCore::anyFree() && mesh.numFaces() <= kMaxSpeculativeTriangles &&
-        !featureMovesAt(-1.0).empty())
+    if (mayRunBeside() && !featureMovesAt(-1.0).empty())
       plainSolve = speculate(opt, 0.0);
     earlyOnto = solveOnce("onto", opt, -1.0, {});
     if (key(*earlyOnto) == clean) {
