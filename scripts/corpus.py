@@ -17,11 +17,16 @@ Per mesh it runs `nice -n 10 CLI layout MESH --out DIR` and checks the written f
   flipped    triangles of param.obj whose signed area in the per-corner vt is <= 0; the triangles of a part that
              failed (stats "parts", status "failed") have no parametrization (patch -1 and every vt (0, 0)) and are
              left out (they are uncovered)
+  st_flipped triangles in a patch whose corners in its (s, t) (layout.json "triangles" "st", what the patch UVs and
+             the texturing use) are not counter-clockwise (signed area <= 0)
+  left_out   the tool's flipped triangles of the parametrization that its fine quads left out, the holes around them
+             closed with quads (stats "quad_masked_triangles": the param stage's last resort)
   holes      the tool's grid cells dropped by the quad extraction (stats "quad_dropped_cells") plus the fine quads of
              quads.obj that no patch of layout.json lists ("free quads", counted here)
   patches, T-joints  the entries of layout.json's "patches" and the T-mesh vertices of type "tjoint"
 
-A layout is valid when the CLI exits 0 and uncovered, flipped and holes are all 0. A mesh is a success when its
+A layout is valid when the CLI exits 0, uncovered, st_flipped and holes are all 0, and flipped is 0 or every flipped
+triangle is one the fine quads left out (flipped <= left_out). A mesh is a success when its
 layout is valid, or when it is one of EXPECTED_ERRORS (moebius: exit 2 with "orientable" in the message).
 
 Writes benchmarks/corpus.csv (one row per mesh) and the "## Corpus" section of BENCHMARKS.md (between the markers
@@ -55,7 +60,7 @@ EXPECTED_ERRORS = {"moebius": (2, "orientable")}
 REMESH_AREA_TOLERANCE = 0.01
 
 COLUMNS = ["mesh", "set", "triangles", "refined_triangles", "refinement_levels", "status", "exit", "valid",
-           "success", "flipped", "uncovered", "holes", "dropped_cells", "free_quads", "patches", "t_joints", "parts",
+           "success", "flipped", "left_out", "st_flipped", "uncovered", "holes", "dropped_cells", "free_quads", "patches", "t_joints", "parts",
            "failed_parts", "seconds", "cpu_seconds", "peak_rss_mb", "tool_flipped", "tool_holes", "tool_t_joints",
            "unit", "param_attempts", "message", "date", "commit"]
 
@@ -236,7 +241,25 @@ def _check_coverage(layout, ref, n_ref, n_patches, not_refined, r, prob):
     covered = np.zeros(n_ref, dtype=bool)
     covered[:len(ids)] = (ids >= 0) & (ids < n_patches)
     r["uncovered"] = int(np.count_nonzero(~covered)) + not_refined
+    r["st_flipped"] = _st_flipped(tris[:n_ref], covered[:len(tris)], prob)
     return covered
+
+
+def _st_flipped(tris, covered, prob):
+    """Triangles in a patch whose three (s, t) corners are not counter-clockwise (or missing)."""
+    bad = 0
+    for t, c in zip(tris, covered):
+        if not c:
+            continue
+        st = t.get("st") if isinstance(t, dict) else None
+        try:
+            (s0, t0), (s1, t1), (s2, t2) = st
+            area2 = (s1 - s0) * (t2 - t0) - (t1 - t0) * (s2 - s0)
+        except (TypeError, ValueError):
+            area2 = None
+        if area2 is None or not area2 > 0:
+            bad += 1
+    return bad
 
 
 def _check_param(out_dir, RV, RF, n_ref, covered, origin, parts, r, prob):
@@ -303,6 +326,7 @@ def _tool_numbers(layout, stats, r):
     tm = layout.get("tmesh") or {}
     r["t_joints"] = sum(1 for v in tm.get("vertices", []) if v.get("type") == "tjoint") if tm else None
     r["tool_flipped"] = stats.get("flipped_triangles")
+    r["left_out"] = stats.get("quad_masked_triangles") or 0
     r["tool_t_joints"] = stats.get("t_joints")
     r["tool_patches"] = stats.get("patches")
     ts = tm.get("stats", {})
@@ -456,12 +480,14 @@ def _check_finished(row, out_dir, path):
     except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
         row.update(valid="no", message="cannot check the layout: %s" % e)
     else:
-        for k in ("refined_triangles", "refinement_levels", "flipped", "uncovered", "holes", "dropped_cells",
+        for k in ("refined_triangles", "refinement_levels", "flipped", "left_out", "st_flipped", "uncovered", "holes",
+                  "dropped_cells",
                   "free_quads", "patches", "t_joints", "parts", "peak_rss_mb", "tool_flipped", "tool_holes",
                   "tool_t_joints"):
             row[k] = "" if c.get(k) is None else c[k]
         row["failed_parts"] = len(c["failed_parts"])
-        ok = (c["uncovered"] == 0 and c["flipped"] == 0 and c["holes"] == 0 and not c["problems"])
+        ok = (c["uncovered"] == 0 and c["st_flipped"] == 0 and c["holes"] == 0 and not c["problems"] and
+              c["flipped"] is not None and c["flipped"] <= c["left_out"])
         row["valid"] = "yes" if ok else "no"
         notes = list(c["problems"])
         for i, n_tri, err in c["failed_parts"][:2]:
@@ -558,10 +584,10 @@ def markdown_section(rows, meta):
         ok, n, 100.0 * ok / n if n else 0.0, finished, valid,
         "".join("; %s counts as a success with its expected error" % m for m in sorted(EXPECTED_ERRORS)
                 if any(r["mesh"] == m for r in rows))), ""]
-    head = ["mesh", "triangles", "refined", "status", "valid", "flipped", "uncovered", "holes", "patches",
-            "T-joints", "seconds", "message"]
-    keys = ["mesh", "triangles", "refined_triangles", "status", "valid", "flipped", "uncovered", "holes", "patches",
-            "t_joints", "seconds", "message"]
+    head = ["mesh", "triangles", "refined", "status", "valid", "flipped", "left out", "st flipped", "uncovered",
+            "holes", "patches", "T-joints", "seconds", "message"]
+    keys = ["mesh", "triangles", "refined_triangles", "status", "valid", "flipped", "left_out", "st_flipped",
+            "uncovered", "holes", "patches", "t_joints", "seconds", "message"]
     L.append("| " + " | ".join(head) + " |")
     L.append("|" + "---|" * len(head))
     for r in rows:
@@ -637,7 +663,8 @@ def _commit():
 def self_check():
     """Checks check_layout and replace_section on a synthetic layout (no CLI). Exits 1 on a mismatch."""
     with tempfile.TemporaryDirectory() as d:
-        # 3 triangles; triangle 1 is flipped in vt, triangle 2 has patch -1; 3 fine quads, quad 2 in no patch
+        # 3 triangles; triangle 1 is flipped in vt and in its (s, t), triangle 2 has patch -1; 3 fine quads, quad 2 in
+        # no patch
         with open(os.path.join(d, "param.obj"), "w") as f:
             f.write("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvt 1 1\n"
                     "f 1/1 2/2 3/3\nf 2/2 3/3 4/4\nf 2/2 4/4 3/3\n")
@@ -646,11 +673,12 @@ def self_check():
         layout = {"stats": {"flipped_triangles": 0, "quad_dropped_cells": 2, "t_joints": 1},
                   "tmesh": {"vertices": [{"type": "tjoint"}, {"type": "regular"}]},
                   "patches": [{"quads": [0]}, {"quads": [1]}],
-                  "triangles": [{"patch": 0}, {"patch": 1}, {"patch": -1}]}
+                  "triangles": [{"patch": 0, "st": [[0, 0], [1, 0], [0, 1]]},
+                                {"patch": 1, "st": [[0, 0], [0, 1], [1, 0]]}, {"patch": -1}]}
         with open(os.path.join(d, "layout.json"), "w") as f:
             json.dump(layout, f)
         c = check_layout(d, 3)
-        want = {"uncovered": 1, "flipped": 1, "free_quads": 1, "dropped_cells": 2, "holes": 3, "patches": 2,
+        want = {"uncovered": 1, "flipped": 1, "st_flipped": 1, "left_out": 0, "free_quads": 1, "dropped_cells": 2, "holes": 3, "patches": 2,
                 "t_joints": 1}
         bad = {k: (c[k], v) for k, v in want.items() if c[k] != v}
         c4 = check_layout(d, 4)  # one input triangle more than layout.json lists

@@ -4,6 +4,7 @@
 #include "detail/components.h"
 #include "detail/cores.h"
 #include "detail/mesh_prepare.h"
+#include "detail/param_stage.h"
 #include "detail/trace.h"
 
 #include <sys/resource.h>
@@ -25,6 +26,14 @@
 
 namespace tmesh {
 namespace {
+
+using detail::ClosedOverFlips;
+using detail::FinerGrids;
+using detail::kFinerGrids;
+using detail::kLastResortMaxFineQuads;
+using detail::keepClosedOverFlips;
+using detail::recordParamStats;
+using detail::runParametrization;
 
 const char* kStageNames[] = {"info", "field", "param", "align", "tmesh", "optimize", "fit"};
 
@@ -112,26 +121,49 @@ void addPartSeconds(const std::vector<ComponentPart>& parts, nlohmann::ordered_j
   }
 }
 
-/// One part at the whole mesh's scale (options); when that fails and `mayRescale`, and the part's own automatic edge
-/// length is less than half of it (a stray sliver triangle beside the rest: remeshed at the whole mesh's length it is
-/// a strip narrower than the grid), once more at its own scale, with a warning.
+/// Whether a layout's fine quads leave flipped triangles out (the param stage's last resort, keepClosedOverFlips).
+bool leavesFlipsOut(const LayoutResult& r) { return r.quads && r.quads->maskedTriangles > 0; }
+
+/// One part at the whole mesh's scale (options); when that fails (or ends in the param stage's last resort) and
+/// `mayRescale`, and the part's own automatic edge length is less than half of it (a stray sliver triangle beside the
+/// rest: remeshed at the whole mesh's length it is a strip narrower than the grid), once more at its own scale, with a
+/// warning; a last resort there too keeps the first.
 LayoutResult layOutPart(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options, bool mayRescale,
                         const RowMatrixXi& edges, const ProgressCallback& progress) {
+  std::optional<LayoutResult> first;
+  std::exception_ptr firstFailure;
+  std::string failure;
   try {
-    return runPipeline(V, F, options, edges, progress);
+    first = runPipeline(V, F, options, edges, progress);
+    if (!mayRescale || !leavesFlipsOut(*first)) return std::move(*first);
+    failure = "its flipped triangles were left out of the fine quads";
   } catch (const AlgorithmFailure& e) {
     if (!mayRescale) throw;
-    MeshOptions own = options.mesh;
-    own.remeshEdgeLength = 0;
-    const double length = detail::automaticRemeshEdgeLength(buildMesh(V, F, own), own);
-    if (!(length < 0.5 * options.mesh.remeshEdgeLength)) throw;
-    PipelineOptions rescaled = options;
-    rescaled.mesh.remeshEdgeLength = 0;
-    LayoutResult r = runPipeline(V, F, rescaled, edges, progress);
-    r.warnings.push_back(std::string("at the whole mesh's edge length (") + std::to_string(options.mesh.remeshEdgeLength) +
-                         ") this part failed (" + e.what() + "); it was laid out at its own scale");
-    return r;
+    firstFailure = std::current_exception();
+    failure = e.what();
   }
+  // The first layout when there is one, else its failure.
+  const auto keepFirst = [&]() -> LayoutResult {
+    if (!first) std::rethrow_exception(firstFailure);
+    return std::move(*first);
+  };
+  MeshOptions own = options.mesh;
+  own.remeshEdgeLength = 0;
+  const double length = detail::automaticRemeshEdgeLength(buildMesh(V, F, own), own);
+  if (!(length < 0.5 * options.mesh.remeshEdgeLength)) return keepFirst();
+  PipelineOptions rescaled = options;
+  rescaled.mesh.remeshEdgeLength = 0;
+  std::optional<LayoutResult> r;
+  try {
+    r = runPipeline(V, F, rescaled, edges, progress);
+  } catch (const AlgorithmFailure&) {
+    if (first) return std::move(*first);
+    throw;
+  }
+  if (first && leavesFlipsOut(*r)) return std::move(*first);
+  r->warnings.push_back(std::string("at the whole mesh's edge length (") + std::to_string(options.mesh.remeshEdgeLength) +
+                        ") this part failed (" + failure + "); it was laid out at its own scale");
+  return std::move(*r);
 }
 
 /// Lays out each edge-connected component of result.mesh on its own (in parallel, one part per core) and merges the
@@ -196,134 +228,6 @@ LayoutResult rerunComponents(const LayoutResult& previous, const PipelineOptions
   seconds["rerun"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   whole.stats["seconds"] = seconds;
   return whole;
-}
-
-/// The message for a parametrization with flipped or degenerate triangles, naming the first one.
-std::string flippedMessage(const Mesh& mesh, const std::vector<int>& flipped) {
-  const int first = flipped.front();
-  const Eigen::RowVector3d centre =
-      (mesh.V.row(mesh.F(first, 0)) + mesh.V.row(mesh.F(first, 1)) + mesh.V.row(mesh.F(first, 2))) / 3.0;
-  std::ostringstream os;
-  os << "parametrization: " << flipped.size() << " triangles are flipped or degenerate (first: triangle "
-     << mesh.faceOrigin[first] << " near (" << centre(0) << ", " << centre(1) << ", " << centre(2)
-     << ")); the fine quad mesh needs a fold-free parametrization";
-  return os.str();
-}
-
-/// The message for a fold-free parametrization whose fine quad mesh has no quad at all (every grid cell is a hole:
-/// a needle whose width is below the grid unit, or a surface too small for it), which no later stage can use.
-std::string emptyQuadsMessage(const QuadMesh& quads) {
-  const std::string cut = quads.droppedCells > 0 ? std::to_string(quads.droppedCells) + " grid cells are cut by it"
-                                                 : "it is smaller than one grid cell";
-  return "fine quad mesh: the fold-free parametrization holds no whole grid cell (" + cut +
-         "); the surface is too narrow for the grid";
-}
-
-/// The param stage: the parametrization and its fine quads. When the attempt chain ends without a fold-free map (or
-/// fails) and later stages need the quads, the last resort is a finer grid: the unit is halved (four times the fine
-/// quads) and the chain runs again, with a warning, at most twice and while the finer grid stays small enough that
-/// the chain's solves take seconds, not minutes (kLastResortMaxFineQuads: fandisk has 5k fine quads, joint 20k).
-/// `finerGrids` bounds the halvings and says whether a finer grid may run the whole chain again or only its best
-/// attempt. Returns the options the final parametrization ran with (the later solves use them too).
-/// `fromPrevious`: result.param is a chain's best attempt at `options`' unit that ended flipped, and the first solve is
-/// it on the finer grid.
-struct FinerGrids {
-  int halvings = 2;
-  bool wholeChain = true;
-  bool fromPrevious = false;
-};
-constexpr FinerGrids kFinerGrids{};
-constexpr double kLastResortMaxFineQuads = 1e5;
-ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
-                                          const ProgressCallback& progress, FinerGrids finerGrids = kFinerGrids) {
-  ParametrizationOptions used = options;
-  bool chained = finerGrids.fromPrevious && result.param; // result.param is this call's chain (or a finer grid of it)
-  if (chained) used.unitInEdgeLengths *= 0.5;
-  for (int halving = 0;; ++halving) {
-    std::string failure;
-    try {
-      // A finer grid repeats the chain's best attempt first (the continuous map of a cone placement is the same at
-      // every unit; the finer grid is for its rounding), the whole chain only where that is not fold-free.
-      result.param = chained ? solveAgainOnFinerGrid(result.mesh, *result.features, *result.field, used,
-                                                     *result.param, progress, finerGrids.wholeChain)
-                             : computeParametrization(result.mesh, *result.features, *result.field, used, progress);
-      chained = true;
-      const std::vector<int> flipped = flippedTriangles(result.mesh, result.param->uv);
-      if (flipped.empty()) {
-        result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
-        if (result.quads->Q.rows() > 0) break;
-        failure = emptyQuadsMessage(*result.quads);
-      } else {
-        failure = flippedMessage(result.mesh, flipped);
-      }
-    } catch (const AlgorithmFailure& e) {
-      failure = e.what();
-    }
-    result.quads.reset();
-    ParametrizationOptions finer = used;
-    finer.unitInEdgeLengths *= 0.5;
-    const bool fits = int(until) > int(Stage::Param) && halving < finerGrids.halvings &&
-                      estimateFineQuads(result.mesh, finer) <= kLastResortMaxFineQuads;
-    if (!fits) {
-      if (int(until) > int(Stage::Param) || !result.param) throw AlgorithmFailure(failure);
-      result.warnings.push_back(failure + ": no quads extracted");
-      break;
-    }
-    TMESH_TRACE("finer grid: unit " << used.unitInEdgeLengths << " -> " << finer.unitInEdgeLengths << " (" << failure
-                                    << ")");
-    result.warnings.push_back(failure + " at a unit of " + std::to_string(used.unitInEdgeLengths) +
-                              " mean edge lengths; solved again on a finer grid (unit " +
-                              std::to_string(finer.unitInEdgeLengths) + ", four times the fine quads)");
-    used = finer;
-  }
-  result.unitInEdgeLengths = used.unitInEdgeLengths;
-  result.stats["unit_in_edge_lengths"] = used.unitInEdgeLengths;
-  return used;
-}
-
-/// The stats of the parametrization and the fine quads (param stage; again after an applied alignment).
-void recordParamStats(LayoutResult& result) {
-  auto& stats = result.stats;
-  const Parametrization& param = *result.param;
-  stats["flipped_triangles"] = param.flippedTriangles;
-  stats["stiffening_iterations"] = param.stiffeningIterations;
-  const auto& it = param.iterationSeconds;
-  if (!it.empty()) stats["seconds_per_iteration"] = std::accumulate(it.begin(), it.end(), 0.0) / double(it.size());
-  stats["stiffening_bad_triangles"] = param.iterationBadTriangles;
-  stats["seam_residual"] = seamResidual(result.mesh, param);
-  stats["param_fold_vertices"] = param.angleDefectVertices;
-  stats["param_snapped_vertices"] = param.snappedBranchVertices;
-  stats["param_singularities"] = param.singularVertices.size();
-  stats["singularity_merges"] = param.singularityMerges.size();
-  stats["released_feature_edges"] = param.releasedFeatureEdges;
-  stats["cones_moved_onto_features"] = param.conesMovedOntoFeatures;
-  stats["feature_cone_moves"] = param.featureConeMoves.size();
-  stats["fold_moves"] = param.foldMoves;
-  stats["unfolded_cones"] = param.unfoldedCones;
-  nlohmann::ordered_json attempts = nlohmann::ordered_json::array();
-  for (const ParametrizationAttempt& a : param.attempts)
-    attempts.push_back({{"name", a.name},
-                        {"passes", a.passes},
-                        {"continuous_flips", a.continuousFlips},
-                        {"flips_after_rounding", a.flipsAfterRounding},
-                        {"stiffening_iterations", a.stiffeningIterations},
-                        {"stiffening_bad_triangles", a.iterationBadTriangles},
-                        {"repaired_at_plateau", a.repairedAtPlateau},
-                        {"flips_before_repair", a.flipsBeforeRepair},
-                        {"flipped_triangles", a.flippedTriangles},
-                        {"degenerate_triangles", a.degenerateTriangles},
-                        {"fold_vertices", a.angleDefectVertices},
-                        {"seconds", a.seconds},
-                        {"speculative", a.speculative}});
-  stats["param_attempts"] = attempts;
-  if (!result.quads) return;
-  stats["fine_quads"] = result.quads->Q.rows();
-  stats["quad_singularities"] = result.quads->singularVertices.size();
-  stats["quad_dropped_cells"] = result.quads->droppedCells;
-  stats["quad_filled_cells"] = result.quads->filledCells;
-  stats["quad_filled_holes"] = result.quads->filledHoles;
-  stats["quad_collapsed_cells"] = result.quads->collapsedCells;
-  stats["quad_defect_vertices"] = result.quads->defectVertices;
 }
 
 /// Keys of the align stage (dropped by a rerun that starts there).
@@ -677,7 +581,8 @@ std::optional<ParametrizationOptions> solveRefinedOnFinerGrid(LayoutResult& resu
                                                               const std::optional<LayoutResult>& retry,
                                                               const ParametrizationOptions& options, Stage until,
                                                               const ProgressCallback& progress,
-                                                              const std::string& failure) {
+                                                              const std::string& failure,
+                                                              std::optional<ClosedOverFlips>* lastResort) {
   const double area = result.mesh.stats.area;
   const double change = retry ? std::abs(retry->mesh.stats.area - area) / area : 1.0;
   if (!result.param || change <= kMaxRemeshedAreaChange) return std::nullopt;
@@ -688,7 +593,7 @@ std::optional<ParametrizationOptions> solveRefinedOnFinerGrid(LayoutResult& resu
               << (retry ? "changed the area by " + std::to_string(100 * change) + "%" : std::string("failed")));
   try {
     const ParametrizationOptions used =
-        runParametrization(result, options, until, progress, FinerGrids{0, false, true});
+        runParametrization(result, options, until, progress, FinerGrids{0, false, true}, lastResort);
     std::ostringstream why;
     why << failure << "; a remeshed copy ";
     if (retry)
@@ -713,7 +618,8 @@ std::optional<ParametrizationOptions> solveRefinedOnFinerGrid(LayoutResult& resu
 /// to give up (the caller rethrows `failure`); a failure without them propagates.
 std::optional<ParametrizationOptions> solveWithoutFeatures(LayoutResult& result, const PipelineOptions& options,
                                                            Stage until, const ProgressCallback& progress,
-                                                           FinerGrids finerGrids, const std::string& failure) {
+                                                           FinerGrids finerGrids, const std::string& failure,
+                                                           std::optional<ClosedOverFlips>* lastResort) {
   const size_t curves = result.features ? result.features->featureEdges.size() : 0;
   const auto ridges = result.features ? std::count(result.features->isSalient.begin(),
                                                    result.features->isSalient.end(), 1) : 0;
@@ -734,7 +640,7 @@ std::optional<ParametrizationOptions> solveWithoutFeatures(LayoutResult& result,
   stats["salient_vertices"] = 0;
   stats["singularities"] = result.field->singularities.size();
   stats["index_sum"] = result.field->indexSum;
-  return runParametrization(result, options.param, until, progress, finerGrids);
+  return runParametrization(result, options.param, until, progress, finerGrids, lastResort);
 }
 
 LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOptions& options,
@@ -811,18 +717,25 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     const FinerGrids grids =
         (mayRetry && refinedCoarse) || (!remeshReason.empty() && !finerGrids) ? FinerGrids{0} : kFinerGrids;
     std::string failure;
+    std::optional<ClosedOverFlips> lastResort; // the first flipped map of the fallbacks below with its holes closed
     try {
-      effective.param = runParametrization(result, options.param, until, progress, grids);
-    } catch (const AlgorithmFailure& e) {
-      if (mayRetry) {
-        failure = e.what();
-      } else if (std::optional<ParametrizationOptions> used =
-                     mayGiveUpFeatures ? solveWithoutFeatures(result, options, until, progress, grids, e.what())
-                                       : std::nullopt) {
-        effective.param = *used;
-      } else {
-        throw;
+      try {
+        effective.param = runParametrization(result, options.param, until, progress, grids, &lastResort);
+      } catch (const AlgorithmFailure& e) {
+        if (mayRetry) {
+          failure = e.what();
+        } else if (std::optional<ParametrizationOptions> used =
+                       mayGiveUpFeatures
+                           ? solveWithoutFeatures(result, options, until, progress, grids, e.what(), &lastResort)
+                           : std::nullopt) {
+          effective.param = *used;
+        } else {
+          throw;
+        }
       }
+    } catch (const AlgorithmFailure&) {
+      if (!lastResort) throw;
+      effective.param = keepClosedOverFlips(result, std::move(*lastResort));
     }
     // Holes closed with quads are no holes, but a coarse mesh refined by midpoints keeps its needles, and a remeshed
     // copy of it (small, so cheap) usually needs no such repair: it is tried then too (Blender's filled circle: 7
@@ -833,7 +746,7 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
       std::optional<LayoutResult> retry = layOutRemeshed(V, F, options, userFeatureEdges, progress, failure, result);
       if (refinedCoarse && !failure.empty()) {
         if (std::optional<ParametrizationOptions> used =
-                solveRefinedOnFinerGrid(result, retry, options.param, until, progress, failure)) {
+                solveRefinedOnFinerGrid(result, retry, options.param, until, progress, failure, &lastResort)) {
           effective.param = *used;
           failure.clear();
           retry.reset();
@@ -846,7 +759,10 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
         retry->stats["seconds"]["total"] = retry->stats["seconds"]["total"].get<double>() + before;
         return std::move(*retry);
       }
-      if (!failure.empty()) throw AlgorithmFailure(failure);
+      if (!failure.empty()) {
+        if (!lastResort) throw AlgorithmFailure(failure);
+        effective.param = keepClosedOverFlips(result, std::move(*lastResort));
+      }
     }
     recordParamStats(result);
     timer.stop();

@@ -605,9 +605,57 @@ TEST(QuadMesh, InconsistentInputIsRejected) {
     tmesh::testing::expectInvalid([&] { extractQuadMesh(mesh, param, boundaryFeatures(mesh)); }, "does not satisfy");
   }
   {
-    Parametrization param = planarParam(mesh, 4, -4); // every triangle flipped
-    EXPECT_THROW(extractQuadMesh(mesh, param, boundaryFeatures(mesh)), AlgorithmFailure);
+    Parametrization param = planarParam(mesh, 4, -4); // every triangle flipped: all left out, no quad
+    const QuadMesh qm = extractQuadMesh(mesh, param, boundaryFeatures(mesh));
+    EXPECT_EQ(qm.maskedTriangles, mesh.numFaces());
+    EXPECT_EQ(qm.Q.rows(), 0);
   }
+}
+
+/// The quads make a disk (Euler characteristic 1) whose open sides all lie on the boundary.
+void expectDiskOpenOnlyOnTheBoundary(const QuadMesh& qm) {
+  std::set<std::pair<int, int>> undirected;
+  int open = 0, openOnBoundary = 0;
+  for (int q = 0; q < qm.Q.rows(); ++q)
+    for (int k = 0; k < 4; ++k) {
+      undirected.insert(std::minmax(qm.Q(q, k), qm.Q(q, (k + 1) % 4)));
+      if (qm.adjacentQuad(q, k) < 0) ++open, openOnBoundary += qm.sideIsFeature(q, k);
+    }
+  EXPECT_EQ(int(qm.V.rows()) - int(undirected.size()) + int(qm.Q.rows()), 1);
+  EXPECT_EQ(openOnBoundary, open);
+}
+
+TEST(QuadMesh, FlippedTrianglesAreLeftOutAndTheirHoleIsClosed) {
+  // A fold in an otherwise exact grid: one interior vertex moved 1.3 units across its neighbours flips some of its
+  // triangles. They are left out of the grid; the cells around them are a hole, closed with quads (a disk); every
+  // triangle gets a quad, and every triangle's corners in its quad are counter-clockwise.
+  Mesh mesh = planarGrid(12, 12, 0.2, 7);
+  Parametrization param = planarParam(mesh, 6, 6);
+  const int v = 6 * 13 + 6;
+  for (int f = 0; f < mesh.numFaces(); ++f)
+    for (int k = 0; k < 3; ++k)
+      if (mesh.F(f, k) == v) param.uv(3 * f + k, 0) += 1.3;
+  const int flipped = countFlippedTriangles(mesh, param.uv);
+  ASSERT_GT(flipped, 0);
+  const QuadMesh qm = extractQuadMesh(mesh, param, boundaryFeatures(mesh));
+  EXPECT_EQ(qm.maskedTriangles, flipped);
+  EXPECT_EQ(qm.droppedCells, 0);
+  EXPECT_GE(qm.filledHoles, 1);
+  EXPECT_GT(qm.Q.rows(), 36 - 9);
+  expectDiskOpenOnlyOnTheBoundary(qm);
+  double area = 0;
+  for (int f = 0; f < mesh.numFaces(); ++f) {
+    EXPECT_GE(qm.triangleQuad[f], 0) << "triangle " << f;
+    const Eigen::RowVector2d a = qm.triangleCornerInQuad.row(3 * f), b = qm.triangleCornerInQuad.row(3 * f + 1),
+                             c = qm.triangleCornerInQuad.row(3 * f + 2);
+    EXPECT_GT((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x(), 0) << "triangle " << f;
+  }
+  for (int q = 0; q < qm.Q.rows(); ++q) {
+    const Eigen::RowVector3d p0 = qm.V.row(qm.Q(q, 0)), p1 = qm.V.row(qm.Q(q, 1)), p2 = qm.V.row(qm.Q(q, 2)),
+                             p3 = qm.V.row(qm.Q(q, 3));
+    area += 0.5 * ((p2 - p0).cross(p3 - p1)).z();
+  }
+  EXPECT_NEAR(area, 1.0, 1e-9); // the quads cover the unit square once, counter-clockwise
 }
 
 TEST(QuadMesh, ConeDiskValences) {
@@ -637,15 +685,7 @@ TEST(QuadMesh, BranchPointDefectIsSurvived) {
   EXPECT_EQ(qm.droppedCells, 0);
   EXPECT_GE(qm.filledHoles, 1);
   EXPECT_GT(qm.Q.rows(), 8 * 4 * 4 - 8 * 4); // most interior cells survive
-  std::set<std::pair<int, int>> undirected;
-  int open = 0, openOnBoundary = 0;
-  for (int q = 0; q < qm.Q.rows(); ++q)
-    for (int k = 0; k < 4; ++k) {
-      undirected.insert(std::minmax(qm.Q(q, k), qm.Q(q, (k + 1) % 4)));
-      if (qm.adjacentQuad(q, k) < 0) ++open, openOnBoundary += qm.sideIsFeature(q, k);
-    }
-  EXPECT_EQ(int(qm.V.rows()) - int(undirected.size()) + int(qm.Q.rows()), 1);
-  EXPECT_EQ(openOnBoundary, open); // every open side on the boundary
+  expectDiskOpenOnlyOnTheBoundary(qm);
   for (int f = 0; f < mesh.numFaces(); ++f) EXPECT_GE(qm.triangleQuad[f], 0) << "triangle " << f;
 }
 

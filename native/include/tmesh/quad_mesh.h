@@ -60,6 +60,9 @@ struct QuadMesh {
                                  ///<   their triangles are in those quads
   int defectVertices = 0;        ///< interior vertices off the integer grid whose parametric angle is not 360
                                  ///<   degrees (e.g. 720: a branch point the parametrization should not produce)
+  int maskedTriangles = 0;       ///< triangles flipped or degenerate in the (quantized) parametrization: left out
+                                 ///<   of the grid (no grid point in them, no iso-line through them), so the cells
+                                 ///<   around them are holes, which the hole filling closes like any other
 };
 
 /// Fills adjacentQuad, adjacentSide, vertexValence and singularVertices from Q alone (sides matched by their shared
@@ -72,9 +75,9 @@ void computeQuadTopology(QuadMesh& quads);
 /// Quad corners are the grid points; sides are the unit iso-line segments between them, traced across triangles and
 /// seams; boundaries must lie on integer iso-lines (cells they cut are dropped, see danglingIsoLines).
 /// @param[in] features  isFeatureEdge (#E, or empty: boundary edges only) sets sideIsFeature
+/// Triangles degenerate or flipped after quantization are left out of the grid (QuadMesh::maskedTriangles).
 /// Throws InvalidInput if the parametrization is inconsistent (uv not matching the transitions, non-integer
-/// translations, a cone vertex off the integer grid) and AlgorithmFailure if a triangle is degenerate or flipped
-/// after quantization.
+/// translations, a cone vertex off the integer grid).
 QuadMesh extractQuadMesh(const Mesh& mesh, const Parametrization& param, const Features& features,
                          const ProgressCallback& progress = {});
 

@@ -147,14 +147,7 @@ void Extractor::quantize() {
       c_[ci] = p;
     }
   }
-  int bad = 0, firstBad = -1;
-  for (int f = 0; f < nF_; ++f)
-    if (orient(corner(f, 0), corner(f, 1), corner(f, 2)) <= 0) {
-      if (bad++ == 0) firstBad = f;
-    }
-  TMESH_CHECK(bad == 0, "quad extraction: " << bad << " triangles are degenerate or flipped in the (quantized) "
-                                            << "parametrization (first: triangle " << firstBad
-                                            << "); the extraction needs a fold-free parametrization");
+  markDefects();
   // Regular vertices: exactly 4 axis directions around an interior vertex (360 degrees) with trivial holonomy; on
   // the boundary, at most 4 (less than a full turn), so that "straight on" through them is unique.
   regular_.assign(nV_, 0);
@@ -175,8 +168,47 @@ void Extractor::quantize() {
         break;
       }
     }
-    regular_[v] = closed ? (trivialHolonomy_[v] && hits == 4) : hits <= 4;
+    regular_[v] = !maskedVertex_[v] && (closed ? (trivialHolonomy_[v] && hits == 4) : hits <= 4);
   }
+}
+
+/// Triangles flipped or degenerate after quantization are left out of the grid (masked_): no grid point lies in their
+/// closure and no iso-line trace enters it, so the cells around them are no quads and fillHoles closes the hole they
+/// leave, as around any other parametrization defect. The vertices of those triangles (maskedVertex_) are no grid
+/// points and no trace passes them; every other vertex has only positive triangles around it.
+void Extractor::markDefects() {
+  masked_.assign(size_t(nF_), 0);
+  maskedVertex_.assign(size_t(nV_), 0);
+  maskedTriangles_ = flippedTriangles_ = 0;
+  for (int f = 0; f < nF_; ++f) {
+    const bool flipped = orient(corner(f, 0), corner(f, 1), corner(f, 2)) <= 0;
+    flippedTriangles_ += flipped;
+    if (!flipped) continue;
+    masked_[size_t(f)] = 1;
+    ++maskedTriangles_;
+    for (int k = 0; k < 3; ++k) maskedVertex_[size_t(mesh_.F(f, k))] = 1;
+  }
+}
+
+bool Extractor::growHoles(std::vector<Key>& excluded) const {
+  if (flippedTriangles_ == 0) return false;
+  const size_t before = excluded.size();
+  for (int g : openHolePoints_)
+    if (g < int(grid_.size())) excluded.push_back(gridKey_[size_t(g)]); // (not the boundary points of holes.cpp)
+  std::sort(excluded.begin(), excluded.end());
+  excluded.erase(std::unique(excluded.begin(), excluded.end()), excluded.end());
+  return excluded.size() > before;
+}
+
+/// Whether L lies in the closure of a masked triangle (see markDefects).
+bool Extractor::touchesMask(const Loc& L) const {
+  if (maskedTriangles_ == 0) return false;
+  if (masked_[size_t(L.f)]) return true;
+  if (L.cls == 1) {
+    const int g = nbr_[3 * L.f + L.idx];
+    return g >= 0 && masked_[size_t(g)];
+  }
+  return L.cls == 2 && maskedVertex_[size_t(mesh_.F(L.f, L.idx))];
 }
 
 } // namespace tmesh::qex

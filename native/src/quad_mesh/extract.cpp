@@ -53,7 +53,9 @@ QuadMesh Extractor::run() {
   qm.collapsedCells = collapsed_;
   qm.defectVertices = 0;
   for (int v = 0; v < nV_; ++v)
-    if (!regular_[v] && canonCorner_[v] >= 0 && !isGridPoint(c_[canonCorner_[v]])) ++qm.defectVertices;
+    if (!regular_[v] && !maskedVertex_[size_t(v)] && canonCorner_[v] >= 0 && !isGridPoint(c_[canonCorner_[v]]))
+      ++qm.defectVertices;
+  qm.maskedTriangles = maskedTriangles_;
   computeQuadTopology(qm);
   reportProgress(progress_, "quad extraction", 1.0);
   return qm;
@@ -79,7 +81,7 @@ void Extractor::traceHalfEdges() {
     if (h % 4096 == 0) reportProgress(progress_, "quad extraction", 0.1 + 0.5 * h / std::max(nh, 1));
     TraceOut out;
     size_t before = crossed_.size();
-    if (trace(slots_[h].start, out, &crossed_)) {
+    if (trace(slots_[h].start, out, &crossed_) && (excluded_.empty() || !isExcluded(keyOf(out.end)))) {
       const int b = gridPointAt(out.end);
       TMESH_CHECK(b >= 0, "iso-line from grid point " << slotOwner_[h] << " ends at a point that is not a grid point");
       Walk back;
@@ -167,7 +169,8 @@ void Extractor::walkFaces() {
       heFace_[hn] = -3;
       h = hn;
     }
-    if (closed && !atTip && path.size() == 4) {
+    // (Next to triangles left out of the grid a closed walk of 4 can visit a grid point twice: no quad, a hole.)
+    if (closed && !atTip && path.size() == 4 && (maskedTriangles_ == 0 || distinctCorners(path))) {
       for (int i = 0; i < 4; ++i) heFace_[path[i]] = int(faces_.size());
       faces_.push_back({path[0], path[1], path[2], path[3]});
     } else {
@@ -181,6 +184,13 @@ void Extractor::walkFaces() {
     }
   }
   for (int h = 0; h < nh; ++h) TMESH_CHECK(heFace_[h] != -3, "face walk left a half-edge marked");
+}
+
+bool Extractor::distinctCorners(const std::vector<int>& path) const {
+  for (size_t i = 0; i < path.size(); ++i)
+    for (size_t j = i + 1; j < path.size(); ++j)
+      if (slotOwner_[path[i]] == slotOwner_[path[j]]) return false;
+  return true;
 }
 
 void Extractor::findCellCentres() {
@@ -312,6 +322,7 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
       const Centre* c = centreOf(keyOf(out.end));
       return c && c->q >= 0 ? c : nullptr;
     };
+    if (masked_[size_t(f)]) continue; // no cell of its own (markDefects): a neighbour's quad, then a filled one
     const Centre* centre = quadCentre(0, 0);
     inOwnCell[size_t(f)] = centre != nullptr;
     if (!centre) {
@@ -341,6 +352,7 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
       if (f < 0 || qm.triangleQuad[f] >= 0) continue;
       toQuad[size_t(f)] = compose(toQuad[size_t(g)], xf_[3 * f + nbrLocal_[3 * g + k]]);
       place(f, qm.triangleQuad[g]);
+      if (masked_[size_t(f)]) unfoldCorners(qm, f, nbrLocal_[3 * g + k]); // its uv is flipped: from g's corners
       front.push_back(f);
     }
   }
@@ -354,6 +366,26 @@ void Extractor::coverTriangles(QuadMesh& qm) const {
     std::sort(list.begin(), list.end());
     list.erase(std::unique(list.begin(), list.end()), list.end());
   }
+}
+
+/// The corners of triangle f in its quad's frame from those of the neighbour across its local edge k (placed already,
+/// counter-clockwise): f unfolded across that edge into the neighbour's plane, mapped like the edge (a similarity), so
+/// that f is counter-clockwise too (a triangle left out of the grid, whose own uv is flipped).
+void Extractor::unfoldCorners(QuadMesh& qm, int f, int k) const {
+  const int a = mesh_.F(f, k), b = mesh_.F(f, (k + 1) % 3), c = mesh_.F(f, (k + 2) % 3);
+  const Eigen::Vector3d pa = mesh_.V.row(a).transpose(), pb = mesh_.V.row(b).transpose(), pc = mesh_.V.row(c).transpose();
+  const Eigen::Vector3d e = pb - pa;
+  const double e2 = e.squaredNorm();
+  // The neighbour's corners at a and b (its st there: the edge is shared, the same chart chain).
+  const int g = nbr_[3 * f + k], j = nbrLocal_[3 * f + k]; // g's local edge j runs b -> a
+  const Eigen::Vector2d sa = qm.triangleCornerInQuad.row(3 * g + (j + 1) % 3).transpose(),
+                        sb = qm.triangleCornerInQuad.row(3 * g + j).transpose();
+  if (!(e2 > 0)) return;
+  const double along = (pc - pa).dot(e) / e2, across = std::sqrt(std::max(0.0, (pc - pa).squaredNorm() / e2 - along * along));
+  const Eigen::Vector2d se = sb - sa, normal(-se.y(), se.x());
+  qm.triangleCornerInQuad.row(3 * f + k) = sa.transpose();
+  qm.triangleCornerInQuad.row(3 * f + (k + 1) % 3) = sb.transpose();
+  qm.triangleCornerInQuad.row(3 * f + (k + 2) % 3) = (sa + along * se + across * normal).transpose();
 }
 
 // Vertices: only grid points that are quad corners (and the boundary points of holes.cpp that are), positions by
@@ -386,8 +418,17 @@ namespace tmesh {
 
 QuadMesh extractQuadMesh(const Mesh& mesh, const Parametrization& param, const Features& features,
                          const ProgressCallback& progress) {
-  qex::Extractor extractor(mesh, param, features, progress);
-  return extractor.run();
+  // Holes around flipped triangles that no fill closes (two that touch at a corner, odd ones) are grown, a ring of
+  // cells at a time, until they can be closed (each again with the progress at its end: the bar does not go back).
+  std::vector<qex::Key> excluded;
+  const ProgressCallback atEnd = [&](std::string_view stage, double) { return !progress || progress(stage, 1.0); };
+  for (int round = 0;; ++round) {
+    qex::Extractor extractor(mesh, param, features, round == 0 ? progress : atEnd, excluded);
+    QuadMesh qm = extractor.run();
+    if (qm.droppedCells == 0 || round == qex::kMaxHoleGrowth || !extractor.growHoles(excluded)) return qm;
+    TMESH_TRACE("quad extraction: " << qm.droppedCells << " cells left as holes next to "
+                                    << extractor.flippedTriangles() << " flipped triangles; grown");
+  }
 }
 
 } // namespace tmesh

@@ -46,6 +46,7 @@ constexpr i64 kHalf = kUnit / 2;
 constexpr char kSectorExterior = 0;  // outside the surface (at the boundary)
 constexpr char kSectorQuad = 1;      // a 90-degree quad corner
 constexpr char kSectorDegenerate = 2; // anything else (next to a parametrization defect)
+constexpr int kMaxHoleGrowth = 12;             // rings of cells a hole next to flipped triangles may grow by
 constexpr double kMaxCoordinate = 1e7;         // |uv| bound (parametric units) keeping int64 far from overflow
 
 struct P2 {
@@ -128,6 +129,9 @@ struct Key {
   int type, id;
   i64 x, y;
   bool operator==(const Key& o) const { return type == o.type && id == o.id && x == o.x && y == o.y; }
+  bool operator<(const Key& o) const {
+    return type != o.type ? type < o.type : id != o.id ? id < o.id : x != o.x ? x < o.x : y < o.y;
+  }
 };
 
 struct Slot {
@@ -176,17 +180,25 @@ class Extractor {
   friend class HoleFiller; // holes.cpp: fillHoles' steps
 
 public:
+  /// `excluded`: grid points left out (sorted keys; see growHoles), so that the cells around them are holes.
   Extractor(const Mesh& mesh, const Parametrization& param, const Features& features,
-            const ProgressCallback& progress)
-      : mesh_(mesh), param_(param), features_(features), progress_(progress) {}
+            const ProgressCallback& progress, const std::vector<Key>& excluded = {})
+      : mesh_(mesh), param_(param), features_(features), progress_(progress), excluded_(excluded) {}
 
   QuadMesh run();
+  /// After run() on a map with flipped triangles: where holes stayed open, adds the grid points of their open sides
+  /// to `excluded` (the next run's holes are a ring of cells larger there, and holes that touch at a corner become
+  /// one). False if there is nothing to add.
+  bool growHoles(std::vector<Key>& excluded) const;
+  int flippedTriangles() const { return flippedTriangles_; }
 
 private:
   const Mesh& mesh_;
   const Parametrization& param_;
   const Features& features_;
   const ProgressCallback& progress_;
+  const std::vector<Key>& excluded_;
+  bool isExcluded(const Key& k) const { return std::binary_search(excluded_.begin(), excluded_.end(), k); }
 
   int nF_ = 0, nV_ = 0, nE_ = 0;
   std::vector<int> nbr_, nbrLocal_, edgeOf_; // per local edge 3 f + k (corner k -> k + 1)
@@ -201,6 +213,11 @@ private:
   std::vector<Slot> slots_;
   std::vector<char> sectorValid_; // per slot: kind of the sector from this slot to the next (ccw)
   std::vector<char> regular_;     // per vertex: interior with 360 degrees of parametric angle and trivial holonomy
+  std::vector<char> masked_;      // per triangle: flipped or degenerate after quantization, left out of the grid
+  std::vector<char> maskedVertex_; // per vertex: a corner of a masked triangle
+  int maskedTriangles_ = 0, flippedTriangles_ = 0;
+  std::vector<int> openHoleSlots_; // per side of a hole left open (holes.cpp): its grid quad's slot at a, or -1
+  std::vector<int> openHolePoints_; // the grid points of those sides
   std::vector<int> slotOwner_;    // per slot: grid vertex
   // Grid points by owner: a vertex's (-1: none), and the range of those added while scanning triangle f (its interior
   // points and the points on the edges whose canonical triangle it is), with their keys.
@@ -215,6 +232,12 @@ private:
 
   void buildTopology();
   void quantize();
+  void markDefects();
+  bool touchesMask(const Loc& L) const;
+  bool edgeTouchesMask(int f, int k) const {
+    const int g = nbr_[3 * f + k];
+    return masked_[size_t(f)] || (g >= 0 && masked_[size_t(g)]);
+  }
   Loc classify(int f, P2 p) const;
   int inCone(int f, int k, P2 d) const;
   bool fanSearch(int f, int k, P2 d, bool ccwOnly, int& fo, int& ko, Xf& xo, int& res) const;
@@ -257,6 +280,7 @@ private:
   void checkTwins() const;
   int nextInFace(int h, int& why) const;
   void walkFaces();
+  bool distinctCorners(const std::vector<int>& path) const;
   bool fillWalk(const std::vector<int>& path);
   bool fillPolygon(const std::vector<int>& g, const std::vector<char>& sideFeature, int pinch = -1);
   std::pair<int, Eigen::Vector3d> cornerBarycentric(int g) const;
@@ -271,6 +295,7 @@ private:
   void numberQuads();
   void fillQuads(QuadMesh& qm) const;
   void coverTriangles(QuadMesh& qm) const;
+  void unfoldCorners(QuadMesh& qm, int f, int k) const;
   void moveIntoFilledQuads(QuadMesh& qm, const std::vector<char>& inOwnCell) const;
   void fillVertices(QuadMesh& qm) const;
 };

@@ -5,6 +5,7 @@ namespace tmesh::qex {
 
 void Extractor::findGridPoints() {
   auto add = [&](const Key& key, const Loc& loc) {
+    if (!excluded_.empty() && isExcluded(key)) return;
     GridVertex g;
     g.loc = loc;
     grid_.push_back(g);
@@ -14,7 +15,8 @@ void Extractor::findGridPoints() {
   vertexGrid_.assign(nV_, -1);
   for (int v = 0; v < nV_; ++v) {
     int c0 = canonCorner_[v];
-    if (c0 < 0 || !isGridPoint(c_[c0])) continue;
+    if (c0 < 0 || !isGridPoint(c_[c0]) || maskedVertex_[size_t(v)] || (!excluded_.empty() && isExcluded(Key{2, v, 0, 0})))
+      continue;
     vertexGrid_[v] = int(grid_.size());
     add(Key{2, v, 0, 0}, Loc{c0 / 3, 2, c0 % 3, c_[c0]});
   }
@@ -24,6 +26,7 @@ void Extractor::findGridPoints() {
   for (int f = 0; f < nF_; ++f) {
     faceGridBegin_[f] = int(grid_.size());
     if (f % 4096 == 0) reportProgress(progress_, "quad extraction", 0.02 + 0.08 * f / nF_);
+    if (masked_[size_t(f)]) continue;
     P2 a = corner(f, 0), b = corner(f, 1), c = corner(f, 2);
     i64 i0 = -floorDiv(-std::min({a.x, b.x, c.x}), kUnit), i1 = floorDiv(std::max({a.x, b.x, c.x}), kUnit);
     i64 j0 = -floorDiv(-std::min({a.y, b.y, c.y}), kUnit), j1 = floorDiv(std::max({a.y, b.y, c.y}), kUnit);
@@ -32,7 +35,7 @@ void Extractor::findGridPoints() {
         P2 p{i * kUnit, j * kUnit};
         Loc L = classify(f, p);
         if (L.cls == 0) add(Key{0, f, p.x, p.y}, L);
-        else if (L.cls == 1 && canonEdgeFace_[edgeOf_[3 * f + L.idx]] == f)
+        else if (L.cls == 1 && canonEdgeFace_[edgeOf_[3 * f + L.idx]] == f && !touchesMask(L))
           add(Key{1, edgeOf_[3 * f + L.idx], p.x, p.y}, L);
       }
   }

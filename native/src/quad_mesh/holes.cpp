@@ -339,8 +339,10 @@ void HoleFiller::commit(const Chain& c, size_t quads, size_t points) {
   bool manifold = x_.filled_.size() > quads;
   for (size_t q = quads; q < x_.filled_.size() && manifold; ++q)
     for (int k = 0; k < 4 && manifold; ++k) {
-      const std::uint64_t key = sideKey(x_.filled_[q].g[k], x_.filled_[q].g[(k + 1) % 4]);
-      manifold = !used_.count(key) && added.insert(key).second;
+      const std::array<int, 4>& g = x_.filled_[q].g;
+      const std::uint64_t key = sideKey(g[size_t(k)], g[size_t(k + 1) % 4]);
+      manifold = g[size_t(k)] != g[size_t(k + 2) % 4] && g[size_t(k)] != g[size_t(k + 1) % 4] && !used_.count(key) &&
+                 added.insert(key).second;
     }
   if (!manifold) {
     x_.filled_.resize(quads);
@@ -548,7 +550,13 @@ void HoleFiller::fillRings(const std::vector<const Chain*>& rings) {
 /// all filled is closed over).
 void HoleFiller::recountDropped() {
   std::unordered_set<std::uint64_t> open, closed;
-  for (size_t i = 0; i < hole_.size(); ++i) (filled_[i] ? closed : open).insert(sideKey(hole_[i].a, hole_[i].b));
+  for (size_t i = 0; i < hole_.size(); ++i) {
+    (filled_[i] ? closed : open).insert(sideKey(hole_[i].a, hole_[i].b));
+    if (filled_[i]) continue;
+    x_.openHoleSlots_.push_back(hole_[i].slotAtB); // the grid quad's slot at its own side's start (the hole's b)
+    x_.openHolePoints_.push_back(hole_[i].a);
+    x_.openHolePoints_.push_back(hole_[i].b);
+  }
   if (open.empty()) {
     x_.dropped_ = 0;
     return;
@@ -568,7 +576,7 @@ void Extractor::fillHoles() { HoleFiller(*this).run(); }
 
 /// Triangles whose own cell is no quad (in a hole, or a walk fill.cpp filled) take the filled quad nearest to their
 /// centroid (corner centroids on the surface, by a uniform grid of their bounding box) when it is nearer than the quad
-/// they have; their corners in its frame are the inverse of its bilinear map (Gauss-Newton, from its centre).
+/// they have and its corners are counter-clockwise there; their corners in its frame are the inverse of its bilinear map (Gauss-Newton, from its centre).
 void Extractor::moveIntoFilledQuads(QuadMesh& qm, const std::vector<char>& inOwnCell) const {
   const int nFilled = int(filled_.size());
   if (nFilled == 0) return;
@@ -616,6 +624,7 @@ void Extractor::moveIntoFilledQuads(QuadMesh& qm, const std::vector<char>& inOwn
     const int q = nq_ + best;
     Eigen::Vector3d p[4];
     for (int k = 0; k < 4; ++k) p[k] = cornerOf(q, k);
+    Eigen::Matrix<double, 3, 2> corners;
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector3d y = mesh_.V.row(mesh_.F(f, k)).transpose();
       Eigen::Vector2d st(0.5, 0.5);
@@ -629,8 +638,13 @@ void Extractor::moveIntoFilledQuads(QuadMesh& qm, const std::vector<char>& inOwn
         if (std::abs(JtJ.determinant()) < 1e-30) break;
         st -= JtJ.ldlt().solve(J.transpose() * (b - y));
       }
-      qm.triangleCornerInQuad.row(3 * f + k) = st.transpose();
+      corners.row(k) = st.transpose();
     }
+    // Kept only counter-clockwise in the filled quad's (s, t) (a large quad or one bent over a crease can fold the
+    // inverse of its bilinear map); otherwise the triangle stays in the quad it has, where it is counter-clockwise.
+    const Eigen::RowVector2d d1 = corners.row(1) - corners.row(0), d2 = corners.row(2) - corners.row(0);
+    if (qm.triangleQuad[f] >= 0 && !(d1.x() * d2.y() - d1.y() * d2.x() > 0)) continue;
+    qm.triangleCornerInQuad.block(3 * f, 0, 3, 2) = corners;
     qm.triangleQuad[f] = q;
     qm.triangleQuads[size_t(f)].push_back(q); // (sorted after)
   }

@@ -151,11 +151,13 @@ bool Extractor::trace(Walk w, TraceOut& out, std::vector<int>* crossed) const {
   bool allFeature = true, allBoundary = true;
   for (int guard = 0;; ++guard) {
     TMESH_CHECK(guard <= 4 * nF_ + 16, "iso-line trace does not end");
+    if (w.mode == 0 ? masked_[size_t(w.f)] : edgeTouchesMask(w.f, w.edge)) return false; // markDefects
     if (w.mode == 0) {
       allFeature = allBoundary = false;
       if (crossed) crossed->push_back(w.f);
       Loc ly = classify(w.f, w.Y);
       if (ly.cls >= 0) {
+        if (touchesMask(ly)) return false;
         out.end = ly, out.dir = w.Y - w.X, out.acc = w.acc, out.feature = out.boundary = false;
         return true;
       }
@@ -185,6 +187,7 @@ bool Extractor::trace(Walk w, TraceOut& out, std::vector<int>* crossed) const {
       i128 dy = dot(w.Y - cm, ed);
       if (dy <= 0) {
         out.end = dy < 0 ? Loc{w.f, 1, k, w.Y} : Loc{w.f, 2, m, w.Y};
+        if (touchesMask(out.end)) return false;
         out.dir = w.Y - w.X, out.acc = w.acc, out.feature = allFeature, out.boundary = allBoundary;
         return true;
       }
