@@ -245,6 +245,7 @@ void mergeQuads(QuadMesh& out, const QuadMesh* q, const Mesh& pm, const Offsets&
     out.filledHoles += q->filledHoles;
     out.collapsedCells += q->collapsedCells;
     out.defectVertices += q->defectVertices;
+    out.maskedTriangles += q->maskedTriangles;
   }
   for (Eigen::Index f = 0; f < nf; ++f) {
     std::vector<int> quads;
@@ -364,6 +365,7 @@ const char* const kSummedStats[] = {"feature_edges",
                                     "quad_filled_holes",
                                     "quad_collapsed_cells",
                                     "quad_defect_vertices",
+                                    "quad_masked_triangles",
                                     "param_fold_vertices",
                                     "param_snapped_vertices",
                                     "param_singularities",

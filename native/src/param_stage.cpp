@@ -6,6 +6,8 @@
 
 #include "detail/trace.h"
 
+#include <algorithm>
+#include <iomanip>
 #include <numeric>
 #include <sstream>
 
@@ -64,10 +66,13 @@ ParametrizationOptions keepClosedOverFlips(LayoutResult& result, ClosedOverFlips
                                                       << closed.quads.maskedTriangles << " triangles left out");
   result.stats = std::move(closed.stats);
   result.warnings = std::move(closed.warnings);
+  std::ostringstream share;
+  share << std::setprecision(2) << 100.0 * closed.quads.maskedTriangles / std::max(1, result.mesh.numFaces());
   result.warnings.push_back(closed.failure.substr(0, closed.failure.find("; the fine quad mesh")) + " at a unit of " +
                             std::to_string(closed.used.unitInEdgeLengths) +
-                            " mean edge lengths, and no fallback gave a fold-free one: they are left out of the fine "
-                            "quad mesh, and the holes around them are closed with quads");
+                            " mean edge lengths: they are left out of the fine quad mesh (" +
+                            std::to_string(closed.quads.maskedTriangles) + " triangles, " + share.str() +
+                            "%), and the holes around them are closed with quads");
   result.features = std::move(closed.features);
   result.field = std::move(closed.field);
   result.param = std::move(closed.param);
@@ -75,6 +80,10 @@ ParametrizationOptions keepClosedOverFlips(LayoutResult& result, ClosedOverFlips
   result.unitInEdgeLengths = closed.used.unitInEdgeLengths;
   result.stats["unit_in_edge_lengths"] = closed.used.unitInEdgeLengths;
   return closed.used;
+}
+
+bool leavesLittleOut(const ClosedOverFlips& closed, const Mesh& mesh) {
+  return closed.quads.maskedTriangles <= kMaxLeftOutShare * mesh.numFaces();
 }
 
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,

@@ -722,7 +722,10 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
       try {
         effective.param = runParametrization(result, options.param, until, progress, grids, &lastResort);
       } catch (const AlgorithmFailure& e) {
-        if (mayRetry) {
+        if (lastResort && detail::leavesLittleOut(*lastResort, result.mesh)) {
+          effective.param = keepClosedOverFlips(result, std::move(*lastResort));
+          lastResort.reset();
+        } else if (mayRetry) {
           failure = e.what();
         } else if (std::optional<ParametrizationOptions> used =
                        mayGiveUpFeatures
