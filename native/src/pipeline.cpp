@@ -722,7 +722,8 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
       try {
         effective.param = runParametrization(result, options.param, until, progress, grids, &lastResort);
       } catch (const AlgorithmFailure& e) {
-        if (lastResort && detail::leavesLittleOut(*lastResort, result.mesh)) {
+        // (Not a coarse mesh refined by midpoints: its needles stay needles, and its remeshed copy is the remedy.)
+        if (lastResort && !refinedCoarse && detail::leavesLittleOut(*lastResort, result.mesh)) {
           effective.param = keepClosedOverFlips(result, std::move(*lastResort));
           lastResort.reset();
         } else if (mayRetry) {

@@ -51,7 +51,7 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
                                           std::optional<ClosedOverFlips>* lastResort = nullptr);
 
 /// A folded map whose fine quads leave out at most this share of the triangles is kept before the other fallbacks
-/// run: a remeshed copy replaces every triangle of the caller's mesh and the solve without features loses the
+/// run (except on a coarse mesh refined by midpoints, whose remeshed copy is the remedy): a remeshed copy replaces every triangle of the caller's mesh and the solve without features loses the
 /// alignment everywhere, where such a map loses it only in the holes around those triangles. Measured shares: the
 /// corpus hippo 0.0045% (2 of 44 528), tray_bottom 0.22% (51 of 23 226); Blender's cone with its apex fan 25% and the
 /// subdivided cone 33%, which the remeshed copy and the solve without features lay out cleanly.
