@@ -407,6 +407,34 @@ TEST(HardShapes, BranchVerticesOffTheGridAreSnappedInsteadOfLeftAsHoles) {
   EXPECT_EQ(uncovered, 0);
 }
 
+TEST(HardShapes, FlippedTrianglesAreLeftOutWhereNoFallbackIsFoldFree) {
+  // Corpus tray_bottom (a thin CAD part of genus 23, remeshed into 23 226 triangles): every attempt of the chain and
+  // of its finer grid ends with flipped triangles. The first chain's best map, 51 of them (0.22%), is kept: its fine
+  // quads leave them out and close the holes around them. Every triangle is in a patch, counter-clockwise in its
+  // (s, t), and the T-mesh is valid.
+  const std::string name = "corpus/tray_bottom.obj";
+  if (!fs::exists(tmesh::testing::sharedMeshPath(name)))
+    GTEST_SKIP() << "no corpus mesh " << tmesh::testing::sharedMeshPath(name) << " (../shared/meshes/corpus)";
+  const auto [V, F] = tmesh::testing::readShared(name);
+  LayoutResult r;
+  ASSERT_NO_THROW(r = runPipeline(V, F));
+  ASSERT_TRUE(r.param && r.quads && r.tmesh && r.trianglePatches);
+  EXPECT_GT(r.param->flippedTriangles, 0);
+  EXPECT_EQ(r.quads->maskedTriangles, r.param->flippedTriangles);
+  EXPECT_EQ(int(r.stats["quad_masked_triangles"]), r.quads->maskedTriangles);
+  EXPECT_LE(r.quads->maskedTriangles, 0.01 * r.mesh.numFaces());
+  EXPECT_TRUE(hasWarning(r.warnings, "they are left out of the fine quad mesh"));
+  EXPECT_EQ(r.quads->droppedCells, 0);
+  EXPECT_GT(r.quads->filledHoles, 0);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  for (int f = 0; f < r.mesh.numFaces(); ++f) {
+    ASSERT_GE(r.trianglePatches->patch[f], 0) << "triangle " << f;
+    const Eigen::RowVector2d a = r.trianglePatches->st.row(3 * f), b = r.trianglePatches->st.row(3 * f + 1),
+                             c = r.trianglePatches->st.row(3 * f + 2);
+    EXPECT_GT((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x(), 0) << "triangle " << f;
+  }
+}
+
 TEST(HardShapes, FacettedCoarseMeshKeepsItsShapeOnAFinerGrid) {
   // Corpus fox (622 triangles of a low-poly model, refined once into 2488): every attempt at unit 1 ends with a few
   // flipped triangles. Its remeshed copy cuts the creases between the facets (1.4% of the area lost); the chain's
