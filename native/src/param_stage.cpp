@@ -35,7 +35,6 @@ std::string emptyQuadsMessage(const QuadMesh& quads) {
          "); the surface is too narrow for the grid";
 }
 
-
 /// The fine quads of result's flipped map (the extraction leaves its flipped and degenerate triangles out of the grid)
 /// when they have quads and every hole around those triangles is closed with quads; nullopt otherwise.
 std::optional<ClosedOverFlips> closeOverFlips(const LayoutResult& result, const ParametrizationOptions& used,
