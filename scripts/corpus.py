@@ -808,6 +808,10 @@ def main(argv=None):
     date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     commit = args.commit or _commit()
     load0 = os.getloadavg()[0]
+    # Several meshes at a time share the cores: each run's library threads (the loose parts' pool, the solves beside
+    # the attempt chain) get its share, unless the caller set TMESH_THREADS (docs/parametrization.md, "Both cores").
+    if args.jobs > 1 and not os.environ.get("TMESH_THREADS"):
+        os.environ["TMESH_THREADS"] = str(max(1, len(os.sched_getaffinity(0)) // args.jobs))
     work = os.path.abspath(args.keep) if args.keep else tempfile.mkdtemp(prefix="tmesh_corpus_")
     os.makedirs(work, exist_ok=True)
     rows = [None] * len(meshes)
@@ -852,9 +856,10 @@ def main(argv=None):
             "Commit": commit or "–",
             "CLI": "`%s` (built %s)" % (os.path.relpath(cli, REPO), datetime.datetime.fromtimestamp(
                 os.path.getmtime(cli), datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")),
-            "Limits": "%g s wall clock per mesh, `nice -n 10`%s, %d at a time" % (
+            "Limits": "%g s wall clock per mesh, `nice -n 10`%s, %d at a time%s" % (
                 args.timeout, ", %g GiB address space" % args.memory_limit_gb if args.memory_limit_gb else "",
-                max(1, args.jobs)),
+                max(1, args.jobs), ", TMESH_THREADS=%s" % os.environ["TMESH_THREADS"]
+                if os.environ.get("TMESH_THREADS") else ""),
             "Machine": "%d cores, load average %.2f at the start, %.2f at the end; the run took %.0f s" % (
                 os.cpu_count() or 0, load0, os.getloadavg()[0], wall)}
     section = markdown_section(all_rows, meta)
