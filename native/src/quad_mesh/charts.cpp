@@ -179,11 +179,9 @@ void Extractor::quantize() {
 void Extractor::markDefects() {
   masked_.assign(size_t(nF_), 0);
   maskedVertex_.assign(size_t(nV_), 0);
-  maskedTriangles_ = flippedTriangles_ = 0;
+  maskedTriangles_ = 0;
   for (int f = 0; f < nF_; ++f) {
-    const bool flipped = orient(corner(f, 0), corner(f, 1), corner(f, 2)) <= 0;
-    flippedTriangles_ += flipped;
-    if (!flipped) continue;
+    if (orient(corner(f, 0), corner(f, 1), corner(f, 2)) > 0) continue;
     masked_[size_t(f)] = 1;
     ++maskedTriangles_;
     for (int k = 0; k < 3; ++k) maskedVertex_[size_t(mesh_.F(f, k))] = 1;
@@ -191,7 +189,7 @@ void Extractor::markDefects() {
 }
 
 bool Extractor::growHoles(std::vector<Key>& excluded) const {
-  if (flippedTriangles_ == 0) return false;
+  if (maskedTriangles_ == 0) return false;
   const size_t before = excluded.size();
   for (int g : openHolePoints_)
     if (g < int(grid_.size())) excluded.push_back(gridKey_[size_t(g)]); // (not the boundary points of holes.cpp)

@@ -190,7 +190,7 @@ public:
   /// to `excluded` (the next run's holes are a ring of cells larger there, and holes that touch at a corner become
   /// one). False if there is nothing to add.
   bool growHoles(std::vector<Key>& excluded) const;
-  int flippedTriangles() const { return flippedTriangles_; }
+  int flippedTriangles() const { return maskedTriangles_; }
 
 private:
   const Mesh& mesh_;
@@ -215,9 +215,8 @@ private:
   std::vector<char> regular_;     // per vertex: interior with 360 degrees of parametric angle and trivial holonomy
   std::vector<char> masked_;      // per triangle: flipped or degenerate after quantization, left out of the grid
   std::vector<char> maskedVertex_; // per vertex: a corner of a masked triangle
-  int maskedTriangles_ = 0, flippedTriangles_ = 0;
-  std::vector<int> openHoleSlots_; // per side of a hole left open (holes.cpp): its grid quad's slot at a, or -1
-  std::vector<int> openHolePoints_; // the grid points of those sides
+  int maskedTriangles_ = 0;
+  std::vector<int> openHolePoints_; // the grid points of the sides of holes left open (holes.cpp)
   std::vector<int> slotOwner_;    // per slot: grid vertex
   // Grid points by owner: a vertex's (-1: none), and the range of those added while scanning triangle f (its interior
   // points and the points on the edges whose canonical triangle it is), with their keys.

@@ -553,7 +553,6 @@ void HoleFiller::recountDropped() {
   for (size_t i = 0; i < hole_.size(); ++i) {
     (filled_[i] ? closed : open).insert(sideKey(hole_[i].a, hole_[i].b));
     if (filled_[i]) continue;
-    x_.openHoleSlots_.push_back(hole_[i].slotAtB); // the grid quad's slot at its own side's start (the hole's b)
     x_.openHolePoints_.push_back(hole_[i].a);
     x_.openHolePoints_.push_back(hole_[i].b);
   }
