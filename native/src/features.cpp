@@ -95,7 +95,9 @@ void FeatureDetector::sharpEdges() {
     }
     beta[e] = signedDihedral(mesh, e);
     bend[e] = std::abs(dihedralAngle(mesh, e));
-    if (options.featureCurves && bend[e] > sharp) out.isFeatureEdge[e] = 1;
+    if (!options.featureCurves || bend[e] <= sharp) continue;
+    if (!mesh.lowContrastCreases.empty() && mesh.lowContrastCreases[e]) ++out.lowContrastSharpEdges;
+    else out.isFeatureEdge[e] = 1;
   }
 }
 
@@ -417,6 +419,19 @@ void FeatureDetector::ridgeStrengths(const std::vector<double>& dominant) {
 }
 
 } // namespace
+
+std::vector<char> lowContrastSharpEdges(const Mesh& mesh, const FeatureOptions& options) {
+  validate(options);
+  FeatureDetector d(mesh, options, {}, "features");
+  d.sharpEdges();
+  std::vector<char> low(size_t(mesh.numEdges()), 0);
+  if (!options.featureCurves) return low;
+  const std::vector<char> sharp = d.out.isFeatureEdge;
+  if (options.minSharpComponentEdges > 1) d.dropSmallSharpComponents();
+  if (options.minSharpContrast > 0) d.dropLowContrastSharpComponents();
+  for (int e = 0; e < mesh.numEdges(); ++e) low[size_t(e)] = sharp[size_t(e)] && !d.out.isFeatureEdge[size_t(e)];
+  return low;
+}
 
 Features detectFeatures(const Mesh& mesh, const FeatureOptions& options, const RowMatrixXi& userFeatureEdges,
                         const ProgressCallback& progress) {

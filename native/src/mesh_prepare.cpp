@@ -3,6 +3,7 @@
 #include "detail/mesh_prepare.h"
 
 #include "detail/mesh_remesh.h"
+#include "tmesh/features.h"
 
 #include <algorithm>
 #include <cmath>
@@ -58,8 +59,13 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
     r.remeshed = before.remeshed;
     r.edgeLength = before.edgeLength;
   }
-  std::vector<std::array<int, 2>> edges;
+  std::vector<std::array<int, 2>> edges, creases; // the user's edges and the low-contrast creases, split along
   for (int i = 0; i < userEdges.rows(); ++i) edges.push_back({userEdges(i, 0), userEdges(i, 1)});
+  for (auto e : input.om.edges())
+    if (!input.lowContrastCreases.empty() && input.lowContrastCreases[size_t(e.idx())]) {
+      const auto h = input.om.halfedge_handle(e, 0);
+      creases.push_back({input.om.from_vertex_handle(h).idx(), input.om.to_vertex_handle(h).idx()});
+    }
   // A mesh whose every vertex lies on a sharp edge or the boundary (a CAD tessellation: flat faces fanned between
   // their outlines) leaves the parametrization no free vertex: refine it too, until a midpoint is free.
   const double sharpAngle = options.sharpAngleDegrees * M_PI / 180.0;
@@ -83,13 +89,17 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
     for (size_t f = 0; f < faceOrigin.size(); ++f) faceOrigin[f] = r.faceOrigin[sub.parent[f]];
     r.faceOrigin = std::move(faceOrigin);
     r.vertexOrigin.resize(size_t(sub.V.rows()), -1);
-    std::vector<std::array<int, 2>> split;
-    for (const auto& [a, b] : edges) {
-      const int m = sub.midpoint(a, b);
-      if (m < 0) split.push_back({a, b}); // not an edge: the feature stage reports it
-      else split.push_back({a, m}), split.push_back({m, b});
-    }
-    edges = std::move(split);
+    const auto split = [&](const std::vector<std::array<int, 2>>& pairs) {
+      std::vector<std::array<int, 2>> halves;
+      for (const auto& [a, b] : pairs) {
+        const int m = sub.midpoint(a, b);
+        if (m < 0) halves.push_back({a, b}); // not an edge: the feature stage reports it
+        else halves.push_back({a, m}), halves.push_back({m, b});
+      }
+      return halves;
+    };
+    edges = split(edges);
+    creases = split(creases);
     r.V = std::move(sub.V);
     r.F = std::move(sub.F);
     ++r.levels;
@@ -111,6 +121,12 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
   for (int v = 0; v < refined.numVertices(); ++v) toRefined[refined.vertexOrigin[v]] = v;
   userEdges.resize(Eigen::Index(edges.size()), 2);
   for (size_t i = 0; i < edges.size(); ++i) userEdges.row(Eigen::Index(i)) << toRefined[edges[i][0]], toRefined[edges[i][1]];
+  for (const auto& [a, b] : creases) {
+    const auto h = refined.om.find_halfedge(refined.om.vertex_handle(toRefined[a]), refined.om.vertex_handle(toRefined[b]));
+    if (!h.is_valid()) continue;
+    refined.lowContrastCreases.resize(size_t(refined.numEdges()), 0);
+    refined.lowContrastCreases[size_t(refined.om.edge_handle(h).idx())] = 1;
+  }
   adoptMeshArrays(r, refined);
   result.mesh = std::move(refined);
   result.refinement = std::move(r);
@@ -134,6 +150,27 @@ std::vector<int> featureCorners(const Mesh& mesh, const std::vector<char>& onCur
   return corners;
 }
 
+/// Per constrained piece (`pieces`, vertex pairs of the remeshed copy's positions V), whether it lies on one of the
+/// input's low-contrast creases: the input's constrained edge (of `constrained`) nearest its midpoint is flagged in
+/// `lowContrast` (#E of input). The remeshing splits and collapses the edges of a chain between kept corners only, so
+/// a piece lies on one chain.
+std::vector<char> onLowContrastCreases(const Mesh& input, const std::vector<std::array<int, 2>>& constrained,
+                                       const std::vector<char>& lowContrast, const RowMatrixXd& V,
+                                       const std::vector<std::array<int, 2>>& pieces) {
+  std::vector<char> crease(pieces.size(), 0);
+  if (std::find(lowContrast.begin(), lowContrast.end(), 1) == lowContrast.end()) return crease;
+  RowMatrixXd midpoints(Eigen::Index(pieces.size()), 3);
+  for (size_t i = 0; i < pieces.size(); ++i)
+    midpoints.row(Eigen::Index(i)) = 0.5 * (V.row(pieces[i][0]) + V.row(pieces[i][1]));
+  const std::vector<int> nearest = nearestSegments(input.V, constrained, midpoints);
+  for (size_t i = 0; i < crease.size(); ++i) {
+    const auto& [a, b] = constrained[size_t(nearest[i])];
+    const auto h = input.om.find_halfedge(input.om.vertex_handle(a), input.om.vertex_handle(b));
+    crease[i] = lowContrast[size_t(input.om.edge_handle(h).idx())];
+  }
+  return crease;
+}
+
 /// The triangle count the automatic edge length aims at. A mesh of slivers gets at least kRemeshMinTriangles (the
 /// small features of a CAD part); the copy of a mesh whose own layout failed (`keepResolution`) keeps its number of
 /// triangles: that remeshing is for their shapes, not their number.
@@ -144,8 +181,8 @@ double remeshTriangles(const Mesh& mesh, const MeshOptions& options, bool keepRe
 
 /// Remeshes a mesh of needles and caps (MeshOptions::remesh), or any mesh when `reason` says why; false if the
 /// options or the triangles do not ask for it.
-bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges,
-                   const std::string& reason) {
+bool remeshSlivers(LayoutResult& result, const MeshOptions& options, const FeatureOptions& features,
+                   RowMatrixXi& userEdges, const std::string& reason) {
   const Mesh& input = result.mesh;
   if (input.numFaces() == 0) return false;
   std::ostringstream why;
@@ -173,7 +210,8 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
       const auto h = input.om.halfedge_handle(e, 0);
       constrained.push_back({input.om.from_vertex_handle(h).idx(), input.om.to_vertex_handle(h).idx()});
     }
-  const std::vector<int> corners = featureCorners(input, onCurve, cornerAngleDegrees * M_PI / 180.0);
+  const std::vector<int> corners = featureCorners(input, onCurve, features.cornerAngleDegrees * M_PI / 180.0);
+  const std::vector<char> lowContrast = lowContrastSharpEdges(input, features);
   // The feature curves get at most as many pieces as there are triangles (a strip narrower than the edge, such as a
   // row of needles, has more curve than area).
   double curveLength = 0;
@@ -204,17 +242,25 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, double corn
       << " triangles of edge length " << edgeLength << " (feature curves kept), which the results refer to";
   remeshed.warnings.push_back(why.str());
 
-  // The constrained pieces the sharp-edge test does not find again are the caller's feature edges.
+  // The constrained pieces on the input's low-contrast creases stay creases (Mesh::lowContrastCreases); the others
+  // that the sharp-edge test does not find again are the caller's feature edges.
+  const std::vector<char> pieceIsCrease = onLowContrastCreases(input, constrained, lowContrast, r.V, out.constrained);
   std::vector<int> toRemeshed(size_t(r.V.rows()), -1);
   for (int v = 0; v < remeshed.numVertices(); ++v) toRemeshed[size_t(remeshed.vertexOrigin[size_t(v)])] = v;
   std::vector<std::array<int, 2>> user;
-  for (const auto& [a, b] : out.constrained) {
-    const int ra = toRemeshed[size_t(a)], rb = toRemeshed[size_t(b)];
+  for (size_t i = 0; i < out.constrained.size(); ++i) {
+    const int ra = toRemeshed[size_t(out.constrained[i][0])], rb = toRemeshed[size_t(out.constrained[i][1])];
     if (ra < 0 || rb < 0) continue;
     const auto h = remeshed.om.find_halfedge(remeshed.om.vertex_handle(ra), remeshed.om.vertex_handle(rb));
     if (!h.is_valid()) continue;
     const auto e = remeshed.om.edge_handle(h);
-    if (!remeshed.om.is_boundary(e) && dihedralAngle(remeshed, e.idx()) <= sharpAngle) user.push_back({ra, rb});
+    if (remeshed.om.is_boundary(e)) continue;
+    if (pieceIsCrease[i]) {
+      remeshed.lowContrastCreases.resize(size_t(remeshed.numEdges()), 0);
+      remeshed.lowContrastCreases[size_t(e.idx())] = 1;
+    } else if (dihedralAngle(remeshed, e.idx()) <= sharpAngle) {
+      user.push_back({ra, rb});
+    }
   }
   userEdges.resize(Eigen::Index(user.size()), 2);
   for (size_t i = 0; i < user.size(); ++i) userEdges.row(Eigen::Index(i)) << user[i][0], user[i][1];
@@ -256,11 +302,11 @@ double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options) {
   return equilateralEdge(mesh, remeshTriangles(mesh, options));
 }
 
-void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges,
-                 const std::string& remeshReason) {
+void prepareMesh(LayoutResult& result, const MeshOptions& options, const FeatureOptions& features,
+                 RowMatrixXi& userEdges, const std::string& remeshReason) {
   validate(options); // minTriangles, remeshEdgeLength
   // A remeshed loose part can still be coarse (a stray needle at the whole mesh's edge length): refined after.
-  remeshSlivers(result, options, cornerAngleDegrees, userEdges, remeshReason);
+  remeshSlivers(result, options, features, userEdges, remeshReason);
   refineCoarseMesh(result, options, userEdges);
 }
 

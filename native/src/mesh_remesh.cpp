@@ -4,6 +4,7 @@
 #include "tmesh/errors.h"
 
 #include <CGAL/AABB_face_graph_triangle_primitive.h>
+#include <CGAL/AABB_segment_primitive.h>
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
@@ -102,6 +103,26 @@ double sliverShare(const RowMatrixXd& V, const RowMatrixXi& F, double angleDegre
       }
     }
   return double(slivers) / double(F.rows());
+}
+
+std::vector<int> nearestSegments(const RowMatrixXd& V, const std::vector<std::array<int, 2>>& segments,
+                                 const RowMatrixXd& queries) {
+  std::vector<int> nearest(size_t(queries.rows()), -1);
+  if (segments.empty()) return nearest;
+  using Segment = Kernel::Segment_3;
+  using Primitive = CGAL::AABB_segment_primitive<Kernel, std::vector<Segment>::const_iterator>;
+  using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+  std::vector<Segment> pieces;
+  pieces.reserve(segments.size());
+  const auto point = [&](int v) { return Point(V(v, 0), V(v, 1), V(v, 2)); };
+  for (const auto& [a, b] : segments) pieces.emplace_back(point(a), point(b));
+  Tree tree(pieces.cbegin(), pieces.cend());
+  tree.accelerate_distance_queries();
+  for (Eigen::Index q = 0; q < queries.rows(); ++q) {
+    const auto hit = tree.closest_point_and_primitive(Point(queries(q, 0), queries(q, 1), queries(q, 2)));
+    nearest[size_t(q)] = int(hit.second - pieces.cbegin());
+  }
+  return nearest;
 }
 
 RemeshedMesh remeshIsotropic(const RowMatrixXd& V, const RowMatrixXi& F,

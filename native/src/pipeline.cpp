@@ -678,7 +678,7 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
     userEdges = detail::mapUserEdges(result.mesh, userFeatureEdges, int(V.rows()));
     if (result.mesh.stats.components > 1)
       return layOutComponents(std::move(result), options, userEdges, std::move(seconds), start, progress);
-    detail::prepareMesh(result, options.mesh, options.features.cornerAngleDegrees, userEdges, remeshReason);
+    detail::prepareMesh(result, options.mesh, options.features, userEdges, remeshReason);
     result.warnings = result.mesh.warnings;
     TMESH_TRACE("layout of " << result.mesh.numFaces() << " triangles ("
                              << (result.refinement ? result.refinement->remeshed ? "remeshed" : "refined" : "as given")

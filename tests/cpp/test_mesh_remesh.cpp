@@ -333,8 +333,9 @@ TEST(Remesh, ConeWithAnApexFanIsLaidOutAgainRemeshed) {
 
 TEST(Remesh, FeatureCurvesOffAreNoConstraintsButStayInTheRemeshedShape) {
   // FeatureOptions::featureCurves false (CLI --no-feature-curves): no sharp edge constrains the field; a remeshed
-  // copy still keeps them as polylines, so that it has the shape of the caller's surface.
-  const auto [V, F] = subdividedCone(12, 2);
+  // copy still keeps them as polylines, so that it has the shape of the caller's surface. (A cone with a flat base:
+  // its rim is a sharp edge between flat fans, a feature of the copy too.)
+  const auto [V, F] = fanDiskOrCone(12, 2.0);
   PipelineOptions o;
   o.until = Stage::Field;
   o.mesh.remesh = RemeshPolicy::Always;
@@ -350,19 +351,60 @@ TEST(Remesh, FeatureCurvesOffAreNoConstraintsButStayInTheRemeshedShape) {
   EXPECT_EQ(without.mesh.F, with.mesh.F);
 }
 
-TEST(Remesh, SubdividedConeIsLaidOutWithoutFeaturesAsTheLastResort) {
-  // Blender's cone with 12 segments under Subdivision Surface 2: its facets bend by more than 35 degrees, and the
-  // net of sharp edges and ridges leaves every attempt folded, on the triangles as given and on the remeshed copy;
-  // the last resort gives the features up and lays the copy out without them.
+TEST(Remesh, LowContrastCreasesOfTheInputAreNoFeaturesOfTheRemeshedCopy) {
+  // Blender's cone with 12 segments under Subdivision Surface 2: its facets bend by more than 35 degrees between
+  // facets that bend as much around them (low contrast), so they are no features of the mesh itself. Its remeshed
+  // copy keeps those creases in place as polylines between flat new triangles, where they would have a high contrast
+  // (the copy had 6438 feature edges): there they are Mesh::lowContrastCreases, and no features either.
   const auto [V, F] = subdividedCone(12, 2);
+  PipelineOptions o;
+  o.until = Stage::Field;
+  o.mesh.remesh = RemeshPolicy::Always;
+  const LayoutResult r = runPipeline(V, F, o);
+  ASSERT_TRUE(r.refinement.has_value() && r.features.has_value());
+  EXPECT_TRUE(r.refinement->remeshed);
+  ASSERT_EQ(r.mesh.lowContrastCreases.size(), size_t(r.mesh.numEdges()));
+  const auto creases = std::count(r.mesh.lowContrastCreases.begin(), r.mesh.lowContrastCreases.end(), 1);
+  EXPECT_GT(creases, 100);
+  EXPECT_EQ(r.features->featureEdges.size(), 0u);
+  EXPECT_GT(r.features->lowContrastSharpEdges, 0);
+  EXPECT_LE(r.features->lowContrastSharpEdges, creases);
+}
+
+TEST(Remesh, SubdividedConeIsLaidOutWithoutFeaturesAsTheLastResort) {
+  // The same cone, not remeshed: the salient ridges of its facets leave every attempt folded on its triangles as
+  // given; the last resort gives them up and lays the triangles out without.
+  const auto [V, F] = subdividedCone(12, 2);
+  PipelineOptions never;
+  never.mesh.remesh = RemeshPolicy::Never;
   LayoutResult r;
-  ASSERT_NO_THROW(r = runPipeline(V, F, PipelineOptions{}));
+  ASSERT_NO_THROW(r = runPipeline(V, F, never));
   EXPECT_TRUE(hasWarning(r, "solved again without features"));
-  ASSERT_TRUE(r.stats.contains("dropped_feature_edges"));
-  EXPECT_GT(r.stats["dropped_feature_edges"].get<int>(), 0);
+  ASSERT_TRUE(r.stats.contains("dropped_salient_vertices"));
+  EXPECT_GT(r.stats["dropped_salient_vertices"].get<int>(), 0);
   ASSERT_TRUE(r.features && r.param && r.quads && r.tmesh);
   EXPECT_TRUE(r.features->featureEdges.empty());
   EXPECT_EQ(r.param->flippedTriangles, 0);
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
   expectCovered(r);
+}
+
+TEST(Remesh, SubdividedConeIsLaidOutOnItsRemeshedCopyWithoutItsCreases) {
+  // The same cone with the default options: its triangles as given fold, and its remeshed copy, whose creases are no
+  // features, is laid out as it is (6 patches; when the creases were features of the copy, every attempt folded and
+  // only the last resort without features gave a layout, of 11 patches).
+  const auto [V, F] = subdividedCone(12, 2);
+  LayoutResult r;
+  ASSERT_NO_THROW(r = runPipeline(V, F, PipelineOptions{}));
+  ASSERT_TRUE(r.refinement.has_value());
+  EXPECT_TRUE(r.refinement->remeshed);
+  EXPECT_FALSE(hasWarning(r, "solved again without features"));
+  EXPECT_GT(r.stats["low_contrast_sharp_edges"].get<int>(), 0);
+  ASSERT_TRUE(r.features && r.param && r.quads && r.tmesh);
+  EXPECT_TRUE(r.features->featureEdges.empty());
+  EXPECT_EQ(r.param->flippedTriangles, 0);
+  EXPECT_EQ(r.quads->maskedTriangles, 0);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  expectCovered(r);
+  EXPECT_LE(r.stats["patches"].get<int>(), 11);
 }

@@ -101,6 +101,11 @@ struct Features {
   int userEdgeCount = 0;             ///< user-marked edges (distinct) that were not already sharp or boundary
 };
 
+/// The interior edges whose dihedral angle makes them sharp but that detectFeatures drops (sets smaller than
+/// minSharpComponentEdges or of a contrast below minSharpContrast): #E flags. (The remeshing of a copy keeps every
+/// sharp edge in place and passes these on as Mesh::lowContrastCreases.)
+std::vector<char> lowContrastSharpEdges(const Mesh& mesh, const FeatureOptions& options = {});
+
 /// Detects features.
 /// @param[in] userFeatureEdges  #K by 2 vertex pairs (mesh vertex indices) the user marked as hard features
 ///                              (Blender's sharp edges / seams / creases); pairs that are not mesh edges are rejected.

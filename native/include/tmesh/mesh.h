@@ -139,6 +139,10 @@ struct Mesh {
   /// systems by it (unknowns of a vertex and of its wedges one after the other) when they have no feature curves
   /// (those cut or merge the graph, and METIS's own order of the system is then much better); else each runs METIS.
   std::vector<int> eliminationOrder;
+  /// #E or empty: edges the feature stage does not take as sharp, whatever their dihedral angle. On a remeshed copy,
+  /// the pieces of the input's low-contrast creases (FeatureOptions::minSharpContrast, measured on the input): the
+  /// remeshing keeps them in place, and its flat triangles beside them would raise their contrast.
+  std::vector<char> lowContrastCreases;
   std::vector<std::string> warnings; ///< what repair changed (empty if nothing)
 
   int numVertices() const { return int(V.rows()); }

@@ -18,9 +18,10 @@ double automaticRemeshEdgeLength(const Mesh& mesh, const MeshOptions& options);
 
 /// Replaces result.mesh by a remeshed or refined copy where the options ask for one (result.refinement then holds
 /// its arrays and origins, and a warning says why) and maps `userEdges` (mesh vertex pairs) onto it.
-/// `cornerAngleDegrees`: a feature chain turning by more than this at a vertex keeps the vertex in place.
+/// `features`: a feature chain turning by more than its cornerAngleDegrees at a vertex keeps the vertex in place, and
+/// the remeshed copy's pieces of low-contrast creases (measured on the input) are its Mesh::lowContrastCreases.
 /// `remeshReason`, when not empty, remeshes whatever the policy says, and the warning gives it as the reason.
-void prepareMesh(LayoutResult& result, const MeshOptions& options, double cornerAngleDegrees, RowMatrixXi& userEdges,
-                 const std::string& remeshReason = {});
+void prepareMesh(LayoutResult& result, const MeshOptions& options, const FeatureOptions& features,
+                 RowMatrixXi& userEdges, const std::string& remeshReason = {});
 
 } // namespace tmesh::detail

@@ -22,6 +22,10 @@ struct RemeshedMesh {
   std::vector<std::array<int, 2>> constrained; ///< the pieces of the constrained edges (vertex pairs)
 };
 
+/// For each query point, the index of the segment (a vertex pair of V) nearest to it; -1 for all when there is none.
+std::vector<int> nearestSegments(const RowMatrixXd& V, const std::vector<std::array<int, 2>>& segments,
+                                 const RowMatrixXd& queries);
+
 /// Remeshes the valid, oriented manifold mesh (V, F) towards edges of `edgeLength`. The `constrained` edges (vertex
 /// pairs of input edges; boundary edges always are) may be split and collapsed along their chains but not flipped,
 /// their vertices slide only along the chains; the `corners` do not move. `iterations` rounds of the four steps.
