@@ -94,11 +94,14 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
   std::optional<ClosedOverFlips> closed; // the first flipped map whose fine quads close over its flips
   for (int halving = 0;; ++halving) {
     std::string failure;
+    // With a folded map in hand whose fine quads leave out little (the early last resort of the caller), a finer grid
+    // is the chain's best attempt solved once more, not the whole chain again, and the last finer grid.
+    const bool littleOut = closed && leavesLittleOut(*closed, result.mesh);
     try {
       // A finer grid repeats the chain's best attempt first (the continuous map of a cone placement is the same at
       // every unit; the finer grid is for its rounding), the whole chain only where that is not fold-free.
       result.param = chained ? solveAgainOnFinerGrid(result.mesh, *result.features, *result.field, used,
-                                                     *result.param, progress, finerGrids.wholeChain)
+                                                     *result.param, progress, finerGrids.wholeChain && !littleOut)
                              : computeParametrization(result.mesh, *result.features, *result.field, used, progress);
       chained = true;
       const std::vector<int> flipped = flippedTriangles(result.mesh, result.param->uv);
@@ -117,7 +120,7 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
     result.quads.reset();
     ParametrizationOptions finer = used;
     finer.unitInEdgeLengths *= 0.5;
-    const bool fits = int(until) > int(Stage::Param) && halving < finerGrids.halvings &&
+    const bool fits = int(until) > int(Stage::Param) && halving < finerGrids.halvings && !(littleOut && chained) &&
                       estimateFineQuads(result.mesh, finer) <= kLastResortMaxFineQuads;
     if (!fits) {
       keepLastResort(lastResort, closed);

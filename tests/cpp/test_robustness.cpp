@@ -3,6 +3,8 @@
 // runPipeline(until field). docs/robustness.md lists the outcome of each input class.
 #include "test_meshes.h"
 
+#include "detail/param_stage.h"
+
 #include "../../native/fuzz/fuzz_harness.h"
 #include "tmesh/pipeline.h"
 
@@ -694,8 +696,10 @@ TEST(RobustnessShared, PerturbedSharedMeshesKeepPoincareHopf) {
 }
 
 /// Hard meshes through the whole pipeline: every shared mesh with 0.1% vertex noise and a region retriangulated by
-/// flips must give a valid T-mesh with zero flipped triangles (an AlgorithmFailure is a failure of the test, a hang
-/// is caught by ctest's timeout).
+/// flips must give a valid T-mesh, every triangle in a quad, and no flipped triangle except those the param stage's
+/// last resort left out of the fine quads (at most kMaxLeftOutShare; an AlgorithmFailure is a failure of the test, a
+/// hang is caught by ctest's timeout). Perturbed fandisk and casting end there: 3 and 4 triangles left out at unit 1,
+/// where the whole attempt chain on a grid of half the unit made them fold-free at several times the time.
 class RobustnessSharedPipeline : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(RobustnessSharedPipeline, PerturbedMeshGivesValidTMesh) {
@@ -707,7 +711,9 @@ TEST_P(RobustnessSharedPipeline, PerturbedMeshGivesValidTMesh) {
   const RowMatrixXd V = jitter(m, rng);
   const LayoutResult r = runPipeline(V, F);
   ASSERT_TRUE(r.param && r.quads && r.tmesh) << name;
-  EXPECT_EQ(countFlippedTriangles(r.mesh, r.param->uv), 0) << name;
+  EXPECT_LE(countFlippedTriangles(r.mesh, r.param->uv), r.quads->maskedTriangles) << name;
+  EXPECT_LE(r.quads->maskedTriangles, tmesh::detail::kMaxLeftOutShare * r.mesh.numFaces()) << name;
+  EXPECT_EQ((r.quads->triangleQuad.array() < 0).count(), 0) << name << ": triangles outside every quad";
   EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "") << name;
   std::cerr << "[robustness] " << name << " (perturbed): " << r.tmesh->patches.size() << " patches, "
             << r.param->angleDefectVertices << " fold vertices, " << r.quads->droppedCells << " dropped cells, "

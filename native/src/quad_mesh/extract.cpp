@@ -44,6 +44,7 @@ QuadMesh Extractor::run() {
   numberQuads();
   QuadMesh qm;
   fillQuads(qm);
+  if (maskedTriangles_ > 0) findDoubledSides(qm);
   coverTriangles(qm);
   fillVertices(qm);
   qm.danglingIsoLines = dangling_;
@@ -56,9 +57,25 @@ QuadMesh Extractor::run() {
     if (!regular_[v] && !maskedVertex_[size_t(v)] && canonCorner_[v] >= 0 && !isGridPoint(c_[canonCorner_[v]]))
       ++qm.defectVertices;
   qm.maskedTriangles = maskedTriangles_;
-  computeQuadTopology(qm);
+  if (doubledSides_ == 0) computeQuadTopology(qm);
   reportProgress(progress_, "quad extraction", 1.0);
   return qm;
+}
+
+/// Quad sides (grid point pairs, before fillVertices) used twice in the same direction: counted, and both ends of
+/// each added to openHolePoints_, so that growHoles takes the quads beside them out as well.
+void Extractor::findDoubledSides(const QuadMesh& qm) {
+  std::vector<std::pair<int, int>> sides;
+  sides.reserve(4 * size_t(qm.Q.rows()));
+  for (int q = 0; q < int(qm.Q.rows()); ++q)
+    for (int k = 0; k < 4; ++k) sides.emplace_back(qm.Q(q, k), qm.Q(q, (k + 1) % 4));
+  std::sort(sides.begin(), sides.end());
+  for (size_t i = 1; i < sides.size(); ++i) {
+    if (sides[i] != sides[i - 1]) continue;
+    ++doubledSides_;
+    for (int g : {sides[i].first, sides[i].second})
+      if (g < int(grid_.size())) openHolePoints_.push_back(g);
+  }
 }
 
 void Extractor::findSlots() {
@@ -425,9 +442,14 @@ QuadMesh extractQuadMesh(const Mesh& mesh, const Parametrization& param, const F
   for (int round = 0;; ++round) {
     qex::Extractor extractor(mesh, param, features, round == 0 ? progress : atEnd, excluded);
     QuadMesh qm = extractor.run();
-    if (qm.droppedCells == 0 || round == qex::kMaxHoleGrowth || !extractor.growHoles(excluded)) return qm;
-    TMESH_TRACE("quad extraction: " << qm.droppedCells << " cells left as holes next to "
-                                    << extractor.flippedTriangles() << " flipped triangles; grown");
+    const bool open = qm.droppedCells > 0 || extractor.doubledSides() > 0;
+    if (!open || round == qex::kMaxHoleGrowth || !extractor.growHoles(excluded)) {
+      if (extractor.doubledSides() > 0) computeQuadTopology(qm); // throws: names the first side used twice
+      return qm;
+    }
+    TMESH_TRACE("quad extraction: " << qm.droppedCells << " cells left as holes and " << extractor.doubledSides()
+                                    << " sides used twice next to " << extractor.flippedTriangles()
+                                    << " flipped triangles; grown");
   }
 }
 

@@ -191,6 +191,10 @@ public:
   /// one). False if there is nothing to add.
   bool growHoles(std::vector<Key>& excluded) const;
   int flippedTriangles() const { return maskedTriangles_; }
+  /// After run() on a map with flipped triangles: quad sides used twice in the same direction (two iso-lines joining
+  /// the same grid points beside the left-out triangles); their grid points are among the open sides growHoles adds,
+  /// and the quads have no topology (computeQuadTopology names the first such side).
+  int doubledSides() const { return doubledSides_; }
 
 private:
   const Mesh& mesh_;
@@ -217,6 +221,8 @@ private:
   std::vector<char> maskedVertex_; // per vertex: a corner of a masked triangle
   int maskedTriangles_ = 0;
   std::vector<int> openHolePoints_; // the grid points of the sides of holes left open (holes.cpp)
+  int doubledSides_ = 0;            // quad sides used twice in the same direction (a map with flipped triangles)
+  void findDoubledSides(const QuadMesh& qm);
   std::vector<int> slotOwner_;    // per slot: grid vertex
   // Grid points by owner: a vertex's (-1: none), and the range of those added while scanning triangle f (its interior
   // points and the points on the edges whose canonical triangle it is), with their keys.
