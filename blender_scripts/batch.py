@@ -18,6 +18,7 @@ DIR/batch.json: "results" (input, stages and full stats of each asset laid out o
 (docs/batch.md). This module imports neither bpy nor, until a batch runs on Dask, distributed.
 """
 
+import collections
 import contextlib
 import json
 import os
@@ -25,6 +26,7 @@ import shutil
 import subprocess
 import sys
 import time
+import urllib.parse
 import uuid
 
 OUTPUTS = ("layout.json", "report.txt", "result.blend")  # every run writes these
@@ -53,12 +55,12 @@ def outputs_complete(out_dir, render):
                for p in (os.path.join(out_dir, name) for name in expected_outputs(render)))
 
 
-def asset_record(label, path, status, seconds, doc=None, error=None, host=None, worker=None):
+def asset_record(label, path, status, seconds, doc=None, error=None, host=None, worker=None, threads=None):
     """One asset's outcome; ``doc`` (layout.json, or a "results" entry of an earlier batch.json) gives its stages
-    and statistics."""
+    and statistics; ``threads``: the library threads its child ran with (TMESH_THREADS; None: every core)."""
     doc = doc or {}
     return {"input": label, "path": path, "status": status, "seconds": seconds, "host": host, "worker": worker,
-            "error": error, "stages": doc.get("stages"), "stats": doc.get("stats"),
+            "threads": threads, "error": error, "stages": doc.get("stages"), "stats": doc.get("stats"),
             "warnings": len(doc["warnings"]) if isinstance(doc.get("warnings"), list) else None}
 
 
@@ -74,7 +76,7 @@ def main_stats(stats):
 
 def summary(records, seconds, cluster):
     """batch.json's content from the records in input order."""
-    public = ("input", "path", "status", "seconds", "host", "worker", "error", "warnings")
+    public = ("input", "path", "status", "seconds", "host", "worker", "threads", "error", "warnings")
     return {
         "results": [{"input": r["input"], "stages": r["stages"], "stats": r["stats"]}
                     for r in records if r["status"] != "failed"],
@@ -171,10 +173,25 @@ def _die_with_parent_fn():
     return preexec
 
 
-def run_asset(label, path, cmd, out_dir):
+def _child_threads(workers_per_host, worker):
+    """The library threads of a child on the worker at address ``worker``: TMESH_THREADS when set, else this host's
+    cores over the Dask workers on it (``workers_per_host``: host of the address -> workers), at least 1."""
+    given = os.environ.get("TMESH_THREADS", "")
+    if given.isdigit() and int(given) > 0:
+        return int(given)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    workers = (workers_per_host or {}).get(urllib.parse.urlparse(worker).hostname if worker else None, 1)
+    return max(1, cores // max(1, workers))
+
+
+def run_asset(label, path, cmd, out_dir, workers_per_host=None):
     """The Dask task of one asset: runs ``cmd + ["--out", staging]`` (a child Blender) and moves the staging folder
-    to ``out_dir`` when it succeeds. Returns the asset's record; a failed child is a record with status "failed"."""
+    to ``out_dir`` when it succeeds. Returns the asset's record; a failed child is a record with status "failed".
+    The child's library threads are its share of the host's cores (_child_threads): the workers' children run side
+    by side, and each using every core would oversubscribe them."""
     start = time.time()
+    host, worker = _where()
+    threads = _child_threads(workers_per_host, worker)
     parent = os.path.dirname(out_dir)
     os.makedirs(parent, exist_ok=True)
     staging = os.path.join(parent, "." + os.path.basename(out_dir) + PARTIAL + uuid.uuid4().hex)
@@ -184,15 +201,15 @@ def run_asset(label, path, cmd, out_dir):
         # child with it), not the child.
         proc = subprocess.run(cmd + ["--out", staging], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, errors="replace", start_new_session=True,
-                              preexec_fn=_die_with_parent_fn())
-        host, worker = _where()
+                              preexec_fn=_die_with_parent_fn(), env=dict(os.environ, TMESH_THREADS=str(threads)))
         if proc.returncode != 0:
             return asset_record(label, path, "failed", time.time() - start, error=_child_error(label, proc),
-                                host=host, worker=worker)
+                                host=host, worker=worker, threads=threads)
         with open(os.path.join(staging, "layout.json")) as f:
             doc = json.load(f)
         _replace_dir(staging, out_dir)
-        return asset_record(label, path, "ok", time.time() - start, doc=doc, host=host, worker=worker)
+        return asset_record(label, path, "ok", time.time() - start, doc=doc, host=host, worker=worker,
+                            threads=threads)
     finally:
         shutil.rmtree(staging, ignore_errors=True)  # gone already after a success
 
@@ -259,13 +276,14 @@ def _on_dask(todo, out, scheduler, workers):
 
     token = uuid.uuid4().hex[:8]  # keys unique to this batch: another client's keys on the scheduler differ
     with _client(scheduler, workers) as client:
-        n_workers = len(client.scheduler_info()["workers"])
+        addresses = list(client.scheduler_info()["workers"])
         print("batch: %s on %s (%s)" % (_count(len(todo), "asset"), client.scheduler.address,
-                                        _count(n_workers, "worker")), flush=True)
+                                        _count(len(addresses), "worker")), flush=True)
+        per_host = collections.Counter(urllib.parse.urlparse(a).hostname for a in addresses)
         futures = {}
         for label, path, cmd in todo:
-            fut = client.submit(run_asset, label, path, cmd, os.path.join(out, label), key="tmesh-%s-%s" % (
-                label, token), retries=RETRIES, pure=False)
+            fut = client.submit(run_asset, label, path, cmd, os.path.join(out, label), dict(per_host),
+                                key="tmesh-%s-%s" % (label, token), retries=RETRIES, pure=False)
             futures[fut] = (label, path)
         for fut in distributed.as_completed(futures):
             label, path = futures[fut]

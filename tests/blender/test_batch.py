@@ -116,6 +116,10 @@ def test_local_cluster_runs_every_asset_and_the_bad_one_fails_alone(local_batch)
     assert bad["status"] == "failed" and "the importer made 0" in bad["error"], bad
     assert bad["stats"] == {}
     assert len({a["worker"] for a in doc["assets"]}) == 2, "both workers ran assets"
+    # Two workers on this host: each child's library threads are half the cores (unless TMESH_THREADS is set).
+    cores = len(os.sched_getaffinity(0))
+    expected = int(os.environ["TMESH_THREADS"]) if os.environ.get("TMESH_THREADS") else max(1, cores // 2)
+    assert [a["threads"] for a in doc["assets"]] == [expected] * 4, doc["assets"]
     for k in range(1, 5):
         assert "[%d/4] " % k in proc.stdout
     assert "garbage FAILED" in proc.stdout and "ERROR: garbage: " in proc.stderr
