@@ -211,7 +211,11 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, const Featu
       constrained.push_back({input.om.from_vertex_handle(h).idx(), input.om.to_vertex_handle(h).idx()});
     }
   const std::vector<int> corners = featureCorners(input, onCurve, features.cornerAngleDegrees * M_PI / 180.0);
-  const std::vector<char> lowContrast = lowContrastSharpEdges(input, features);
+  std::vector<char> lowContrast = lowContrastSharpEdges(input, features);
+  for (Eigen::Index i = 0; i < userEdges.rows(); ++i) { // the caller's edges are features whatever their contrast
+    const auto h = input.om.find_halfedge(input.om.vertex_handle(userEdges(i, 0)), input.om.vertex_handle(userEdges(i, 1)));
+    lowContrast[size_t(input.om.edge_handle(h).idx())] = 0;
+  }
   // The feature curves get at most as many pieces as there are triangles (a strip narrower than the edge, such as a
   // row of needles, has more curve than area).
   double curveLength = 0;

@@ -371,6 +371,28 @@ TEST(Remesh, LowContrastCreasesOfTheInputAreNoFeaturesOfTheRemeshedCopy) {
   EXPECT_LE(r.features->lowContrastSharpEdges, creases);
 }
 
+TEST(Remesh, ACallerEdgeOnALowContrastCreaseStaysAFeatureOfTheRemeshedCopy) {
+  // The same cone with one of its low-contrast creases marked by the caller (Blender's Mark Sharp): marked edges are
+  // features whatever their contrast, on the copy too.
+  const auto [V, F] = subdividedCone(12, 2);
+  PipelineOptions o;
+  o.until = Stage::Info;
+  const LayoutResult given = runPipeline(V, F, o);
+  const std::vector<char> low = tmesh::lowContrastSharpEdges(given.mesh);
+  const auto found = std::find(low.begin(), low.end(), 1);
+  ASSERT_NE(found, low.end()) << "the fixture has no low-contrast crease: find another";
+  const auto h = given.mesh.om.halfedge_handle(given.mesh.om.edge_handle(int(found - low.begin())), 0);
+  RowMatrixXi marked(1, 2);
+  marked << given.mesh.vertexOrigin[size_t(given.mesh.om.from_vertex_handle(h).idx())],
+      given.mesh.vertexOrigin[size_t(given.mesh.om.to_vertex_handle(h).idx())];
+  o.until = Stage::Field;
+  o.mesh.remesh = RemeshPolicy::Always;
+  const LayoutResult r = runPipeline(V, F, o, marked);
+  ASSERT_TRUE(r.refinement && r.refinement->remeshed && r.features);
+  EXPECT_GT(r.features->featureEdges.size(), 0u); // the marked crease's pieces (none without the mark)
+  for (int e : r.features->featureEdges) EXPECT_FALSE(r.mesh.lowContrastCreases[size_t(e)]) << "edge " << e;
+}
+
 TEST(Remesh, SubdividedConeIsLaidOutWithoutFeaturesAsTheLastResort) {
   // The same cone, not remeshed: the salient ridges of its facets leave every attempt folded on its triangles as
   // given; the last resort gives them up and lays the triangles out without.
