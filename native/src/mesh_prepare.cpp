@@ -122,7 +122,8 @@ void refineCoarseMesh(LayoutResult& result, const MeshOptions& options, RowMatri
   userEdges.resize(Eigen::Index(edges.size()), 2);
   for (size_t i = 0; i < edges.size(); ++i) userEdges.row(Eigen::Index(i)) << toRefined[edges[i][0]], toRefined[edges[i][1]];
   for (const auto& [a, b] : creases) {
-    const auto h = refined.om.find_halfedge(refined.om.vertex_handle(toRefined[a]), refined.om.vertex_handle(toRefined[b]));
+    const auto h =
+        refined.om.find_halfedge(refined.om.vertex_handle(toRefined[a]), refined.om.vertex_handle(toRefined[b]));
     if (!h.is_valid()) continue;
     refined.lowContrastCreases.resize(size_t(refined.numEdges()), 0);
     refined.lowContrastCreases[size_t(refined.om.edge_handle(h).idx())] = 1;
@@ -213,7 +214,8 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, const Featu
   const std::vector<int> corners = featureCorners(input, onCurve, features.cornerAngleDegrees * M_PI / 180.0);
   std::vector<char> lowContrast = lowContrastSharpEdges(input, features);
   for (Eigen::Index i = 0; i < userEdges.rows(); ++i) { // the caller's edges are features whatever their contrast
-    const auto h = input.om.find_halfedge(input.om.vertex_handle(userEdges(i, 0)), input.om.vertex_handle(userEdges(i, 1)));
+    const auto h =
+        input.om.find_halfedge(input.om.vertex_handle(userEdges(i, 0)), input.om.vertex_handle(userEdges(i, 1)));
     lowContrast[size_t(input.om.edge_handle(h).idx())] = 0;
   }
   // The feature curves get at most as many pieces as there are triangles (a strip narrower than the edge, such as a
