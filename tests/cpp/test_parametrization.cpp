@@ -548,6 +548,61 @@ TEST(ParametrizationSpeculation, SolvesBesideTheChainChangeNoResult) {
   EXPECT_EQ(beside.flippedTriangles, 0);
 }
 
+TEST(ParametrizationSpeculation, TheRepairOnTwoThreadsChangesNoResult) {
+  // The flip repair splits its evaluations over a second thread while a core is free (TwoThreads in untangle.cpp):
+  // rockerarm's chain repairs flips in its first attempts; with room for the helper beside the chain's own solves
+  // (TMESH_THREADS=4) and with every core taken, the attempts and the map are the same to the last bit.
+  REQUIRE_SHARED();
+  Mesh mesh = tmesh::testing::loadShared("rockerarm.obj");
+  const Features features = detectFeatures(mesh);
+  const CrossField field = computeCrossField(mesh, features);
+  const char* before = std::getenv("TMESH_THREADS");
+  const std::string saved = before ? before : "";
+  setenv("TMESH_THREADS", "4", 1);
+  const Parametrization twoThreads = computeParametrization(mesh, features, field);
+  std::vector<tmesh::detail::TakenCore> all;
+  for (int t = 0; t < tmesh::detail::libraryThreads(); ++t)
+    all.push_back(tmesh::detail::TakenCore::take());
+  const Parametrization oneThread = computeParametrization(mesh, features, field);
+  all.clear();
+  if (before) setenv("TMESH_THREADS", saved.c_str(), 1);
+  else unsetenv("TMESH_THREADS");
+  ASSERT_EQ(twoThreads.attempts.size(), oneThread.attempts.size());
+  int repaired = 0;
+  for (size_t i = 0; i < oneThread.attempts.size(); ++i) {
+    EXPECT_EQ(twoThreads.attempts[i].flipsBeforeRepair, oneThread.attempts[i].flipsBeforeRepair) << i;
+    EXPECT_EQ(twoThreads.attempts[i].flippedTriangles, oneThread.attempts[i].flippedTriangles) << i;
+    repaired += oneThread.attempts[i].flipsBeforeRepair;
+  }
+  EXPECT_GT(repaired, 0); // the repair ran (on flips left by stiffening)
+  EXPECT_EQ(twoThreads.uv, oneThread.uv);
+}
+
+TEST(ParametrizationSpeculation, TwoThreadsRunsTheSecondTaskOnItsOwnThreadWhileACoreIsFree) {
+  const char* before = std::getenv("TMESH_THREADS");
+  const std::string saved = before ? before : "";
+  setenv("TMESH_THREADS", "2", 1);
+  for (int withCore = 1; withCore >= 0; --withCore) {
+    std::vector<tmesh::detail::TakenCore> taken;
+    if (!withCore) taken.push_back(tmesh::detail::TakenCore::take());
+    tmesh::detail::TwoThreads two;
+    EXPECT_EQ(bool(two), bool(withCore));
+    EXPECT_FALSE(tmesh::detail::TakenCore::anyFree()); // the helper holds the free core
+    for (int run = 0; run < 100; ++run) {
+      std::thread::id mine, theirs;
+      std::vector<int> halves(2, 0);
+      two.run([&] { mine = std::this_thread::get_id(), halves[0] = run; },
+              [&] { theirs = std::this_thread::get_id(), halves[1] = run; });
+      EXPECT_EQ(halves, std::vector<int>(2, run));
+      EXPECT_EQ(mine, std::this_thread::get_id());
+      EXPECT_EQ(theirs != mine, bool(withCore));
+    }
+  }
+  EXPECT_TRUE(tmesh::detail::TakenCore::anyFree()); // given back
+  if (before) setenv("TMESH_THREADS", saved.c_str(), 1);
+  else unsetenv("TMESH_THREADS");
+}
+
 TEST(ParametrizationSpeculation, AnAbandonedSolveStopsAtItsNextProgressCall) {
   // A computation that reports progress until told to stop: abandoned, it ends (the destructor waits for it), and a
   // result taken is the computation's own.

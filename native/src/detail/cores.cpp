@@ -10,6 +10,20 @@ namespace {
 
 std::atomic<int> gTakenCores{0}; // threads of the library besides the callers'
 
+/// One step of a wait: a pause for the first kSpinsBeforeYield steps (a handoff is a microsecond away), then the
+/// rest of the time slice to other threads.
+void pauseOrYield(int& spins) {
+  constexpr int kSpinsBeforeYield = 4096;
+  if (spins < kSpinsBeforeYield) {
+    ++spins;
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+  } else {
+    std::this_thread::yield();
+  }
+}
+
 } // namespace
 
 int libraryThreads() {
@@ -40,6 +54,44 @@ bool TakenCore::anyFree() { return gTakenCores.load() + 1 < libraryThreads(); }
 
 TakenCore::~TakenCore() {
   if (taken_) --gTakenCores;
+}
+
+TwoThreads::TwoThreads() : core_(TakenCore::takeIfFree()) {
+  if (!core_) return;
+  thread_ = std::thread([this] {
+    for (int spins = 0;;) {
+      const std::function<void()>* task = task_.load(std::memory_order_acquire);
+      if (task) {
+        (*task)();
+        task_.store(nullptr, std::memory_order_relaxed);
+        done_.store(true, std::memory_order_release);
+      } else if (stop_.load(std::memory_order_acquire)) {
+        return;
+      } else {
+        pauseOrYield(spins);
+        continue;
+      }
+      spins = 0;
+    }
+  });
+}
+
+TwoThreads::~TwoThreads() {
+  if (!thread_.joinable()) return;
+  stop_.store(true, std::memory_order_release);
+  thread_.join();
+}
+
+void TwoThreads::run(const std::function<void()>& mine, const std::function<void()>& theirs) {
+  if (!core_) {
+    mine();
+    theirs();
+    return;
+  }
+  done_.store(false, std::memory_order_relaxed);
+  task_.store(&theirs, std::memory_order_release);
+  mine();
+  for (int spins = 0; !done_.load(std::memory_order_acquire);) pauseOrYield(spins);
 }
 
 } // namespace tmesh::detail

@@ -10,6 +10,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <thread>
 
 namespace tmesh::detail {
 
@@ -35,6 +36,26 @@ public:
 private:
   explicit TakenCore(bool taken) : taken_(taken) {}
   bool taken_ = false;
+};
+
+/// A second thread for splitting short loops in two, on a core taken for as long as the helper lives if one is free.
+/// run(mine, theirs) runs `theirs` on the helper thread and `mine` on the caller's, and returns when both are done
+/// (without a core: both on the caller's thread). Between runs the helper waits spinning (the handoff of a run costs
+/// about a microsecond, for loops of a fraction of a millisecond), so it is for a burst of runs, not for idle time.
+class TwoThreads {
+public:
+  TwoThreads();
+  ~TwoThreads();
+  TwoThreads(const TwoThreads&) = delete;
+  TwoThreads& operator=(const TwoThreads&) = delete;
+  explicit operator bool() const { return bool(core_); }
+  void run(const std::function<void()>& mine, const std::function<void()>& theirs);
+
+private:
+  TakenCore core_;
+  std::atomic<const std::function<void()>*> task_{nullptr};
+  std::atomic<bool> done_{false}, stop_{false};
+  std::thread thread_;
 };
 
 /// The caller's progress callback for work on several threads, called by one at a time (it need not be thread-safe).

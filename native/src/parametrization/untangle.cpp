@@ -1,11 +1,14 @@
 // Local untangling (Garanzha et al. 2021; the repair of Myles et al. 2010, Section 4, is replaced by it): the
-// Untangler's energy sum area * f_eps(J) and its L-BFGS, and untangle, which grows the region around the bad
-// triangles and runs the epsilon schedule.
+// Untangler's energy sum area * f_eps(J) (its loops on two threads while a core is free) and its L-BFGS, and
+// untangle, which grows the region around the bad triangles and runs the epsilon schedule.
 #include "parametrization/untangle.h"
+
+#include "detail/cores.h"
 
 #include <algorithm>
 #include <climits>
 #include <cmath>
+#include <optional>
 
 namespace tmesh::param {
 namespace {
@@ -28,6 +31,16 @@ struct Untangler {
   // same, in the same order, as over Brow; contiguous, they are most of the repair's time.
   std::vector<int> rowStart, column, local;
   std::vector<double> value, offset, weight; // offset: c0 per row; weight: area * h^2 per face
+  // The same entries by optimized column (transpose()): entries columnStart[li] .. columnStart[li + 1] of
+  // (packed row 4 k + r, value), in the packed order, so that a column's gradient sums its terms in the order the
+  // face-by-face scatter would.
+  std::vector<int> columnStart, entryRow;
+  std::vector<double> entryValue;
+  // Per energy face, written by evaluate: its term of the energy, det J and d term / d (packed row).
+  mutable std::vector<double> term, det, rowGradient;
+  // The second thread evaluate splits its loops with (a free core taken for the region's repair; see untangle).
+  detail::TwoThreads* helper = nullptr;
+  static constexpr int kMinParallel = 512; // triangles or unknowns of a loop worth two threads
 
   Untangler(const Problem& P_, const Assembly& a_, const RowSpMat& Brow_) : P(P_), a(a_), Bcol(a_.B), Brow(Brow_) {}
 
@@ -49,14 +62,33 @@ struct Untangler {
       }
       weight.push_back(P.area[f] * P.h * P.h); // target parametric area: O(1) per triangle at any mesh scale
     }
+    transpose();
+    term.assign(faces.size(), 0), det.assign(faces.size(), 0), rowGradient.assign(4 * faces.size(), 0);
   }
 
-  /// Energy and gradient (w.r.t. the optimized columns) at the full unknown vector x.
-  double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* grad, double* minDet) const {
-    double E = 0, md = INFINITY;
-    if (grad) grad->setZero(opt.size());
-    const int nFaces = int(faces.size());
-    for (int k = 0; k < nFaces; ++k) {
+  void transpose() {
+    columnStart.assign(opt.size() + 1, 0);
+    for (int li : local)
+      if (li >= 0) ++columnStart[li + 1];
+    for (size_t c = 0; c < opt.size(); ++c) columnStart[c + 1] += columnStart[c];
+    entryRow.resize(columnStart.back()), entryValue.resize(columnStart.back());
+    std::vector<int> fill(columnStart.begin(), columnStart.end() - 1);
+    for (size_t row = 0; row + 1 < rowStart.size(); ++row)
+      for (int i = rowStart[row]; i < rowStart[row + 1]; ++i)
+        if (local[i] >= 0) entryRow[fill[local[i]]] = int(row), entryValue[fill[local[i]]++] = value[i];
+  }
+
+  /// `body(begin, end)` over [0, n): in two halves on two threads with a helper and n large enough to pay for the
+  /// handoff, else at once. The halves write disjoint entries, so the result is the same either way.
+  template <typename Body>
+  void forRange(int n, const Body& body) const {
+    if (!helper || !*helper || n < kMinParallel) return body(0, n);
+    helper->run([&] { body(0, n / 2); }, [&] { body(n / 2, n); });
+  }
+
+  /// Per energy face k in [begin, end): term[k], det[k] and (withGradient) rowGradient[4 k ..].
+  void evaluateFaces(const Eigen::VectorXd& x, bool withGradient, int begin, int end) const {
+    for (int k = begin; k < end; ++k) {
       const int* rows = &rowStart[4 * size_t(k)];
       Eigen::Vector4d J;
       for (int r = 0; r < 4; ++r) {
@@ -65,22 +97,36 @@ struct Untangler {
         J[r] = s / P.h;
       }
       double D = J[0] * J[3] - J[1] * J[2];
-      md = std::min(md, D);
+      det[k] = D;
       double tr = J.squaredNorm(), c = chi(D, eps), cp = chiPrime(D, eps);
       double f1 = tr / c, f2 = (D * D + 1) / c;
       const double wf = weight[k];
-      E += wf * ((1 - lambda) * f1 + lambda * f2);
-      if (grad) {
+      term[k] = wf * ((1 - lambda) * f1 + lambda * f2);
+      if (withGradient) {
         Eigen::Vector4d cof(J[3], -J[2], -J[1], J[0]);
         double dD = (1 - lambda) * (-tr * cp / (c * c)) + lambda * (2 * D / c - (D * D + 1) * cp / (c * c));
         Eigen::Vector4d dJ = (1 - lambda) * 2 * J / c + dD * cof;
         dJ *= wf / P.h;
-        for (int r = 0; r < 4; ++r)
-          for (int i = rows[r]; i < rows[r + 1]; ++i) {
-            const int li = local[i];
-            if (li >= 0) (*grad)[li] += dJ[r] * value[i];
-          }
+        for (int r = 0; r < 4; ++r) rowGradient[4 * size_t(k) + r] = dJ[r];
       }
+    }
+  }
+
+  /// Energy and gradient (w.r.t. the optimized columns) at the full unknown vector x.
+  double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* grad, double* minDet) const {
+    const int nFaces = int(faces.size());
+    forRange(nFaces, [&](int begin, int end) { evaluateFaces(x, grad != nullptr, begin, end); });
+    double E = 0, md = INFINITY;
+    for (int k = 0; k < nFaces; ++k) E += term[k], md = std::min(md, det[k]);
+    if (grad) {
+      grad->resize(opt.size());
+      forRange(int(opt.size()), [&](int begin, int end) {
+        for (int c = begin; c < end; ++c) {
+          double g = 0;
+          for (int j = columnStart[c]; j < columnStart[c + 1]; ++j) g += rowGradient[entryRow[j]] * entryValue[j];
+          (*grad)[c] = g;
+        }
+      });
     }
     if (minDet) *minDet = md;
     return E;
@@ -195,6 +241,9 @@ int untangle(const Mesh& mesh, const Problem& P, const Assembly& a, const RowSpM
   for (int f = 0; f < P.nf; ++f)
     if (isEnergyFace[f]) U.faces.push_back(f);
   U.pack();
+  // A second core while one is free: the region's evaluations split in two (the same sums in the same order).
+  std::optional<detail::TwoThreads> helper;
+  if (U.faces.size() >= size_t(Untangler::kMinParallel)) U.helper = &helper.emplace();
 
   double md;
   U.eps = 1.0;
