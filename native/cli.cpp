@@ -31,6 +31,7 @@ struct CommonArgs {
   double unit = tmesh::ParametrizationOptions{}.unitInEdgeLengths;
   int maxStiffening = tmesh::ParametrizationOptions{}.maxStiffeningIterations;
   double stiffeningMinGain = tmesh::ParametrizationOptions{}.stiffeningMinGain;
+  double maxRepairWork = tmesh::ParametrizationOptions{}.maxRepairWork;
   double maxAspect = tmesh::OptimizationOptions{}.maxAspect;
   double maxError = tmesh::OptimizationOptions{}.maxError;
   double maxPatchArea = tmesh::OptimizationOptions{}.maxPatchArea;
@@ -128,6 +129,10 @@ void addStageOptions(CLI::App* app, CommonArgs& args) {
                 "repair once and stop if it is clean (systems of " +
                 std::to_string(param.plateauRepairMinUnknowns) + " unknowns or more only)",
             optionField(kParametrizationOptionFields, &ParametrizationOptions::stiffeningMinGain));
+  addRanged(app, "--max-repair-work", args.maxRepairWork,
+            "budget of the parametrization's flip repair, in evaluations of the whole mesh's untangling energy: once "
+            "spent, a folded map whose fine quads close over its flips is kept instead of further fallbacks",
+            optionField(kParametrizationOptionFields, &ParametrizationOptions::maxRepairWork));
   addRanged(app, "--max-aspect", args.maxAspect,
             "T-mesh optimization: bound on the patch aspect ratio (penalty above it)",
             optionField(kOptimizationOptionFields, &OptimizationOptions::maxAspect));
@@ -180,6 +185,7 @@ tmesh::PipelineOptions makeOptions(const CommonArgs& args) {
   o.param.unitInEdgeLengths = args.unit;
   o.param.maxStiffeningIterations = args.maxStiffening;
   o.param.stiffeningMinGain = args.stiffeningMinGain;
+  o.param.maxRepairWork = args.maxRepairWork;
   o.optimize.maxAspect = args.maxAspect;
   o.optimize.maxError = args.maxError;
   o.optimize.maxPatchArea = args.maxPatchArea;

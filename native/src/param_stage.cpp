@@ -85,6 +85,14 @@ bool leavesLittleOut(const ClosedOverFlips& closed, const Mesh& mesh) {
   return closed.quads.maskedTriangles <= kMaxLeftOutShare * mesh.numFaces();
 }
 
+bool spentRepairWork(const LayoutResult& result, const ParametrizationOptions& options) {
+  return options.maxRepairWork > 0 && result.paramRepairWork > options.maxRepairWork;
+}
+
+bool keepsEarly(const ClosedOverFlips& closed, const LayoutResult& result, const ParametrizationOptions& options) {
+  return leavesLittleOut(closed, result.mesh) || spentRepairWork(result, options);
+}
+
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
                                           const ProgressCallback& progress, FinerGrids finerGrids,
                                           std::optional<ClosedOverFlips>* lastResort) {
@@ -94,16 +102,18 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
   std::optional<ClosedOverFlips> closed; // the first flipped map whose fine quads close over its flips
   for (int halving = 0;; ++halving) {
     std::string failure;
-    // With a folded map in hand whose fine quads leave out little (the early last resort of the caller), a finer grid
-    // is the chain's best attempt solved once more, not the whole chain again, and the last finer grid.
-    const bool littleOut = closed && leavesLittleOut(*closed, result.mesh);
+    // With a folded map in hand whose fine quads leave out little, or once the repair's budget is spent (the early
+    // last resort of the caller), a finer grid is the chain's best attempt solved once more, not the whole chain
+    // again, and the last finer grid.
+    const bool keptEarly = closed && keepsEarly(*closed, result, options);
     try {
       // A finer grid repeats the chain's best attempt first (the continuous map of a cone placement is the same at
       // every unit; the finer grid is for its rounding), the whole chain only where that is not fold-free.
       result.param = chained ? solveAgainOnFinerGrid(result.mesh, *result.features, *result.field, used,
-                                                     *result.param, progress, finerGrids.wholeChain && !littleOut)
+                                                     *result.param, progress, finerGrids.wholeChain && !keptEarly)
                              : computeParametrization(result.mesh, *result.features, *result.field, used, progress);
       chained = true;
+      result.paramRepairWork += result.param->repairWork;
       const std::vector<int> flipped = flippedTriangles(result.mesh, result.param->uv);
       if (flipped.empty()) {
         result.quads = extractQuadMesh(result.mesh, *result.param, *result.features, progress);
@@ -120,7 +130,10 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
     result.quads.reset();
     ParametrizationOptions finer = used;
     finer.unitInEdgeLengths *= 0.5;
-    const bool fits = int(until) > int(Stage::Param) && halving < finerGrids.halvings && !(littleOut && chained) &&
+    if (keptEarly && chained && !leavesLittleOut(*closed, result.mesh))
+      TMESH_TRACE("repair work " << result.paramRepairWork << " of " << options.maxRepairWork
+                                 << " spent: no further finer grid");
+    const bool fits = int(until) > int(Stage::Param) && halving < finerGrids.halvings && !(keptEarly && chained) &&
                       estimateFineQuads(result.mesh, finer) <= kLastResortMaxFineQuads;
     if (!fits) {
       keepLastResort(lastResort, closed);
@@ -172,8 +185,10 @@ void recordParamStats(LayoutResult& result) {
                         {"degenerate_triangles", a.degenerateTriangles},
                         {"fold_vertices", a.angleDefectVertices},
                         {"seconds", a.seconds},
+                        {"repair_work", a.repairWork},
                         {"speculative", a.speculative}});
   stats["param_attempts"] = attempts;
+  stats["param_repair_work"] = result.paramRepairWork;
   if (!result.quads) return;
   stats["fine_quads"] = result.quads->Q.rows();
   stats["quad_singularities"] = result.quads->singularVertices.size();

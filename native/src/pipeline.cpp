@@ -608,6 +608,15 @@ std::optional<ParametrizationOptions> solveRefinedOnFinerGrid(LayoutResult& resu
   }
 }
 
+/// The warning for a folded map kept because the param stage's repair spent its budget (maxRepairWork).
+std::string repairWorkSpentWarning(double work, const ParametrizationOptions& options) {
+  std::ostringstream os;
+  os << "parametrization: the flip repair spent its budget (" << std::lround(work)
+     << " evaluations of the whole mesh's untangling energy; maxRepairWork " << options.maxRepairWork
+     << ") without a fold-free map: the folded map above is kept, and neither features nor ridges are given up";
+  return os.str();
+}
+
 /// The last resort of a parametrization that failed (`failure`) with features, on a mesh that is not laid out again
 /// remeshed (it is the remeshed copy, or it may not be remeshed): the features, the field and the parametrization again
 /// on the same triangles with no feature curve (sharp and user-marked edges) and no salient ridge, the field following
@@ -722,9 +731,13 @@ LayoutResult layOut(const RowMatrixXd& V, const RowMatrixXi& F, const PipelineOp
       try {
         effective.param = runParametrization(result, options.param, until, progress, grids, &lastResort);
       } catch (const AlgorithmFailure& e) {
-        // (Not a coarse mesh refined by midpoints: its needles stay needles, and its remeshed copy is the remedy.)
-        if (lastResort && !refinedCoarse && detail::leavesLittleOut(*lastResort, result.mesh)) {
+        // (Not a coarse mesh refined by midpoints: its needles stay needles, and its remeshed copy is the remedy. A
+        // spent repair budget does not stand in the way of a remeshed copy either: it starts a budget of its own.)
+        const bool littleOut = lastResort && detail::leavesLittleOut(*lastResort, result.mesh);
+        const bool spent = lastResort && !mayRetry && detail::spentRepairWork(result, options.param);
+        if (lastResort && !refinedCoarse && (littleOut || spent)) {
           effective.param = keepClosedOverFlips(result, std::move(*lastResort));
+          if (!littleOut) result.warnings.push_back(repairWorkSpentWarning(result.paramRepairWork, options.param));
           lastResort.reset();
         } else if (mayRetry) {
           failure = e.what();

@@ -411,6 +411,39 @@ TEST(Remesh, SubdividedConeIsLaidOutWithoutFeaturesAsTheLastResort) {
   expectCovered(r);
 }
 
+TEST(Remesh, ARepairBudgetSpentKeepsTheFoldedMapInsteadOfTheSolveWithoutFeatures) {
+  // The same cone as given, with the repair's budget (maxRepairWork) below what its first chain spends: the folded
+  // map whose fine quads close over its flips is kept, with a warning that names the budget, and nothing is solved
+  // without features or on a finer grid's whole chain. The default budget lets the fallbacks run (test above).
+  const auto [V0, F0] = subdividedCone(12, 2);
+  // The caller's triangles are what the pipeline would refine them to (a mesh it refines by midpoints itself has its
+  // remeshed copy as the remedy instead).
+  const MidpointSubdivision refined = subdivideMidpoint(V0, F0);
+  const RowMatrixXd& V = refined.V;
+  const RowMatrixXi& F = refined.F;
+  PipelineOptions small;
+  small.mesh.remesh = RemeshPolicy::Never;
+  small.param.maxRepairWork = 1;
+  LayoutResult r;
+  ASSERT_NO_THROW(r = runPipeline(V, F, small));
+  EXPECT_TRUE(hasWarning(r, "spent its budget"));
+  EXPECT_FALSE(hasWarning(r, "solved again without features"));
+  EXPECT_GT(r.stats["param_repair_work"].get<double>(), 1.0);
+  ASSERT_TRUE(r.features && r.param && r.quads && r.tmesh);
+  EXPECT_GT(std::count(r.features->isSalient.begin(), r.features->isSalient.end(), 1), 0); // its ridges kept
+  EXPECT_GT(r.param->flippedTriangles, 0);
+  EXPECT_GE(r.quads->maskedTriangles, r.param->flippedTriangles); // every flipped triangle left out
+  EXPECT_EQ(r.quads->droppedCells, 0);
+  EXPECT_EQ(validateTMesh(*r.quads, *r.tmesh), "");
+  ASSERT_TRUE(r.trianglePatches);
+  EXPECT_GE(r.trianglePatches->patch.minCoeff(), 0); // every triangle in a patch
+  PipelineOptions unbounded = small;
+  unbounded.param.maxRepairWork = 0; // no bound: as with the default
+  ASSERT_NO_THROW(r = runPipeline(V, F, unbounded));
+  EXPECT_FALSE(hasWarning(r, "spent its budget"));
+  EXPECT_TRUE(hasWarning(r, "solved again without features"));
+}
+
 TEST(Remesh, SubdividedConeIsLaidOutOnItsRemeshedCopyWithoutItsCreases) {
   // The same cone with the default options: its triangles as given fold, and its remeshed copy, whose creases are no
   // features, is laid out as it is (6 patches; when the creases were features of the copy, every attempt folded and

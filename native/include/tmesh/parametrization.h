@@ -97,6 +97,14 @@ struct ParametrizationOptions {
   /// (at least this many). The same geometry at a finer resolution spreads its flips over more triangles: fandisk
   /// subdivided twice (231k) needs 59 iterations and is clean in one solve with them, not with 50.
   int maxRepairIterations = 50;
+  /// Bound on the param stage's flip repair, in evaluations of the whole mesh's untangling energy (triangles
+  /// evaluated / the mesh's triangles, a mesh under kRepairWorkTriangles counting as that many: its repair regions
+  /// are the whole mesh, and the iterations bound their time, not the size), summed over every attempt of the stage
+  /// (finer grids, the solve without features). Once spent with a folded map in hand whose fine quads close over its
+  /// flips, that map is kept as when it leaves out little (kMaxLeftOutShare): one more solve on a finer grid, no
+  /// further chain, no solve without features (a remeshed copy still runs, with its own budget). Bounds the stage's
+  /// time, linearly in the triangles, on meshes that no attempt makes fold-free (0: no bound).
+  double maxRepairWork = 20000;
 };
 
 /// The range of every numeric ParametrizationOptions member.
@@ -118,6 +126,7 @@ inline constexpr OptionField<ParametrizationOptions> kParametrizationOptionField
     {"unfoldRings", &ParametrizationOptions::unfoldRings, OptionRange::closed(0, 12).withZero("off")},
     {"repairRings", &ParametrizationOptions::repairRings, OptionRange::atLeast(1)},
     {"maxRepairIterations", &ParametrizationOptions::maxRepairIterations, OptionRange::atLeast(1)},
+    {"maxRepairWork", &ParametrizationOptions::maxRepairWork, OptionRange::atLeast(0).withZero("no bound")},
 };
 /// Throws InvalidInput naming the first member outside its range (kParametrizationOptionFields) and its value.
 void validate(const ParametrizationOptions& options);
@@ -150,6 +159,10 @@ struct ParametrizationSetup {
 /// Orientation: the map is orientation-preserving, i.e. a triangle with counter-clockwise corners (outward normal)
 /// has positive signed area in (u, v).
 /// One solve of computeParametrization's chain of cone placements (see its comments in the .cpp), for diagnostics.
+/// The triangle count below which the repair's work (ParametrizationAttempt::repairWork) is counted as on a mesh of
+/// this many triangles (the scale of maxRepairIterations too).
+inline constexpr int kRepairWorkTriangles = 50000;
+
 struct ParametrizationAttempt {
   std::string name;             ///< "moved <distance>", "plain", "unmerged", "onto" or "fold moves <n>"
   int passes = 0;               ///< solves run (1 + release passes)
@@ -163,6 +176,8 @@ struct ParametrizationAttempt {
   int degenerateTriangles = 0;  ///< degenerate triangles of the attempt's result
   int angleDefectVertices = 0;  ///< fold vertices of the attempt's result
   double seconds = 0;           ///< wall time of the attempt
+  double repairWork = 0;        ///< the local repair's work: triangles its energy evaluated / kRepairWorkTriangles
+                                ///<   or the mesh's triangles if more (see ParametrizationOptions::maxRepairWork)
   bool speculative = false;     ///< solved on a second core beside the chain's previous solve (same result)
 };
 
@@ -225,6 +240,7 @@ struct Parametrization {
   double continuousEnergy = 0;     ///< energy (1) / (h^2 * area) of the unrounded solution (0 = perfectly aligned)
   double finalEnergy = 0;          ///< same for the result (unit weights)
   double totalSeconds = 0;         ///< wall time of computeParametrization
+  double repairWork = 0;           ///< the repairWork of every attempt solved for this result (kept or not)
   std::vector<std::string> warnings; ///< non-fatal problems (remaining flips, non-integral values, ...)
   std::vector<ParametrizationAttempt> attempts; ///< every solve of the chain in the order run (the result is one)
   ParametrizationSetup setup;      ///< how the result was solved (see solveWithConstraints)

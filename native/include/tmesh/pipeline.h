@@ -87,6 +87,8 @@ struct LayoutResult {
   std::optional<Features> features;          ///< field stage
   std::optional<CrossField> field;           ///< field stage
   std::optional<Parametrization> param;      ///< param stage
+  double paramRepairWork = 0;                ///< param stage: the repairWork of every parametrization it solved
+                                             ///<   (finer grids, the solve without features; stats "param_repair_work")
   std::optional<QuadMesh> quads;             ///< param stage: the fine quad mesh (the aligned one after an applied
                                              ///<   alignment)
   std::optional<SingularityAlignment> alignment; ///< align stage: the adjacency graph and the constraints

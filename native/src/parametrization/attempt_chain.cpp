@@ -47,7 +47,7 @@ void traceAttempt(const std::string& name, const Mesh& mesh, const Parametrizati
                                 << "): " << a.seconds << " s, " << a.passes << " passes, continuous flips "
                                 << a.continuousFlips << ", stiffening " << a.stiffeningIterations << ", flipped "
                                 << a.flippedTriangles << ", degenerate " << a.degenerateTriangles << ", folds "
-                                << a.angleDefectVertices);
+                                << a.angleDefectVertices << ", repair work " << std::lround(a.repairWork));
 }
 
 void markOnto(Parametrization& p) {
@@ -154,6 +154,8 @@ std::vector<std::array<int, 2>> AttemptChain::featureMovesAt(double ontoDistance
 void AttemptChain::finish(Parametrization& p) {
   p.attempts = attempts;
   p.totalSeconds = secondsSince(t0);
+  p.repairWork = 0;
+  for (const ParametrizationAttempt& a : attempts) p.repairWork += a.repairWork;
 }
 
 // First: every +-1/4 cone within coneFeatureDistance of a feature curve moved onto it, then within half that
@@ -332,7 +334,9 @@ Parametrization solveAgainOnFinerGrid(const Mesh& mesh, const Features& features
   // the better of the two kept.
   if (wholeChain && foldFreeKey(p) != std::make_pair(0, 0)) {
     Parametrization chain = computeParametrization(mesh, features, field, options, progress);
-    if (foldFreeKey(chain) <= foldFreeKey(p)) return chain;
+    const double work = p.repairWork + chain.repairWork;
+    if (foldFreeKey(chain) <= foldFreeKey(p)) p = std::move(chain);
+    p.repairWork = work;
   }
   return p;
 }

@@ -2,6 +2,7 @@
 // integral translations and residuals, warnings; the release of feature iso-lines near what is still bad for the
 // next pass, and the attempt's log entry.
 #include "parametrization/solve_attempt.h"
+#include "parametrization/untangle.h"
 
 #include <algorithm>
 #include <cmath>
@@ -180,11 +181,13 @@ Parametrization SolveAttempt::finish(int pass) {
   attempt.degenerateTriangles = out.degenerateTriangles;
   attempt.angleDefectVertices = out.angleDefectVertices;
   attempt.seconds = secondsSince(t0);
+  attempt.repairWork = (repairFaceEvaluationsOnThisThread() - repairEvaluations0) / std::max(kRepairWorkTriangles, nf);
   out.attempts = {attempt};
   if (!out.singularityMerges.empty())
     out.warnings.push_back(std::to_string(out.singularityMerges.size()) +
                            " pairs of field singularities one or two edges apart were merged or cancelled");
   out.totalSeconds = secondsSince(t0);
+  out.repairWork = attempt.repairWork;
   reportProgress(progress, kStage, 1.0);
   return std::move(out);
 }

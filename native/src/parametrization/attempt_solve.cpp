@@ -149,7 +149,7 @@ RowMatrixXd SolveAttempt::countBad(const Eigen::VectorXd& xs, int& flipped, int&
 // The local repair (step 1 of the list in docs/parametrization.md) of x: rings grow when the flips cannot be
 // resolved inside them; an unfinished repair can make things worse, then the better map is kept.
 void SolveAttempt::repair(const WeightedSolver& solver, Eigen::VectorXd& xr, int& flips, int& degen) {
-  const int repairCap = int(std::max(1.0, nf / 50000.0) * options.maxRepairIterations); // budget per 50k triangles
+  const int repairCap = int(std::max(1.0, double(nf) / kRepairWorkTriangles) * options.maxRepairIterations); // per 50k
   auto tr = Clock::now();
   const Eigen::VectorXd beforeRepair = xr;
   const int badBefore = flips + degen;

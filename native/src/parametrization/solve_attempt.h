@@ -57,6 +57,7 @@ struct SolveAttempt : AttemptPass {
                double givenOrderFactorEntries);
 
   const Clock::time_point t0;
+  const double repairEvaluations0; // repairFaceEvaluationsOnThisThread() at the start
   const Mesh& mesh;
   const Features& features;
   const CrossField& field;

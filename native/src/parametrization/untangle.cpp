@@ -13,6 +13,8 @@
 namespace tmesh::param {
 namespace {
 
+thread_local double tRepairFaceEvaluations = 0; // repairFaceEvaluationsOnThisThread
+
 // ---------------------------------------------------------------------------------------------------------------
 // Local untangling (Garanzha et al. 2021): minimize sum area * f_eps(J) over the unknowns near bad triangles.
 
@@ -115,6 +117,7 @@ struct Untangler {
   /// Energy and gradient (w.r.t. the optimized columns) at the full unknown vector x.
   double evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* grad, double* minDet) const {
     const int nFaces = int(faces.size());
+    tRepairFaceEvaluations += nFaces;
     forRange(nFaces, [&](int begin, int end) { evaluateFaces(x, grad != nullptr, begin, end); });
     double E = 0, md = INFINITY;
     for (int k = 0; k < nFaces; ++k) E += term[k], md = std::min(md, det[k]);
@@ -190,6 +193,8 @@ struct Untangler {
 };
 
 } // namespace
+
+double repairFaceEvaluationsOnThisThread() { return tRepairFaceEvaluations; }
 
 /// Local repair of the triangles with det J < minDet; returns the outer iterations run. The region also holds the
 /// triangles around `seedVertices`; `eps0` > 0 replaces the initial epsilon (small: the barrier keeps the topology of
