@@ -43,10 +43,10 @@ struct ClosedOverFlips {
 /// fails) and later stages need the quads, the unit is halved (four times the fine quads) and the chain's best attempt
 /// solved again (the whole chain too, per `finerGrids`), with a warning, at most `finerGrids.halvings` times and while
 /// the estimate stays below kLastResortMaxFineQuads; once a folded map that `keepsEarly` is in hand, the finer grid is
-/// that one attempt, and the last. Adds every solve's repair work to result.paramRepairWork. Returns the options the final parametrization ran with (the later
-/// solves use them too). Throws AlgorithmFailure
-/// when no map is fold-free; the first folded map whose fine quads close over its flips is then kept in `lastResort`
-/// (when given and still empty).
+/// that one attempt, and the last. Adds every solve's repair work to result.paramRepairWork. Returns the options the
+/// final parametrization ran with (the later solves use them too). Throws AlgorithmFailure when no map is fold-free;
+/// the first folded map whose fine quads close over its flips is then kept in `lastResort` (when given and still
+/// empty).
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
                                           const ProgressCallback& progress, FinerGrids finerGrids = kFinerGrids,
                                           std::optional<ClosedOverFlips>* lastResort = nullptr);

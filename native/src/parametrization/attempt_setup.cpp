@@ -16,7 +16,8 @@ SolveAttempt::SolveAttempt(const Mesh& mesh_, const Features& features_, const C
                            const std::vector<std::array<int, 2>>& moves_, const std::vector<ParamConstraint>& extra_,
                            const std::vector<char>& initialRelease_, const std::vector<int>& givenOrder_,
                            double givenOrderFactorEntries_)
-    : AttemptPass(std::vector<int>{}), t0(Clock::now()), repairEvaluations0(repairFaceEvaluationsOnThisThread()), mesh(mesh_), features(features_), field(field_),
+    : AttemptPass(std::vector<int>{}), t0(Clock::now()), repairEvaluations0(repairFaceEvaluationsOnThisThread()),
+      mesh(mesh_), features(features_), field(field_),
       options(options_), progress(progress_), onto(onto_), moves(moves_), extra(extra_),
       initialRelease(initialRelease_), givenOrder(givenOrder_), givenOrderFactorEntries(givenOrderFactorEntries_),
       nv(mesh_.numVertices()), nf(mesh_.numFaces()), ne(mesh_.numEdges()), minDet(options_.minAreaRatio) {}
