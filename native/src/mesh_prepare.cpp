@@ -29,15 +29,19 @@ void adoptMeshArrays(Refinement& r, Mesh& mesh) {
   std::iota(mesh.vertexOrigin.begin(), mesh.vertexOrigin.end(), 0);
 }
 
+/// The edge of `mesh` between the ends of the caller's edge i, or -1 if they are not joined by one.
+int userEdgeIndex(const Mesh& mesh, const RowMatrixXi& userEdges, Eigen::Index i) {
+  const auto h = mesh.om.find_halfedge(mesh.om.vertex_handle(userEdges(i, 0)), mesh.om.vertex_handle(userEdges(i, 1)));
+  return h.is_valid() ? mesh.om.edge_handle(h).idx() : -1;
+}
+
 /// Whether each edge of `mesh` lies on a feature curve: the boundary, a sharp edge, a caller's edge.
 std::vector<char> featureCurveEdges(const Mesh& mesh, double sharpAngle, const RowMatrixXi& userEdges) {
   std::vector<char> onCurve(size_t(mesh.numEdges()), 0);
   for (auto e : mesh.om.edges())
     onCurve[size_t(e.idx())] = mesh.om.is_boundary(e) || dihedralAngle(mesh, e.idx()) > sharpAngle;
-  for (Eigen::Index i = 0; i < userEdges.rows(); ++i) {
-    const auto h = mesh.om.find_halfedge(mesh.om.vertex_handle(userEdges(i, 0)), mesh.om.vertex_handle(userEdges(i, 1)));
-    if (h.is_valid()) onCurve[size_t(mesh.om.edge_handle(h).idx())] = 1;
-  }
+  for (Eigen::Index i = 0; i < userEdges.rows(); ++i)
+    if (const int e = userEdgeIndex(mesh, userEdges, i); e >= 0) onCurve[size_t(e)] = 1;
   return onCurve;
 }
 
@@ -200,9 +204,7 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, const Featu
     why << reason;
   }
   for (Eigen::Index i = 0; i < userEdges.rows(); ++i) // not an edge: the feature stage names the pair
-    if (!input.om.find_halfedge(input.om.vertex_handle(userEdges(i, 0)), input.om.vertex_handle(userEdges(i, 1)))
-             .is_valid())
-      return false;
+    if (userEdgeIndex(input, userEdges, i) < 0) return false;
   const double sharpAngle = options.sharpAngleDegrees * M_PI / 180.0;
   const std::vector<char> onCurve = featureCurveEdges(input, sharpAngle, userEdges);
   std::vector<std::array<int, 2>> constrained;
@@ -213,11 +215,8 @@ bool remeshSlivers(LayoutResult& result, const MeshOptions& options, const Featu
     }
   const std::vector<int> corners = featureCorners(input, onCurve, features.cornerAngleDegrees * M_PI / 180.0);
   std::vector<char> lowContrast = lowContrastSharpEdges(input, features);
-  for (Eigen::Index i = 0; i < userEdges.rows(); ++i) { // the caller's edges are features whatever their contrast
-    const auto h =
-        input.om.find_halfedge(input.om.vertex_handle(userEdges(i, 0)), input.om.vertex_handle(userEdges(i, 1)));
-    lowContrast[size_t(input.om.edge_handle(h).idx())] = 0;
-  }
+  for (Eigen::Index i = 0; i < userEdges.rows(); ++i) // the caller's edges are features whatever their contrast
+    lowContrast[size_t(userEdgeIndex(input, userEdges, i))] = 0;
   // The feature curves get at most as many pieces as there are triangles (a strip narrower than the edge, such as a
   // row of needles, has more curve than area).
   double curveLength = 0;

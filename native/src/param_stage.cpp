@@ -89,10 +89,6 @@ bool spentRepairWork(const LayoutResult& result, const ParametrizationOptions& o
   return options.maxRepairWork > 0 && result.paramRepairWork > options.maxRepairWork;
 }
 
-bool keepsEarly(const ClosedOverFlips& closed, const LayoutResult& result, const ParametrizationOptions& options) {
-  return leavesLittleOut(closed, result.mesh) || spentRepairWork(result, options);
-}
-
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
                                           const ProgressCallback& progress, FinerGrids finerGrids,
                                           std::optional<ClosedOverFlips>* lastResort) {
@@ -105,7 +101,7 @@ ParametrizationOptions runParametrization(LayoutResult& result, const Parametriz
     // With a folded map in hand whose fine quads leave out little, or once the repair's budget is spent (the early
     // last resort of the caller), a finer grid is the chain's best attempt solved once more, not the whole chain
     // again, and the last finer grid.
-    const bool keptEarly = closed && keepsEarly(*closed, result, options);
+    const bool keptEarly = closed && (leavesLittleOut(*closed, result.mesh) || spentRepairWork(result, options));
     try {
       // A finer grid repeats the chain's best attempt first (the continuous map of a cone placement is the same at
       // every unit; the finer grid is for its rounding), the whole chain only where that is not fold-free.

@@ -42,11 +42,11 @@ struct ClosedOverFlips {
 /// The param stage: the parametrization and its fine quads. When the attempt chain ends without a fold-free map (or
 /// fails) and later stages need the quads, the unit is halved (four times the fine quads) and the chain's best attempt
 /// solved again (the whole chain too, per `finerGrids`), with a warning, at most `finerGrids.halvings` times and while
-/// the estimate stays below kLastResortMaxFineQuads; once a folded map that `keepsEarly` is in hand, the finer grid is
-/// that one attempt, and the last. Adds every solve's repair work to result.paramRepairWork. Returns the options the
-/// final parametrization ran with (the later solves use them too). Throws AlgorithmFailure when no map is fold-free;
-/// the first folded map whose fine quads close over its flips is then kept in `lastResort` (when given and still
-/// empty).
+/// the estimate stays below kLastResortMaxFineQuads; once a folded map that leaves out little is in hand, or the
+/// repair's budget is spent with one in hand (spentRepairWork), the finer grid is that one attempt, and the last.
+/// Adds every solve's repair work to result.paramRepairWork. Returns the options the final parametrization ran with
+/// (the later solves use them too). Throws AlgorithmFailure when no map is fold-free; the first folded map whose fine
+/// quads close over its flips is then kept in `lastResort` (when given and still empty).
 ParametrizationOptions runParametrization(LayoutResult& result, const ParametrizationOptions& options, Stage until,
                                           const ProgressCallback& progress, FinerGrids finerGrids = kFinerGrids,
                                           std::optional<ClosedOverFlips>* lastResort = nullptr);
@@ -61,9 +61,6 @@ bool leavesLittleOut(const ClosedOverFlips& closed, const Mesh& mesh);
 
 /// Whether the param stage's repair has spent options.maxRepairWork (result.paramRepairWork).
 bool spentRepairWork(const LayoutResult& result, const ParametrizationOptions& options);
-
-/// Whether `closed` is kept before the other fallbacks: it leaves out little, or the repair's budget is spent.
-bool keepsEarly(const ClosedOverFlips& closed, const LayoutResult& result, const ParametrizationOptions& options);
 
 /// The param stage's last resort: result gets the flipped map of `closed` and its fine quads (and the features,
 /// field, stats and warnings it ran with), with a warning. Returns the options it ran with.
