@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <numeric>
 #include <set>
+#include <stdexcept>
 #include <thread>
 
 using namespace tmesh;
@@ -597,6 +598,13 @@ TEST(ParametrizationSpeculation, TwoThreadsRunsTheSecondTaskOnItsOwnThreadWhileA
       EXPECT_EQ(mine, std::this_thread::get_id());
       EXPECT_EQ(theirs != mine, bool(withCore));
     }
+    // An exception of either task is rethrown once both are done (the other task still ran to its end).
+    std::atomic<int> ran{0};
+    EXPECT_THROW(two.run([&] { ++ran; }, [] { throw std::runtime_error("theirs"); }), std::runtime_error);
+    EXPECT_THROW(two.run([] { throw std::runtime_error("mine"); }, [&] { ++ran; }), std::runtime_error);
+    EXPECT_EQ(ran.load(), 2);
+    two.run([&] { ++ran; }, [&] { ++ran; }); // and the helper goes on
+    EXPECT_EQ(ran.load(), 4);
   }
   EXPECT_TRUE(tmesh::detail::TakenCore::anyFree()); // given back
   if (before) setenv("TMESH_THREADS", saved.c_str(), 1);

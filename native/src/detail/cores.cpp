@@ -59,18 +59,19 @@ TakenCore::~TakenCore() {
 TwoThreads::TwoThreads() : core_(TakenCore::takeIfFree()) {
   if (!core_) return;
   thread_ = std::thread([this] {
-    for (int spins = 0;;) {
+    for (int spins = 0; !stop_.load(std::memory_order_acquire);) {
       const std::function<void()>* task = task_.load(std::memory_order_acquire);
-      if (task) {
-        (*task)();
-        task_.store(nullptr, std::memory_order_relaxed);
-        done_.store(true, std::memory_order_release);
-      } else if (stop_.load(std::memory_order_acquire)) {
-        return;
-      } else {
+      if (!task) {
         pauseOrYield(spins);
         continue;
       }
+      try {
+        (*task)();
+      } catch (...) {
+        failure_ = std::current_exception();
+      }
+      task_.store(nullptr, std::memory_order_relaxed);
+      done_.store(true, std::memory_order_release);
       spins = 0;
     }
   });
@@ -83,15 +84,26 @@ TwoThreads::~TwoThreads() {
 }
 
 void TwoThreads::run(const std::function<void()>& mine, const std::function<void()>& theirs) {
-  if (!core_) {
-    mine();
-    theirs();
-    return;
+  const auto call = [](const std::function<void()>& task) {
+    try {
+      task();
+    } catch (...) {
+      return std::current_exception();
+    }
+    return std::exception_ptr();
+  };
+  failure_ = nullptr;
+  if (core_) {
+    done_.store(false, std::memory_order_relaxed);
+    task_.store(&theirs, std::memory_order_release);
   }
-  done_.store(false, std::memory_order_relaxed);
-  task_.store(&theirs, std::memory_order_release);
-  mine();
-  for (int spins = 0; !done_.load(std::memory_order_acquire);) pauseOrYield(spins);
+  const std::exception_ptr mineFailed = call(mine); // `theirs` may still use the caller's frame: it ends first
+  if (core_)
+    for (int spins = 0; !done_.load(std::memory_order_acquire);) pauseOrYield(spins);
+  else
+    failure_ = call(theirs);
+  if (mineFailed) std::rethrow_exception(mineFailed);
+  if (failure_) std::rethrow_exception(failure_);
 }
 
 } // namespace tmesh::detail

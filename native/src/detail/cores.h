@@ -5,6 +5,7 @@
 #include "tmesh/errors.h"
 
 #include <atomic>
+#include <exception>
 #include <functional>
 #include <future>
 #include <memory>
@@ -40,8 +41,9 @@ private:
 
 /// A second thread for splitting short loops in two, on a core taken for as long as the helper lives if one is free.
 /// run(mine, theirs) runs `theirs` on the helper thread and `mine` on the caller's, and returns when both are done
-/// (without a core: both on the caller's thread). Between runs the helper waits spinning (the handoff of a run costs
-/// about a microsecond, for loops of a fraction of a millisecond), so it is for a burst of runs, not for idle time.
+/// (without a core: both on the caller's thread); an exception of either is rethrown once both are done. Between runs
+/// the helper waits spinning (the handoff of a run costs about a microsecond, for loops of a fraction of a
+/// millisecond), so it is for a burst of runs, not for idle time.
 class TwoThreads {
 public:
   TwoThreads();
@@ -55,6 +57,7 @@ private:
   TakenCore core_;
   std::atomic<const std::function<void()>*> task_{nullptr};
   std::atomic<bool> done_{false}, stop_{false};
+  std::exception_ptr failure_; // of `theirs`, written by the helper before done_
   std::thread thread_;
 };
 
